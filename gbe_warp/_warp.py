@@ -1,0 +1,72 @@
+"""Warp set-up shared by solver and rollout: quiet initialisation, device names, kernel arguments."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import warp as wp
+
+from .errors import ProblemError
+from .grid import Grid
+from .regions import Region
+
+
+@functools.cache
+def init() -> None:
+    wp.config.quiet = True
+    wp.init()
+
+
+def resolve_device(device: str) -> str:
+    """'cpu', 'cuda' or 'cuda:N' checked against what this machine has."""
+    init()
+    name = str(device)
+    if name == "cpu":
+        return name
+    if name == "cuda" or name.startswith("cuda:"):
+        if not wp.is_cuda_available():
+            raise ProblemError("device", f"{name!r} asked for but no CUDA device is available here; use --device cpu")
+        if name == "cuda":
+            return str(wp.get_cuda_device())
+        try:
+            index = int(name.split(":", 1)[1])
+        except ValueError:
+            raise ProblemError("device", f"expected cuda:N with N a number, got {name!r}") from None
+        if not 0 <= index < wp.get_cuda_device_count():
+            raise ProblemError("device", f"{name!r} does not exist; this machine has {wp.get_cuda_device_count()} CUDA devices")
+        return name
+    raise ProblemError("device", f"expected 'cpu', 'cuda' or 'cuda:N', got {name!r}")
+
+
+def grid_args(grid: Grid):
+    from .kernels.types import grid_struct, index_type, state_type
+
+    n = grid.ndim
+    vec, ivec = state_type(n), index_type(n)
+    g = grid_struct(n)()
+    g.lower = vec(*grid.lower)
+    g.upper = vec(*grid.upper)
+    g.spacing = vec(*grid.spacing)
+    g.inv_spacing = vec(*[1.0 / s for s in grid.spacing])
+    g.points = ivec(*grid.points)
+    g.strides = ivec(*grid.strides)
+    g.periodic = ivec(*[1 if p else 0 for p in grid.periodic])
+    g.clamped = ivec(*[1 if c else 0 for c in grid.clamped])
+    return g
+
+
+def region_args(region: Region, n: int, device: str):
+    from .kernels.types import Regions
+
+    r = Regions()
+    r.spheres = wp.array(region.sphere_table(n), dtype=wp.float32, device=device)
+    r.boxes = wp.array(region.box_table(n), dtype=wp.float32, device=device)
+    return r
+
+
+def float_array(values, device: str):
+    values = np.asarray(values, dtype=np.float32).reshape(-1)
+    if values.size == 0:
+        values = np.zeros(1, dtype=np.float32)
+    return wp.array(values, dtype=wp.float32, device=device)

@@ -1,0 +1,86 @@
+"""Dynamics x(t+1) = f(x, u, t): built-in models and user `@wp.func`s.
+
+A user function has the signature
+`f(x: wp.vec(n), u: wp.vec(m), t: int, params: wp.array(dtype=float)) -> wp.vec(n)`;
+numbers live in `params`, so changing them never recompiles a kernel."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from .errors import ProblemError
+
+MODELS = ("integrator", "dubins", "switched", "linear")
+
+
+@dataclass(frozen=True)
+class Dynamics:
+    """A model: its `wp.func`, its dimensions and the numbers it reads from `params`."""
+
+    name: str
+    state_dim: int
+    input_dim: int
+    func: Any
+    params: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "params", tuple(float(p) for p in self.params))
+        if not 1 <= self.state_dim <= 6:
+            raise ProblemError("dynamics", f"state dimension must be 1 to 6, got {self.state_dim}")
+        if not 1 <= self.input_dim <= 3:
+            raise ProblemError("dynamics", f"input dimension must be 1 to 3, got {self.input_dim}")
+
+
+def integrator(n: int) -> Dynamics:
+    """x + u in n dimensions (the paper's 3-D point mass when n = 3)."""
+    from .kernels.dynamics import integrator_func
+
+    if not 1 <= n <= 3:
+        raise ProblemError("dynamics.model", f"integrator needs 1 to 3 state axes (inputs are 1-3-D), got {n}")
+    return Dynamics("integrator", n, n, integrator_func(n))
+
+
+def dubins(speed: float = 0.1, wheelbase: float = 1.0 / 6.0) -> Dynamics:
+    """The paper's Dubins car: x3' = x3 + speed / wheelbase · tan(u)."""
+    from .kernels.dynamics import dubins as func
+
+    if not np.isfinite(speed):
+        raise ProblemError("dynamics.speed", "must be a finite number")
+    if not (np.isfinite(wheelbase) and wheelbase > 0):
+        raise ProblemError("dynamics.wheelbase", f"must be a positive number, got {wheelbase}")
+    return Dynamics("dubins", 3, 1, func, (speed, wheelbase))
+
+
+def switched() -> Dynamics:
+    """The paper's switched 2-D system of §7.1 (no parameters)."""
+    from .kernels.dynamics import switched as func
+
+    return Dynamics("switched", 2, 1, func)
+
+
+def linear(A: Sequence[Sequence[float]], B: Sequence[Sequence[float]]) -> Dynamics:
+    """x(t+1) = A x + B u."""
+    from .kernels.dynamics import linear_func
+
+    A = np.asarray(A, dtype=np.float64)
+    B = np.asarray(B, dtype=np.float64)
+    if B.ndim == 1:
+        B = B[:, None]
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ProblemError("dynamics.A", f"must be a square matrix, got shape {A.shape}")
+    if B.ndim != 2 or B.shape[0] != A.shape[0]:
+        raise ProblemError("dynamics.B", f"must have {A.shape[0]} rows (one per state), got shape {B.shape}")
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        raise ProblemError("dynamics.A", "A and B must be finite")
+    n, m = B.shape
+    if not 1 <= m <= 3:
+        raise ProblemError("dynamics.B", f"input dimension must be 1 to 3, got {m}")
+    return Dynamics("linear", n, m, linear_func(n, m), tuple(A.ravel()) + tuple(B.ravel()))
+
+
+def custom(func: Any, state_dim: int, input_dim: int, params: Sequence[float] = (), name: str = "custom") -> Dynamics:
+    """Wrap a user `@wp.func` f(x, u, t, params) -> x'."""
+    return Dynamics(name, int(state_dim), int(input_dim), func, tuple(params))

@@ -1,0 +1,118 @@
+"""The regular state grid on which V lives (GUIDE §1: non-periodic axes include both ends,
+periodic axes exclude `upper`, whose value is `lower` again).
+
+A next state outside [lower, upper] on a non-periodic axis is infeasible, unless the axis is
+`clamped`: then it is projected back onto the boundary (a wall the state slides along)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ProblemError
+
+MAX_STATE_DIM = 6
+
+
+def _tuple(values, kind, key: str) -> tuple:
+    try:
+        return tuple(kind(v) for v in np.atleast_1d(np.asarray(values)).tolist())
+    except (TypeError, ValueError) as exc:
+        raise ProblemError(key, f"expected a list of numbers ({exc})") from None
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Per axis: `lower`, `upper`, number of `points`, and whether the axis is `periodic`."""
+
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    points: tuple[int, ...]
+    periodic: tuple[bool, ...] = ()
+    clamped: tuple[bool, ...] = ()
+
+    def __post_init__(self) -> None:
+        lower = _tuple(self.lower, float, "states.lower")
+        upper = _tuple(self.upper, float, "states.upper")
+        raw_points = np.atleast_1d(np.asarray(self.points))
+        if raw_points.dtype.kind not in "iu" and not np.all(np.mod(raw_points, 1) == 0):
+            raise ProblemError("states.points", "grid points must be whole numbers")
+        points = _tuple(raw_points, int, "states.points")
+        periodic = self.periodic if len(self.periodic) else (False,) * len(lower)
+        periodic = tuple(bool(p) for p in np.atleast_1d(np.asarray(periodic)).tolist())
+        clamped = self.clamped if len(self.clamped) else (False,) * len(lower)
+        clamped = tuple(bool(c) for c in np.atleast_1d(np.asarray(clamped)).tolist())
+        n = len(lower)
+        if not 1 <= n <= MAX_STATE_DIM:
+            raise ProblemError("states.lower", f"state dimension must be 1 to {MAX_STATE_DIM}, got {n}")
+        for key, values in (("states.upper", upper), ("states.points", points), ("states.periodic", periodic),
+                            ("states.clamp", clamped)):
+            if len(values) != n:
+                raise ProblemError(key, f"has {len(values)} entries but states.lower has {n}")
+        for k in range(n):
+            if not (np.isfinite(lower[k]) and np.isfinite(upper[k])):
+                raise ProblemError("states.lower", f"axis {k} bounds must be finite")
+            if lower[k] >= upper[k]:
+                raise ProblemError("states.upper", f"axis {k}: lower {lower[k]} must be below upper {upper[k]}")
+            if points[k] < 2:
+                raise ProblemError("states.points", f"axis {k} needs at least 2 points, got {points[k]}")
+        object.__setattr__(self, "lower", lower)
+        object.__setattr__(self, "upper", upper)
+        object.__setattr__(self, "points", points)
+        object.__setattr__(self, "periodic", periodic)
+        for k in range(n):
+            if periodic[k] and clamped[k]:
+                raise ProblemError("states.clamp", f"axis {k} is periodic and cannot also be clamped")
+        object.__setattr__(self, "clamped", clamped)
+
+    @property
+    def ndim(self) -> int:
+        return len(self.points)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.points
+
+    @property
+    def size(self) -> int:
+        """Number of grid nodes (Python int: may exceed 2**31)."""
+        out = 1
+        for p in self.points:
+            out *= int(p)
+        return out
+
+    @property
+    def spacing(self) -> tuple[float, ...]:
+        return tuple(
+            (u - l) / (p if per else p - 1)
+            for l, u, p, per in zip(self.lower, self.upper, self.points, self.periodic)
+        )
+
+    @property
+    def strides(self) -> tuple[int, ...]:
+        """Row-major strides of the flattened grid (last axis fastest)."""
+        out = [1] * self.ndim
+        for k in range(self.ndim - 2, -1, -1):
+            out[k] = out[k + 1] * self.points[k + 1]
+        return tuple(out)
+
+    def axis(self, k: int) -> np.ndarray:
+        """Node coordinates along axis k (float64)."""
+        return self.lower[k] + self.spacing[k] * np.arange(self.points[k], dtype=np.float64)
+
+    def nodes(self) -> np.ndarray:
+        """All node coordinates, shape (size, ndim), row-major order; for small grids only."""
+        mesh = np.meshgrid(*[self.axis(k) for k in range(self.ndim)], indexing="ij")
+        return np.stack([m.reshape(-1) for m in mesh], axis=1)
+
+    def wrap(self, states: np.ndarray) -> np.ndarray:
+        """Periodic coordinates mapped into [lower, upper), clamped axes into [lower, upper]."""
+        states = np.array(states, dtype=np.float64, copy=True)
+        for k in range(self.ndim):
+            if self.periodic[k]:
+                period = self.upper[k] - self.lower[k]
+                states[..., k] = self.lower[k] + np.mod(states[..., k] - self.lower[k], period)
+            elif self.clamped[k]:
+                states[..., k] = np.clip(states[..., k], self.lower[k], self.upper[k])
+        return states

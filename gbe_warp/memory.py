@@ -1,0 +1,98 @@
+"""How much memory a solve needs, and how much the device has — checked before allocating."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .problem import Problem
+
+VALUE_BYTES = 4
+
+
+def policy_bytes_per_entry(input_count: int) -> int:
+    """Compact input indices: one byte up to 255 inputs, two up to 65535 (the max is 'no input')."""
+    return 1 if input_count < 255 else 2
+
+
+@dataclass(frozen=True)
+class MemoryPlan:
+    """What a solve keeps: `values` (V for every t), `policy` (indices for every t) or neither."""
+
+    keep_values: bool
+    keep_policy: bool
+    device_bytes: int
+    history_bytes: int
+
+
+def base_bytes(problem: Problem) -> int:
+    """Two value slices, one policy slice, inputs and shape tables: the least any solve needs."""
+    n_nodes = problem.grid.size
+    shapes = sum(len(r.spheres) + len(r.boxes) for r in (problem.obstacles, problem.target, problem.keep_in))
+    return (
+        2 * n_nodes * VALUE_BYTES
+        + n_nodes * policy_bytes_per_entry(problem.input_count)
+        + problem.inputs.size * 4
+        + shapes * (3 * problem.state_dim + 1) * 4
+        + (1 << 20)
+    )
+
+
+def value_history_bytes(problem: Problem) -> int:
+    return (problem.horizon + 1) * problem.grid.size * VALUE_BYTES
+
+
+def policy_history_bytes(problem: Problem) -> int:
+    return problem.horizon * problem.grid.size * policy_bytes_per_entry(problem.input_count)
+
+
+def available_bytes(device: str) -> int:
+    """Free memory of a Warp device (for 'cpu', the host's available RAM)."""
+    import warp as wp
+
+    dev = wp.get_device(device)
+    if dev.is_cuda:
+        return int(dev.free_memory)
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return int(getattr(dev, "total_memory", 0) or 8 << 30)
+
+
+def plan_memory(
+    problem: Problem, available: int, keep: str = "auto", budget: int | None = None, device: str = "the device"
+) -> MemoryPlan:
+    """Choose what to keep. keep='auto' keeps V for every t when it fits `budget` (default: half of
+    what is available), else the policy, else only V(·,0); 'values' / 'policy' / 'final' force it."""
+    from .errors import MemoryBudgetError, ProblemError
+
+    base = base_bytes(problem)
+    if base > available:
+        raise MemoryBudgetError(base, available, device)
+    budget = available // 2 if budget is None else int(budget)
+    # Keeping values replaces the two value slices by the (T+1)-slice history.
+    values_extra = value_history_bytes(problem) - 2 * problem.grid.size * VALUE_BYTES
+    policy_extra = policy_history_bytes(problem)
+    if keep == "auto":
+        if values_extra <= budget and base + values_extra <= available:
+            keep = "values"
+        elif policy_extra <= budget and base + policy_extra <= available:
+            keep = "policy"
+        else:
+            keep = "final"
+    if keep == "values":
+        need = base + values_extra
+        if need > available:
+            raise MemoryBudgetError(need, available, device, "keep=values")
+        return MemoryPlan(True, False, need, value_history_bytes(problem))
+    if keep == "policy":
+        need = base + policy_extra
+        if need > available:
+            raise MemoryBudgetError(need, available, device, "keep=policy")
+        return MemoryPlan(False, True, need, policy_history_bytes(problem))
+    if keep == "final":
+        return MemoryPlan(False, False, base, 0)
+    raise ProblemError("keep", f"must be 'auto', 'values', 'policy' or 'final', got {keep!r}")

@@ -1,0 +1,153 @@
+"""Objectives: which representation maps φ_t the GBE composes (paper §3.3, GUIDE §1).
+
+| kind             | φ_t(x,u,z)              | φ_T(x)        |
+| additive         | ℓ(x,u) + z              | ℓ_T(x)        |
+| max              | max(g_t(x), z)          | g_T(x)        |
+| min_time         | t if x ∈ S else z       | T             |
+| stopped_additive | ℓ(x,u) + (1 − p(x)) z   | ℓ_T(x) p_T    |
+| expectation      | Σ_w p(w) e^{ℓ(1+w)} z   | Σ_w p(w) e^{ℓ_T(1+w)} |
+| sqrt             | sqrt(Σx + Σu + z)       | sqrt(Σx)      |
+
+ℓ(x,u) = step + Σ q_i (x_i − r_i)² + Σ ρ_j u_j²;  ℓ_T(x) = Σ qf_i (x_i − r_i)²."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from .errors import ProblemError
+
+KINDS = ("additive", "max", "min_time", "stopped_additive", "expectation", "sqrt")
+
+
+@dataclass(frozen=True)
+class Objective:
+    """A built-in `kind` with its numbers, or `kind="custom"` with user `wp.func`s.
+
+    Custom signatures: `stage(x, u, t, z, in_target, keep_in, params) -> float`,
+    `terminal(x, t, in_target, keep_in, params) -> float` and optionally `empty(x, t, in_target,
+    keep_in, params) -> float` (the value where no input is admissible; +inf by default)."""
+
+    kind: str
+    options: dict = field(default_factory=dict)
+    stage: Any = None
+    terminal: Any = None
+    empty: Any = None
+    params: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.kind != "custom" and self.kind not in KINDS:
+            raise ProblemError("objective.kind", f"unknown objective {self.kind!r}; expected one of {', '.join(KINDS)}")
+        if self.kind == "custom" and (self.stage is None or self.terminal is None):
+            raise ProblemError("objective", "a custom objective needs both stage and terminal wp.funcs")
+        object.__setattr__(self, "params", tuple(float(p) for p in self.params))
+
+    @property
+    def needs_target(self) -> bool:
+        return self.kind == "min_time"
+
+    @property
+    def needs_keep_in(self) -> bool:
+        return self.kind == "max"
+
+    @property
+    def stops_at_target(self) -> bool:
+        return self.kind == "min_time"
+
+    def infeasible_value(self, horizon: int) -> float:
+        """The value held by nodes outside X_t: the cap T for min_time, +inf otherwise."""
+        return float(horizon) if self.kind == "min_time" else float("inf")
+
+    def funcs(self, n: int, m: int):
+        """(stage, terminal, empty) `wp.func`s for state dim n and input dim m."""
+        from .kernels.objectives import default_empty_func, objective_funcs
+
+        if self.kind == "custom":
+            return self.stage, self.terminal, self.empty or default_empty_func(n)
+        return objective_funcs(self.kind, n, m)
+
+    def kernel_params(self, n: int, m: int, horizon: int) -> np.ndarray:
+        """The float32 parameter array the φ funcs read (layout in kernels/objectives.py)."""
+        o = self.options
+        if self.kind == "custom":
+            return np.asarray(self.params, dtype=np.float32)
+        if self.kind == "min_time":
+            return np.asarray([horizon], dtype=np.float32)
+        if self.kind in ("max", "sqrt"):
+            return np.zeros(1, dtype=np.float32)
+        quad = _quadratic_params(o, n, m)
+        if self.kind == "additive":
+            return quad
+        if self.kind == "stopped_additive":
+            extra = [o.get("stop_in_target", 1.0), o.get("stop_elsewhere", 0.0), o.get("terminal_probability", 1.0)]
+            for key, p in zip(("stop_in_target", "stop_elsewhere", "terminal_probability"), extra):
+                if not 0.0 <= float(p) <= 1.0:
+                    raise ProblemError(f"objective.{key}", f"must be a probability in [0, 1], got {p}")
+            return np.concatenate([quad, np.asarray(extra, dtype=np.float32)])
+        if self.kind == "expectation":
+            w = np.atleast_1d(np.asarray(o.get("disturbances", [0.0]), dtype=np.float64))
+            p = np.atleast_1d(np.asarray(o.get("probabilities", np.full(w.size, 1.0 / w.size)), dtype=np.float64))
+            if w.ndim != 1 or p.shape != w.shape:
+                raise ProblemError("objective.probabilities", f"needs one probability per disturbance ({w.size})")
+            if np.any(p < 0) or abs(p.sum() - 1.0) > 1e-6:
+                raise ProblemError("objective.probabilities", f"must be non-negative and sum to 1, got {p.sum():g}")
+            return np.concatenate([quad, np.asarray([w.size], np.float32), w.astype(np.float32), p.astype(np.float32)])
+        raise ProblemError("objective.kind", f"unknown objective {self.kind!r}")
+
+
+def _vector(value, size: int, key: str) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(value, dtype=np.float64))
+    if arr.size == 1:
+        arr = np.full(size, float(arr[0]))
+    if arr.shape != (size,):
+        raise ProblemError(f"objective.{key}", f"needs 1 or {size} numbers, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise ProblemError(f"objective.{key}", "must be finite")
+    return arr
+
+
+def _quadratic_params(o: dict, n: int, m: int) -> np.ndarray:
+    step = float(o.get("step_cost", 1.0))
+    q = _vector(o.get("state_weight", 0.0), n, "state_weight")
+    rho = _vector(o.get("input_weight", 0.0), m, "input_weight")
+    qf = _vector(o.get("terminal_weight", 0.0), n, "terminal_weight")
+    ref = _vector(o.get("reference", 0.0), n, "reference")
+    return np.concatenate([[step], q, rho, qf, ref]).astype(np.float32)
+
+
+def additive(step_cost=1.0, state_weight=0.0, input_weight=0.0, terminal_weight=0.0, reference=0.0) -> Objective:
+    """Σ ℓ(x,u) + ℓ_T(x): classic Bellman."""
+    return Objective("additive", dict(step_cost=step_cost, state_weight=state_weight, input_weight=input_weight,
+                                      terminal_weight=terminal_weight, reference=reference))
+
+
+def max_invariant() -> Objective:
+    """max_t g_t(x(t)) with g_t from the keep-in spheres: V(x,0) < 0 is the FTHMIS (paper §7)."""
+    return Objective("max")
+
+
+def min_time() -> Objective:
+    """First time to enter the target, capped at the horizon (paper Example min time)."""
+    return Objective("min_time")
+
+
+def stopped_additive(stop_in_target=1.0, stop_elsewhere=0.0, terminal_probability=1.0, **quadratic) -> Objective:
+    return Objective("stopped_additive", dict(stop_in_target=stop_in_target, stop_elsewhere=stop_elsewhere,
+                                              terminal_probability=terminal_probability, **quadratic))
+
+
+def expectation(disturbances: Sequence[float], probabilities: Sequence[float] | None = None, **quadratic) -> Objective:
+    opts = dict(disturbances=list(disturbances), **quadratic)
+    if probabilities is not None:
+        opts["probabilities"] = list(probabilities)
+    return Objective("expectation", opts)
+
+
+def sqrt() -> Objective:
+    return Objective("sqrt")
+
+
+def custom(stage, terminal, empty=None, params: Sequence[float] = ()) -> Objective:
+    return Objective("custom", stage=stage, terminal=terminal, empty=empty, params=tuple(params))

@@ -1,0 +1,144 @@
+"""`solve`: the backward sweep of the GBE, one fused kernel launch per time step.
+
+Allocates V(·, t+1) and V(·, t) (or the whole history when it fits the memory budget),
+launches the terminal kernel then T step kernels; on CUDA the T launches are captured in CUDA
+graphs and replayed."""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+import warp as wp
+
+from . import _warp
+from .errors import ProblemError
+from .memory import available_bytes, plan_memory, policy_bytes_per_entry
+from .problem import Problem
+from .solution import Solution
+
+MAX_NODES = 2**31 - 1
+
+
+class SolverArgs:
+    """The device-side arguments of a problem, shared by the sweep and the rollout."""
+
+    def __init__(self, problem: Problem, device: str):
+        from .kernels.types import input_type
+
+        n, m = problem.state_dim, problem.input_dim
+        self.grid = _warp.grid_args(problem.grid)
+        self.obstacles = _warp.region_args(problem.obstacles, n, device)
+        self.target = _warp.region_args(problem.target, n, device)
+        self.keep_in = _warp.region_args(problem.keep_in, n, device)
+        self.inputs = wp.array(problem.inputs.astype(np.float32), dtype=input_type(m), device=device)
+        self.dynamics_params = _warp.float_array(problem.dynamics.params, device)
+        self.objective_params = _warp.float_array(problem.objective.kernel_params(n, m, problem.horizon), device)
+        self.infeasible_value = problem.objective.infeasible_value(problem.horizon)
+
+
+def solve(
+    problem: Problem,
+    device: str = "cpu",
+    keep: str = "auto",
+    memory_budget: int | None = None,
+    progress: Callable[[int], None] | None = None,
+    use_graph: bool = True,
+) -> Solution:
+    """Solve the GBE backwards from t = T to 0 on `device` ('cpu', 'cuda', 'cuda:N').
+
+    keep: 'auto' keeps V for every t when it fits `memory_budget` bytes (default half the free
+    device memory), else the policy as compact input indices, else only V(·,0); 'values',
+    'policy' and 'final' force a choice. `progress(k)` is called as k more steps finish."""
+    from .kernels import build_step_kernel, build_terminal_kernel
+
+    device = _warp.resolve_device(device)
+    n_nodes = problem.grid.size
+    if n_nodes > MAX_NODES:
+        raise ProblemError("states.points", f"the grid has {n_nodes} nodes; at most {MAX_NODES} are supported")
+    plan = plan_memory(problem, available_bytes(device), keep, memory_budget, device)
+    n, m, T = problem.state_dim, problem.input_dim, problem.horizon
+    policy_dtype = wp.uint8 if policy_bytes_per_entry(problem.input_count) == 1 else wp.uint16
+    no_input = 255 if policy_dtype == wp.uint8 else 65535
+    stage, terminal, empty = problem.objective.funcs(n, m)
+
+    started = time.perf_counter()
+    step_kernel = build_step_kernel(n, m, problem.dynamics.func, stage, empty, policy_dtype)
+    terminal_kernel = build_terminal_kernel(n, terminal)
+    wp.load_module(step_kernel.module, device=device)
+    wp.load_module(terminal_kernel.module, device=device)
+    compiled = time.perf_counter()
+
+    args = SolverArgs(problem, device)
+    if plan.keep_values:
+        values = wp.empty((T + 1) * n_nodes, dtype=wp.float32, device=device)
+        value_slice = lambda t: values[t * n_nodes : (t + 1) * n_nodes]  # noqa: E731
+    else:
+        values = wp.empty(2 * n_nodes, dtype=wp.float32, device=device)
+        value_slice = lambda t: values[(t % 2) * n_nodes : (t % 2 + 1) * n_nodes]  # noqa: E731
+    if plan.keep_policy:
+        policy = wp.empty(T * n_nodes, dtype=policy_dtype, device=device)
+        policy_slice = lambda t: policy[t * n_nodes : (t + 1) * n_nodes]  # noqa: E731
+    else:
+        policy = wp.empty(n_nodes, dtype=policy_dtype, device=device)
+        policy_slice = lambda t: policy  # noqa: E731
+
+    def launch_terminal():
+        wp.launch(
+            terminal_kernel,
+            dim=n_nodes,
+            inputs=[value_slice(T), T, args.grid, args.obstacles, args.target, args.keep_in,
+                    args.objective_params, args.infeasible_value],
+            device=device,
+        )
+
+    def launch_step(t: int):
+        wp.launch(
+            step_kernel,
+            dim=n_nodes,
+            inputs=[value_slice(t + 1), value_slice(t), policy_slice(t), args.inputs, t, args.grid,
+                    args.obstacles, args.target, args.keep_in, args.dynamics_params,
+                    args.objective_params, args.infeasible_value, no_input],
+            device=device,
+        )
+
+    steps = list(range(T - 1, -1, -1))
+    chunks = _chunks(steps, 1 if progress is not None and not wp.get_device(device).is_cuda else
+                     (max(1, len(steps) // 20) if progress is not None else len(steps)))
+    graphs = None
+    if use_graph and wp.get_device(device).is_cuda:
+        graphs = []
+        for chunk in chunks:
+            with wp.ScopedCapture(device=device) as capture:
+                for t in chunk:
+                    launch_step(t)
+            graphs.append(capture.graph)
+    wp.synchronize_device(device)
+    prepared = time.perf_counter()
+
+    launch_terminal()
+    for i, chunk in enumerate(chunks):
+        if graphs is not None:
+            wp.capture_launch(graphs[i])
+        else:
+            for t in chunk:
+                launch_step(t)
+        if progress is not None:
+            wp.synchronize_device(device)
+            progress(len(chunk))
+    wp.synchronize_device(device)
+    finished = time.perf_counter()
+
+    timings = {
+        "compile_s": compiled - started,
+        "prepare_s": prepared - compiled,
+        "sweep_s": finished - prepared,
+        "step_s": (finished - prepared) / max(T, 1),
+    }
+    return Solution(problem, device, plan, values, policy, args, timings)
+
+
+def _chunks(items: list, size: int) -> list[list]:
+    size = max(1, size)
+    return [items[i : i + size] for i in range(0, len(items), size)] or [[]]

@@ -1,0 +1,62 @@
+"""Built-in dynamics x(t+1) = f(x, u, t) as `wp.func`s with the common signature
+`f(x: vec_n, u: vec_m, t: int, params: wp.array(dtype=float)) -> vec_n`."""
+
+
+import functools
+
+import warp as wp
+
+from .types import input_type, state_type
+
+
+@functools.cache
+def integrator_func(n: int):
+    """x + u (the paper's 3-D point mass, eqn. dyn: king dynamics, in any dimension)."""
+    vec = state_type(n)
+    uvec = input_type(n)
+
+    @wp.func
+    def integrator(x: vec, u: uvec, t: int, params: wp.array(dtype=wp.float32)) -> vec:
+        return x + u
+
+    return integrator
+
+
+@wp.func
+def dubins(
+    x: wp.vec3, u: wp.types.vector(length=1, dtype=wp.float32), t: int, params: wp.array(dtype=wp.float32)
+) -> wp.vec3:
+    """The paper's Dubins car (eqn. dyn: dubin): params = [speed v, wheelbase L]."""
+    v = params[0]
+    return wp.vec3(x[0] + v * wp.cos(x[2]), x[1] + v * wp.sin(x[2]), x[2] + v / params[1] * wp.tan(u[0]))
+
+
+@wp.func
+def switched(
+    x: wp.vec2, u: wp.types.vector(length=1, dtype=wp.float32), t: int, params: wp.array(dtype=wp.float32)
+) -> wp.vec2:
+    """The paper's switched 2-D system (eqn. nex: inv 1)."""
+    if 1.0 - (x[0] - 1.0) * (x[0] - 1.0) - x[1] * x[1] <= 0.0:
+        return wp.vec2(x[0], (0.5 + u[0]) * x[0] - 0.1 * x[1])
+    return wp.vec2(x[1], 0.2 * x[0] - (0.1 + u[0]) * x[1] + x[1] * x[1])
+
+
+@functools.cache
+def linear_func(n: int, m: int):
+    """A x + B u with params = A (n×n, row-major) then B (n×m, row-major)."""
+    vec = state_type(n)
+    uvec = input_type(m)
+
+    @wp.func
+    def linear(x: vec, u: uvec, t: int, params: wp.array(dtype=wp.float32)) -> vec:
+        y = vec()
+        for i in range(n):
+            acc = float(0.0)
+            for j in range(n):
+                acc += params[i * n + j] * x[j]
+            for j in range(m):
+                acc += params[n * n + i * m + j] * u[j]
+            y[i] = acc
+        return y
+
+    return linear

@@ -1,0 +1,103 @@
+"""Geometry as `wp.func`s: node coordinates, periodic wrapping, sphere and box membership,
+and the keep-in function g_t of the invariant-set problem (paper §7)."""
+
+
+import functools
+
+import warp as wp
+
+from .types import Regions, grid_struct, index_type, state_type
+
+
+@functools.cache
+def node_state_func(n: int):
+    """x of grid node `i` (flat, row-major)."""
+    vec = state_type(n)
+    Grid = grid_struct(n)
+
+    @wp.func
+    def node_state(grid: Grid, i: int) -> vec:
+        x = vec()
+        rest = i
+        for kk in range(n):
+            k = n - 1 - kk
+            j = rest % grid.points[k]
+            rest = rest / grid.points[k]
+            x[k] = grid.lower[k] + float(j) * grid.spacing[k]
+        return x
+
+    return node_state
+
+
+@functools.cache
+def wrap_func(n: int):
+    """Periodic coordinates mapped into [lower, upper), clamped axes into [lower, upper]."""
+    vec = state_type(n)
+    Grid = grid_struct(n)
+
+    @wp.func
+    def wrap(grid: Grid, y: vec) -> vec:
+        out = y
+        for k in range(n):
+            if grid.periodic[k] != 0:
+                period = grid.upper[k] - grid.lower[k]
+                r = y[k] - grid.lower[k]
+                r = r - period * wp.floor(r / period)
+                if r >= period:
+                    r = r - period
+                out[k] = grid.lower[k] + r
+            elif grid.clamped[k] != 0:
+                out[k] = wp.clamp(y[k], grid.lower[k], grid.upper[k])
+        return out
+
+    return wrap
+
+
+@functools.cache
+def region_funcs(n: int):
+    """(contains(region, y, t) -> int, keep_in_value(region, y, t) -> float)."""
+    vec = state_type(n)
+
+    @wp.func
+    def in_spheres(spheres: wp.array2d(dtype=wp.float32), y: vec, t: float) -> int:
+        for s in range(spheres.shape[0]):
+            d2 = float(0.0)
+            for k in range(n):
+                d = y[k] - (spheres[s, k] + t * spheres[s, n + k])
+                d2 += spheres[s, 2 * n + k] * d * d
+            r = spheres[s, 3 * n]
+            if d2 < r * r:
+                return 1
+        return 0
+
+    @wp.func
+    def in_boxes(boxes: wp.array2d(dtype=wp.float32), y: vec, t: float) -> int:
+        for b in range(boxes.shape[0]):
+            inside = int(1)
+            for k in range(n):
+                shift = t * boxes[b, 2 * n + k]
+                if not (y[k] > boxes[b, k] + shift and y[k] < boxes[b, n + k] + shift):
+                    inside = 0
+            if inside != 0:
+                return 1
+        return 0
+
+    @wp.func
+    def contains(region: Regions, y: vec, t: float) -> int:
+        if in_spheres(region.spheres, y, t) != 0:
+            return 1
+        return in_boxes(region.boxes, y, t)
+
+    @wp.func
+    def keep_in_value(region: Regions, y: vec, t: float) -> float:
+        g = float(-wp.inf)
+        for s in range(region.spheres.shape[0]):
+            d2 = float(0.0)
+            for k in range(n):
+                d = y[k] - (region.spheres[s, k] + t * region.spheres[s, n + k])
+                d2 += region.spheres[s, 2 * n + k] * d * d
+            r = region.spheres[s, 3 * n]
+            g = wp.max(g, d2 - r * r)
+        return g
+
+    return contains, keep_in_value

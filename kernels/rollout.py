@@ -1,0 +1,87 @@
+"""Closed-loop rollout: from continuous start states, re-optimise the GBE's right-hand side at
+the true state each step (not at the nearest node), one thread per start, all steps in one launch."""
+
+
+import functools
+
+import warp as wp
+
+from .geometry import region_funcs, wrap_func
+from .interpolation import interpolate_func
+from .types import Regions, grid_struct, input_type, state_type
+
+#: Trajectory status codes written by the kernel.
+RAN_HORIZON, REACHED_TARGET, NO_ADMISSIBLE_INPUT, START_INFEASIBLE = 0, 1, 2, 3
+
+
+@functools.cache
+def build_rollout_kernel(n: int, m: int, dynamics, stage):
+    vec = state_type(n)
+    uvec = input_type(m)
+    Grid = grid_struct(n)
+    wrap = wrap_func(n)
+    contains, keep_in_value = region_funcs(n)
+    interpolate = interpolate_func(n)
+    P = wp.array(dtype=wp.float32)
+
+    @wp.kernel(enable_backward=False, module="unique", module_options={"max_unroll": max(2**n, 64)})
+    def gbe_rollout(
+        values: wp.array(dtype=wp.float32),
+        nodes: int,
+        starts: wp.array(dtype=vec),
+        inputs: wp.array(dtype=uvec),
+        horizon: int,
+        stop_at_target: int,
+        grid: Grid,
+        obstacles: Regions,
+        target: Regions,
+        keep_in: Regions,
+        dynamics_params: P,
+        objective_params: P,
+        states_out: wp.array2d(dtype=vec),
+        inputs_out: wp.array2d(dtype=wp.int32),
+        length_out: wp.array(dtype=wp.int32),
+        status_out: wp.array(dtype=wp.int32),
+    ):
+        s = wp.tid()
+        x = wrap(grid, starts[s])
+        states_out[s, 0] = x
+        length_out[s] = 0
+        status_out[s] = RAN_HORIZON
+        if contains(obstacles, x, 0.0) != 0:
+            status_out[s] = START_INFEASIBLE
+            return
+        for t in range(horizon):
+            now = float(t)
+            in_target = contains(target, x, now)
+            if stop_at_target != 0 and in_target != 0:
+                status_out[s] = REACHED_TARGET
+                return
+            g = keep_in_value(keep_in, x, now)
+            best = float(wp.inf)
+            best_input = int(-1)
+            best_state = x
+            for k in range(inputs.shape[0]):
+                u = inputs[k]
+                y = wrap(grid, dynamics(x, u, t, dynamics_params))
+                if contains(obstacles, y, float(t + 1)) != 0:
+                    continue
+                z = interpolate(values, (t + 1) * nodes, grid, y)
+                if wp.isinf(z):
+                    continue
+                c = stage(x, u, t, z, in_target, g, objective_params)
+                if c < best:
+                    best = c
+                    best_input = k
+                    best_state = y
+            if best_input < 0:
+                status_out[s] = NO_ADMISSIBLE_INPUT
+                return
+            x = best_state
+            inputs_out[s, t] = best_input
+            states_out[s, t + 1] = x
+            length_out[s] = t + 1
+        if stop_at_target != 0 and contains(target, x, float(horizon)) != 0:
+            status_out[s] = REACHED_TARGET
+
+    return gbe_rollout
