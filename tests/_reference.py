@@ -1,0 +1,169 @@
+"""An independent float64 NumPy implementation of docs/semantics.md, for checking the kernels."""
+
+from __future__ import annotations
+
+import numpy as np
+
+SNAP = 1.0e-4
+
+
+def interpolate(grid, value: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Multilinear interpolation of grid-shaped `value` at states y (N, n); +inf when outside."""
+    n = grid.ndim
+    N = y.shape[0]
+    low = np.zeros((N, n), dtype=np.int64)
+    high = np.zeros((N, n), dtype=np.int64)
+    frac = np.zeros((N, n))
+    out_of_bounds = np.zeros(N, dtype=bool)
+    for k in range(n):
+        h = grid.spacing[k]
+        s = (y[:, k] - grid.lower[k]) / h
+        last = grid.points[k] - 1
+        if not grid.periodic[k]:
+            out_of_bounds |= (s < -SNAP) | (s > last + SNAP)
+        fl = np.floor(s)
+        f = s - fl
+        j = fl.astype(np.int64)
+        f = np.where(f < SNAP, 0.0, f)
+        up = f > 1.0 - SNAP
+        j = np.where(up, j + 1, j)
+        f = np.where(up, 0.0, f)
+        if grid.periodic[k]:
+            p = grid.points[k]
+            j = np.mod(j, p)
+            low[:, k], high[:, k] = j, np.mod(j + 1, p)
+        else:
+            neg = j < 0
+            j = np.where(neg, 0, j)
+            f = np.where(neg, 0.0, f)
+            top = j >= last
+            f = np.where(top, 1.0, f)
+            j = np.where(top, last - 1, j)
+            low[:, k], high[:, k] = j, j + 1
+        frac[:, k] = f
+    flat = value.reshape(-1)
+    strides = np.asarray(grid.strides)
+    total = np.zeros(N)
+    infinite = np.zeros(N, dtype=bool)
+    for c in range(2**n):
+        w = np.ones(N)
+        idx = np.zeros(N, dtype=np.int64)
+        for k in range(n):
+            if (c >> k) & 1:
+                w *= frac[:, k]
+                idx += np.clip(high[:, k], 0, grid.points[k] - 1) * strides[k]
+            else:
+                w *= 1.0 - frac[:, k]
+                idx += np.clip(low[:, k], 0, grid.points[k] - 1) * strides[k]
+        v = flat[idx]
+        use = w > 0
+        infinite |= use & np.isinf(v)
+        total += np.where(use & ~np.isinf(v), w * np.where(np.isinf(v), 0.0, v), 0.0)
+    total[infinite | out_of_bounds] = np.inf
+    return total
+
+
+def quadratic(o: dict, n: int, m: int):
+    def vec(v, size):
+        a = np.atleast_1d(np.asarray(v, dtype=np.float64))
+        return np.full(size, a[0]) if a.size == 1 else a
+
+    step = float(o.get("step_cost", 1.0))
+    q, rho = vec(o.get("state_weight", 0.0), n), vec(o.get("input_weight", 0.0), m)
+    qf, ref = vec(o.get("terminal_weight", 0.0), n), vec(o.get("reference", 0.0), n)
+    running = lambda x, u: step + ((x - ref) ** 2 * q).sum(-1) + (u**2 * rho).sum(-1)  # noqa: E731
+    terminal = lambda x: ((x - ref) ** 2 * qf).sum(-1)  # noqa: E731
+    return running, terminal
+
+
+def objective_maps(objective, n: int, m: int, horizon: int):
+    """(stage(x,u,t,z,in_target,g), terminal(x,t,in_target,g), empty(x,t,in_target,g)) in float64."""
+    kind, o = objective.kind, objective.options
+    inf = lambda x, t, tgt, g: np.full(x.shape[0], np.inf)  # noqa: E731
+    if kind == "min_time":
+        return (lambda x, u, t, z, tgt, g: np.where(tgt, float(t), z),
+                lambda x, t, tgt, g: np.full(x.shape[0], float(t)),
+                lambda x, t, tgt, g: np.where(tgt, float(t), float(horizon)))
+    if kind == "max":
+        return (lambda x, u, t, z, tgt, g: np.maximum(g, z), lambda x, t, tgt, g: g.copy(), inf)
+    if kind == "sqrt":
+        return (lambda x, u, t, z, tgt, g: np.sqrt(np.maximum(x.sum(-1) + u.sum(-1) + z, 0.0)),
+                lambda x, t, tgt, g: np.sqrt(np.maximum(x.sum(-1), 0.0)), inf)
+    running, terminal = quadratic(o, n, m)
+    if kind == "additive":
+        return (lambda x, u, t, z, tgt, g: running(x, u) + z, lambda x, t, tgt, g: terminal(x), inf)
+    if kind == "stopped_additive":
+        pin, pout, pT = o.get("stop_in_target", 1.0), o.get("stop_elsewhere", 0.0), o.get("terminal_probability", 1.0)
+        return (lambda x, u, t, z, tgt, g: running(x, u) + (1.0 - np.where(tgt, pin, pout)) * z,
+                lambda x, t, tgt, g: terminal(x) * pT, inf)
+    if kind == "expectation":
+        w = np.asarray(o["disturbances"], dtype=np.float64)
+        p = np.asarray(o.get("probabilities", np.full(w.size, 1.0 / w.size)), dtype=np.float64)
+        mix = lambda ell: sum(pk * np.exp(ell * (1.0 + wk)) for wk, pk in zip(w, p))  # noqa: E731
+        return (lambda x, u, t, z, tgt, g: mix(running(x, u)) * z, lambda x, t, tgt, g: mix(terminal(x)), inf)
+    raise KeyError(kind)
+
+
+def solve_reference(problem, dynamics, stage=None, terminal=None, empty=None):
+    """V(·, t) for every t (shape (T+1, *grid.points)) and the policy (T, *points; -1 = none).
+
+    `dynamics(x, u, t) -> y` is the float64 model, vectorised over rows of x and u."""
+    grid, T = problem.grid, problem.horizon
+    n, m = problem.state_dim, problem.input_dim
+    if stage is None:
+        stage, terminal, empty = objective_maps(problem.objective, n, m, T)
+    infeasible = problem.objective.infeasible_value(T)
+    x = grid.nodes()
+    N = x.shape[0]
+    inputs = problem.inputs.astype(np.float32).astype(np.float64)
+    values = np.empty((T + 1, N))
+    policy = np.full((T, N), -1, dtype=np.int64)
+    obst = problem.obstacles.contains(x, T)
+    values[T] = terminal(x, T, problem.target.contains(x, T), problem.keep_in.keep_in_value(x, T))
+    values[T][obst] = infeasible
+    for t in range(T - 1, -1, -1):
+        tgt = problem.target.contains(x, t)
+        g = problem.keep_in.keep_in_value(x, t)
+        best = np.full(N, np.inf)
+        arg = np.full(N, -1)
+        nxt = values[t + 1].reshape(grid.points)
+        for k, u in enumerate(inputs):
+            uu = np.broadcast_to(u, (N, m))
+            y = grid.wrap(dynamics(x, uu, t))
+            z = interpolate(grid, nxt, y)
+            ok = ~problem.obstacles.contains(y, t + 1) & np.isfinite(z)
+            c = stage(x, uu, t, np.where(ok, z, 0.0), tgt, g)
+            better = ok & (c < best)
+            best = np.where(better, c, best)
+            arg = np.where(better, k, arg)
+        none = arg < 0
+        best[none] = empty(x, t, tgt, g)[none]
+        obst = problem.obstacles.contains(x, t)
+        best[obst] = infeasible
+        arg[obst] = -1
+        values[t] = best
+        policy[t] = arg
+    return values.reshape((T + 1, *grid.points)), policy.reshape((T, *grid.points))
+
+
+def linear_model(A, B):
+    A, B = np.asarray(A, dtype=np.float64), np.asarray(B, dtype=np.float64)
+    return lambda x, u, t: x @ A.T + u @ B.T
+
+
+def integrator_model(x, u, t):
+    return x + u
+
+
+def dubins_model(speed, wheelbase):
+    def f(x, u, t):
+        return np.stack([x[:, 0] + speed * np.cos(x[:, 2]), x[:, 1] + speed * np.sin(x[:, 2]),
+                         x[:, 2] + speed / wheelbase * np.tan(u[:, 0])], axis=1)
+    return f
+
+
+def switched_model(x, u, t):
+    first = 1.0 - (x[:, 0] - 1.0) ** 2 - x[:, 1] ** 2 <= 0.0
+    a = np.stack([x[:, 0], (0.5 + u[:, 0]) * x[:, 0] - 0.1 * x[:, 1]], axis=1)
+    b = np.stack([x[:, 1], 0.2 * x[:, 0] - (0.1 + u[:, 0]) * x[:, 1] + x[:, 1] ** 2], axis=1)
+    return np.where(first[:, None], a, b)

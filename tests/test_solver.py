@@ -1,0 +1,369 @@
+"""The sweep kernel against exact references: float64 NumPy, graph search, brute force."""
+
+import itertools
+from collections import deque
+
+import numpy as np
+import pytest
+
+import gbe_warp as gbe
+from gbe_warp import dynamics as dyn
+from gbe_warp import objectives as obj
+
+from _reference import dubins_model, integrator_model, linear_model, solve_reference, switched_model
+
+OBJECTIVES = {
+    "additive": lambda: obj.additive(step_cost=0.3, state_weight=[1.0], input_weight=0.5, terminal_weight=2.0),
+    "max": obj.max_invariant,
+    "min_time": obj.min_time,
+    "stopped_additive": lambda: obj.stopped_additive(stop_in_target=0.7, stop_elsewhere=0.1, terminal_probability=0.9,
+                                                      step_cost=0.2, state_weight=1.0, terminal_weight=1.0),
+    "expectation": lambda: obj.expectation([-0.5, 0.0, 0.5], [0.25, 0.5, 0.25], step_cost=0.05, state_weight=0.2,
+                                           terminal_weight=0.1),
+    "sqrt": obj.sqrt,
+}
+POINTS = {1: [41], 2: [13, 11], 3: [8, 7, 9], 4: [6, 5, 6, 5]}
+
+
+def random_problem(n: int, kind: str, seed: int):
+    """A random linear problem on [-1, 1]^n (shifted to [1, 3]^n for sqrt, whose map is
+    ill-conditioned near a zero argument), with periodic, clamped and plain axes, static and
+    moving spheres and boxes, a target and keep-in spheres."""
+    rng = np.random.default_rng(seed)
+    o = 2.0 if kind == "sqrt" else 0.0
+    m = int(rng.integers(1, min(n, 3) + 1))
+    periodic = [bool(rng.random() < 0.4) for _ in range(n)]
+    clamped = [not p and bool(rng.random() < 0.5) for p in periodic]
+    grid = gbe.Grid(lower=[o - 1.0] * n, upper=[o + 1.0] * n, points=POINTS[n], periodic=periodic, clamped=clamped)
+    A = np.eye(n) + 0.08 * rng.standard_normal((n, n))
+    if o:
+        A = np.eye(n) + np.diag(0.05 * rng.standard_normal(n))
+    B = 0.25 * rng.standard_normal((n, m))
+    inputs = np.round(rng.uniform(-1, 1, size=(int(rng.integers(3, 8)), m)), 3)
+    spheres = []
+    for _ in range(int(rng.integers(1, 4))):
+        k = int(rng.integers(1, n + 1))
+        moving = rng.random() < 0.5
+        spheres.append(gbe.Sphere(center=o + np.round(rng.uniform(-0.9, 0.9, k), 3), radius=float(rng.uniform(0.1, 0.3)),
+                                  velocity=np.round(rng.uniform(-0.1, 0.1, k), 3) if moving else None))
+    k = min(n, 2)
+    boxes = [gbe.Box(lower=[o + 0.537] * k, upper=[o + 0.813] * k, velocity=[-0.043] * k)]
+    target = gbe.Region(boxes=(gbe.Box(lower=[o - 0.513] * n, upper=[o + 0.207] * n),),
+                        spheres=(gbe.Sphere(center=[o + 0.6] * n, radius=0.3137),))
+    keep_in = gbe.Region(spheres=(gbe.Sphere(center=[o + 0.1] * n, radius=1.1, velocity=[0.05] * n),
+                                  gbe.Sphere(center=[o - 0.1] * n, radius=1.3)))
+    objective = OBJECTIVES[kind]()
+    if kind == "additive":
+        objective = obj.additive(step_cost=0.3, state_weight=rng.uniform(0, 1, n).tolist(), input_weight=0.5,
+                                 terminal_weight=2.0, reference=[0.1] * n)
+    problem = gbe.Problem(grid=grid, inputs=inputs, dynamics=dyn.linear(A, B), objective=objective,
+                          horizon=int(rng.integers(3, 6)), obstacles=gbe.Region(spheres=tuple(spheres), boxes=tuple(boxes)),
+                          target=target, keep_in=keep_in)
+    return problem, linear_model(np.float32(A), np.float32(B))
+
+
+def assert_values_close(v, ref, rtol=1e-5):
+    v = np.asarray(v, dtype=np.float64)
+    assert np.array_equal(np.isinf(v), np.isinf(ref)), "infeasible sets differ"
+    assert not np.any(np.isnan(v))
+    fin = np.isfinite(ref)
+    if fin.any():
+        err = np.abs(v[fin] - ref[fin]) / np.maximum(1.0, np.abs(ref[fin]))
+        assert err.max() <= rtol, f"max relative error {err.max():.3g}"
+
+
+@pytest.mark.parametrize("kind", list(OBJECTIVES))
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_matches_float64_reference(n, kind, device):
+    for attempt in range(6):
+        # Some random draws are degenerate (every node infeasible): take the next draw.
+        problem, model = random_problem(n, kind, seed=100 * n + list(OBJECTIVES).index(kind) + 1000 * attempt)
+        ref, _ = solve_reference(problem, model)
+        if np.isfinite(ref[0]).mean() > 0.1:
+            break
+    assert np.isfinite(ref[0]).mean() > 0.1, "test problem should have feasible nodes"
+    solution = gbe.solve(problem, device=device)
+    for t in range(problem.horizon + 1):
+        assert_values_close(solution.value(t), ref[t])
+
+
+def test_dubins_matches_reference(device):
+    grid = gbe.Grid(lower=[-1, -1, 0], upper=[1, 1, 2 * np.pi], points=[9, 8, 10], periodic=[False, False, True])
+    problem = gbe.Problem(grid=grid, inputs=gbe.input_grid([-1], [1], [7]), dynamics=dyn.dubins(0.3, 0.5),
+                          objective=obj.min_time(), horizon=6,
+                          obstacles=gbe.Region(spheres=(gbe.Sphere([0.1, 0.2], 0.3), gbe.Sphere([-0.5, -0.4], 0.25))),
+                          target=gbe.Region(boxes=(gbe.Box([0.5, -1], [1, -0.5]),)))
+    solution = gbe.solve(problem, device=device)
+    ref, _ = solve_reference(problem, dubins_model(np.float32(0.3), np.float32(0.5)))
+    for t in range(problem.horizon + 1):
+        assert_values_close(solution.value(t), ref[t])
+
+
+# --- (b) aligned grids: interpolation is exact, min_time is a graph distance -----------------
+
+def king_moves(n: int) -> np.ndarray:
+    return np.array(list(itertools.product([-1, 0, 1], repeat=n)))
+
+
+def aligned_problem(n, obstacles, horizon=12, points=9):
+    h = 0.25
+    grid = gbe.Grid(lower=[0.0] * n, upper=[h * (points - 1)] * n, points=[points] * n)
+    target = gbe.Region(boxes=(gbe.Box(lower=[1.6] * n, upper=[2.1] * n),))
+    return gbe.Problem(grid=grid, inputs=h * king_moves(n), dynamics=dyn.integrator(n), objective=obj.min_time(),
+                       horizon=horizon, obstacles=obstacles, target=target)
+
+
+def bfs_distances(problem) -> np.ndarray:
+    """Multi-source BFS from the target over king moves between free nodes (static obstacles)."""
+    grid, T = problem.grid, problem.horizon
+    nodes = grid.nodes()
+    shape = grid.points
+    free = ~problem.obstacles.contains(nodes, 0).reshape(shape)
+    target = problem.target.contains(nodes, 0).reshape(shape) & free
+    dist = np.full(shape, -1, dtype=np.int64)
+    queue = deque()
+    for idx in zip(*np.nonzero(target)):
+        dist[idx] = 0
+        queue.append(idx)
+    moves = king_moves(grid.ndim)
+    while queue:
+        idx = queue.popleft()
+        for mv in moves:
+            nb = tuple(np.asarray(idx) + mv)
+            if all(0 <= nb[k] < shape[k] for k in range(grid.ndim)) and free[nb] and dist[nb] < 0:
+                dist[nb] = dist[idx] + 1
+                queue.append(nb)
+    out = np.where(dist < 0, T, np.minimum(dist, T)).astype(np.float64)
+    out[~free] = T
+    return out
+
+
+def time_expanded_distances(problem) -> np.ndarray:
+    """Integer shortest paths in the time-expanded graph (moving obstacles)."""
+    grid, T = problem.grid, problem.horizon
+    nodes = grid.nodes()
+    shape = grid.points
+    n = grid.ndim
+    value = np.full(shape, T, dtype=np.int64)
+    moves = king_moves(n)
+    for t in range(T - 1, -1, -1):
+        free_next = ~problem.obstacles.contains(nodes, t + 1).reshape(shape)
+        best = np.full(shape, T, dtype=np.int64)
+        padded = np.pad(np.where(free_next, value, T), 1, constant_values=T + 1)
+        for mv in moves:
+            sl = tuple(slice(1 + mv[k], 1 + mv[k] + shape[k]) for k in range(n))
+            cand = padded[sl]
+            best = np.where(cand <= T, np.minimum(best, cand), best)
+        tgt = problem.target.contains(nodes, t).reshape(shape)
+        best = np.where(tgt, t, best)
+        best[problem.obstacles.contains(nodes, t).reshape(shape)] = T
+        value = best
+    return value.astype(np.float64)
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_min_time_equals_bfs_static(n, device):
+    obstacles = gbe.Region(spheres=(gbe.Sphere([0.9] * n, 0.41), gbe.Sphere([1.3, 0.3], 0.33)),
+                           boxes=(gbe.Box([0.3, 1.1], [1.05, 1.45]),))
+    problem = aligned_problem(n, obstacles)
+    v = gbe.solve(problem, device=device).value(0)
+    expected = bfs_distances(problem)
+    assert np.array_equal(v, expected)
+    assert 0 < expected.max() < problem.horizon or (expected == problem.horizon).any()
+    assert len(np.unique(expected)) > 4
+
+
+def test_min_time_equals_graph_search_moving(device):
+    obstacles = gbe.Region(spheres=(gbe.Sphere([0.4, 1.8], 0.37, velocity=[0.13, -0.11]),
+                                    gbe.Sphere([1.9, 0.2], 0.45, velocity=[-0.07, 0.17])),
+                           boxes=(gbe.Box([0.9, 0.0], [1.2, 0.65], velocity=[0.0, 0.09]),))
+    problem = aligned_problem(2, obstacles, horizon=14)
+    solution = gbe.solve(problem, device=device)
+    expected = time_expanded_distances(problem)
+    assert np.array_equal(solution.value(0), expected)
+    assert not np.array_equal(expected, bfs_distances(problem)), "obstacle motion should matter"
+
+
+# --- (c) the paper's switched system: invariant set against brute force --------------------
+
+def switched_problem(points, inputs=5, horizon=4):
+    grid = gbe.Grid(lower=[-1, -1], upper=[1, 1], points=[points, points])
+    keep_in = gbe.Region(spheres=(gbe.Sphere([-0.25, 0.25], np.sqrt(1.5), velocity=[0.25, 0.25]),))
+    return gbe.Problem(grid=grid, inputs=gbe.input_grid([-0.1], [0.1], [inputs]), dynamics=dyn.switched(),
+                       objective=obj.max_invariant(), horizon=horizon, keep_in=keep_in)
+
+
+def brute_force_max(problem, starts):
+    """min over all input sequences of max_t g_t(x(t)), with x(t) kept in the box; exact dynamics."""
+    U = problem.inputs
+    T = problem.horizon
+    best = np.full(len(starts), np.inf)
+    box_lo, box_hi = np.array(problem.grid.lower), np.array(problem.grid.upper)
+    for seq in itertools.product(range(len(U)), repeat=T):
+        x = np.array(starts, dtype=np.float64)
+        J = problem.keep_in.keep_in_value(x, 0)
+        ok = np.ones(len(starts), dtype=bool)
+        for t, k in enumerate(seq):
+            x = switched_model(x, np.broadcast_to(U[k], (len(x), 1)), t)
+            ok &= np.all((x >= box_lo) & (x <= box_hi), axis=1)
+            J = np.maximum(J, problem.keep_in.keep_in_value(x, t + 1))
+        best = np.minimum(best, np.where(ok, J, np.inf))
+    return best
+
+
+def test_switched_invariant_set_against_brute_force(device):
+    problem = switched_problem(points=161)
+    solution = gbe.solve(problem, device=device)
+    v = solution.value(0).astype(np.float64)
+    ref, _ = solve_reference(problem, switched_model)
+    assert_values_close(v, ref[0])
+    rng = np.random.default_rng(7)
+    nodes = problem.grid.nodes()
+    sample = rng.choice(len(nodes), size=300, replace=False)
+    exact = brute_force_max(problem, nodes[sample])
+    approx = v.reshape(-1)[sample]
+    both = np.isfinite(exact) & np.isfinite(approx)
+    assert both.mean() > 0.8
+    assert np.max(np.abs(approx[both] - exact[both])) < 0.05
+    # The invariant-set membership agrees wherever the exact value is not within the error of 0.
+    clear = np.isfinite(exact) & (np.abs(exact) > 0.05)
+    assert np.array_equal(approx[clear] < 0, exact[clear] < 0)
+    assert (exact < 0).any() and (exact > 0).any()
+    # Theorem 1 in practice: rolled-out sequences really stay in A_t (their exact cost is < 0).
+    inside = nodes[sample][clear & (exact < -0.1)][:20]
+    for traj in solution.rollout(inside):
+        assert traj.steps == problem.horizon
+        g = [problem.keep_in.keep_in_value(traj.states[t][None], t)[0] for t in range(problem.horizon + 1)]
+        assert max(g) < 0
+
+
+def test_switched_paper_grid(device):
+    problem = switched_problem(points=5, inputs=21)
+    v = gbe.solve(problem, device=device).value(0)
+    ref, _ = solve_reference(problem, switched_model)
+    assert_values_close(v, ref[0])
+
+
+# --- (d) the sqrt problem of §5 against brute force -------------------------------------------
+
+def sqrt_problem(horizon):
+    from _funcs import sqrt_example_dynamics
+
+    return gbe.Problem(grid=gbe.Grid(lower=[1.0], upper=[2.0], points=[2]), inputs=[[0.5], [1.0]],
+                       dynamics=dyn.custom(sqrt_example_dynamics, 1, 1, name="sqrt_example"),
+                       objective=obj.sqrt(), horizon=horizon)
+
+
+def sqrt_cost(x0, us):
+    xs = [x0]
+    for u in us:
+        xs.append(2.0 if u == 0.5 else 1.0)
+    z = np.sqrt(xs[-1])
+    for t in range(len(us) - 1, -1, -1):
+        z = np.sqrt(xs[t] + us[t] + z)
+    return z
+
+
+@pytest.mark.parametrize("T", [1, 2, 5, 8, 10])
+def test_sqrt_problem_against_brute_force(T, device):
+    solution = gbe.solve(sqrt_problem(T), device=device)
+    v = solution.value(0)
+    for i, x0 in enumerate([1.0, 2.0]):
+        best = min(sqrt_cost(x0, us) for us in itertools.product([0.5, 1.0], repeat=T))
+        assert abs(v[i] - best) <= 1e-6 * best
+    traj = solution.rollout([[2.0]])[0]
+    assert traj.steps == T
+    assert abs(sqrt_cost(2.0, traj.inputs[:, 0].tolist()) - v[1]) <= 1e-6 * v[1]
+
+
+# --- (e) Theorem 1: the rolled-out sequence attains V(x0, 0) ----------------------------------
+
+def test_rollout_attains_value_additive(device):
+    h = 0.25
+    n = 2
+    grid = gbe.Grid(lower=[0.0] * n, upper=[2.0] * n, points=[9] * n)
+    ref_state = [1.5, 0.25]
+    problem = gbe.Problem(grid=grid, inputs=h * king_moves(n), dynamics=dyn.integrator(n),
+                          objective=obj.additive(step_cost=0.1, state_weight=[1.0, 0.5], input_weight=2.0,
+                                                 terminal_weight=3.0, reference=ref_state),
+                          horizon=7, obstacles=gbe.Region(spheres=(gbe.Sphere([1.0, 1.0], 0.4),)))
+    solution = gbe.solve(problem, device=device)
+    v = solution.value(0)
+    nodes = grid.nodes()
+    starts = nodes[[0, 8, 22, 72, 80]]
+    for start, traj in zip(starts, solution.rollout(starts)):
+        assert traj.steps == problem.horizon
+        x, u = traj.states, traj.inputs
+        r = np.asarray(ref_state)
+        J = sum(0.1 + ((x[t] - r) ** 2 * [1.0, 0.5]).sum() + 2.0 * (u[t] ** 2).sum() for t in range(7))
+        J += 3.0 * ((x[-1] - r) ** 2).sum()
+        idx = tuple(np.round((start - grid.lower) / h).astype(int))
+        assert J == pytest.approx(float(v[idx]), rel=1e-5)
+        assert not problem.obstacles.contains(x, 0).any()
+
+
+def test_rollout_min_time_steps_equal_value(device):
+    obstacles = gbe.Region(spheres=(gbe.Sphere([0.9, 0.9], 0.41),))
+    problem = aligned_problem(2, obstacles)
+    solution = gbe.solve(problem, device=device)
+    v = solution.value(0)
+    starts = [[0.0, 0.0], [0.0, 2.0], [2.0, 0.0], [0.5, 0.25]]
+    for start, traj in zip(starts, solution.rollout(starts)):
+        idx = tuple(int(round(s / 0.25)) for s in start)
+        assert traj.reached_target
+        assert traj.steps == v[idx]
+        assert problem.target.contains(traj.states[-1][None], traj.steps)[0]
+        for t, state in enumerate(traj.states):
+            assert not problem.obstacles.contains(state[None], t)[0]
+
+
+def test_rollout_from_off_grid_starts_reaches_target(device):
+    grid = gbe.Grid(lower=[-1, -1, 0], upper=[1, 1, 2 * np.pi], points=[21, 21, 24], periodic=[False, False, True])
+    problem = gbe.Problem(grid=grid, inputs=gbe.input_grid([-1], [1], [11]), dynamics=dyn.dubins(0.1, 1 / 6),
+                          objective=obj.min_time(), horizon=40,
+                          obstacles=gbe.Region(spheres=(gbe.Sphere([0.0, 0.0], 0.25),)),
+                          target=gbe.Region(boxes=(gbe.Box([0.5, -1], [1, -0.5]),)))
+    solution = gbe.solve(problem, device=device)
+    trajs = solution.rollout([[-0.7, 0.6, 0.1], [0.3, 0.5, 4.0]])
+    for traj in trajs:
+        assert traj.reached_target, traj.status_text
+        assert traj.states.shape == (traj.steps + 1, 3) and traj.inputs.shape == (traj.steps, 1)
+        d = np.linalg.norm(traj.states[:, :2], axis=1)
+        assert (d >= 0.25).all()
+
+
+# --- user-supplied wp.funcs through the Python API ----------------------------------------------
+
+def test_user_dynamics_and_objective(device):
+    from _funcs import abs_cost_stage, abs_cost_terminal, damped_pendulum
+
+    grid = gbe.Grid(lower=[-np.pi, -2], upper=[np.pi, 2], points=[16, 11], periodic=[True, False])
+    problem = gbe.Problem(grid=grid, inputs=gbe.input_grid([-1], [1], [5]),
+                          dynamics=dyn.custom(damped_pendulum, 2, 1, params=[0.2]),
+                          objective=obj.custom(abs_cost_stage, abs_cost_terminal, params=[0.3]), horizon=5)
+    solution = gbe.solve(problem, device=device)
+
+    def model(x, u, t):
+        return np.stack([x[:, 0] + np.float32(0.2) * x[:, 1],
+                         x[:, 1] + np.float32(0.2) * (-np.sin(x[:, 0]) - 0.1 * x[:, 1] + u[:, 0])], axis=1)
+
+    stage = lambda x, u, t, z, tgt, g: np.abs(x[:, 0]) + 0.3 * np.abs(u[:, 0]) + z  # noqa: E731
+    terminal = lambda x, t, tgt, g: np.abs(x[:, 0]) + np.abs(x[:, 1])  # noqa: E731
+    empty = lambda x, t, tgt, g: np.full(len(x), np.inf)  # noqa: E731
+    ref, _ = solve_reference(problem, model, stage, terminal, empty)
+    for t in range(problem.horizon + 1):
+        assert_values_close(solution.value(t), ref[t])
+
+
+def test_policy_history_and_ties(device):
+    problem = aligned_problem(2, gbe.Region(), horizon=6)
+    solution = gbe.solve(problem, device=device, keep="policy")
+    assert solution.keeps_policy and not solution.keeps_values
+    ref_v, ref_p = solve_reference(problem, integrator_model)
+    for t in range(problem.horizon):
+        p = solution.policy(t).astype(np.int64)
+        p[p == 255] = -1
+        assert np.array_equal(p, ref_p[t]), f"policy differs at t={t}"
+    assert np.array_equal(solution.value(0), ref_v[0])
+    with pytest.raises(gbe.ProblemError):
+        solution.value(3)
