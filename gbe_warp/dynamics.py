@@ -25,9 +25,15 @@ class Dynamics:
     input_dim: int
     func: Any
     params: tuple[float, ...] = ()
+    #: Axes of f(x, u, t) that do not depend on u: the kernel computes them once per node.
+    input_free_axes: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "params", tuple(float(p) for p in self.params))
+        axes = tuple(sorted({int(a) for a in self.input_free_axes}))
+        if any(not 0 <= a < self.state_dim for a in axes):
+            raise ProblemError("dynamics", f"input_free_axes {axes} must be axes 0..{self.state_dim - 1}")
+        object.__setattr__(self, "input_free_axes", axes)
         if not 1 <= self.state_dim <= 6:
             raise ProblemError("dynamics", f"state dimension must be 1 to 6, got {self.state_dim}")
         if not 1 <= self.input_dim <= 3:
@@ -51,14 +57,14 @@ def dubins(speed: float = 0.1, wheelbase: float = 1.0 / 6.0) -> Dynamics:
         raise ProblemError("dynamics.speed", "must be a finite number")
     if not (np.isfinite(wheelbase) and wheelbase > 0):
         raise ProblemError("dynamics.wheelbase", f"must be a positive number, got {wheelbase}")
-    return Dynamics("dubins", 3, 1, func, (speed, wheelbase))
+    return Dynamics("dubins", 3, 1, func, (speed, wheelbase), input_free_axes=(0, 1))
 
 
 def switched() -> Dynamics:
     """The paper's switched 2-D system of §7.1 (no parameters)."""
     from .kernels.dynamics import switched as func
 
-    return Dynamics("switched", 2, 1, func)
+    return Dynamics("switched", 2, 1, func, input_free_axes=(0,))
 
 
 def linear(A: Sequence[Sequence[float]], B: Sequence[Sequence[float]]) -> Dynamics:
@@ -78,9 +84,18 @@ def linear(A: Sequence[Sequence[float]], B: Sequence[Sequence[float]]) -> Dynami
     n, m = B.shape
     if not 1 <= m <= 3:
         raise ProblemError("dynamics.B", f"input dimension must be 1 to 3, got {m}")
-    return Dynamics("linear", n, m, linear_func(n, m), tuple(A.ravel()) + tuple(B.ravel()))
+    free = tuple(i for i in range(n) if not np.any(B[i]))
+    return Dynamics("linear", n, m, linear_func(n, m), tuple(A.ravel()) + tuple(B.ravel()), input_free_axes=free)
 
 
-def custom(func: Any, state_dim: int, input_dim: int, params: Sequence[float] = (), name: str = "custom") -> Dynamics:
-    """Wrap a user `@wp.func` f(x, u, t, params) -> x'."""
-    return Dynamics(name, int(state_dim), int(input_dim), func, tuple(params))
+def custom(
+    func: Any,
+    state_dim: int,
+    input_dim: int,
+    params: Sequence[float] = (),
+    name: str = "custom",
+    input_free_axes: Sequence[int] = (),
+) -> Dynamics:
+    """Wrap a user `@wp.func` f(x, u, t, params) -> x'. Declare `input_free_axes` (axes of the
+    next state that do not depend on u) to let the kernel hoist work out of the input loop."""
+    return Dynamics(name, int(state_dim), int(input_dim), func, tuple(params), tuple(input_free_axes))

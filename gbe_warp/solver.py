@@ -64,7 +64,7 @@ def solve(
     stage, terminal, empty = problem.objective.funcs(n, m)
 
     started = time.perf_counter()
-    step_kernel = build_step_kernel(n, m, problem.dynamics.func, stage, empty, policy_dtype)
+    step_kernel = build_step_kernel(n, m, problem.dynamics.func, stage, empty, policy_dtype, **kernel_flags(problem))
     terminal_kernel = build_terminal_kernel(n, terminal)
     wp.load_module(step_kernel.module, device=device)
     wp.load_module(terminal_kernel.module, device=device)
@@ -137,6 +137,19 @@ def solve(
         "step_s": (finished - prepared) / max(T, 1),
     }
     return Solution(problem, device, plan, values, policy, args, timings)
+
+
+def kernel_flags(problem: Problem) -> dict:
+    """Structural flags of the step kernel: which work can leave the input loop (kernels/sweep.py)."""
+    free = set(problem.dynamics.input_free_axes)
+    shapes = (*problem.obstacles.spheres, *problem.obstacles.boxes)
+    tested = {k for shape in shapes for k in range(shape.ndim)}
+    hoist = tested <= free
+    return {
+        "free_axes": sum(1 << k for k in free),
+        "hoist_obstacles": hoist,
+        "cull_obstacles": bool(shapes) and not hoist,
+    }
 
 
 def _chunks(items: list, size: int) -> list[list]:

@@ -101,3 +101,32 @@ def region_funcs(n: int):
         return g
 
     return contains, keep_in_value
+
+
+@functools.cache
+def region_meets_box_func(n: int):
+    """Conservative cull: 1 if a shape of the region may hold a point of the box [lo, hi] at t."""
+    vec = state_type(n)
+
+    @wp.func
+    def region_meets_box(region: Regions, lo: vec, hi: vec, t: float) -> int:
+        for s in range(region.spheres.shape[0]):
+            d2 = float(0.0)
+            for k in range(n):
+                c = region.spheres[s, k] + t * region.spheres[s, n + k]
+                d = wp.max(wp.max(lo[k] - c, c - hi[k]), 0.0)
+                d2 += region.spheres[s, 2 * n + k] * d * d
+            r = region.spheres[s, 3 * n]
+            if d2 < r * r * 1.0001 + 1.0e-12:
+                return 1
+        for b in range(region.boxes.shape[0]):
+            meets = int(1)
+            for k in range(n):
+                shift = t * region.boxes[b, 2 * n + k]
+                if hi[k] < region.boxes[b, k] + shift or lo[k] > region.boxes[b, n + k] + shift:
+                    meets = 0
+            if meets != 0:
+                return 1
+        return 0
+
+    return region_meets_box

@@ -2,8 +2,10 @@
 
 The value is read from the 2^n surrounding nodes; periodic axes wrap; y outside a
 non-periodic axis is infeasible (returns +inf). A corner with zero weight is skipped and an
-infinite corner with nonzero weight makes the result +inf, so no NaN can appear."""
+infinite corner with nonzero weight makes the result +inf, so no NaN can appear.
 
+`locate` (one axis) and `blend` (the corners) are separate so the sweep kernel can locate
+input-independent axes once per node instead of once per input."""
 
 import functools
 
@@ -13,46 +15,53 @@ from .types import SNAP, grid_struct, index_type, state_type
 
 
 @functools.cache
-def interpolate_func(n: int):
+def locate_func(n: int):
+    """(in_bounds, low, high, frac) of coordinate yk on axis k, as a vec4 (indices exact below 2^24)."""
+    Grid = grid_struct(n)
+
+    @wp.func
+    def locate(grid: Grid, k: int, yk: float) -> wp.vec4:
+        s = (yk - grid.lower[k]) * grid.inv_spacing[k]
+        last = grid.points[k] - 1
+        if grid.periodic[k] == 0:
+            if s < -SNAP or s > float(last) + SNAP:
+                return wp.vec4(0.0, 0.0, 0.0, 0.0)
+        fl = wp.floor(s)
+        f = s - fl
+        j = int(fl)
+        if f < SNAP:
+            f = 0.0
+        elif f > 1.0 - SNAP:
+            f = 0.0
+            j = j + 1
+        hi = int(0)
+        if grid.periodic[k] == 0:
+            if j < 0:
+                j = 0
+                f = 0.0
+            if j >= last:
+                j = last - 1
+                f = 1.0
+            hi = j + 1
+        else:
+            p = grid.points[k]
+            j = ((j % p) + p) % p
+            hi = (j + 1) % p
+        return wp.vec4(1.0, float(j), float(hi), f)
+
+    return locate
+
+
+@functools.cache
+def blend_func(n: int):
+    """Σ over the 2^n corners of weight · value, skipping zero weights, +inf if a weighted corner is."""
     vec = state_type(n)
     ivec = index_type(n)
     Grid = grid_struct(n)
     corners = 2**n
 
     @wp.func
-    def interpolate(value: wp.array(dtype=wp.float32), base: int, grid: Grid, y: vec) -> float:
-        low = ivec()
-        high = ivec()
-        frac = vec()
-        for k in range(n):
-            s = (y[k] - grid.lower[k]) * grid.inv_spacing[k]
-            last = grid.points[k] - 1
-            if grid.periodic[k] == 0:
-                if s < -SNAP or s > float(last) + SNAP:
-                    return wp.inf
-            fl = wp.floor(s)
-            f = s - fl
-            j = int(fl)
-            if f < SNAP:
-                f = 0.0
-            elif f > 1.0 - SNAP:
-                f = 0.0
-                j = j + 1
-            if grid.periodic[k] == 0:
-                if j < 0:
-                    j = 0
-                    f = 0.0
-                if j >= last:
-                    j = last - 1
-                    f = 1.0
-                low[k] = j
-                high[k] = j + 1
-            else:
-                p = grid.points[k]
-                j = ((j % p) + p) % p
-                low[k] = j
-                high[k] = (j + 1) % p
-            frac[k] = f
+    def blend(value: wp.array(dtype=wp.float32), base: int, grid: Grid, low: ivec, high: ivec, frac: vec) -> float:
         total = float(0.0)
         for c in range(corners):
             w = float(1.0)
@@ -70,5 +79,31 @@ def interpolate_func(n: int):
                     return wp.inf
                 total = total + w * v
         return total
+
+    return blend
+
+
+@functools.cache
+def interpolate_func(n: int):
+    """V at y from a flat value array starting at `base` (+inf outside the bounds)."""
+    vec = state_type(n)
+    ivec = index_type(n)
+    Grid = grid_struct(n)
+    locate = locate_func(n)
+    blend = blend_func(n)
+
+    @wp.func
+    def interpolate(value: wp.array(dtype=wp.float32), base: int, grid: Grid, y: vec) -> float:
+        low = ivec()
+        high = ivec()
+        frac = vec()
+        for k in range(n):
+            cell = locate(grid, k, y[k])
+            if cell[0] == 0.0:
+                return wp.inf
+            low[k] = int(cell[1])
+            high[k] = int(cell[2])
+            frac[k] = cell[3]
+        return blend(value, base, grid, low, high, frac)
 
     return interpolate

@@ -4,16 +4,23 @@
 
 one thread per grid node, all inputs in a loop; Γ is tested at the exact next state
 y = f(x, u, t): inside the non-periodic bounds, outside every obstacle at t + 1, and with a
-finite interpolated value. Ties go to the lowest input index."""
+finite interpolated value. Ties go to the lowest input index.
 
+Work that does not depend on the input is done once per node, not once per input:
+- axes of y that the dynamics declare input-free (`free_axes`, a bitmask; Dubins: x1, x2) are
+  located on the grid once;
+- if every obstacle tests only input-free axes (`hoist_obstacles`), the obstacle test is done
+  once (Dubins: the circles);
+- otherwise (`cull_obstacles`) a first pass bounds all next states by a box, and the exact
+  obstacle test is skipped for nodes whose box meets no obstacle (most nodes)."""
 
 import functools
 
 import warp as wp
 
-from .geometry import node_state_func, region_funcs, wrap_func
-from .interpolation import interpolate_func
-from .types import Regions, grid_struct, input_type
+from .geometry import node_state_func, region_funcs, region_meets_box_func, wrap_func
+from .interpolation import blend_func, locate_func
+from .types import Regions, grid_struct, index_type, input_type, state_type
 
 _OPTIONS = {"enable_backward": False, "module": "unique"}
 
@@ -23,15 +30,33 @@ def _module_options(n: int) -> dict:
 
 
 @functools.cache
-def build_step_kernel(n: int, m: int, dynamics, stage, empty, policy_dtype=wp.int32):
-    """Kernel `gbe_step` for state dimension n, input dimension m and the given `wp.func`s."""
+def build_step_kernel(
+    n: int,
+    m: int,
+    dynamics,
+    stage,
+    empty,
+    policy_dtype=wp.int32,
+    free_axes: int = 0,
+    hoist_obstacles: bool = False,
+    cull_obstacles: bool = False,
+):
+    """Kernel `gbe_step` for state dimension n, input dimension m, the given `wp.func`s and flags."""
+    vec = state_type(n)
+    ivec = index_type(n)
     uvec = input_type(m)
     Grid = grid_struct(n)
     node_state = node_state_func(n)
     wrap = wrap_func(n)
     contains, keep_in_value = region_funcs(n)
-    interpolate = interpolate_func(n)
+    meets_box = region_meets_box_func(n)
+    locate = locate_func(n)
+    blend = blend_func(n)
     P = wp.array(dtype=wp.float32)
+    FREE = int(free_axes)
+    HOIST = bool(hoist_obstacles)
+    CULL = bool(cull_obstacles) and not HOIST
+    PREPASS = FREE != 0 or HOIST
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
     def gbe_step(
@@ -59,20 +84,64 @@ def build_step_kernel(n: int, m: int, dynamics, stage, empty, policy_dtype=wp.in
         in_target = contains(target, x, now)
         g = keep_in_value(keep_in, x, now)
         later = float(t + 1)
+        low = ivec()
+        high = ivec()
+        frac = vec()
+        admissible = int(1)
+        if wp.static(PREPASS):
+            y0 = wrap(grid, dynamics(x, inputs[0], t, dynamics_params))
+            for a in range(n):
+                if (FREE >> a) & 1 != 0:
+                    cell = locate(grid, a, y0[a])
+                    if cell[0] == 0.0:
+                        admissible = 0
+                    low[a] = int(cell[1])
+                    high[a] = int(cell[2])
+                    frac[a] = cell[3]
+            if wp.static(HOIST):
+                if contains(obstacles, y0, later) != 0:
+                    admissible = 0
+        near = int(1)
+        if wp.static(CULL):
+            lo = vec()
+            hi = vec()
+            for a in range(n):
+                lo[a] = wp.inf
+                hi[a] = -wp.inf
+            for k in range(inputs.shape[0]):
+                y = wrap(grid, dynamics(x, inputs[k], t, dynamics_params))
+                for a in range(n):
+                    lo[a] = wp.min(lo[a], y[a])
+                    hi[a] = wp.max(hi[a], y[a])
+            near = meets_box(obstacles, lo, hi, later)
         best = float(wp.inf)
         best_input = int(-1)
-        for k in range(inputs.shape[0]):
-            u = inputs[k]
-            y = wrap(grid, dynamics(x, u, t, dynamics_params))
-            if contains(obstacles, y, later) != 0:
-                continue
-            z = interpolate(value_next, 0, grid, y)
-            if wp.isinf(z):
-                continue
-            c = stage(x, u, t, z, in_target, g, objective_params)
-            if c < best:
-                best = c
-                best_input = k
+        if admissible != 0:
+            for k in range(inputs.shape[0]):
+                u = inputs[k]
+                y = wrap(grid, dynamics(x, u, t, dynamics_params))
+                if wp.static(not HOIST):
+                    if near != 0:
+                        if contains(obstacles, y, later) != 0:
+                            continue
+                inside = int(1)
+                for a in range(n):
+                    if (FREE >> a) & 1 == 0:
+                        cell = locate(grid, a, y[a])
+                        if cell[0] == 0.0:
+                            inside = 0
+                        low[a] = int(cell[1])
+                        high[a] = int(cell[2])
+                        frac[a] = cell[3]
+                if inside == 0:
+                    continue
+                z = blend(value_next, 0, grid, low, high, frac)
+                if wp.isinf(z):
+                    continue
+                c = stage(x, u, t, z, in_target, g, objective_params)
+                if c < best:
+                    best = c
+                    best_input = k
         if best_input < 0:
             value_out[i] = empty(x, t, in_target, g, objective_params)
             policy_out[i] = policy_dtype(no_input)

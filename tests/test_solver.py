@@ -39,6 +39,8 @@ def random_problem(n: int, kind: str, seed: int):
     if o:
         A = np.eye(n) + np.diag(0.05 * rng.standard_normal(n))
     B = 0.25 * rng.standard_normal((n, m))
+    if n >= 2 and rng.random() < 0.5:
+        B[0] = 0.0  # an input-free axis: exercises the kernel's hoisted locate
     inputs = np.round(rng.uniform(-1, 1, size=(int(rng.integers(3, 8)), m)), 3)
     spheres = []
     for _ in range(int(rng.integers(1, 4))):
@@ -85,6 +87,18 @@ def test_matches_float64_reference(n, kind, device):
     solution = gbe.solve(problem, device=device)
     for t in range(problem.horizon + 1):
         assert_values_close(solution.value(t), ref[t])
+
+
+def test_kernel_paths_are_exercised():
+    from gbe_warp.solver import kernel_flags
+
+    flags = [kernel_flags(random_problem(n, k, 100 * n + i)[0]) for n in (1, 2, 3, 4) for i, k in enumerate(OBJECTIVES)]
+    assert any(f["free_axes"] for f in flags)
+    assert any(f["cull_obstacles"] for f in flags)
+    dubins = gbe.Problem(grid=gbe.Grid([-1, -1, 0], [1, 1, 6], [4, 4, 4]), inputs=[[0.0]], dynamics=dyn.dubins(),
+                         objective=obj.min_time(), horizon=2, obstacles=gbe.Region(spheres=(gbe.Sphere([0, 0], 0.2),)),
+                         target=gbe.Region(boxes=(gbe.Box([0.5, -1], [1, -0.5]),)))
+    assert kernel_flags(dubins) == {"free_axes": 3, "hoist_obstacles": True, "cull_obstacles": False}
 
 
 def test_dubins_matches_reference(device):
