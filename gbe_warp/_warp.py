@@ -12,10 +12,33 @@ from .grid import Grid
 from .regions import Region
 
 
+_NO_DRIVER = "Could not find or load the NVIDIA CUDA driver"
+
+
 @functools.cache
 def init() -> None:
+    """Initialise Warp quietly. On machines without a GPU, Warp's native code prints a CUDA-driver
+    warning on stderr; we drop that one line (a CPU run is expected) and pass on anything else."""
+    import os
+    import sys
+    import tempfile
+
     wp.config.quiet = True
-    wp.init()
+    wp.config.log_level = wp.LOG_WARNING
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as captured:
+        os.dup2(captured.fileno(), 2)
+        try:
+            wp.init()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        captured.seek(0)
+        text = captured.read().decode(errors="replace")
+    rest = "".join(line for line in text.splitlines(keepends=True) if _NO_DRIVER not in line)
+    if rest:
+        sys.stderr.write(rest)
 
 
 def resolve_device(device: str) -> str:
