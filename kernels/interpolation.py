@@ -44,9 +44,15 @@ def locate_func(n: int):
                 f = 1.0
             hi = j + 1
         else:
+            # y is wrapped into [lower, upper) first, so j is in [-1, p]: no integer modulo needed.
             p = grid.points[k]
-            j = ((j % p) + p) % p
-            hi = (j + 1) % p
+            if j >= p:
+                j = j - p
+            if j < 0:
+                j = j + p
+            hi = j + 1
+            if hi >= p:
+                hi = 0
         return wp.vec4(1.0, float(j), float(hi), f)
 
     return locate

@@ -68,6 +68,7 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--skip-cpu", action="store_true")
     ap.add_argument("--only", default="")
+    ap.add_argument("--ablation", action="store_true", help="also time the kernel without hoisting/culling")
     args = ap.parse_args(argv)
     cases = {
         "dubins": (dubins, True), "point_mass": (point_mass, True),
@@ -84,6 +85,16 @@ def main(argv=None):
         row = {"workload": name, "nodes": problem.grid.size, "inputs": problem.input_count, "T": problem.horizon,
                "gpu_sweep_s": gpu_s, "gpu_step_ms": 1e3 * gpu_s / problem.horizon, "gpu_pairs_per_s": pairs / gpu_s,
                "gpu_device_bytes": gpu.plan.device_bytes, "wall_s": time.perf_counter() - wall}
+        if args.ablation and compare:
+            import gbe_warp.solver as solver
+
+            original = solver.kernel_flags
+            solver.kernel_flags = lambda p: {"free_axes": 0, "hoist_obstacles": False, "cull_obstacles": False}
+            try:
+                plain_s, _ = time_sweeps(problem, args.device, args.repeats)
+            finally:
+                solver.kernel_flags = original
+            row.update(plain_sweep_s=plain_s, plain_pairs_per_s=pairs / plain_s)
         if compare and not args.skip_cpu:
             cpu = gbe.solve(problem, device="cpu", keep="final")
             a, b = gpu.value(0).astype(np.float64), cpu.value(0).astype(np.float64)
