@@ -1,0 +1,410 @@
+"""The `gbe-warp` command line (also `python -m gbe_warp`).
+
+Exit codes: 0 success; 2 bad input (one line on stderr, no traceback, no result file);
+1 internal error (a traceback to report) or a missing optional component; 130 interrupted."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+import importlib.util
+import os
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+
+from ._version import __version__
+from .errors import GbeError, ProblemError
+
+PROG = "gbe-warp"
+REPO_ROOT = Path(__file__).resolve().parent.parent
+PLUGINS = {
+    "view": ("gbe_warp.viewer", "open a result in the meshcat viewer, or export it as HTML"),
+    "bench": ("gbe_warp.bench", "run the benchmarks"),
+}
+
+EPILOG = """\
+examples:
+  gbe-warp scenes                         list the bundled scenes
+  gbe-warp solve dubins                   solve a bundled scene; writes dubins.npz here
+  gbe-warp solve dubins --horizon 10      a quick look: only 10 time steps
+  gbe-warp solve my_scene.toml -o out.npz --device cuda
+  gbe-warp solve dubins --view            solve, then open the result in the viewer
+  gbe-warp view dubins.npz --html dubins.html
+
+Scene files are TOML; docs/scenes.md lists every key, and `gbe-warp scenes` shows ready ones
+to copy. Results are .npz files readable with numpy.load alone.
+exit codes: 0 ok, 2 bad input (one line on stderr), 1 internal error."""
+
+SOLVE_EPILOG = """\
+examples:
+  gbe-warp solve dubins                          bundled scene by name
+  gbe-warp solve scenes/point_mass.toml -o pm.npz
+  gbe-warp solve dubins --device cuda:0 --horizon 20 --quiet
+
+Prints a progress bar over the time steps (on a terminal) and a summary: the grid, the inputs,
+the device, timings, the range of V(., 0) and each rollout's steps. The result is written
+atomically: an interrupted or failed run leaves no partial file."""
+
+
+class UsageError(GbeError):
+    """A command-line mistake (reported in one line, exit code 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage mistake is one line on stderr (not usage + error)."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        raise UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of steps, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The full parser. Optional subcommands (view, bench) import their module only when
+    `command` names them, so `gbe-warp solve` never pays for the viewer's imports."""
+    parser = _Parser(
+        prog=PROG,
+        description="GPU dynamic programming for the Generalized Bellman Equation (Jones & Peet): "
+                    "solve a scene file, roll out its start states, save the value function.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    solve = sub.add_parser(
+        "solve", help="solve a scene file and write the result (.npz)",
+        description="Solve the GBE for a scene, roll out its start states and write a result file.",
+        epilog=SOLVE_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    solve.add_argument("scene", metavar="SCENE", help="a scene file (.toml) or the name of a bundled scene "
+                                                      "(see `gbe-warp scenes`)")
+    solve.add_argument("-o", "--output", metavar="OUT.npz",
+                       help="where to write the result (default: <scene name>.npz in the current folder)")
+    solve.add_argument("--device", default="cpu", metavar="DEVICE",
+                       help="cpu (default), cuda or cuda:N")
+    solve.add_argument("--horizon", type=_positive_int, metavar="T",
+                       help="number of time steps, overriding the scene's horizon")
+    solve.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
+    solve.add_argument("--view", action="store_true", help="open the result in the viewer afterwards")
+    solve.set_defaults(func=_cmd_solve)
+
+    scenes = sub.add_parser("scenes", help="list the bundled scenes",
+                            description="List the bundled scenes with one-line descriptions.")
+    scenes.add_argument("--paths", action="store_true", help="also print each scene's file path")
+    scenes.set_defaults(func=_cmd_scenes)
+
+    parser.unavailable = {}
+    for name, (module_name, help_text) in PLUGINS.items():
+        if command == name:
+            reason = _add_plugin(sub, name, module_name, help_text)
+            if reason:
+                parser.unavailable[name] = reason
+        else:
+            sub.add_parser(name, help=help_text, add_help=False)
+
+    sub.add_parser("reproduce", help="reproduce the paper's figures (source checkout: tools/reproduce_paper.py)",
+                   add_help=False)
+    return parser
+
+
+def _add_plugin(sub, name: str, module_name: str, help_text: str) -> str | None:
+    """Register `name` from its module; returns why it is unavailable, or None."""
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        missing = exc.name or str(exc)
+        reason = ("is not part of this install" if missing == module_name
+                  else f"needs the package {missing.split('.')[0]!r}, which is not installed")
+        sub.add_parser(name, help=help_text, add_help=False)
+        return f"{module_name} {reason}"
+    if not (callable(getattr(module, "add_arguments", None)) and callable(getattr(module, "run", None))):
+        sub.add_parser(name, help=help_text, add_help=False)
+        return f"{module_name} has no add_arguments(parser) and run(args)"
+    p = sub.add_parser(name, help=help_text, description=(module.__doc__ or help_text).strip().splitlines()[0])
+    module.add_arguments(p)
+    p.set_defaults(func=module.run)
+    return None
+
+
+def _unavailable(name: str, reason: str) -> int:
+    _error(f"`{PROG} {name}` is not available: {reason}")
+    return 1
+
+
+def _error(message: str) -> None:
+    line = " ".join(str(message).split())
+    print(f"{PROG}: error: {line}", file=sys.stderr, flush=True)
+
+
+def _command_of(argv: list[str]) -> str | None:
+    for arg in argv:
+        if not arg.startswith("-"):
+            return arg
+        if arg in ("-h", "--help", "--version"):
+            return None
+    return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit code (the console script exits with it)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        command = _command_of(argv)
+        if command == "reproduce":
+            return _cmd_reproduce(argv[argv.index("reproduce") + 1:])
+        parser = build_parser(command)
+        if command in parser.unavailable:
+            return _unavailable(command, parser.unavailable[command])
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # --help, --version
+            return int(exc.code or 0) if not isinstance(exc.code, str) else 2
+        if args.command is None:
+            parser.print_help()
+            return 2
+        return int(args.func(args) or 0)
+    except GbeError as exc:
+        _error(exc)
+        return 2
+    except KeyboardInterrupt:
+        _error("interrupted; no result written")
+        return 130
+    except BrokenPipeError:
+        return 0
+    except Exception as exc:  # noqa: BLE001 - the one place that turns bugs into exit code 1
+        traceback.print_exc()
+        _error(f"internal error ({type(exc).__name__}: {exc}); please report it with the traceback above")
+        return 1
+
+
+# ---- solve ------------------------------------------------------------------------------------
+
+
+def _cmd_solve(args) -> int:
+    from ._scene_catalog import resolve_scene
+    from .scene import load_scene
+
+    scene_path = resolve_scene(args.scene)
+    problem = load_scene(scene_path, horizon=args.horizon)
+    out = _output_path(args.output, scene_path)
+    _init_warp()
+    from .solver import solve
+
+    show = not args.quiet
+    bar = _progress_bar(problem.horizon, problem.name or scene_path.stem) if show else None
+    started = time.perf_counter()
+    try:
+        solution = solve(problem, device=args.device, progress=bar.update if bar is not None else None)
+    except ProblemError as exc:
+        raise _located(exc, scene_path) from None
+    finally:
+        if bar is not None:
+            bar.close()
+    solved = time.perf_counter()
+
+    trajectories = []
+    if problem.starts:
+        try:
+            trajectories = solution.rollout(problem.starts)
+        except ProblemError as exc:
+            print(f"{PROG}: warning: rollouts skipped: {exc.reason}", file=sys.stderr)
+    rolled = time.perf_counter()
+    timings = {"solve_s": solved - started, "rollout_s": rolled - solved}
+    solution.save(out, trajectories, meta={"scene": str(scene_path), "wall": timings})
+    if show:
+        print(summary(problem, solution, trajectories, scene_path, out, timings))
+    if args.view:
+        return _view(out)
+    return 0
+
+
+def _located(exc: ProblemError, scene_path: Path) -> GbeError:
+    if exc.key == "device":
+        return UsageError(f"--device: {exc.reason}")
+    return UsageError(f"{scene_path}: {exc.key}: {exc.reason}")
+
+
+def _output_path(option: str | None, scene_path: Path) -> Path:
+    out = Path(option) if option else Path.cwd() / f"{scene_path.stem}.npz"
+    if out.is_dir():
+        raise UsageError(f"-o {option}: is a folder; expected a file name such as result.npz")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"-o {out}: the folder {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise UsageError(f"-o {out}: the folder {parent} is not writable")
+    return out
+
+
+def _progress_bar(total: int, name: str):
+    if not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="step", desc=f"solving {name}", file=sys.stderr, leave=False,
+                dynamic_ncols=True)
+
+
+def _view(out: Path) -> int:
+    try:
+        from . import viewer
+    except ImportError as exc:
+        return _unavailable("solve --view", f"the viewer cannot be imported ({exc}); the result is in {out}")
+    result = viewer.view(str(out))
+    return result if isinstance(result, int) else 0
+
+
+def _init_warp() -> None:
+    """Initialise Warp without its banner, and without the native 'no CUDA driver' warning on
+    CPU-only machines (asking for --device cuda there still gives our own clear error)."""
+    import warp as wp
+
+    if hasattr(wp, "LOG_WARNING"):
+        wp.config.log_level = wp.LOG_WARNING
+    wp.config.quiet = True
+    with _native_stderr_filtered("Could not find or load the NVIDIA CUDA driver"):
+        wp.init()
+
+
+@contextlib.contextmanager
+def _native_stderr_filtered(drop: str):
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):
+        fd = 2
+    try:
+        sys.stderr.flush()
+        saved = os.dup(fd)
+    except OSError:
+        yield
+        return
+    with tempfile.TemporaryFile(mode="w+b") as capture:
+        os.dup2(capture.fileno(), fd)
+        try:
+            yield
+        finally:
+            os.dup2(saved, fd)
+            os.close(saved)
+            capture.seek(0)
+            text = capture.read().decode("utf-8", "replace")
+            kept = [line for line in text.splitlines() if drop not in line]
+            if kept:
+                print("\n".join(kept), file=sys.stderr)
+
+
+def summary(problem, solution, trajectories, scene_path: Path, out: Path, timings: dict) -> str:
+    """The few lines `gbe-warp solve` prints at the end."""
+    import numpy as np
+
+    g = problem.grid
+    axes = []
+    for k in range(g.ndim):
+        close = ")" if g.periodic[k] else "]"
+        tag = " periodic" if g.periodic[k] else (" clamped" if g.clamped[k] else "")
+        axes.append(f"[{_num(g.lower[k])}, {_num(g.upper[k])}{close}{tag}")
+    shape = "x".join(str(p) for p in g.points)
+    lines = [f"{problem.name or scene_path.stem}: {problem.objective.kind}, model {problem.dynamics.name}, "
+             f"horizon {problem.horizon}  ({scene_path})"]
+    lines.append(f"  grid     {shape} = {g.size:,} nodes on " + " x ".join(axes))
+    lines.append(f"  inputs   {problem.input_count:,} ({problem.input_dim}-D)")
+    lines.append(f"  device   {solution.device}")
+    t = solution.timings
+    lines.append(f"  time     {timings['solve_s']:.2f} s (compile {t.get('compile_s', 0):.2f} s, sweep "
+                 f"{t.get('sweep_s', 0):.2f} s = {1000 * t.get('step_s', 0):.1f} ms/step), rollouts "
+                 f"{timings['rollout_s']:.2f} s")
+    v = np.asarray(solution.value(0), dtype=np.float64)
+    if problem.objective.kind == "min_time":
+        T = problem.horizon
+        reach = v < T
+        capped = int(v.size - np.count_nonzero(reach))
+        if reach.any():
+            lines.append(f"  V(.,0)   {_num(v[reach].min())} .. {_num_down(v[reach].max())} steps to the target "
+                         f"on {int(reach.sum()):,} nodes; {capped:,} at the cap {T} "
+                         "(not reached in time, or infeasible)")
+        else:
+            lines.append(f"  V(.,0)   the target is reached from no node within {T} steps")
+    else:
+        finite = np.isfinite(v)
+        bad = int(v.size - np.count_nonzero(finite))
+        if finite.any():
+            lines.append(f"  V(.,0)   {_num(v[finite].min())} .. {_num(v[finite].max())} on {int(finite.sum()):,} "
+                         f"nodes; {bad:,} infeasible (+inf)")
+        else:
+            lines.append("  V(.,0)   +inf everywhere: no node has an admissible input sequence")
+        if problem.objective.kind == "max":
+            lines.append(f"           {int(np.count_nonzero(v < 0)):,} nodes with V < 0 (in the invariant set)")
+    for i, (start, tr) in enumerate(zip(problem.starts, trajectories)):
+        where = "(" + ", ".join(_num(x) for x in start) + ")"
+        if tr.reached_target:
+            what = f"reached the target in {tr.steps} steps"
+        elif tr.status == 0 and problem.objective.kind == "min_time":
+            what = f"ran the horizon ({tr.steps} steps) without reaching the target"
+        elif tr.status == 0:
+            end = "(" + ", ".join(_num(x) for x in tr.states[-1]) + ")"
+            what = f"ran the horizon ({tr.steps} steps), ends at {end}"
+            if problem.objective.kind == "max" and problem.keep_in:
+                g = max(float(problem.keep_in.keep_in_value(tr.states[k], k)) for k in range(len(tr.states)))
+                what += f"; max_t g_t = {_num(g)} ({'inside' if g < 0 else 'leaves'} the keep-in sets)"
+        else:
+            what = f"{tr.status_text} after {tr.steps} steps"
+        lines.append(f"  rollout {i}  from {where}: {what}")
+    lines.append(f"  wrote    {out}")
+    return "\n".join(lines)
+
+
+def _num(x: float) -> str:
+    return f"{float(x):.4g}"
+
+
+def _num_down(x: float) -> str:
+    """Rounded down to 2 decimals, so 59.996 steps (interpolated) is not shown as the cap 60."""
+    import math
+
+    return _num(math.floor(float(x) * 100.0) / 100.0)
+
+
+# ---- scenes, reproduce --------------------------------------------------------------------------
+
+
+def _cmd_scenes(args) -> int:
+    from ._scene_catalog import bundled_scene_dirs, describe_bundled
+
+    entries = describe_bundled()
+    if not entries:
+        _error("no bundled scenes found (looked for gbe_warp/scenes and <checkout>/scenes)")
+        return 1
+    width = max(len(e.name) for e in entries)
+    for e in entries:
+        print(f"  {e.name:<{width}}  {e.description}")
+        if args.paths:
+            print(f"  {'':<{width}}  {e.path}")
+    folder = bundled_scene_dirs()[0]
+    example = "dubins" if any(e.name == "dubins" for e in entries) else entries[0].name
+    print(f"\n{len(entries)} scenes in {folder}\nsolve one with: {PROG} solve {example}   "
+          f"(copy a file to start your own; keys in docs/scenes.md)")
+    return 0
+
+
+def _cmd_reproduce(argv: list[str]) -> int:
+    script = REPO_ROOT / "tools" / "reproduce_paper.py"
+    if not script.is_file():
+        return _unavailable("reproduce", f"it needs a source checkout of gbe-warp ({script} not found)")
+    spec = importlib.util.spec_from_file_location("_gbe_reproduce_paper", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    if not hasattr(module, "main"):
+        return _unavailable("reproduce", f"{script} has no main(argv)")
+    return int(module.main(argv) or 0)
