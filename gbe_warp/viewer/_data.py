@@ -1,0 +1,153 @@
+"""A result file read back as what the viewer draws: grid, V(·,0), shapes, rollouts, and how
+state axes map onto the three axes of the view.
+
+Reads the `.npz` with NumPy only (via `gbe_warp.results`); never touches the solver or kernels."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ResultError
+from ..results import read_result
+
+
+@dataclass(frozen=True)
+class Shape:
+    """A sphere or box of the scene in state coordinates. `axes` are the state axes it tests
+    (the leading ones); untested axes are unbounded. Moving shapes go at `velocity` per step."""
+
+    kind: str  # "sphere" | "box"
+    center: np.ndarray | None = None
+    radius: float = 0.0
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    axes: int = 0
+
+    @property
+    def moving(self) -> bool:
+        return bool(np.any(self.velocity != 0))
+
+
+@dataclass(frozen=True)
+class Rollout:
+    states: np.ndarray  # (L+1, n)
+    inputs: np.ndarray  # (L, m)
+    status: int
+
+
+@dataclass(frozen=True)
+class ViewData:
+    """Everything drawn, in state coordinates. `mode` is "plane" (2-D view in the (x1, x2)
+    plane: 1-D and 2-D grids, and Dubins, whose third axis is the heading) or "space" (3-D
+    view of the first three axes). `display_axes` are the state axes shown; `slice_axes` are
+    the axes that level sets are cut through (the Dubins heading, or axes 4..n)."""
+
+    path: str
+    value: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    points: np.ndarray
+    periodic: np.ndarray
+    horizon: int
+    objective: str
+    model: str
+    name: str
+    obstacles: tuple[Shape, ...]
+    target: tuple[Shape, ...]
+    keep_in: tuple[Shape, ...]
+    rollouts: tuple[Rollout, ...]
+    mode: str
+    display_axes: tuple[int, ...]
+    slice_axes: tuple[int, ...]
+    heading_axis: int | None
+
+    @property
+    def ndim(self) -> int:
+        return int(self.points.size)
+
+    def axis_nodes(self, k: int) -> np.ndarray:
+        """Coordinates of the grid nodes along state axis k (periodic: upper excluded)."""
+        n = int(self.points[k])
+        if self.periodic[k]:
+            return self.lower[k] + (self.upper[k] - self.lower[k]) * np.arange(n) / n
+        return np.linspace(self.lower[k], self.upper[k], n)
+
+
+def _sphere_rows(table: np.ndarray, n: int, key: str, path: str) -> tuple[Shape, ...]:
+    table = np.asarray(table, dtype=np.float64).reshape(-1, 3 * n + 1) if np.size(table) else np.zeros((0, 3 * n + 1))
+    if table.shape[1] != 3 * n + 1:
+        raise ResultError(f"{path}: {key} has {table.shape[1]} columns, expected {3 * n + 1}")
+    shapes = []
+    for row in table:
+        axes = int(round(row[2 * n : 3 * n].sum()))
+        shapes.append(Shape("sphere", center=row[:n].copy(), velocity=row[n : 2 * n].copy(), radius=float(row[3 * n]),
+                            axes=max(1, axes)))
+    return tuple(shapes)
+
+
+def _box_rows(table: np.ndarray, n: int, key: str, path: str) -> tuple[Shape, ...]:
+    table = np.asarray(table, dtype=np.float64).reshape(-1, 3 * n) if np.size(table) else np.zeros((0, 3 * n))
+    if table.shape[1] != 3 * n:
+        raise ResultError(f"{path}: {key} has {table.shape[1]} columns, expected {3 * n}")
+    shapes = []
+    for row in table:
+        lower, upper = row[:n].copy(), row[n : 2 * n].copy()
+        axes = int(np.sum(np.isfinite(lower) | np.isfinite(upper)))
+        shapes.append(Shape("box", lower=lower, upper=upper, velocity=row[2 * n :].copy(), axes=axes))
+    return tuple(shapes)
+
+
+def load(path) -> ViewData:
+    """Read and check a result file; one clear `ResultError` line for anything wrong with it."""
+    path = str(path)
+    if not Path(path).is_file():
+        raise ResultError(f"{path}: no such result file")
+    try:
+        arrays = read_result(path)
+    except ResultError:
+        raise
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ResultError(f"{path}: not a readable result file ({exc})") from None
+    points = np.asarray(arrays["points"], dtype=np.int64).reshape(-1)
+    n = int(points.size)
+    lower = np.asarray(arrays["lower"], dtype=np.float64).reshape(-1)
+    upper = np.asarray(arrays["upper"], dtype=np.float64).reshape(-1)
+    periodic = np.asarray(arrays["periodic"], dtype=bool).reshape(-1)
+    if not 1 <= n <= 6 or lower.size != n or upper.size != n or periodic.size != n:
+        raise ResultError(f"{path}: lower, upper, points and periodic must have one entry per state axis (1 to 6)")
+    if np.any(points < 2) or not np.all(lower < upper):
+        raise ResultError(f"{path}: the grid needs lower < upper and at least 2 points per axis")
+    value = np.asarray(arrays["value"], dtype=np.float64)
+    if value.shape != tuple(points):
+        raise ResultError(f"{path}: value has shape {value.shape} but the grid has points {tuple(points)}")
+    meta = arrays["meta"] if isinstance(arrays["meta"], dict) else {}
+    horizon = int(arrays["horizon"]) if "horizon" in arrays else int(meta.get("horizon", 0) or 0)
+    objective = str(meta.get("objective", ""))
+    model = str(meta.get("model", ""))
+    rollouts = []
+    for i, r in enumerate(arrays["rollouts"]):
+        states = np.asarray(r["states"], dtype=np.float64)
+        if states.ndim != 2 or states.shape[1] != n or states.shape[0] < 1:
+            raise ResultError(f"{path}: rollout_{i}_states has shape {states.shape}, expected (L+1, {n})")
+        rollouts.append(Rollout(states, np.asarray(r["inputs"], dtype=np.float64), int(r["status"])))
+
+    def table(key, reader):
+        return reader(arrays[key], n, key, path) if key in arrays else ()
+
+    heading_axis = 2 if (model == "dubins" and n == 3) else None
+    if n <= 2 or heading_axis is not None:
+        mode, display, slices = "plane", tuple(range(min(n, 2))), tuple(range(2, n))
+    else:
+        mode, display, slices = "space", (0, 1, 2), tuple(range(3, n))
+    return ViewData(
+        path=path, value=value, lower=lower, upper=upper, points=points, periodic=periodic, horizon=horizon,
+        objective=objective, model=model, name=str(meta.get("name", "") or Path(path).stem),
+        obstacles=table("obstacle_spheres", _sphere_rows) + table("obstacle_boxes", _box_rows),
+        target=table("target_spheres", _sphere_rows) + table("target_boxes", _box_rows),
+        keep_in=table("keep_in_spheres", _sphere_rows),
+        rollouts=tuple(rollouts), mode=mode, display_axes=display, slice_axes=slices, heading_axis=heading_axis,
+    )

@@ -1,0 +1,84 @@
+"""Draw a whole result into a meshcat `Visualizer` (live or recording): camera and background,
+scene, level sets, rollouts, and one animation for everything that moves."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import level_sets, scene_objects, trajectories
+from ._data import ViewData
+
+FPS = 30
+
+
+def import_meshcat():
+    """meshcat, imported quietly (its server module imports a pyzmq name deprecated since 17)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat
+        import meshcat.servers.zmqserver  # noqa: F401
+        import meshcat.visualizer  # noqa: F401
+    return meshcat
+
+
+@dataclass(frozen=True)
+class ViewOptions:
+    """`slices`: coordinates of the slice axes to cut level sets at (one tuple each; None: the
+    defaults of `level_sets.slices`); `levels`: the level numbers (None: by objective);
+    `values`: draw level sets at all; `step_seconds`: animation time of one time step."""
+
+    slices: tuple[tuple[float, ...], ...] | None = None
+    levels: tuple[float, ...] | None = None
+    values: bool = True
+    step_seconds: float = 0.2
+
+
+@dataclass(frozen=True)
+class DrawSummary:
+    counts: dict
+    slice_labels: tuple[str, ...]
+    animated: bool
+
+
+def _camera(vis, data: ViewData) -> None:
+    if data.mode == "plane":
+        eye = np.array([0.0, -1.05, 1.45])
+    else:
+        eye = np.array([1.75, -1.95, 1.3])
+    # The camera sits in meshcat's y-up "rotated" frame: world (x, y, z) is (x, z, -y) there.
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [eye[0], eye[2], -eye[1]])
+    vis["/Axes"].set_property("visible", False)
+    vis["/Background"].set_property("top_color", [0.98, 0.98, 0.99])  # RGB in 0..1
+    vis["/Background"].set_property("bottom_color", [0.77, 0.80, 0.85])
+    vis["/Grid"].set_property("visible", False)
+
+
+def draw(vis, data: ViewData, options: ViewOptions = ViewOptions(), animate: bool = True,
+         after_each=None) -> DrawSummary:
+    """Everything, in the order a live viewer should show it: scene, value sets, then the rollouts
+    one by one (`after_each(i)` after each), then the animation."""
+    import meshcat.animation
+
+    vis.set_transform(scene_objects.root_transform(data))
+    _camera(vis, data)
+    frames_per_step = FPS * float(options.step_seconds)
+    animation = meshcat.animation.Animation(default_framerate=FPS)
+    steps = trajectories.clip_steps(data)
+    scene_objects.draw_bounds(vis, data)
+    counts = scene_objects.draw_shapes(vis, data, animation, frames_per_step, steps)
+    labels = level_sets.draw_level_sets(vis, data, options.slices, options.levels) if options.values else []
+    end = trajectories.clip_steps(data)
+    for i, rollout in enumerate(data.rollouts):
+        trajectories.draw_rollout(vis, data, i, rollout, animation, frames_per_step, end)
+        if after_each is not None:
+            after_each(i)
+    counts["rollouts"] = len(data.rollouts)
+    animated = bool(animation.clips) and animate
+    if animated:
+        # Every clip lasts `steps` steps, so looping keeps agents and obstacles in step.
+        vis.set_animation(animation, play=True, repetitions=10000)
+    return DrawSummary(counts, tuple(labels), animated)
