@@ -14,7 +14,7 @@ if TYPE_CHECKING:
 
 
 def rollout(solution: "Solution", starts: Sequence[Sequence[float]]) -> list["Trajectory"]:
-    from .kernels import build_rollout_kernel
+    from .kernels import build_policy_rollout_kernel, build_rollout_kernel
     from .kernels.types import state_type
     from .solution import Trajectory
 
@@ -27,31 +27,35 @@ def rollout(solution: "Solution", starts: Sequence[Sequence[float]]) -> list["Tr
         starts = starts[None, :]
     if starts.ndim != 2 or starts.shape[1] != n:
         raise ProblemError("rollouts.start", f"each start needs {n} coordinates, got shape {starts.shape}")
-    if not solution.keeps_values:
+    if not (solution.keeps_values or solution.keeps_policy):
         raise ProblemError(
-            "rollouts", "rollouts re-optimise with V(·, t) for every t, which did not fit the memory budget"
+            "rollouts", "rollouts need V(·, t) or the policy for every t; neither fitted the memory budget"
         )
-    if (T + 1) * problem.grid.size > 2**31 - 1:
-        raise ProblemError("rollouts", "the value history is too large to index for rollouts")
     device = solution.device
-    stage, _, _ = problem.objective.funcs(n, m)
-    kernel = build_rollout_kernel(n, m, problem.dynamics.func, stage)
     args = solution._args
     count = starts.shape[0]
     vec = state_type(n)
+    starts_arg = wp.array(starts.astype(np.float32), dtype=vec, device=device)
     states_out = wp.zeros((count, T + 1), dtype=vec, device=device)
     inputs_out = wp.full((count, max(T, 1)), -1, dtype=wp.int32, device=device)
     length_out = wp.zeros(count, dtype=wp.int32, device=device)
     status_out = wp.zeros(count, dtype=wp.int32, device=device)
-    wp.launch(
-        kernel,
-        dim=count,
-        inputs=[solution._values, problem.grid.size, wp.array(starts.astype(np.float32), dtype=vec, device=device),
-                args.inputs, T, 1 if problem.objective.stops_at_target else 0, args.grid, args.obstacles,
-                args.target, args.keep_in, args.dynamics_params, args.objective_params,
-                states_out, inputs_out, length_out, status_out],
-        device=device,
-    )
+    stop = 1 if problem.objective.stops_at_target else 0
+    outputs = [states_out, inputs_out, length_out, status_out]
+    if solution.keeps_values and (T + 1) * problem.grid.size <= 2**31 - 1:
+        stage, _, _ = problem.objective.funcs(n, m)
+        kernel = build_rollout_kernel(n, m, problem.dynamics.func, stage)
+        inputs = [solution._values, problem.grid.size, starts_arg, args.inputs, T, stop, args.grid, args.obstacles,
+                  args.target, args.keep_in, args.dynamics_params, args.objective_params, *outputs]
+    elif solution.keeps_policy and T * problem.grid.size <= 2**31 - 1:
+        policy = solution._policy
+        kernel = build_policy_rollout_kernel(n, m, problem.dynamics.func, policy.dtype)
+        no_input = 255 if policy.dtype == wp.uint8 else 65535
+        inputs = [policy, problem.grid.size, no_input, starts_arg, args.inputs, T, stop, args.grid, args.obstacles,
+                  args.target, args.dynamics_params, *outputs]
+    else:
+        raise ProblemError("rollouts", "the kept history is too large to index for rollouts")
+    wp.launch(kernel, dim=count, inputs=inputs, device=device)
     states = states_out.numpy().reshape(count, T + 1, n).astype(np.float64)
     indices = inputs_out.numpy()
     lengths = length_out.numpy()

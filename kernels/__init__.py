@@ -6,7 +6,7 @@ This package never imports the CLI, scene or viewer layers."""
 
 from .types import Regions, grid_struct, index_type, input_type, state_type
 from .sweep import build_step_kernel, build_terminal_kernel, build_node_mask_kernel
-from .rollout import build_rollout_kernel
+from .rollout import build_policy_rollout_kernel, build_rollout_kernel
 
 __all__ = [
     "Regions",
@@ -18,4 +18,5 @@ __all__ = [
     "build_terminal_kernel",
     "build_node_mask_kernel",
     "build_rollout_kernel",
+    "build_policy_rollout_kernel",
 ]

@@ -85,3 +85,69 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage):
             status_out[s] = REACHED_TARGET
 
     return gbe_rollout
+
+
+@functools.cache
+def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype):
+    """Rollout from a stored policy (when V for every t did not fit): the input of the nearest
+    grid node at each step. An approximation of the re-optimising rollout, for huge grids."""
+    vec = state_type(n)
+    uvec = input_type(m)
+    Grid = grid_struct(n)
+    wrap = wrap_func(n)
+    contains, _ = region_funcs(n)
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def gbe_policy_rollout(
+        policy: wp.array(dtype=policy_dtype),
+        nodes: int,
+        no_input: int,
+        starts: wp.array(dtype=vec),
+        inputs: wp.array(dtype=uvec),
+        horizon: int,
+        stop_at_target: int,
+        grid: Grid,
+        obstacles: Regions,
+        target: Regions,
+        dynamics_params: wp.array(dtype=wp.float32),
+        states_out: wp.array2d(dtype=vec),
+        inputs_out: wp.array2d(dtype=wp.int32),
+        length_out: wp.array(dtype=wp.int32),
+        status_out: wp.array(dtype=wp.int32),
+    ):
+        s = wp.tid()
+        x = wrap(grid, starts[s])
+        states_out[s, 0] = x
+        length_out[s] = 0
+        status_out[s] = RAN_HORIZON
+        if contains(obstacles, x, 0.0) != 0:
+            status_out[s] = START_INFEASIBLE
+            return
+        for t in range(horizon):
+            if stop_at_target != 0 and contains(target, x, float(t)) != 0:
+                status_out[s] = REACHED_TARGET
+                return
+            idx = int(0)
+            for k in range(n):
+                j = int(wp.round((x[k] - grid.lower[k]) * grid.inv_spacing[k]))
+                if grid.periodic[k] != 0:
+                    j = ((j % grid.points[k]) + grid.points[k]) % grid.points[k]
+                else:
+                    j = wp.clamp(j, 0, grid.points[k] - 1)
+                idx += j * grid.strides[k]
+            k_best = int(policy[t * nodes + idx])
+            if k_best == no_input:
+                status_out[s] = NO_ADMISSIBLE_INPUT
+                return
+            y = wrap(grid, dynamics(x, inputs[k_best], t, dynamics_params))
+            if contains(obstacles, y, float(t + 1)) != 0:
+                status_out[s] = NO_ADMISSIBLE_INPUT
+                return
+            x = y
+            inputs_out[s, t] = k_best
+            states_out[s, t + 1] = x
+            length_out[s] = t + 1
+        if stop_at_target != 0 and contains(target, x, float(horizon)) != 0:
+            status_out[s] = REACHED_TARGET
+
+    return gbe_policy_rollout

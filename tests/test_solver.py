@@ -381,3 +381,15 @@ def test_policy_history_and_ties(device):
     assert np.array_equal(solution.value(0), ref_v[0])
     with pytest.raises(gbe.ProblemError):
         solution.value(3)
+
+
+def test_policy_rollout_on_aligned_grid(device):
+    obstacles = gbe.Region(spheres=(gbe.Sphere([0.9, 0.9], 0.41),))
+    problem = aligned_problem(2, obstacles)
+    by_values = gbe.solve(problem, device=device).rollout([[0.0, 0.0], [0.0, 2.0]])
+    by_policy = gbe.solve(problem, device=device, keep="policy").rollout([[0.0, 0.0], [0.0, 2.0]])
+    for a, b in zip(by_values, by_policy):
+        assert b.reached_target and a.steps == b.steps
+        assert np.allclose(a.states, b.states)
+    with pytest.raises(gbe.ProblemError):
+        gbe.solve(problem, device=device, keep="final").rollout([[0.0, 0.0]])
