@@ -263,8 +263,11 @@ def _view(out: Path) -> int:
         from . import viewer
     except ImportError as exc:
         return _unavailable("solve --view", f"the viewer cannot be imported ({exc}); the result is in {out}")
-    result = viewer.view(str(out))
-    return result if isinstance(result, int) else 0
+    try:
+        viewer.view(str(out))
+    except KeyboardInterrupt:  # Ctrl-C ends the live viewer; the result is already written
+        pass
+    return 0
 
 
 def _init_warp() -> None:
