@@ -123,7 +123,7 @@ def sqrt_section(r: dict, figures: dict) -> list[str]:
           "toy problem for the same reason; gbe-warp is built for grids of 10⁵–10⁸ nodes.",
           f"* *Augmentation is O(2^T)*: {_verdict(1.6 < a['base'] < 2.6)} — time grows by ×{a['base']:.2f} per "
           f"unit of T (the augmented state space has 2^T terminal states, and evaluating ψ_T costs O(T) "
-          f"each, so O(T·2^T)). It stopped at T = {series['augmentation']['T'][-1]} "
+          f"each, so O(T·2^T): ×2(T+1)/T per step; the rest of the excess over 2 is memory traffic once the 2^T arrays outgrow the caches). It stopped at T = {series['augmentation']['T'][-1]} "
           + ("because one run took longer than the time limit." if series["augmentation"]["stopped"] == "time limit"
              else "by our cap (memory for 2^T values), not by time: vectorised NumPy is fast per state, but "
                   "T = 40 would need 2^40 values (8 TB) and, at this rate, "
@@ -171,8 +171,9 @@ def dubins_section(r: dict, figures: dict) -> list[str]:
           f"{', '.join(str(t['steps']) for t in r['trajectories'])} vs the paper's 25, 18, 10: they "
           "**differ, as expected** — the paper's 15 obstacles are random and not published; ours come from "
           "the scene's seeded `random_spheres`, so the paths go around different circles. What carries over "
-          "is the qualitative behaviour: every start reaches the square without entering an obstacle at any "
-          "step.",
+          "is the qualitative behaviour: " + ("every start reaches the square without entering an obstacle at "
+          "any step." if reached and all(t["clearance_at_steps"] >= 0 for t in r["trajectories"]) else
+          "**not every start reaches the square outside the obstacles** (see the table)."),
           "* Clearance is distance to the nearest circle minus its radius (negative = inside). The engine "
           "checks feasibility at the step states only (GUIDE §1); the second column also samples the "
           "straight segments between steps — a negative value there means a segment clips a circle between "
@@ -249,12 +250,13 @@ def invariant_section(r: dict, figures: dict) -> list[str]:
              "interpolated from the nodes around y, while the brute force follows the exact trajectory; near "
              "the set's boundary, and where the switching circle 1 − (x1 − 1)² − x2² = 0 passes between nodes, "
              "interpolation can move V across 0."),
-          "* The values themselves are not equal (last column): interpolating the convex-ish V(·, t+1) "
-          "linearly between nodes over-estimates it, and the error shrinks with the grid spacing; only the "
-          "sign matters for membership.",
+          "* The values themselves are not equal (last column, in both directions): the engine reads "
+          "V(y, t+1) at off-grid y by interpolation between nodes and minimises over inputs with those "
+          "interpolated values, while the brute force evaluates g_t along exact trajectories. The gap shrinks "
+          "as the grid is refined; only the sign matters for membership.",
           f"* **The paper's 5×5 grid**: {g5['inside_nodes']} of 25 nodes are inside (brute force: "
           f"{g5['brute_inside_nodes']}). The set is a thin region of area ≈ {r['reference_area']:.3f} (the brute force "
-          f"on {n}×{n} starts), narrower than the 0.5 node spacing, so a 5×5 grid cannot resolve it. The paper "
+          f"on {n}×{n} starts), smaller than one 5×5 cell (0.25) and containing none of its nodes, so a 5×5 grid cannot resolve it. The paper "
           "fits a polynomial to V at the 25 nodes and shades its zero sublevel set; we cannot compare with that "
           "region because the figure is not in the source and the polynomial is not given. On fine grids the "
           "engine's area converges to the brute-force area (figure, right).",
@@ -287,7 +289,7 @@ def lemma_section(r: dict, figures: dict) -> list[str]:
           f"* Principle of optimality at t = {tail['t']}, x = {tail['x']:g}: the optimum's tail u(2) = h costs "
           f"{tail['optimum_tail_cost']:g}h from there, but "
           + ", ".join(f"u(2) = {c['inputs'][0]:g}h costs {c['cost']:g}h" for c in tail["candidates"])
-          + f" — the best tail is {tail['best']:g}h (the paper: 0 vs h/2 — **agrees**). Violated: "
+          + f" — the best tail from there is {tail['best']:g}h (the paper: 0 vs h/2 — **agrees**). Violated: "
           f"**{'yes' if tail['violated'] else 'NO'}**; so J is not monotonically backward separable "
           "(Prop. 4.1) and no choice of φ_t makes the GBE solve it.",
           f"* Forcing a backward decomposition anyway, φ_t(x, u, z) = c_t(u) + max(d(x), z), φ_T = d(x) "
@@ -296,8 +298,10 @@ def lemma_section(r: dict, figures: dict) -> list[str]:
           f"{r['forced_numpy']['value']:g}h, {_seq(r['forced_numpy']['inputs'])}; the minimum of the "
           f"composition over the 8 sequences: {r['forced_enumerated_min']:g}h). Those inputs' true cost is "
           f"{r['forced_true_cost']:g}h, worse than the optimum {o['cost']:g}h. The composition is not J: the max "
-          "is nested inside the later costs, c_t(u) + max(x_t, …), so a cost paid after the running maximum is "
-          "reached is compared against the maximum instead of being added to it (for the optimum, −1 vs −1.5).",
+          "is nested inside the later costs, c_t(u) + max(d(x_t), …), so a cost paid after the running maximum "
+          "is reached is swallowed by the max instead of being added: for the optimum (h, −h, h), c2 = −h/2 "
+          "vanishes in max(d(x1), c2 + max(d(x2), d(x3))) = max(h, h/2) = h, so the composition gives −h "
+          "instead of −1.5h and the GBE prefers u(2) = 0, which is what the principle of optimality predicts.",
           f"* Solved correctly by **state augmentation**: with m = max_s x_s as a second state, (x, m) → "
           f"(x + u, max(m, x + u)), J is additive (Σ c_t(u) + m(T)); gbe-warp on a 2×2 grid returns "
           f"{r['augmented_warp']['value']:g}h with inputs {_seq(r['augmented_warp']['inputs'])} — the optimum.\n"]
