@@ -1,0 +1,240 @@
+"""The benchmark harness (gbe_warp/bench.py) and its peers (tools/peers), CPU smoke sizes only.
+
+Every peer must reproduce the engine's V(·, 0) to float32 rounding (docs/semantics.md): max |ΔV|
+≤ 1e-4 and the same nodes at the infeasible value. Benchmarks are never timed here."""
+
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gbe_warp import bench
+
+ROOT = Path(__file__).resolve().parent.parent
+TOLERANCE = 1e-4
+
+HAS_TORCH = importlib.util.find_spec("torch") is not None
+HAS_JAX = importlib.util.find_spec("jax") is not None
+needs_torch = pytest.mark.skipif(not HAS_TORCH, reason="PyTorch is not installed (pip install torch --index-url "
+                                                        "https://download.pytorch.org/whl/cpu)")
+needs_jax = pytest.mark.skipif(not HAS_JAX, reason="JAX is not installed (pip install jax)")
+
+# Each peer on the workloads that exercise its code paths: periodic heading and trig (dubins),
+# grid-aligned moves that snap onto nodes and moving obstacles (point_mass_moving), a linear
+# model in 6-D with 64 corners (double_integrator_6d). torch.compile only on one: it compiles
+# for ~20 s per graph on a CPU.
+CASES = [
+    ("torch_eager", "dubins"), ("torch_eager", "point_mass_moving"), ("torch_eager", "double_integrator_6d"),
+    ("torch_sparse", "dubins"), ("torch_sparse", "point_mass"), ("torch_sparse", "point_mass_moving"),
+    ("torch_sparse", "double_integrator_6d"),
+    ("jax_scan", "dubins"), ("jax_scan", "point_mass_moving"), ("jax_scan", "double_integrator_6d"),
+    ("torch_compile", "point_mass_moving"),
+]
+MARKS = {"torch_eager": needs_torch, "torch_compile": needs_torch, "torch_sparse": needs_torch, "jax_scan": needs_jax}
+
+_ENGINE: dict = {}
+
+
+def engine_value(workload: str) -> np.ndarray:
+    if workload not in _ENGINE:
+        record, value = bench.run_case(workload, "engine", repeats=1, smoke=True)
+        assert record["status"] == "ok", record
+        _ENGINE[workload] = value
+    return _ENGINE[workload]
+
+
+def check_agrees(record: dict, value: np.ndarray, reference: np.ndarray) -> None:
+    assert record["status"] == "ok", record.get("traceback") or record
+    assert value.shape == reference.shape
+    assert np.all(np.isfinite(value))
+    assert record["max_abs_dv"] is not None and record["max_abs_dv"] <= TOLERANCE, record
+    assert record["mask_mismatch"] == 0, record
+    assert np.max(np.abs(value - reference)) <= TOLERANCE
+
+
+@pytest.mark.parametrize("peer,workload", [pytest.param(p, w, marks=MARKS[p], id=f"{p}-{w}") for p, w in CASES])
+def test_peer_agrees_with_engine(peer, workload):
+    reference = engine_value(workload)
+    T = bench.WORKLOADS[workload].problem(True).horizon
+    assert np.count_nonzero(reference < T) > 0.3 * reference.size, "the smoke case must be non-trivial"
+    assert np.count_nonzero(reference != np.round(reference)) > 0.2 * reference.size
+    record, value = bench.run_case(workload, peer, repeats=1, smoke=True, reference=reference)
+    check_agrees(record, value, reference)
+    assert record["runs"] == 1 and record["sweep_s"] > 0 and record["pairs_per_s"] > 0
+
+
+@pytest.mark.parametrize("peer,workload,chunk", [
+    pytest.param("torch_eager", "dubins", 4, marks=needs_torch, id="torch_eager-blocks"),
+    pytest.param("torch_sparse", "point_mass_moving", 5, marks=needs_torch, id="torch_sparse-blocks"),
+    pytest.param("jax_scan", "dubins", 4, marks=needs_jax, id="jax_scan-blocks"),
+])
+def test_peer_input_blocks(peer, workload, chunk):
+    """Inputs in several blocks (the last one padded) give the same V as all at once."""
+    reference = engine_value(workload)
+    record, value = bench.run_case(workload, peer, repeats=1, smoke=True, reference=reference, chunk=chunk)
+    check_agrees(record, value, reference)
+    assert "block" in record["notes"]
+
+
+@needs_torch
+def test_torch_peer_clamped_axes():
+    """Clamped axes (a wall the state slides along) as the engine does them."""
+    import gbe_warp as gbe
+
+    problem = bench.WORKLOADS["dubins"].problem(True)
+    grid = problem.grid
+    problem = problem.replace(grid=gbe.Grid(grid.lower, grid.upper, grid.points, grid.periodic, (True, True, False)))
+    reference = gbe.solve(problem, "cpu", keep="final").value(0)
+    bench.load_peers()
+    from gbe_bench_peers import common, torch_eager  # registered by load_peers
+
+    peer = torch_eager.Peer(common.PeerProblem.from_problem(problem), "cpu")
+    value = peer.to_numpy(peer.sweep())
+    assert np.max(np.abs(value - reference)) <= TOLERANCE
+
+
+def test_peer_problem_rounds_like_the_engine():
+    bench.load_peers()
+    from gbe_bench_peers.common import PeerProblem
+
+    problem = bench.WORKLOADS["dubins"].problem(True)
+    p = PeerProblem.from_problem(problem)
+    assert p.shape == problem.grid.points and p.input_count == problem.input_count
+    assert p.inv_spacing.dtype == np.float32 and p.inv_spacing[0] == np.float32(1.0 / problem.grid.spacing[0])
+    assert p.one_minus_snap == float(np.float32(1.0) - np.float32(1e-4))
+    assert len(p.obstacles.sphere_axes) == 15 and set(p.obstacles.sphere_axes) == {2}
+    assert p.target.box_axes == (2,)
+    with pytest.raises(NotImplementedError, match="min_time"):
+        import gbe_warp as gbe
+
+        PeerProblem.from_problem(problem.replace(objective=gbe.objectives.additive(), target=gbe.Region()))
+
+
+def test_out_of_memory_is_reported_not_raised(monkeypatch):
+    """A peer that cannot fit is skipped with 'OOM' before it allocates; the harness goes on."""
+    pytest.importorskip("torch")
+    bench.load_peers()
+    from gbe_bench_peers import torch_eager
+
+    monkeypatch.setattr(torch_eager, "free_bytes", lambda device: 1 << 20)
+    record, value = bench.run_case("dubins", "torch_eager", repeats=1, smoke=True)
+    assert value is None
+    assert record["status"] == "OOM" and "needs" in record["message"], record
+    assert "OOM (needs" in bench.format_markdown([record])
+
+
+def test_out_of_memory_errors_are_recognised():
+    assert bench.is_out_of_memory(MemoryError())
+    assert bench.is_out_of_memory(RuntimeError("RESOURCE_EXHAUSTED: Out of memory while trying to allocate"))
+    assert bench.is_out_of_memory(RuntimeError("CUDA out of memory. Tried to allocate 2.00 GiB"))
+    assert not bench.is_out_of_memory(ValueError("shapes do not match"))
+    if HAS_TORCH:
+        import torch
+
+        assert bench.is_out_of_memory(torch.cuda.OutOfMemoryError("boom"))
+
+
+def test_agreement_counts_mask_mismatches_beyond_rounding():
+    T = 10.0
+    ref = np.array([1.0, 2.5, T, T, 9.99999, np.inf])
+    same = ref + np.array([0, 1e-6, 0, -2e-6, 1e-6, 0])
+    dv, mismatch = bench.agreement(same, ref, T)
+    assert dv == pytest.approx(2e-6) and mismatch == 0
+    worse = ref.copy()
+    worse[2] = 7.0  # engine: infeasible, peer: reaches the target
+    dv, mismatch = bench.agreement(worse, ref, T)
+    assert dv == pytest.approx(3.0) and mismatch == 1
+
+
+def test_workloads_full_sizes():
+    """The full sizes of issue 5 (built, not solved)."""
+    sizes = {name: w.problem(False) for name, w in bench.WORKLOADS.items()}
+    d = sizes["dubins"]
+    assert d.grid.points == (60, 60, 60) and d.input_count == 100 and d.horizon == 50
+    assert len(d.obstacles.spheres) == 15 and d.grid.periodic == (False, False, True)
+    pm = sizes["point_mass"]
+    assert pm.grid.points == (40,) * 3 and pm.input_count == 125 and pm.horizon == 60 and len(pm.obstacles.spheres) == 35
+    assert not pm.obstacles.moving and sizes["point_mass_moving"].obstacles.moving
+    assert sizes["dubins_large"].grid.points == (128,) * 3 and sizes["dubins_large"].input_count == 100
+    six = sizes["double_integrator_6d"]
+    assert six.grid.size == 32**6 >= 10**9 and six.input_count == 27 and 10 <= six.horizon <= 20
+    assert bench.parse_list("paper", tuple(bench.WORKLOADS), bench.WORKLOAD_GROUPS) == \
+        ["dubins", "point_mass", "point_mass_moving"]
+    with pytest.raises(ValueError, match="unknown solver"):
+        bench.parse_list("engine,numba", bench.SOLVERS, what="solver")
+
+
+def test_markdown_and_json_output():
+    problem = bench.WORKLOADS["dubins"].problem(True)
+    engine = bench._record("dubins", "engine", problem, "cpu")
+    engine.update(sweep_s=0.01, runs=5, step_ms=1.25, pairs_per_s=1e9, peak_bytes=1 << 30)
+    peer = bench._record("dubins", "torch_eager", problem, "cpu")
+    peer.update(sweep_s=0.1, runs=5, max_abs_dv=1e-6, mask_mismatch=0)
+    oom = bench._record("dubins", "torch_sparse", problem, "cpu")
+    oom.update(status="OOM", message="needs ≈99.0 GiB (estimate), 79.0 GiB free")
+    records = [engine, peer, oom]
+    bench._fill_speedups(records)
+    assert peer["speedup"] == pytest.approx(10.0)
+    text = bench.format_markdown(records, bench.environment("cpu"))
+    assert "| dubins (14×12×16 × 9, T=8) | engine |" in text and "10.0×" in text and "OOM (needs" in text
+    data = json.loads(bench.format_json(records, {"device": "cpu"}))
+    assert [r["solver"] for r in data["results"]] == ["engine", "torch_eager", "torch_sparse"]
+    assert bench.failures(records) == []
+    peer["max_abs_dv"] = 0.5
+    assert bench.failures(records)
+
+
+BLOCKER = textwrap.dedent("""
+    import sys
+    class _Absent:
+        def find_spec(self, name, path=None, target=None):
+            if name.split(".")[0] in ("trimesh", "meshcat", "tqdm"):
+                raise ImportError(f"{name} is absent on the GPU machine")
+            return None
+    sys.meta_path.insert(0, _Absent())
+""")
+
+
+@needs_torch
+def test_tools_bench_smoke_isolated_without_optional_packages(tmp_path):
+    """tools/bench.py from the checkout, trimesh/meshcat/tqdm absent, each case in its own process."""
+    (tmp_path / "sitecustomize.py").write_text(BLOCKER)
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(tmp_path), env.get("PYTHONPATH", "")])
+    out = tmp_path / "bench.json"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "tools" / "bench.py"), "--smoke", "--isolate", "--workloads", "point_mass",
+         "--solvers", "engine,torch_eager,torch_sparse", "--repeats", "2", "--format", "json", "-o", str(out),
+         "--quiet"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    data = json.loads(out.read_text())
+    rows = {r["solver"]: r for r in data["results"]}
+    assert set(rows) == {"engine", "torch_eager", "torch_sparse"}
+    assert all(r["status"] == "ok" for r in rows.values()), rows
+    assert rows["engine"]["runs"] == 2 and rows["engine"]["peak_bytes"] > 0
+    for name in ("torch_eager", "torch_sparse"):
+        assert rows[name]["max_abs_dv"] <= TOLERANCE and rows[name]["mask_mismatch"] == 0
+        assert rows[name]["speedup"] is not None
+
+
+def test_cli_smoke_in_process(capsys):
+    """`run(args)` as `gbe-warp bench --smoke` calls it: markdown table, exit code 0."""
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    bench.add_arguments(parser)
+    solvers = "engine,torch_eager" if HAS_TORCH else "engine"
+    args = parser.parse_args(["--smoke", "--workloads", "dubins", "--solvers", solvers, "--repeats", "1", "--quiet"])
+    assert bench.run(args) == 0
+    out = capsys.readouterr().out
+    assert out.count("| dubins (14×12×16 × 9, T=8) |") == len(solvers.split(","))
+    bad = parser.parse_args(["--workloads", "nope", "--quiet"])
+    assert bench.run(bad) == 2
