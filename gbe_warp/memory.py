@@ -63,13 +63,18 @@ def available_bytes(device: str) -> int:
 
 
 def plan_memory(
-    problem: Problem, available: int, keep: str = "auto", budget: int | None = None, device: str = "the device"
+    problem: Problem,
+    available: int,
+    keep: str = "auto",
+    budget: int | None = None,
+    device: str = "the device",
+    scratch_bytes: int = 0,
 ) -> MemoryPlan:
     """Choose what to keep. keep='auto' keeps V for every t when it fits `budget` (default: half of
     what is available), else the policy, else only V(·,0); 'values' / 'policy' / 'final' force it."""
     from .errors import MemoryBudgetError, ProblemError
 
-    base = base_bytes(problem)
+    base = base_bytes(problem) + int(scratch_bytes)
     if base > available:
         raise MemoryBudgetError(base, available, device)
     budget = available // 2 if budget is None else int(budget)

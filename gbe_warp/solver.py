@@ -45,29 +45,37 @@ def solve(
     memory_budget: int | None = None,
     progress: Callable[[int], None] | None = None,
     use_graph: bool = True,
+    input_split: int | None = None,
 ) -> Solution:
     """Solve the GBE backwards from t = T to 0 on `device` ('cpu', 'cuda', 'cuda:N').
 
     keep: 'auto' keeps V for every t when it fits `memory_budget` bytes (default half the free
     device memory), else the policy as compact input indices, else only V(·,0); 'values',
-    'policy' and 'final' force a choice. `progress(k)` is called as k more steps finish."""
-    from .kernels import build_step_kernel, build_terminal_kernel
+    'policy' and 'final' force a choice. `progress(k)` is called as k more steps finish.
+    `input_split` blocks of inputs per node run in parallel (default: enough to fill a GPU)."""
+    from .kernels import build_split_step_kernels, build_step_kernel, build_terminal_kernel
 
     device = _warp.resolve_device(device)
     n_nodes = problem.grid.size
     if n_nodes > MAX_NODES:
         raise ProblemError("states.points", f"the grid has {n_nodes} nodes; at most {MAX_NODES} are supported")
-    plan = plan_memory(problem, available_bytes(device), keep, memory_budget, device)
+    slices, block = input_blocks(problem, device, input_split)
+    scratch = 8 * n_nodes * slices if slices > 1 else 0
+    plan = plan_memory(problem, available_bytes(device), keep, memory_budget, device, scratch)
     n, m, T = problem.state_dim, problem.input_dim, problem.horizon
     policy_dtype = wp.uint8 if policy_bytes_per_entry(problem.input_count) == 1 else wp.uint16
     no_input = 255 if policy_dtype == wp.uint8 else 65535
     stage, terminal, empty = problem.objective.funcs(n, m)
 
     started = time.perf_counter()
-    step_kernel = build_step_kernel(n, m, problem.dynamics.func, stage, empty, policy_dtype, **kernel_flags(problem))
+    flags = kernel_flags(problem)
+    if slices > 1:
+        step_kernels = build_split_step_kernels(n, m, problem.dynamics.func, stage, empty, policy_dtype, **flags)
+    else:
+        step_kernels = (build_step_kernel(n, m, problem.dynamics.func, stage, empty, policy_dtype, **flags),)
     terminal_kernel = build_terminal_kernel(n, terminal)
-    wp.load_module(step_kernel.module, device=device)
-    wp.load_module(terminal_kernel.module, device=device)
+    for kernel in (*step_kernels, terminal_kernel):
+        wp.load_module(kernel.module, device=device)
     compiled = time.perf_counter()
 
     args = SolverArgs(problem, device)
@@ -93,13 +101,31 @@ def solve(
             device=device,
         )
 
+    partial = wp.empty(n_nodes * slices, dtype=wp.vec2, device=device) if slices > 1 else None
+
     def launch_step(t: int):
+        if slices == 1:
+            wp.launch(
+                step_kernels[0],
+                dim=n_nodes,
+                inputs=[value_slice(t + 1), value_slice(t), policy_slice(t), args.inputs, t, args.grid,
+                        args.obstacles, args.target, args.keep_in, args.dynamics_params,
+                        args.objective_params, args.infeasible_value, no_input],
+                device=device,
+            )
+            return
         wp.launch(
-            step_kernel,
+            step_kernels[0],
+            dim=n_nodes * slices,
+            inputs=[value_slice(t + 1), partial, args.inputs, block, n_nodes, t, args.grid, args.obstacles,
+                    args.target, args.keep_in, args.dynamics_params, args.objective_params],
+            device=device,
+        )
+        wp.launch(
+            step_kernels[1],
             dim=n_nodes,
-            inputs=[value_slice(t + 1), value_slice(t), policy_slice(t), args.inputs, t, args.grid,
-                    args.obstacles, args.target, args.keep_in, args.dynamics_params,
-                    args.objective_params, args.infeasible_value, no_input],
+            inputs=[partial, value_slice(t), policy_slice(t), slices, n_nodes, t, args.grid, args.obstacles,
+                    args.target, args.keep_in, args.objective_params, args.infeasible_value, no_input],
             device=device,
         )
 
@@ -131,12 +157,31 @@ def solve(
     finished = time.perf_counter()
 
     timings = {
+        "input_split": slices,
         "compile_s": compiled - started,
         "prepare_s": prepared - compiled,
         "sweep_s": finished - prepared,
         "step_s": (finished - prepared) / max(T, 1),
     }
     return Solution(problem, device, plan, values, policy, args, timings)
+
+
+#: Threads worth launching per step on a GPU: below this, inputs are split into blocks.
+GPU_THREADS = 1 << 20
+
+
+def input_blocks(problem: Problem, device: str, input_split: int | None) -> tuple[int, int]:
+    """(number of input blocks, inputs per block). One block on the CPU backend (one thread)."""
+    count = problem.input_count
+    if input_split is None:
+        if not wp.get_device(device).is_cuda:
+            return 1, count
+        input_split = -(-GPU_THREADS // problem.grid.size)
+    slices = max(1, min(int(input_split), count))
+    if problem.grid.size * slices > MAX_NODES:
+        slices = max(1, MAX_NODES // problem.grid.size)
+    block = -(-count // slices)
+    return -(-count // block), block
 
 
 def kernel_flags(problem: Problem) -> dict:

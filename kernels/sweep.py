@@ -12,7 +12,10 @@ Work that does not depend on the input is done once per node, not once per input
 - if every obstacle tests only input-free axes (`hoist_obstacles`), the obstacle test is done
   once (Dubins: the circles);
 - otherwise (`cull_obstacles`) a first pass bounds all next states by a box, and the exact
-  obstacle test is skipped for nodes whose box meets no obstacle (most nodes)."""
+  obstacle test is skipped for nodes whose box meets no obstacle (most nodes).
+
+Small grids do not fill a GPU with one thread per node: `build_split_step_kernels` splits the
+inputs into blocks, one thread per (block, node), and a combine pass takes the minimum."""
 
 import functools
 
@@ -30,6 +33,102 @@ def _module_options(n: int) -> dict:
 
 
 @functools.cache
+def _minimise_func(n: int, m: int, dynamics, stage, free_axes: int, hoist_obstacles: bool, cull_obstacles: bool):
+    """`minimise(...) -> vec2(best value, best input index or -1)` over inputs k_begin <= k < k_end:
+    the right-hand side of the GBE at node x, the part every step kernel shares."""
+    vec = state_type(n)
+    ivec = index_type(n)
+    uvec = input_type(m)
+    Grid = grid_struct(n)
+    wrap = wrap_func(n)
+    contains, _ = region_funcs(n)
+    meets_box = region_meets_box_func(n)
+    locate = locate_func(n)
+    blend = blend_func(n)
+    P = wp.array(dtype=wp.float32)
+    FREE = int(free_axes)
+    HOIST = bool(hoist_obstacles)
+    CULL = bool(cull_obstacles) and not HOIST
+    PREPASS = FREE != 0 or HOIST
+
+    @wp.func
+    def minimise(
+        value_next: wp.array(dtype=wp.float32),
+        inputs: wp.array(dtype=uvec),
+        k_begin: int,
+        k_end: int,
+        x: vec,
+        t: int,
+        in_target: int,
+        g: float,
+        grid: Grid,
+        obstacles: Regions,
+        dynamics_params: P,
+        objective_params: P,
+    ) -> wp.vec2:
+        later = float(t + 1)
+        low = ivec()
+        high = ivec()
+        frac = vec()
+        best = float(wp.inf)
+        best_input = int(-1)
+        if wp.static(PREPASS):
+            y0 = wrap(grid, dynamics(x, inputs[k_begin], t, dynamics_params))
+            for a in range(n):
+                if (FREE >> a) & 1 != 0:
+                    cell = locate(grid, a, y0[a])
+                    if cell[0] == 0.0:
+                        return wp.vec2(best, -1.0)
+                    low[a] = int(cell[1])
+                    high[a] = int(cell[2])
+                    frac[a] = cell[3]
+            if wp.static(HOIST):
+                if contains(obstacles, y0, later) != 0:
+                    return wp.vec2(best, -1.0)
+        near = int(1)
+        if wp.static(CULL):
+            lo = vec()
+            hi = vec()
+            for a in range(n):
+                lo[a] = wp.inf
+                hi[a] = -wp.inf
+            for k in range(k_begin, k_end):
+                y = wrap(grid, dynamics(x, inputs[k], t, dynamics_params))
+                for a in range(n):
+                    lo[a] = wp.min(lo[a], y[a])
+                    hi[a] = wp.max(hi[a], y[a])
+            near = meets_box(obstacles, lo, hi, later)
+        for k in range(k_begin, k_end):
+            u = inputs[k]
+            y = wrap(grid, dynamics(x, u, t, dynamics_params))
+            if wp.static(not HOIST):
+                if near != 0:
+                    if contains(obstacles, y, later) != 0:
+                        continue
+            inside = int(1)
+            for a in range(n):
+                if (FREE >> a) & 1 == 0:
+                    cell = locate(grid, a, y[a])
+                    if cell[0] == 0.0:
+                        inside = 0
+                    low[a] = int(cell[1])
+                    high[a] = int(cell[2])
+                    frac[a] = cell[3]
+            if inside == 0:
+                continue
+            z = blend(value_next, 0, grid, low, high, frac)
+            if wp.isinf(z):
+                continue
+            c = stage(x, u, t, z, in_target, g, objective_params)
+            if c < best:
+                best = c
+                best_input = k
+        return wp.vec2(best, float(best_input))
+
+    return minimise
+
+
+@functools.cache
 def build_step_kernel(
     n: int,
     m: int,
@@ -41,22 +140,14 @@ def build_step_kernel(
     hoist_obstacles: bool = False,
     cull_obstacles: bool = False,
 ):
-    """Kernel `gbe_step` for state dimension n, input dimension m, the given `wp.func`s and flags."""
-    vec = state_type(n)
-    ivec = index_type(n)
+    """Kernel `gbe_step` (one thread per node, all inputs) for state dimension n, input
+    dimension m, the given `wp.func`s and flags."""
     uvec = input_type(m)
     Grid = grid_struct(n)
     node_state = node_state_func(n)
-    wrap = wrap_func(n)
     contains, keep_in_value = region_funcs(n)
-    meets_box = region_meets_box_func(n)
-    locate = locate_func(n)
-    blend = blend_func(n)
+    minimise = _minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles)
     P = wp.array(dtype=wp.float32)
-    FREE = int(free_axes)
-    HOIST = bool(hoist_obstacles)
-    CULL = bool(cull_obstacles) and not HOIST
-    PREPASS = FREE != 0 or HOIST
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
     def gbe_step(
@@ -83,73 +174,107 @@ def build_step_kernel(
             return
         in_target = contains(target, x, now)
         g = keep_in_value(keep_in, x, now)
-        later = float(t + 1)
-        low = ivec()
-        high = ivec()
-        frac = vec()
-        admissible = int(1)
-        if wp.static(PREPASS):
-            y0 = wrap(grid, dynamics(x, inputs[0], t, dynamics_params))
-            for a in range(n):
-                if (FREE >> a) & 1 != 0:
-                    cell = locate(grid, a, y0[a])
-                    if cell[0] == 0.0:
-                        admissible = 0
-                    low[a] = int(cell[1])
-                    high[a] = int(cell[2])
-                    frac[a] = cell[3]
-            if wp.static(HOIST):
-                if contains(obstacles, y0, later) != 0:
-                    admissible = 0
-        near = int(1)
-        if wp.static(CULL):
-            lo = vec()
-            hi = vec()
-            for a in range(n):
-                lo[a] = wp.inf
-                hi[a] = -wp.inf
-            for k in range(inputs.shape[0]):
-                y = wrap(grid, dynamics(x, inputs[k], t, dynamics_params))
-                for a in range(n):
-                    lo[a] = wp.min(lo[a], y[a])
-                    hi[a] = wp.max(hi[a], y[a])
-            near = meets_box(obstacles, lo, hi, later)
+        r = minimise(value_next, inputs, 0, inputs.shape[0], x, t, in_target, g, grid, obstacles,
+                     dynamics_params, objective_params)
+        if r[1] < 0.0:
+            value_out[i] = empty(x, t, in_target, g, objective_params)
+            policy_out[i] = policy_dtype(no_input)
+        else:
+            value_out[i] = r[0]
+            policy_out[i] = policy_dtype(int(r[1]))
+
+    return gbe_step
+
+
+@functools.cache
+def build_split_step_kernels(
+    n: int,
+    m: int,
+    dynamics,
+    stage,
+    empty,
+    policy_dtype=wp.int32,
+    free_axes: int = 0,
+    hoist_obstacles: bool = False,
+    cull_obstacles: bool = False,
+):
+    """(`gbe_step_partial`, `gbe_step_combine`): the same step with the inputs split into
+    `slices` contiguous blocks, one thread per (block, node), so small grids fill the GPU.
+    The combine pass takes the first block holding the minimum: ties still go to the lowest index."""
+    uvec = input_type(m)
+    Grid = grid_struct(n)
+    node_state = node_state_func(n)
+    contains, keep_in_value = region_funcs(n)
+    minimise = _minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles)
+    P = wp.array(dtype=wp.float32)
+
+    @wp.kernel(module_options=_module_options(n), **_OPTIONS)
+    def gbe_step_partial(
+        value_next: wp.array(dtype=wp.float32),
+        partial_out: wp.array(dtype=wp.vec2),
+        inputs: wp.array(dtype=uvec),
+        block: int,
+        nodes: int,
+        t: int,
+        grid: Grid,
+        obstacles: Regions,
+        target: Regions,
+        keep_in: Regions,
+        dynamics_params: P,
+        objective_params: P,
+    ):
+        tid = wp.tid()
+        s = tid / nodes
+        i = tid - s * nodes
+        x = node_state(grid, i)
+        now = float(t)
+        if contains(obstacles, x, now) != 0:
+            partial_out[tid] = wp.vec2(wp.inf, -1.0)
+            return
+        k_begin = s * block
+        k_end = wp.min(k_begin + block, inputs.shape[0])
+        partial_out[tid] = minimise(value_next, inputs, k_begin, k_end, x, t, contains(target, x, now),
+                                    keep_in_value(keep_in, x, now), grid, obstacles, dynamics_params,
+                                    objective_params)
+
+    @wp.kernel(module_options=_module_options(n), **_OPTIONS)
+    def gbe_step_combine(
+        partial: wp.array(dtype=wp.vec2),
+        value_out: wp.array(dtype=wp.float32),
+        policy_out: wp.array(dtype=policy_dtype),
+        slices: int,
+        nodes: int,
+        t: int,
+        grid: Grid,
+        obstacles: Regions,
+        target: Regions,
+        keep_in: Regions,
+        objective_params: P,
+        infeasible_value: float,
+        no_input: int,
+    ):
+        i = wp.tid()
+        x = node_state(grid, i)
+        now = float(t)
+        if contains(obstacles, x, now) != 0:
+            value_out[i] = infeasible_value
+            policy_out[i] = policy_dtype(no_input)
+            return
         best = float(wp.inf)
         best_input = int(-1)
-        if admissible != 0:
-            for k in range(inputs.shape[0]):
-                u = inputs[k]
-                y = wrap(grid, dynamics(x, u, t, dynamics_params))
-                if wp.static(not HOIST):
-                    if near != 0:
-                        if contains(obstacles, y, later) != 0:
-                            continue
-                inside = int(1)
-                for a in range(n):
-                    if (FREE >> a) & 1 == 0:
-                        cell = locate(grid, a, y[a])
-                        if cell[0] == 0.0:
-                            inside = 0
-                        low[a] = int(cell[1])
-                        high[a] = int(cell[2])
-                        frac[a] = cell[3]
-                if inside == 0:
-                    continue
-                z = blend(value_next, 0, grid, low, high, frac)
-                if wp.isinf(z):
-                    continue
-                c = stage(x, u, t, z, in_target, g, objective_params)
-                if c < best:
-                    best = c
-                    best_input = k
+        for s in range(slices):
+            r = partial[s * nodes + i]
+            if r[1] >= 0.0 and (best_input < 0 or r[0] < best):
+                best = r[0]
+                best_input = int(r[1])
         if best_input < 0:
-            value_out[i] = empty(x, t, in_target, g, objective_params)
+            value_out[i] = empty(x, t, contains(target, x, now), keep_in_value(keep_in, x, now), objective_params)
             policy_out[i] = policy_dtype(no_input)
         else:
             value_out[i] = best
             policy_out[i] = policy_dtype(best_input)
 
-    return gbe_step
+    return gbe_step_partial, gbe_step_combine
 
 
 @functools.cache

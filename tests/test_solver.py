@@ -64,14 +64,19 @@ def random_problem(n: int, kind: str, seed: int):
     return problem, linear_model(np.float32(A), np.float32(B))
 
 
-def assert_values_close(v, ref, rtol=1e-5):
+def assert_values_close(v, ref, rtol=1e-5, allowed_fraction=0.0):
+    """float32 result against the float64 reference. `allowed_fraction` of nodes may differ
+    where the dynamics are discontinuous (a switching surface decided by float rounding)."""
     v = np.asarray(v, dtype=np.float64)
-    assert np.array_equal(np.isinf(v), np.isinf(ref)), "infeasible sets differ"
     assert not np.any(np.isnan(v))
-    fin = np.isfinite(ref)
-    if fin.any():
-        err = np.abs(v[fin] - ref[fin]) / np.maximum(1.0, np.abs(ref[fin]))
-        assert err.max() <= rtol, f"max relative error {err.max():.3g}"
+    bad = np.isinf(v) != np.isinf(ref)
+    fin = np.isfinite(ref) & np.isfinite(v)
+    err = np.zeros(v.shape)
+    err[fin] = np.abs(v[fin] - ref[fin]) / np.maximum(1.0, np.abs(ref[fin]))
+    bad |= err > rtol
+    assert bad.mean() <= allowed_fraction, (
+        f"{bad.sum()} of {bad.size} nodes differ (max relative error {err.max():.3g}, "
+        f"{np.sum(np.isinf(v) != np.isinf(ref))} infeasible-set mismatches)")
 
 
 @pytest.mark.parametrize("kind", list(OBJECTIVES))
@@ -230,7 +235,9 @@ def test_switched_invariant_set_against_brute_force(device):
     solution = gbe.solve(problem, device=device)
     v = solution.value(0).astype(np.float64)
     ref, _ = solve_reference(problem, switched_model)
-    assert_values_close(v, ref[0])
+    # Nodes such as (0, 0) lie on the switching circle 1 - (x1-1)² - x2² = 0: the branch taken
+    # there (and downstream) depends on float rounding, which differs between CPU and GPU.
+    assert_values_close(v, ref[0], allowed_fraction=0.005)
     rng = np.random.default_rng(7)
     nodes = problem.grid.nodes()
     sample = rng.choice(len(nodes), size=300, replace=False)
@@ -393,3 +400,20 @@ def test_policy_rollout_on_aligned_grid(device):
         assert np.allclose(a.states, b.states)
     with pytest.raises(gbe.ProblemError):
         gbe.solve(problem, device=device, keep="final").rollout([[0.0, 0.0]])
+
+
+@pytest.mark.parametrize("split", [2, 3, 100])
+def test_input_split_gives_the_same_answer(split, device):
+    problem, model = random_problem(3, "additive", seed=4242)
+    ref, ref_policy = solve_reference(problem, model)
+    solution = gbe.solve(problem, device=device, keep="policy", input_split=split)
+    assert solution.timings["input_split"] == min(split, problem.input_count)
+    assert_values_close(solution.value(0), ref[0])
+    p = solution.policy(0).astype(np.int64)
+    p[p == 255] = -1
+    both = np.isfinite(ref[0])
+    assert np.mean(p[both] == ref_policy[0][both]) > 0.99
+    dub = aligned_problem(2, gbe.Region(spheres=(gbe.Sphere([0.9, 0.9], 0.41),)))
+    assert np.array_equal(gbe.solve(dub, device=device, input_split=split).value(0), bfs_distances(dub))
+    ties = gbe.solve(dub, device=device, keep="policy", input_split=split).policy(0)
+    assert np.array_equal(ties, gbe.solve(dub, device=device, keep="policy", input_split=1).policy(0))

@@ -19,9 +19,9 @@ from gbe_warp.bench import WORKLOADS
 PLAIN_FLAGS = {"free_axes": 0, "hoist_obstacles": False, "cull_obstacles": False}
 
 
-def median_sweep(problem, device, repeats):
-    gbe.solve(problem.with_horizon(1), device=device, keep="final")  # compile and load
-    runs = [gbe.solve(problem, device=device, keep="final") for _ in range(repeats)]
+def median_sweep(problem, device, repeats, **options):
+    gbe.solve(problem.with_horizon(1), device=device, keep="final", **options)  # compile and load
+    runs = [gbe.solve(problem, device=device, keep="final", **options) for _ in range(repeats)]
     return statistics.median(s.timings["sweep_s"] for s in runs), runs[-1]
 
 
@@ -39,7 +39,7 @@ def main(argv=None):
         gpu_s, gpu = median_sweep(problem, args.device, args.repeats)
         row = {"workload": name, "nodes": problem.grid.size, "inputs": problem.input_count, "T": problem.horizon,
                "gpu_sweep_s": gpu_s, "gpu_step_ms": 1e3 * gpu_s / problem.horizon, "gpu_pairs_per_s": pairs / gpu_s,
-               "flags": solver.kernel_flags(problem)}
+               "flags": solver.kernel_flags(problem), "input_split": gpu.timings["input_split"]}
         if args.ablation:
             original = solver.kernel_flags
             solver.kernel_flags = lambda p: dict(PLAIN_FLAGS)
@@ -48,6 +48,8 @@ def main(argv=None):
             finally:
                 solver.kernel_flags = original
             row.update(plain_sweep_s=plain_s, plain_pairs_per_s=pairs / plain_s, hoisting_speedup=plain_s / gpu_s)
+            unsplit_s, _ = median_sweep(problem, args.device, args.repeats, input_split=1)
+            row.update(unsplit_sweep_s=unsplit_s, split_speedup=unsplit_s / gpu_s)
         if not args.skip_cpu:
             cpu = gbe.solve(problem, device="cpu", keep="final")
             a, b = gpu.value(0).astype(np.float64), cpu.value(0).astype(np.float64)
