@@ -16,6 +16,7 @@ if TYPE_CHECKING:
 def rollout(solution: "Solution", starts: Sequence[Sequence[float]]) -> list["Trajectory"]:
     from .kernels import build_policy_rollout_kernel, build_rollout_kernel
     from .kernels.types import state_type
+    from .solver import kernel_flags
     from .solution import Trajectory
 
     problem = solution.problem
@@ -44,7 +45,7 @@ def rollout(solution: "Solution", starts: Sequence[Sequence[float]]) -> list["Tr
     outputs = [states_out, inputs_out, length_out, status_out]
     if solution.keeps_values and (T + 1) * problem.grid.size <= 2**31 - 1:
         stage, _, _ = problem.objective.funcs(n, m)
-        kernel = build_rollout_kernel(n, m, problem.dynamics.func, stage)
+        kernel = build_rollout_kernel(n, m, problem.dynamics.func, stage, **kernel_flags(problem))
         inputs = [solution._values, problem.grid.size, starts_arg, args.inputs, T, stop, args.grid, args.obstacles,
                   args.target, args.keep_in, args.dynamics_params, args.objective_params, *outputs]
     elif solution.keeps_policy and T * problem.grid.size <= 2**31 - 1:

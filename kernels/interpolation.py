@@ -87,29 +87,3 @@ def blend_func(n: int):
         return total
 
     return blend
-
-
-@functools.cache
-def interpolate_func(n: int):
-    """V at y from a flat value array starting at `base` (+inf outside the bounds)."""
-    vec = state_type(n)
-    ivec = index_type(n)
-    Grid = grid_struct(n)
-    locate = locate_func(n)
-    blend = blend_func(n)
-
-    @wp.func
-    def interpolate(value: wp.array(dtype=wp.float32), base: int, grid: Grid, y: vec) -> float:
-        low = ivec()
-        high = ivec()
-        frac = vec()
-        for k in range(n):
-            cell = locate(grid, k, y[k])
-            if cell[0] == 0.0:
-                return wp.inf
-            low[k] = int(cell[1])
-            high[k] = int(cell[2])
-            frac[k] = cell[3]
-        return blend(value, base, grid, low, high, frac)
-
-    return interpolate

@@ -7,7 +7,7 @@ import functools
 import warp as wp
 
 from .geometry import region_funcs, wrap_func
-from .interpolation import interpolate_func
+from .sweep import minimise_func
 from .types import Regions, grid_struct, input_type, state_type
 
 #: Trajectory status codes written by the kernel.
@@ -15,13 +15,15 @@ RAN_HORIZON, REACHED_TARGET, NO_ADMISSIBLE_INPUT, START_INFEASIBLE = 0, 1, 2, 3
 
 
 @functools.cache
-def build_rollout_kernel(n: int, m: int, dynamics, stage):
+def build_rollout_kernel(n: int, m: int, dynamics, stage, free_axes: int = 0, hoist_obstacles: bool = False,
+                         cull_obstacles: bool = False):
+    """Kernel `gbe_rollout`: the sweep's own `minimise` at the true state, step after step."""
     vec = state_type(n)
     uvec = input_type(m)
     Grid = grid_struct(n)
     wrap = wrap_func(n)
     contains, keep_in_value = region_funcs(n)
-    interpolate = interpolate_func(n)
+    minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles)
     P = wp.array(dtype=wp.float32)
 
     @wp.kernel(enable_backward=False, module="unique", module_options={"max_unroll": max(2**n, 64)})
@@ -57,28 +59,14 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage):
             if stop_at_target != 0 and in_target != 0:
                 status_out[s] = REACHED_TARGET
                 return
-            g = keep_in_value(keep_in, x, now)
-            best = float(wp.inf)
-            best_input = int(-1)
-            best_state = x
-            for k in range(inputs.shape[0]):
-                u = inputs[k]
-                y = wrap(grid, dynamics(x, u, t, dynamics_params))
-                if contains(obstacles, y, float(t + 1)) != 0:
-                    continue
-                z = interpolate(values, (t + 1) * nodes, grid, y)
-                if wp.isinf(z):
-                    continue
-                c = stage(x, u, t, z, in_target, g, objective_params)
-                if c < best:
-                    best = c
-                    best_input = k
-                    best_state = y
-            if best_input < 0:
+            r = minimise(values, (t + 1) * nodes, inputs, 0, inputs.shape[0], x, t, in_target,
+                         keep_in_value(keep_in, x, now), grid, obstacles, dynamics_params, objective_params)
+            if r[1] < 0.0:
                 status_out[s] = NO_ADMISSIBLE_INPUT
                 return
-            x = best_state
-            inputs_out[s, t] = best_input
+            k = int(r[1])
+            x = wrap(grid, dynamics(x, inputs[k], t, dynamics_params))
+            inputs_out[s, t] = k
             states_out[s, t + 1] = x
             length_out[s] = t + 1
         if stop_at_target != 0 and contains(target, x, float(horizon)) != 0:

@@ -33,9 +33,10 @@ def _module_options(n: int) -> dict:
 
 
 @functools.cache
-def _minimise_func(n: int, m: int, dynamics, stage, free_axes: int, hoist_obstacles: bool, cull_obstacles: bool):
+def minimise_func(n: int, m: int, dynamics, stage, free_axes: int, hoist_obstacles: bool, cull_obstacles: bool):
     """`minimise(...) -> vec2(best value, best input index or -1)` over inputs k_begin <= k < k_end:
-    the right-hand side of the GBE at node x, the part every step kernel shares."""
+    the right-hand side of the GBE at state x (V(·, t+1) starts at `base` in `value_next`), the
+    part every step kernel and the rollout share."""
     vec = state_type(n)
     ivec = index_type(n)
     uvec = input_type(m)
@@ -54,6 +55,7 @@ def _minimise_func(n: int, m: int, dynamics, stage, free_axes: int, hoist_obstac
     @wp.func
     def minimise(
         value_next: wp.array(dtype=wp.float32),
+        base: int,
         inputs: wp.array(dtype=uvec),
         k_begin: int,
         k_end: int,
@@ -116,7 +118,7 @@ def _minimise_func(n: int, m: int, dynamics, stage, free_axes: int, hoist_obstac
                     frac[a] = cell[3]
             if inside == 0:
                 continue
-            z = blend(value_next, 0, grid, low, high, frac)
+            z = blend(value_next, base, grid, low, high, frac)
             if wp.isinf(z):
                 continue
             c = stage(x, u, t, z, in_target, g, objective_params)
@@ -146,7 +148,7 @@ def build_step_kernel(
     Grid = grid_struct(n)
     node_state = node_state_func(n)
     contains, keep_in_value = region_funcs(n)
-    minimise = _minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles)
+    minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles)
     P = wp.array(dtype=wp.float32)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
@@ -174,7 +176,7 @@ def build_step_kernel(
             return
         in_target = contains(target, x, now)
         g = keep_in_value(keep_in, x, now)
-        r = minimise(value_next, inputs, 0, inputs.shape[0], x, t, in_target, g, grid, obstacles,
+        r = minimise(value_next, 0, inputs, 0, inputs.shape[0], x, t, in_target, g, grid, obstacles,
                      dynamics_params, objective_params)
         if r[1] < 0.0:
             value_out[i] = empty(x, t, in_target, g, objective_params)
@@ -205,7 +207,7 @@ def build_split_step_kernels(
     Grid = grid_struct(n)
     node_state = node_state_func(n)
     contains, keep_in_value = region_funcs(n)
-    minimise = _minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles)
+    minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles)
     P = wp.array(dtype=wp.float32)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
@@ -233,7 +235,7 @@ def build_split_step_kernels(
             return
         k_begin = s * block
         k_end = wp.min(k_begin + block, inputs.shape[0])
-        partial_out[tid] = minimise(value_next, inputs, k_begin, k_end, x, t, contains(target, x, now),
+        partial_out[tid] = minimise(value_next, 0, inputs, k_begin, k_end, x, t, contains(target, x, now),
                                     keep_in_value(keep_in, x, now), grid, obstacles, dynamics_params,
                                     objective_params)
 
