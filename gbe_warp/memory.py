@@ -7,6 +7,8 @@ from dataclasses import dataclass
 from .problem import Problem
 
 VALUE_BYTES = 4
+#: Warp arrays are indexed with int32: a history longer than this cannot be one array.
+MAX_ELEMENTS = 2**31 - 1
 
 
 def policy_bytes_per_entry(input_count: int) -> int:
@@ -81,13 +83,18 @@ def plan_memory(
     # Keeping values replaces the two value slices by the (T+1)-slice history.
     values_extra = value_history_bytes(problem) - 2 * problem.grid.size * VALUE_BYTES
     policy_extra = policy_history_bytes(problem)
+    values_indexable = (problem.horizon + 1) * problem.grid.size <= MAX_ELEMENTS
+    policy_indexable = problem.horizon * problem.grid.size <= MAX_ELEMENTS
     if keep == "auto":
-        if values_extra <= budget and base + values_extra <= available:
+        if values_indexable and values_extra <= budget and base + values_extra <= available:
             keep = "values"
-        elif policy_extra <= budget and base + policy_extra <= available:
+        elif policy_indexable and policy_extra <= budget and base + policy_extra <= available:
             keep = "policy"
         else:
             keep = "final"
+    if (keep == "values" and not values_indexable) or (keep == "policy" and not policy_indexable):
+        raise ProblemError("keep", f"a {keep} history of {problem.horizon} steps × {problem.grid.size:,} nodes "
+                                   f"exceeds {MAX_ELEMENTS:,} entries; use keep='final' (or 'auto')")
     if keep == "values":
         need = base + values_extra
         if need > available:

@@ -83,8 +83,10 @@ def solve(
         values = wp.empty((T + 1) * n_nodes, dtype=wp.float32, device=device)
         value_slice = lambda t: values[t * n_nodes : (t + 1) * n_nodes]  # noqa: E731
     else:
-        values = wp.empty(2 * n_nodes, dtype=wp.float32, device=device)
-        value_slice = lambda t: values[(t % 2) * n_nodes : (t % 2 + 1) * n_nodes]  # noqa: E731
+        # Two separate slices (t even, t odd): one array of 2·N could pass Warp's int32 shape limit.
+        pair = (wp.empty(n_nodes, dtype=wp.float32, device=device), wp.empty(n_nodes, dtype=wp.float32, device=device))
+        values = pair[0]
+        value_slice = lambda t: pair[t % 2]  # noqa: E731
     if plan.keep_policy:
         policy = wp.empty(T * n_nodes, dtype=policy_dtype, device=device)
         policy_slice = lambda t: policy[t * n_nodes : (t + 1) * n_nodes]  # noqa: E731
@@ -166,15 +168,18 @@ def solve(
     return Solution(problem, device, plan, values, policy, args, timings)
 
 
-#: Threads worth launching per step on a GPU: below this, inputs are split into blocks.
+#: On a GPU, grids below SPLIT_BELOW nodes get their inputs split into blocks so that about
+#: GPU_THREADS threads run. Measured on an H100 (BENCHMARKS.md): the 40³ point mass gains 1.21×
+#: with 16 blocks, while the 60³ Dubins car (216,000 nodes) is 12 % slower with 5 blocks.
 GPU_THREADS = 1 << 20
+SPLIT_BELOW = 1 << 17
 
 
 def input_blocks(problem: Problem, device: str, input_split: int | None) -> tuple[int, int]:
     """(number of input blocks, inputs per block). One block on the CPU backend (one thread)."""
     count = problem.input_count
     if input_split is None:
-        if not wp.get_device(device).is_cuda:
+        if not wp.get_device(device).is_cuda or problem.grid.size >= SPLIT_BELOW:
             return 1, count
         input_split = -(-GPU_THREADS // problem.grid.size)
     slices = max(1, min(int(input_split), count))

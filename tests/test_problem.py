@@ -91,3 +91,12 @@ def test_unknown_device_and_keep(device):
         gbe.solve(small(), device="tpu")
     with pytest.raises(gbe.ProblemError):
         gbe.solve(small(), device=device, keep="everything")
+
+
+def test_history_longer_than_int32_is_never_planned():
+    grid = gbe.Grid([-1] * 6, [1] * 6, [32] * 6)
+    p = gbe.Problem(grid=grid, inputs=np.zeros((1, 1)), dynamics=dyn.linear(np.eye(6), np.zeros((6, 1)) + 1),
+                    objective=obj.additive(), horizon=10)
+    assert not plan_memory(p, 1 << 50).keep_values and not plan_memory(p, 1 << 50).keep_policy
+    with pytest.raises(gbe.ProblemError):
+        plan_memory(p, 1 << 50, keep="values")
