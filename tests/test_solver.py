@@ -22,7 +22,7 @@ OBJECTIVES = {
                                            terminal_weight=0.1),
     "sqrt": obj.sqrt,
 }
-POINTS = {1: [41], 2: [13, 11], 3: [8, 7, 9], 4: [6, 5, 6, 5]}
+POINTS = {1: [41], 2: [13, 11], 3: [8, 7, 9], 4: [6, 5, 6, 5], 5: [4, 3, 4, 3, 4], 6: [3, 4, 3, 3, 4, 3]}
 
 
 def random_problem(n: int, kind: str, seed: int):
@@ -89,6 +89,18 @@ def test_matches_float64_reference(n, kind, device):
         if np.isfinite(ref[0]).mean() > 0.1:
             break
     assert np.isfinite(ref[0]).mean() > 0.1, "test problem should have feasible nodes"
+    solution = gbe.solve(problem, device=device)
+    for t in range(problem.horizon + 1):
+        assert_values_close(solution.value(t), ref[t])
+
+
+@pytest.mark.parametrize("n, kind", [(5, "min_time"), (5, "additive"), (6, "min_time"), (6, "max")])
+def test_five_and_six_dimensions_match_reference(n, kind, device):
+    for attempt in range(6):
+        problem, model = random_problem(n, kind, seed=7000 + 10 * n + attempt)
+        ref, _ = solve_reference(problem, model)
+        if np.isfinite(ref[0]).mean() > 0.1:
+            break
     solution = gbe.solve(problem, device=device)
     for t in range(problem.horizon + 1):
         assert_values_close(solution.value(t), ref[t])
