@@ -27,6 +27,9 @@ class Dynamics:
     params: tuple[float, ...] = ()
     #: Axes of f(x, u, t) that do not depend on u: the kernel computes them once per node.
     input_free_axes: tuple[int, ...] = ()
+    #: Separable axes: y_a depends on x_a, u and t only (not on the other coordinates), so the
+    #: solver may tabulate it per (node index on axis a, input) once per step.
+    separable_axes: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "params", tuple(float(p) for p in self.params))
@@ -34,6 +37,10 @@ class Dynamics:
         if any(not 0 <= a < self.state_dim for a in axes):
             raise ProblemError("dynamics", f"input_free_axes {axes} must be axes 0..{self.state_dim - 1}")
         object.__setattr__(self, "input_free_axes", axes)
+        separable = tuple(sorted({int(a) for a in self.separable_axes}))
+        if any(not 0 <= a < self.state_dim for a in separable):
+            raise ProblemError("dynamics", f"separable_axes {separable} must be axes 0..{self.state_dim - 1}")
+        object.__setattr__(self, "separable_axes", separable)
         if not 1 <= self.state_dim <= 6:
             raise ProblemError("dynamics", f"state dimension must be 1 to 6, got {self.state_dim}")
         if not 1 <= self.input_dim <= 3:
@@ -46,7 +53,7 @@ def integrator(n: int) -> Dynamics:
 
     if not 1 <= n <= 3:
         raise ProblemError("dynamics.model", f"integrator needs 1 to 3 state axes (inputs are 1-3-D), got {n}")
-    return Dynamics("integrator", n, n, integrator_func(n))
+    return Dynamics("integrator", n, n, integrator_func(n), separable_axes=tuple(range(n)))
 
 
 def dubins(speed: float = 0.1, wheelbase: float = 1.0 / 6.0) -> Dynamics:
@@ -57,7 +64,7 @@ def dubins(speed: float = 0.1, wheelbase: float = 1.0 / 6.0) -> Dynamics:
         raise ProblemError("dynamics.speed", "must be a finite number")
     if not (np.isfinite(wheelbase) and wheelbase > 0):
         raise ProblemError("dynamics.wheelbase", f"must be a positive number, got {wheelbase}")
-    return Dynamics("dubins", 3, 1, func, (speed, wheelbase), input_free_axes=(0, 1))
+    return Dynamics("dubins", 3, 1, func, (speed, wheelbase), input_free_axes=(0, 1), separable_axes=(2,))
 
 
 def switched() -> Dynamics:
@@ -85,7 +92,9 @@ def linear(A: Sequence[Sequence[float]], B: Sequence[Sequence[float]]) -> Dynami
     if not 1 <= m <= 3:
         raise ProblemError("dynamics.B", f"input dimension must be 1 to 3, got {m}")
     free = tuple(i for i in range(n) if not np.any(B[i]))
-    return Dynamics("linear", n, m, linear_func(n, m), tuple(A.ravel()) + tuple(B.ravel()), input_free_axes=free)
+    separable = tuple(i for i in range(n) if not np.any(np.delete(A[i], i)))
+    return Dynamics("linear", n, m, linear_func(n, m), tuple(A.ravel()) + tuple(B.ravel()), input_free_axes=free,
+                    separable_axes=separable)
 
 
 def custom(
@@ -95,7 +104,10 @@ def custom(
     params: Sequence[float] = (),
     name: str = "custom",
     input_free_axes: Sequence[int] = (),
+    separable_axes: Sequence[int] = (),
 ) -> Dynamics:
     """Wrap a user `@wp.func` f(x, u, t, params) -> x'. Declare `input_free_axes` (axes of the
-    next state that do not depend on u) to let the kernel hoist work out of the input loop."""
-    return Dynamics(name, int(state_dim), int(input_dim), func, tuple(params), tuple(input_free_axes))
+    next state that do not depend on u) and `separable_axes` (axes whose next coordinate depends
+    only on that coordinate, u and t) to let the kernel move work out of the input loop."""
+    return Dynamics(name, int(state_dim), int(input_dim), func, tuple(params), tuple(input_free_axes),
+                    tuple(separable_axes))

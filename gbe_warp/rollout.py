@@ -45,9 +45,14 @@ def rollout(solution: "Solution", starts: Sequence[Sequence[float]]) -> list["Tr
     outputs = [states_out, inputs_out, length_out, status_out]
     if solution.keeps_values and (T + 1) * problem.grid.size <= 2**31 - 1:
         stage, _, _ = problem.objective.funcs(n, m)
-        kernel = build_rollout_kernel(n, m, problem.dynamics.func, stage, **kernel_flags(problem))
+        flags = kernel_flags(problem)
+        flags.pop("table_axes")  # tables describe grid nodes; rollout states are off the grid
+        kernel = build_rollout_kernel(n, m, problem.dynamics.func, stage, **flags)
+        no_cells = wp.zeros(1, dtype=wp.vec4, device=device)
+        no_states = wp.zeros(1, dtype=wp.float32, device=device)
         inputs = [solution._values, problem.grid.size, starts_arg, args.inputs, T, stop, args.grid, args.obstacles,
-                  args.target, args.keep_in, args.dynamics_params, args.objective_params, *outputs]
+                  args.target, args.keep_in, args.dynamics_params, args.objective_params, no_cells, no_states,
+                  *outputs]
     elif solution.keeps_policy and T * problem.grid.size <= 2**31 - 1:
         policy = solution._policy
         kernel = build_policy_rollout_kernel(n, m, problem.dynamics.func, policy.dtype)

@@ -46,14 +46,17 @@ def solve(
     progress: Callable[[int], None] | None = None,
     use_graph: bool = True,
     input_split: int | None = None,
+    axis_tables: bool | None = None,
 ) -> Solution:
     """Solve the GBE backwards from t = T to 0 on `device` ('cpu', 'cuda', 'cuda:N').
 
     keep: 'auto' keeps V for every t when it fits `memory_budget` bytes (default half the free
     device memory), else the policy as compact input indices, else only V(·,0); 'values',
     'policy' and 'final' force a choice. `progress(k)` is called as k more steps finish.
-    `input_split` blocks of inputs per node run in parallel (default: enough to fill a GPU)."""
-    from .kernels import build_split_step_kernels, build_step_kernel, build_terminal_kernel
+    `input_split` blocks of inputs per node run in parallel (default: enough to fill a GPU).
+    `axis_tables` tabulates the separable axes of the dynamics once per step. Default: on for the
+    CPU backend (measured 1.7–2.6× faster, BENCHMARKS.md), off on CUDA until measured there."""
+    from .kernels import build_axis_table_kernel, build_split_step_kernels, build_step_kernel, build_terminal_kernel
 
     device = _warp.resolve_device(device)
     n_nodes = problem.grid.size
@@ -68,13 +71,16 @@ def solve(
     stage, terminal, empty = problem.objective.funcs(n, m)
 
     started = time.perf_counter()
-    flags = kernel_flags(problem)
+    if axis_tables is None:
+        axis_tables = not wp.get_device(device).is_cuda
+    flags = kernel_flags(problem, axis_tables)
     if slices > 1:
         step_kernels = build_split_step_kernels(n, m, problem.dynamics.func, stage, empty, policy_dtype, **flags)
     else:
         step_kernels = (build_step_kernel(n, m, problem.dynamics.func, stage, empty, policy_dtype, **flags),)
     terminal_kernel = build_terminal_kernel(n, terminal)
-    for kernel in (*step_kernels, terminal_kernel):
+    table_kernel = build_axis_table_kernel(n, m, problem.dynamics.func) if flags["table_axes"] else None
+    for kernel in (*step_kernels, terminal_kernel, *([table_kernel] if table_kernel else [])):
         wp.load_module(kernel.module, device=device)
     compiled = time.perf_counter()
 
@@ -104,15 +110,28 @@ def solve(
         )
 
     partial = wp.empty(n_nodes * slices, dtype=wp.vec2, device=device) if slices > 1 else None
+    table_points = max(problem.grid.points) if table_kernel else 0
+    table_size = max(1, n * table_points * problem.input_count)
+    axis_cells = wp.zeros(table_size, dtype=wp.vec4, device=device)
+    axis_states = wp.zeros(table_size, dtype=wp.float32, device=device)
+    tables = [axis_cells, axis_states, table_points]
 
     def launch_step(t: int):
+        if table_kernel is not None:
+            wp.launch(
+                table_kernel,
+                dim=table_size,
+                inputs=[flags["table_axes"], table_points, args.inputs, t, args.grid, args.dynamics_params,
+                        axis_cells, axis_states],
+                device=device,
+            )
         if slices == 1:
             wp.launch(
                 step_kernels[0],
                 dim=n_nodes,
                 inputs=[value_slice(t + 1), value_slice(t), policy_slice(t), args.inputs, t, args.grid,
                         args.obstacles, args.target, args.keep_in, args.dynamics_params,
-                        args.objective_params, args.infeasible_value, no_input],
+                        args.objective_params, args.infeasible_value, no_input, *tables],
                 device=device,
             )
             return
@@ -120,7 +139,7 @@ def solve(
             step_kernels[0],
             dim=n_nodes * slices,
             inputs=[value_slice(t + 1), partial, args.inputs, block, n_nodes, t, args.grid, args.obstacles,
-                    args.target, args.keep_in, args.dynamics_params, args.objective_params],
+                    args.target, args.keep_in, args.dynamics_params, args.objective_params, *tables],
             device=device,
         )
         wp.launch(
@@ -189,9 +208,10 @@ def input_blocks(problem: Problem, device: str, input_split: int | None) -> tupl
     return -(-count // block), block
 
 
-def kernel_flags(problem: Problem) -> dict:
+def kernel_flags(problem: Problem, axis_tables: bool = False) -> dict:
     """Structural flags of the step kernel: which work can leave the input loop (kernels/sweep.py)."""
     free = set(problem.dynamics.input_free_axes)
+    tabulated = set(problem.dynamics.separable_axes) - free if axis_tables else set()
     shapes = (*problem.obstacles.spheres, *problem.obstacles.boxes)
     tested = {k for shape in shapes for k in range(shape.ndim)}
     hoist = tested <= free
@@ -199,6 +219,7 @@ def kernel_flags(problem: Problem) -> dict:
         "free_axes": sum(1 << k for k in free),
         "hoist_obstacles": hoist,
         "cull_obstacles": bool(shapes) and not hoist,
+        "table_axes": sum(1 << k for k in tabulated),
     }
 
 

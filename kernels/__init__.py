@@ -5,7 +5,13 @@ flags), never on numbers, so a new scene with new numbers reuses a compiled kern
 This package never imports the CLI, scene or viewer layers."""
 
 from .types import Regions, grid_struct, index_type, input_type, state_type
-from .sweep import build_node_mask_kernel, build_split_step_kernels, build_step_kernel, build_terminal_kernel
+from .sweep import (
+    build_axis_table_kernel,
+    build_node_mask_kernel,
+    build_split_step_kernels,
+    build_step_kernel,
+    build_terminal_kernel,
+)
 from .rollout import build_policy_rollout_kernel, build_rollout_kernel
 
 __all__ = [
@@ -15,6 +21,7 @@ __all__ = [
     "input_type",
     "state_type",
     "build_step_kernel",
+    "build_axis_table_kernel",
     "build_split_step_kernels",
     "build_terminal_kernel",
     "build_node_mask_kernel",

@@ -30,6 +30,25 @@ def node_state_func(n: int):
 
 
 @functools.cache
+def node_index_func(n: int):
+    """Per-axis indices of grid node `i` (flat, row-major)."""
+    ivec = index_type(n)
+    Grid = grid_struct(n)
+
+    @wp.func
+    def node_index(grid: Grid, i: int) -> ivec:
+        j = ivec()
+        rest = i
+        for kk in range(n):
+            k = n - 1 - kk
+            j[k] = rest % grid.points[k]
+            rest = rest / grid.points[k]
+        return j
+
+    return node_index
+
+
+@functools.cache
 def wrap_func(n: int):
     """Periodic coordinates mapped into [lower, upper), clamped axes into [lower, upper]."""
     vec = state_type(n)

@@ -8,7 +8,7 @@ import warp as wp
 
 from .geometry import region_funcs, wrap_func
 from .sweep import minimise_func
-from .types import Regions, grid_struct, input_type, state_type
+from .types import Regions, grid_struct, index_type, input_type, state_type
 
 #: Trajectory status codes written by the kernel.
 RAN_HORIZON, REACHED_TARGET, NO_ADMISSIBLE_INPUT, START_INFEASIBLE = 0, 1, 2, 3
@@ -17,8 +17,10 @@ RAN_HORIZON, REACHED_TARGET, NO_ADMISSIBLE_INPUT, START_INFEASIBLE = 0, 1, 2, 3
 @functools.cache
 def build_rollout_kernel(n: int, m: int, dynamics, stage, free_axes: int = 0, hoist_obstacles: bool = False,
                          cull_obstacles: bool = False):
-    """Kernel `gbe_rollout`: the sweep's own `minimise` at the true state, step after step."""
+    """Kernel `gbe_rollout`: the sweep's own `minimise` at the true state, step after step
+    (off the grid, so without axis tables)."""
     vec = state_type(n)
+    ivec = index_type(n)
     uvec = input_type(m)
     Grid = grid_struct(n)
     wrap = wrap_func(n)
@@ -40,6 +42,8 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, free_axes: int = 0, ho
         keep_in: Regions,
         dynamics_params: P,
         objective_params: P,
+        unused_cells: wp.array(dtype=wp.vec4),
+        unused_states: wp.array(dtype=wp.float32),
         states_out: wp.array2d(dtype=vec),
         inputs_out: wp.array2d(dtype=wp.int32),
         length_out: wp.array(dtype=wp.int32),
@@ -53,14 +57,16 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, free_axes: int = 0, ho
         if contains(obstacles, x, 0.0) != 0:
             status_out[s] = START_INFEASIBLE
             return
+        off_grid = ivec()
         for t in range(horizon):
             now = float(t)
             in_target = contains(target, x, now)
             if stop_at_target != 0 and in_target != 0:
                 status_out[s] = REACHED_TARGET
                 return
-            r = minimise(values, (t + 1) * nodes, inputs, 0, inputs.shape[0], x, t, in_target,
-                         keep_in_value(keep_in, x, now), grid, obstacles, dynamics_params, objective_params)
+            r = minimise(values, (t + 1) * nodes, inputs, 0, inputs.shape[0], x, off_grid, t, in_target,
+                         keep_in_value(keep_in, x, now), grid, obstacles, dynamics_params, objective_params,
+                         unused_cells, unused_states, 0)
             if r[1] < 0.0:
                 status_out[s] = NO_ADMISSIBLE_INPUT
                 return

@@ -21,7 +21,7 @@ import functools
 
 import warp as wp
 
-from .geometry import node_state_func, region_funcs, region_meets_box_func, wrap_func
+from .geometry import node_index_func, node_state_func, region_funcs, region_meets_box_func, wrap_func
 from .interpolation import blend_func, locate_func
 from .types import Regions, grid_struct, index_type, input_type, state_type
 
@@ -33,10 +33,23 @@ def _module_options(n: int) -> dict:
 
 
 @functools.cache
-def minimise_func(n: int, m: int, dynamics, stage, free_axes: int, hoist_obstacles: bool, cull_obstacles: bool):
+def minimise_func(
+    n: int,
+    m: int,
+    dynamics,
+    stage,
+    free_axes: int,
+    hoist_obstacles: bool,
+    cull_obstacles: bool,
+    table_axes: int = 0,
+):
     """`minimise(...) -> vec2(best value, best input index or -1)` over inputs k_begin <= k < k_end:
     the right-hand side of the GBE at state x (V(·, t+1) starts at `base` in `value_next`), the
-    part every step kernel and the rollout share."""
+    part every step kernel and the rollout share.
+
+    `table_axes` (a bitmask, for grid nodes only) are separable axes — y_a depends on x_a and u
+    alone — whose next coordinate and grid cell were tabulated per (node index, input) by
+    `gbe_axis_table` this step, so the inner loop reads them instead of evaluating f."""
     vec = state_type(n)
     ivec = index_type(n)
     uvec = input_type(m)
@@ -48,9 +61,26 @@ def minimise_func(n: int, m: int, dynamics, stage, free_axes: int, hoist_obstacl
     blend = blend_func(n)
     P = wp.array(dtype=wp.float32)
     FREE = int(free_axes)
+    TABLE = int(table_axes) & ~FREE
     HOIST = bool(hoist_obstacles)
     CULL = bool(cull_obstacles) and not HOIST
     PREPASS = FREE != 0 or HOIST
+    # y is built from the prepass and the tables when every axis is input-free or tabulated.
+    Y_FROM_TABLES = TABLE != 0 and (FREE | TABLE) == (1 << n) - 1
+    NEED_Y = not HOIST or (FREE | TABLE) != (1 << n) - 1
+
+    @wp.func
+    def next_state(
+        x: vec, y0: vec, node: ivec, k: int, t: int, grid: Grid, inputs: wp.array(dtype=uvec),
+        dynamics_params: P, axis_states: wp.array(dtype=wp.float32), table_points: int,
+    ) -> vec:
+        if wp.static(Y_FROM_TABLES):
+            y = y0
+            for a in range(n):
+                if (TABLE >> a) & 1 != 0:
+                    y[a] = axis_states[(a * table_points + node[a]) * inputs.shape[0] + k]
+            return y
+        return wrap(grid, dynamics(x, inputs[k], t, dynamics_params))
 
     @wp.func
     def minimise(
@@ -60,6 +90,7 @@ def minimise_func(n: int, m: int, dynamics, stage, free_axes: int, hoist_obstacl
         k_begin: int,
         k_end: int,
         x: vec,
+        node: ivec,
         t: int,
         in_target: int,
         g: float,
@@ -67,6 +98,9 @@ def minimise_func(n: int, m: int, dynamics, stage, free_axes: int, hoist_obstacl
         obstacles: Regions,
         dynamics_params: P,
         objective_params: P,
+        axis_cells: wp.array(dtype=wp.vec4),
+        axis_states: wp.array(dtype=wp.float32),
+        table_points: int,
     ) -> wp.vec2:
         later = float(t + 1)
         low = ivec()
@@ -74,6 +108,7 @@ def minimise_func(n: int, m: int, dynamics, stage, free_axes: int, hoist_obstacl
         frac = vec()
         best = float(wp.inf)
         best_input = int(-1)
+        y0 = x
         if wp.static(PREPASS):
             y0 = wrap(grid, dynamics(x, inputs[k_begin], t, dynamics_params))
             for a in range(n):
@@ -95,14 +130,16 @@ def minimise_func(n: int, m: int, dynamics, stage, free_axes: int, hoist_obstacl
                 lo[a] = wp.inf
                 hi[a] = -wp.inf
             for k in range(k_begin, k_end):
-                y = wrap(grid, dynamics(x, inputs[k], t, dynamics_params))
+                y = next_state(x, y0, node, k, t, grid, inputs, dynamics_params, axis_states, table_points)
                 for a in range(n):
                     lo[a] = wp.min(lo[a], y[a])
                     hi[a] = wp.max(hi[a], y[a])
             near = meets_box(obstacles, lo, hi, later)
         for k in range(k_begin, k_end):
             u = inputs[k]
-            y = wrap(grid, dynamics(x, u, t, dynamics_params))
+            y = y0
+            if wp.static(NEED_Y):
+                y = next_state(x, y0, node, k, t, grid, inputs, dynamics_params, axis_states, table_points)
             if wp.static(not HOIST):
                 if near != 0:
                     if contains(obstacles, y, later) != 0:
@@ -110,7 +147,11 @@ def minimise_func(n: int, m: int, dynamics, stage, free_axes: int, hoist_obstacl
             inside = int(1)
             for a in range(n):
                 if (FREE >> a) & 1 == 0:
-                    cell = locate(grid, a, y[a])
+                    cell = wp.vec4()
+                    if (TABLE >> a) & 1 != 0:
+                        cell = axis_cells[(a * table_points + node[a]) * inputs.shape[0] + k]
+                    else:
+                        cell = locate(grid, a, y[a])
                     if cell[0] == 0.0:
                         inside = 0
                     low[a] = int(cell[1])
@@ -131,6 +172,45 @@ def minimise_func(n: int, m: int, dynamics, stage, free_axes: int, hoist_obstacl
 
 
 @functools.cache
+def build_axis_table_kernel(n: int, m: int, dynamics):
+    """Kernel `gbe_axis_table`: for each tabulated axis a, node index j on it and input k, the next
+    coordinate y_a = f(x, u_k, t)_a at x_a = node j (other coordinates at `lower`: a separable
+    axis does not read them) and its grid cell, laid out [(a · table_points + j) · K + k]."""
+    vec = state_type(n)
+    uvec = input_type(m)
+    Grid = grid_struct(n)
+    wrap = wrap_func(n)
+    locate = locate_func(n)
+
+    @wp.kernel(module_options=_module_options(n), **_OPTIONS)
+    def gbe_axis_table(
+        table_axes: int,
+        table_points: int,
+        inputs: wp.array(dtype=uvec),
+        t: int,
+        grid: Grid,
+        dynamics_params: wp.array(dtype=wp.float32),
+        axis_cells: wp.array(dtype=wp.vec4),
+        axis_states: wp.array(dtype=wp.float32),
+    ):
+        tid = wp.tid()
+        count = inputs.shape[0]
+        a = tid / (table_points * count)
+        rest = tid - a * table_points * count
+        j = rest / count
+        k = rest - j * count
+        if (table_axes >> a) & 1 == 0 or j >= grid.points[a]:
+            return
+        x = grid.lower
+        x[a] = grid.lower[a] + float(j) * grid.spacing[a]
+        y = wrap(grid, dynamics(x, inputs[k], t, dynamics_params))
+        axis_cells[tid] = locate(grid, a, y[a])
+        axis_states[tid] = y[a]
+
+    return gbe_axis_table
+
+
+@functools.cache
 def build_step_kernel(
     n: int,
     m: int,
@@ -141,14 +221,16 @@ def build_step_kernel(
     free_axes: int = 0,
     hoist_obstacles: bool = False,
     cull_obstacles: bool = False,
+    table_axes: int = 0,
 ):
     """Kernel `gbe_step` (one thread per node, all inputs) for state dimension n, input
     dimension m, the given `wp.func`s and flags."""
     uvec = input_type(m)
     Grid = grid_struct(n)
     node_state = node_state_func(n)
+    node_index = node_index_func(n)
     contains, keep_in_value = region_funcs(n)
-    minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles)
+    minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles, table_axes)
     P = wp.array(dtype=wp.float32)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
@@ -166,6 +248,9 @@ def build_step_kernel(
         objective_params: P,
         infeasible_value: float,
         no_input: int,
+        axis_cells: wp.array(dtype=wp.vec4),
+        axis_states: wp.array(dtype=wp.float32),
+        table_points: int,
     ):
         i = wp.tid()
         x = node_state(grid, i)
@@ -176,8 +261,8 @@ def build_step_kernel(
             return
         in_target = contains(target, x, now)
         g = keep_in_value(keep_in, x, now)
-        r = minimise(value_next, 0, inputs, 0, inputs.shape[0], x, t, in_target, g, grid, obstacles,
-                     dynamics_params, objective_params)
+        r = minimise(value_next, 0, inputs, 0, inputs.shape[0], x, node_index(grid, i), t, in_target, g, grid,
+                     obstacles, dynamics_params, objective_params, axis_cells, axis_states, table_points)
         if r[1] < 0.0:
             value_out[i] = empty(x, t, in_target, g, objective_params)
             policy_out[i] = policy_dtype(no_input)
@@ -199,6 +284,7 @@ def build_split_step_kernels(
     free_axes: int = 0,
     hoist_obstacles: bool = False,
     cull_obstacles: bool = False,
+    table_axes: int = 0,
 ):
     """(`gbe_step_partial`, `gbe_step_combine`): the same step with the inputs split into
     `slices` contiguous blocks, one thread per (block, node), so small grids fill the GPU.
@@ -206,8 +292,9 @@ def build_split_step_kernels(
     uvec = input_type(m)
     Grid = grid_struct(n)
     node_state = node_state_func(n)
+    node_index = node_index_func(n)
     contains, keep_in_value = region_funcs(n)
-    minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles)
+    minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles, table_axes)
     P = wp.array(dtype=wp.float32)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
@@ -224,6 +311,9 @@ def build_split_step_kernels(
         keep_in: Regions,
         dynamics_params: P,
         objective_params: P,
+        axis_cells: wp.array(dtype=wp.vec4),
+        axis_states: wp.array(dtype=wp.float32),
+        table_points: int,
     ):
         tid = wp.tid()
         s = tid / nodes
@@ -235,9 +325,9 @@ def build_split_step_kernels(
             return
         k_begin = s * block
         k_end = wp.min(k_begin + block, inputs.shape[0])
-        partial_out[tid] = minimise(value_next, 0, inputs, k_begin, k_end, x, t, contains(target, x, now),
-                                    keep_in_value(keep_in, x, now), grid, obstacles, dynamics_params,
-                                    objective_params)
+        partial_out[tid] = minimise(value_next, 0, inputs, k_begin, k_end, x, node_index(grid, i), t,
+                                    contains(target, x, now), keep_in_value(keep_in, x, now), grid, obstacles,
+                                    dynamics_params, objective_params, axis_cells, axis_states, table_points)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
     def gbe_step_combine(

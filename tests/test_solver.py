@@ -115,7 +115,8 @@ def test_kernel_paths_are_exercised():
     dubins = gbe.Problem(grid=gbe.Grid([-1, -1, 0], [1, 1, 6], [4, 4, 4]), inputs=[[0.0]], dynamics=dyn.dubins(),
                          objective=obj.min_time(), horizon=2, obstacles=gbe.Region(spheres=(gbe.Sphere([0, 0], 0.2),)),
                          target=gbe.Region(boxes=(gbe.Box([0.5, -1], [1, -0.5]),)))
-    assert kernel_flags(dubins) == {"free_axes": 3, "hoist_obstacles": True, "cull_obstacles": False}
+    assert kernel_flags(dubins) == {"free_axes": 3, "hoist_obstacles": True, "cull_obstacles": False, "table_axes": 0}
+    assert kernel_flags(dubins, axis_tables=True)["table_axes"] == 4
 
 
 def test_dubins_matches_reference(device):
@@ -429,3 +430,27 @@ def test_input_split_gives_the_same_answer(split, device):
     assert np.array_equal(gbe.solve(dub, device=device, input_split=split).value(0), bfs_distances(dub))
     ties = gbe.solve(dub, device=device, keep="policy", input_split=split).policy(0)
     assert np.array_equal(ties, gbe.solve(dub, device=device, keep="policy", input_split=1).policy(0))
+
+
+def test_axis_tables_give_the_same_answer(device):
+    """The separable-axis tables (integrator: every axis; Dubins: the heading; a diagonal linear
+    model) change where y is computed, not what it is."""
+    problems = [aligned_problem(3, gbe.Region(spheres=(gbe.Sphere([0.9, 0.9, 0.9], 0.41, velocity=[0.05, 0, 0]),)))]
+    grid = gbe.Grid(lower=[-1, -1, 0], upper=[1, 1, 2 * np.pi], points=[9, 8, 10], periodic=[False, False, True])
+    problems.append(gbe.Problem(grid=grid, inputs=gbe.input_grid([-1], [1], [7]), dynamics=dyn.dubins(0.3, 0.5),
+                                objective=obj.min_time(), horizon=6,
+                                obstacles=gbe.Region(spheres=(gbe.Sphere([0.1, 0.2], 0.3),)),
+                                target=gbe.Region(boxes=(gbe.Box([0.5, -1], [1, -0.5]),))))
+    grid = gbe.Grid(lower=[-1, -1], upper=[1, 1], points=[17, 13], periodic=[False, True], clamped=[True, False])
+    problems.append(gbe.Problem(grid=grid, inputs=gbe.input_grid([-0.3, -0.2], [0.3, 0.2], [3, 4]),
+                                dynamics=dyn.linear([[0.9, 0.0], [0.0, 1.05]], [[1.0, 0.2], [0.0, 1.0]]),
+                                objective=obj.additive(state_weight=1.0, input_weight=0.5), horizon=5,
+                                obstacles=gbe.Region(spheres=(gbe.Sphere([0.2, 0.1], 0.33),))))
+    for problem in problems:
+        assert gbe.solver.kernel_flags(problem, axis_tables=True)["table_axes"]
+        plain = gbe.solve(problem, device=device, keep="policy")
+        for split in (1, 3):
+            tabled = gbe.solve(problem, device=device, keep="policy", axis_tables=True, input_split=split)
+            assert np.array_equal(tabled.value(0), plain.value(0))
+            for t in range(problem.horizon):
+                assert np.array_equal(tabled.policy(t), plain.policy(t))

@@ -16,7 +16,7 @@ import gbe_warp as gbe
 import gbe_warp.solver as solver
 from gbe_warp.bench import WORKLOADS
 
-PLAIN_FLAGS = {"free_axes": 0, "hoist_obstacles": False, "cull_obstacles": False}
+PLAIN_FLAGS = {"free_axes": 0, "hoist_obstacles": False, "cull_obstacles": False, "table_axes": 0}
 
 
 def median_sweep(problem, device, repeats, **options):
@@ -42,7 +42,7 @@ def main(argv=None):
                "flags": solver.kernel_flags(problem), "input_split": gpu.timings["input_split"]}
         if args.ablation:
             original = solver.kernel_flags
-            solver.kernel_flags = lambda p: dict(PLAIN_FLAGS)
+            solver.kernel_flags = lambda p, axis_tables=False: dict(PLAIN_FLAGS)
             try:
                 plain_s, _ = median_sweep(problem, args.device, args.repeats)
             finally:
@@ -50,6 +50,8 @@ def main(argv=None):
             row.update(plain_sweep_s=plain_s, plain_pairs_per_s=pairs / plain_s, hoisting_speedup=plain_s / gpu_s)
             unsplit_s, _ = median_sweep(problem, args.device, args.repeats, input_split=1)
             row.update(unsplit_sweep_s=unsplit_s, split_speedup=unsplit_s / gpu_s)
+            tables_s, _ = median_sweep(problem, args.device, args.repeats, axis_tables=True)
+            row.update(tables_sweep_s=tables_s, tables_speedup=gpu_s / tables_s)
         if not args.skip_cpu:
             cpu = gbe.solve(problem, device="cpu", keep="final")
             a, b = gpu.value(0).astype(np.float64), cpu.value(0).astype(np.float64)
