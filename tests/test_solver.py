@@ -454,3 +454,21 @@ def test_axis_tables_give_the_same_answer(device):
             assert np.array_equal(tabled.value(0), plain.value(0))
             for t in range(problem.horizon):
                 assert np.array_equal(tabled.policy(t), plain.policy(t))
+
+
+def test_new_numbers_reuse_the_compiled_kernels(device):
+    """Kernels are keyed on structure only: new bounds, radii, speeds and targets recompile nothing."""
+    from gbe_warp.kernels import build_step_kernel, build_terminal_kernel
+
+    def dubins_problem(speed, radius, upper):
+        grid = gbe.Grid(lower=[-1, -1, 0], upper=[upper, upper, 2 * np.pi], points=[7, 6, 8], periodic=[False, False, True])
+        return gbe.Problem(grid=grid, inputs=gbe.input_grid([-1], [1], [5]), dynamics=dyn.dubins(speed, 0.4),
+                           objective=obj.min_time(), horizon=3,
+                           obstacles=gbe.Region(spheres=(gbe.Sphere([0.1, 0.2], radius),)),
+                           target=gbe.Region(boxes=(gbe.Box([0.5, -1], [upper, -0.5]),)))
+
+    gbe.solve(dubins_problem(0.2, 0.3, 1.0), device=device)
+    before = (build_step_kernel.cache_info().misses, build_terminal_kernel.cache_info().misses)
+    for speed, radius, upper in [(0.1, 0.5, 1.5), (0.35, 0.05, 2.0)]:
+        gbe.solve(dubins_problem(speed, radius, upper), device=device)
+    assert (build_step_kernel.cache_info().misses, build_terminal_kernel.cache_info().misses) == before
