@@ -122,13 +122,30 @@ def region_funcs(n: int):
     return contains, keep_in_value
 
 
+#: How many nearby spheres a node's candidate list holds; more, and every sphere is tested.
+CANDIDATES = 8
+
+
 @functools.cache
-def region_meets_box_func(n: int):
-    """Conservative cull: 1 if a shape of the region may hold a point of the box [lo, hi] at t."""
+def candidate_type():
+    """[sphere count (-1: too many, test all), boxes near (0/1), sphere indices...]."""
+    return wp.types.vector(length=CANDIDATES + 2, dtype=wp.int32)
+
+
+@functools.cache
+def obstacle_candidate_funcs(n: int):
+    """A conservative cull for the obstacle test at the next states of one node:
+    `candidates(region, lo, hi, t)` lists the shapes that may hold a point of the box [lo, hi]
+    (all next states of the node lie in it), and `in_candidates(region, cand, y, t)` tests only
+    those — the same answer as `contains`, for any y in the box."""
     vec = state_type(n)
+    cvec = candidate_type()
+    contains, _ = region_funcs(n)
 
     @wp.func
-    def region_meets_box(region: Regions, lo: vec, hi: vec, t: float) -> int:
+    def candidates(region: Regions, lo: vec, hi: vec, t: float) -> cvec:
+        cand = cvec()
+        count = int(0)
         for s in range(region.spheres.shape[0]):
             d2 = float(0.0)
             for k in range(n):
@@ -137,7 +154,12 @@ def region_meets_box_func(n: int):
                 d2 += region.spheres[s, 2 * n + k] * d * d
             r = region.spheres[s, 3 * n]
             if d2 < r * r * 1.0001 + 1.0e-12:
-                return 1
+                if count >= 0 and count < CANDIDATES:
+                    cand[2 + count] = s
+                    count = count + 1
+                else:
+                    count = -1
+        cand[0] = count
         for b in range(region.boxes.shape[0]):
             meets = int(1)
             for k in range(n):
@@ -145,7 +167,32 @@ def region_meets_box_func(n: int):
                 if hi[k] < region.boxes[b, k] + shift or lo[k] > region.boxes[b, n + k] + shift:
                     meets = 0
             if meets != 0:
+                cand[1] = 1
+        return cand
+
+    @wp.func
+    def in_candidates(region: Regions, cand: cvec, y: vec, t: float) -> int:
+        count = cand[0]
+        if count < 0:
+            return contains(region, y, t)
+        for c in range(count):
+            s = cand[2 + c]
+            d2 = float(0.0)
+            for k in range(n):
+                d = y[k] - (region.spheres[s, k] + t * region.spheres[s, n + k])
+                d2 += region.spheres[s, 2 * n + k] * d * d
+            r = region.spheres[s, 3 * n]
+            if d2 < r * r:
                 return 1
+        if cand[1] != 0:
+            for b in range(region.boxes.shape[0]):
+                inside = int(1)
+                for k in range(n):
+                    shift = t * region.boxes[b, 2 * n + k]
+                    if not (y[k] > region.boxes[b, k] + shift and y[k] < region.boxes[b, n + k] + shift):
+                        inside = 0
+                if inside != 0:
+                    return 1
         return 0
 
-    return region_meets_box
+    return candidates, in_candidates

@@ -11,8 +11,8 @@ Work that does not depend on the input is done once per node, not once per input
   located on the grid once;
 - if every obstacle tests only input-free axes (`hoist_obstacles`), the obstacle test is done
   once (Dubins: the circles);
-- otherwise (`cull_obstacles`) a first pass bounds all next states by a box, and the exact
-  obstacle test is skipped for nodes whose box meets no obstacle (most nodes).
+- otherwise (`cull_obstacles`) a first pass bounds all next states by a box, lists the few
+  shapes that meet it, and the exact test at each next state checks only those.
 
 Small grids do not fill a GPU with one thread per node: `build_split_step_kernels` splits the
 inputs into blocks, one thread per (block, node), and a combine pass takes the minimum."""
@@ -21,7 +21,14 @@ import functools
 
 import warp as wp
 
-from .geometry import node_index_func, node_state_func, region_funcs, region_meets_box_func, wrap_func
+from .geometry import (
+    candidate_type,
+    node_index_func,
+    node_state_func,
+    obstacle_candidate_funcs,
+    region_funcs,
+    wrap_func,
+)
 from .interpolation import blend_func, locate_func
 from .types import Regions, grid_struct, index_type, input_type, state_type
 
@@ -56,7 +63,8 @@ def minimise_func(
     Grid = grid_struct(n)
     wrap = wrap_func(n)
     contains, _ = region_funcs(n)
-    meets_box = region_meets_box_func(n)
+    candidates, in_candidates = obstacle_candidate_funcs(n)
+    Candidates = candidate_type()
     locate = locate_func(n)
     blend = blend_func(n)
     P = wp.array(dtype=wp.float32)
@@ -122,7 +130,7 @@ def minimise_func(
             if wp.static(HOIST):
                 if contains(obstacles, y0, later) != 0:
                     return wp.vec2(best, -1.0)
-        near = int(1)
+        cand = Candidates()
         if wp.static(CULL):
             lo = vec()
             hi = vec()
@@ -134,16 +142,18 @@ def minimise_func(
                 for a in range(n):
                     lo[a] = wp.min(lo[a], y[a])
                     hi[a] = wp.max(hi[a], y[a])
-            near = meets_box(obstacles, lo, hi, later)
+            cand = candidates(obstacles, lo, hi, later)
         for k in range(k_begin, k_end):
             u = inputs[k]
             y = y0
             if wp.static(NEED_Y):
                 y = next_state(x, y0, node, k, t, grid, inputs, dynamics_params, axis_states, table_points)
-            if wp.static(not HOIST):
-                if near != 0:
-                    if contains(obstacles, y, later) != 0:
-                        continue
+            if wp.static(CULL):
+                if in_candidates(obstacles, cand, y, later) != 0:
+                    continue
+            elif wp.static(not HOIST):
+                if contains(obstacles, y, later) != 0:
+                    continue
             inside = int(1)
             for a in range(n):
                 if (FREE >> a) & 1 == 0:

@@ -472,3 +472,21 @@ def test_new_numbers_reuse_the_compiled_kernels(device):
     for speed, radius, upper in [(0.1, 0.5, 1.5), (0.35, 0.05, 2.0)]:
         gbe.solve(dubins_problem(speed, radius, upper), device=device)
     assert (build_step_kernel.cache_info().misses, build_terminal_kernel.cache_info().misses) == before
+
+
+def test_obstacle_cull_with_many_nearby_spheres(device):
+    """More spheres near a node than its candidate list holds: every sphere is tested there."""
+    from gbe_warp.kernels.geometry import CANDIDATES
+
+    rng = np.random.default_rng(3)
+    spheres = tuple(gbe.Sphere(center=[0.9 + rng.uniform(-0.2, 0.2), 0.9 + rng.uniform(-0.2, 0.2)],
+                               radius=float(rng.uniform(0.03, 0.08)), velocity=[0.01, 0.0])
+                    for _ in range(3 * CANDIDATES))
+    spheres += (gbe.Sphere([0.2, 1.7], 0.2),)
+    problem = aligned_problem(2, gbe.Region(spheres=spheres, boxes=(gbe.Box([1.3, 0.3], [1.45, 0.8]),)))
+    problem = problem.replace(inputs=0.137 * king_moves(2))  # off the grid: interpolation and exact tests
+    assert gbe.solver.kernel_flags(problem)["cull_obstacles"]
+    ref, _ = solve_reference(problem, integrator_model)
+    solution = gbe.solve(problem, device=device)
+    for t in range(problem.horizon + 1):
+        assert_values_close(solution.value(t), ref[t])
