@@ -78,6 +78,8 @@ class TorchMinTime:
         self.n = n
         self.shape = p.shape
         self.index_dtype = torch.int32 if p.nodes < 2**31 else torch.int64
+        # Python floats, made before any tracing: torch.compile cannot branch on traced numbers.
+        self.linear = tuple(M.tolist() for M in p.linear_matrices()) if p.dynamics == "linear" else None
         tensor = lambda a, dtype=torch.float32: torch.as_tensor(np.ascontiguousarray(a), dtype=dtype, device=self.device)  # noqa: E731
         # Node coordinates: axis k as a tensor of shape (1, .., points_k, .., 1 | 1).
         self.x = []
@@ -123,11 +125,11 @@ class TorchMinTime:
         elif p.dynamics == "integrator":
             y = [x[k] + u[k] for k in range(self.n)]
         elif p.dynamics == "linear":
-            A, B = p.linear_matrices()
+            A, B = self.linear
             y = []
             for i in range(self.n):
                 acc = None
-                for coef, term in [(A[i, j], x[j]) for j in range(self.n)] + [(B[i, j], u[j]) for j in range(B.shape[1])]:
+                for coef, term in [(A[i][j], x[j]) for j in range(self.n)] + [(B[i][j], u[j]) for j in range(len(B[i]))]:
                     if coef == 0.0:
                         continue  # exact: the kernel adds ±0
                     prod = float(coef) * term
