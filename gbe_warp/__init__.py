@@ -22,6 +22,7 @@ from ._version import __version__  # noqa: E402
 from .dynamics import Dynamics  # noqa: E402
 from .errors import GbeError, MemoryBudgetError, ProblemError, ResultError, SceneError  # noqa: E402
 from .grid import Grid  # noqa: E402
+from .masks import region_mask  # noqa: E402
 from .objectives import Objective  # noqa: E402
 from .problem import Problem, input_grid  # noqa: E402
 from .regions import Box, Region, Sphere  # noqa: E402
@@ -58,5 +59,6 @@ __all__ = [
     "load_scene",
     "objectives",
     "read_result",
+    "region_mask",
     "solve",
 ]

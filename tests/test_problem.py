@@ -100,3 +100,17 @@ def test_history_longer_than_int32_is_never_planned():
     assert not plan_memory(p, 1 << 50).keep_values and not plan_memory(p, 1 << 50).keep_policy
     with pytest.raises(gbe.ProblemError):
         plan_memory(p, 1 << 50, keep="values")
+
+
+def test_region_masks_match_the_shapes(device):
+    spheres = (gbe.Sphere([0.1, -0.3], 0.45, velocity=[0.1, 0.05]), gbe.Sphere([0.7], 0.2))
+    p = small(obstacles=gbe.Region(spheres=spheres, boxes=(gbe.Box([-0.9, 0.2, 1.0], [-0.2, 0.8, 4.0]),)))
+    nodes = p.grid.nodes()
+    for t in (0, 3):
+        mask = gbe.region_mask(p, "obstacles", t, device=device)
+        assert mask.shape == p.grid.shape
+        assert np.array_equal(mask.reshape(-1), p.obstacles.contains(nodes, t))
+        assert mask.any() and not mask.all()
+    assert np.array_equal(gbe.region_mask(p, "target", 0, device=device).reshape(-1), p.target.contains(nodes, 0))
+    with pytest.raises(gbe.ProblemError):
+        gbe.region_mask(p, "walls")
