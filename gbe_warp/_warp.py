@@ -76,6 +76,7 @@ def grid_args(grid: Grid):
     g.strides = ivec(*grid.strides)
     g.periodic = ivec(*[1 if p else 0 for p in grid.periodic])
     g.clamped = ivec(*[1 if c else 0 for c in grid.clamped])
+    g.nodes = min(grid.size, 2**31 - 1)
     return g
 
 

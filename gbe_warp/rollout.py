@@ -16,7 +16,7 @@ if TYPE_CHECKING:
 def rollout(solution: "Solution", starts: Sequence[Sequence[float]]) -> list["Trajectory"]:
     from .kernels import build_policy_rollout_kernel, build_rollout_kernel
     from .kernels.types import state_type
-    from .solver import kernel_flags
+    from .solver import axis_tables_args, kernel_flags
     from .solution import Trajectory
 
     problem = solution.problem
@@ -48,17 +48,12 @@ def rollout(solution: "Solution", starts: Sequence[Sequence[float]]) -> list["Tr
         flags = kernel_flags(problem)
         flags.pop("table_axes")  # tables describe grid nodes; rollout states are off the grid
         kernel = build_rollout_kernel(n, m, problem.dynamics.func, stage, **flags)
-        no_cells = wp.zeros(1, dtype=wp.vec4, device=device)
-        no_states = wp.zeros(1, dtype=wp.float32, device=device)
-        inputs = [solution._values, problem.grid.size, starts_arg, args.inputs, T, stop, args.grid, args.obstacles,
-                  args.target, args.keep_in, args.dynamics_params, args.objective_params, no_cells, no_states,
+        inputs = [solution._values, starts_arg, args.inputs, T, stop, args.scene, axis_tables_args(0, 0, device),
                   *outputs]
     elif solution.keeps_policy and T * problem.grid.size <= 2**31 - 1:
         policy = solution._policy
         kernel = build_policy_rollout_kernel(n, m, problem.dynamics.func, policy.dtype)
-        no_input = 255 if policy.dtype == wp.uint8 else 65535
-        inputs = [policy, problem.grid.size, no_input, starts_arg, args.inputs, T, stop, args.grid, args.obstacles,
-                  args.target, args.dynamics_params, *outputs]
+        inputs = [policy, starts_arg, args.inputs, T, stop, args.scene, *outputs]
     else:
         raise ProblemError("rollouts", "the kept history is too large to index for rollouts")
     wp.launch(kernel, dim=count, inputs=inputs, device=device)

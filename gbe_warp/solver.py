@@ -22,20 +22,25 @@ MAX_NODES = 2**31 - 1
 
 
 class SolverArgs:
-    """The device-side arguments of a problem, shared by the sweep and the rollout."""
+    """The device-side arguments of a problem, shared by the sweep and the rollout: the inputs
+    and the `Scene` struct (grid, regions, parameters; kernels/types.py)."""
 
-    def __init__(self, problem: Problem, device: str):
-        from .kernels.types import input_type
+    def __init__(self, problem: Problem, device: str, no_input: int = 255):
+        from .kernels.types import input_type, scene_struct
 
         n, m = problem.state_dim, problem.input_dim
-        self.grid = _warp.grid_args(problem.grid)
-        self.obstacles = _warp.region_args(problem.obstacles, n, device)
-        self.target = _warp.region_args(problem.target, n, device)
-        self.keep_in = _warp.region_args(problem.keep_in, n, device)
         self.inputs = wp.array(problem.inputs.astype(np.float32), dtype=input_type(m), device=device)
-        self.dynamics_params = _warp.float_array(problem.dynamics.params, device)
-        self.objective_params = _warp.float_array(problem.objective.kernel_params(n, m, problem.horizon), device)
-        self.infeasible_value = problem.objective.infeasible_value(problem.horizon)
+        scene = scene_struct(n)()
+        scene.grid = _warp.grid_args(problem.grid)
+        scene.obstacles = _warp.region_args(problem.obstacles, n, device)
+        scene.target = _warp.region_args(problem.target, n, device)
+        scene.keep_in = _warp.region_args(problem.keep_in, n, device)
+        scene.dynamics_params = _warp.float_array(problem.dynamics.params, device)
+        scene.objective_params = _warp.float_array(problem.objective.kernel_params(n, m, problem.horizon), device)
+        scene.infeasible_value = problem.objective.infeasible_value(problem.horizon)
+        scene.no_input = no_input
+        self.scene = scene
+        self.no_input = no_input
 
 
 def solve(
@@ -84,7 +89,7 @@ def solve(
         wp.load_module(kernel.module, device=device)
     compiled = time.perf_counter()
 
-    args = SolverArgs(problem, device)
+    args = SolverArgs(problem, device, no_input)
     if plan.keep_values:
         values = wp.empty((T + 1) * n_nodes, dtype=wp.float32, device=device)
         value_slice = lambda t: values[t * n_nodes : (t + 1) * n_nodes]  # noqa: E731
@@ -101,54 +106,25 @@ def solve(
         policy_slice = lambda t: policy  # noqa: E731
 
     def launch_terminal():
-        wp.launch(
-            terminal_kernel,
-            dim=n_nodes,
-            inputs=[value_slice(T), T, args.grid, args.obstacles, args.target, args.keep_in,
-                    args.objective_params, args.infeasible_value],
-            device=device,
-        )
+        wp.launch(terminal_kernel, dim=n_nodes, inputs=[value_slice(T), T, args.scene], device=device)
 
     partial = wp.empty(n_nodes * slices, dtype=wp.vec2, device=device) if slices > 1 else None
-    table_points = max(problem.grid.points) if table_kernel else 0
-    table_size = max(1, n * table_points * problem.input_count)
-    axis_cells = wp.zeros(table_size, dtype=wp.vec4, device=device)
-    axis_states = wp.zeros(table_size, dtype=wp.float32, device=device)
-    tables = [axis_cells, axis_states, table_points]
+    tables = axis_tables_args(n * max(problem.grid.points) * problem.input_count if table_kernel else 0,
+                              max(problem.grid.points) if table_kernel else 0, device)
 
     def launch_step(t: int):
         if table_kernel is not None:
-            wp.launch(
-                table_kernel,
-                dim=table_size,
-                inputs=[flags["table_axes"], table_points, args.inputs, t, args.grid, args.dynamics_params,
-                        axis_cells, axis_states],
-                device=device,
-            )
+            wp.launch(table_kernel, dim=tables.cells.shape[0],
+                      inputs=[flags["table_axes"], args.inputs, t, args.scene, tables], device=device)
         if slices == 1:
-            wp.launch(
-                step_kernels[0],
-                dim=n_nodes,
-                inputs=[value_slice(t + 1), value_slice(t), policy_slice(t), args.inputs, t, args.grid,
-                        args.obstacles, args.target, args.keep_in, args.dynamics_params,
-                        args.objective_params, args.infeasible_value, no_input, *tables],
-                device=device,
-            )
+            wp.launch(step_kernels[0], dim=n_nodes,
+                      inputs=[value_slice(t + 1), value_slice(t), policy_slice(t), args.inputs, t, args.scene, tables],
+                      device=device)
             return
-        wp.launch(
-            step_kernels[0],
-            dim=n_nodes * slices,
-            inputs=[value_slice(t + 1), partial, args.inputs, block, n_nodes, t, args.grid, args.obstacles,
-                    args.target, args.keep_in, args.dynamics_params, args.objective_params, *tables],
-            device=device,
-        )
-        wp.launch(
-            step_kernels[1],
-            dim=n_nodes,
-            inputs=[partial, value_slice(t), policy_slice(t), slices, n_nodes, t, args.grid, args.obstacles,
-                    args.target, args.keep_in, args.objective_params, args.infeasible_value, no_input],
-            device=device,
-        )
+        wp.launch(step_kernels[0], dim=n_nodes * slices,
+                  inputs=[value_slice(t + 1), partial, args.inputs, block, t, args.scene, tables], device=device)
+        wp.launch(step_kernels[1], dim=n_nodes,
+                  inputs=[partial, value_slice(t), policy_slice(t), slices, t, args.scene], device=device)
 
     steps = list(range(T - 1, -1, -1))
     chunks = _chunks(steps, 1 if progress is not None and not wp.get_device(device).is_cuda else
@@ -221,6 +197,17 @@ def kernel_flags(problem: Problem, axis_tables: bool = False) -> dict:
         "cull_obstacles": bool(shapes) and not hoist,
         "table_axes": sum(1 << k for k in tabulated),
     }
+
+
+def axis_tables_args(size: int, points: int, device: str):
+    """The `AxisTables` struct: `size` entries (one placeholder entry when there are none)."""
+    from .kernels.types import AxisTables
+
+    tables = AxisTables()
+    tables.cells = wp.zeros(max(1, size), dtype=wp.vec4, device=device)
+    tables.states = wp.zeros(max(1, size), dtype=wp.float32, device=device)
+    tables.points = int(points)
+    return tables
 
 
 def _chunks(items: list, size: int) -> list[list]:

@@ -8,7 +8,7 @@ import warp as wp
 
 from .geometry import region_funcs, wrap_func
 from .sweep import minimise_func
-from .types import Regions, grid_struct, index_type, input_type, state_type
+from .types import AxisTables, index_type, input_type, scene_struct, state_type
 
 #: Trajectory status codes written by the kernel.
 RAN_HORIZON, REACHED_TARGET, NO_ADMISSIBLE_INPUT, START_INFEASIBLE = 0, 1, 2, 3
@@ -22,60 +22,51 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, free_axes: int = 0, ho
     vec = state_type(n)
     ivec = index_type(n)
     uvec = input_type(m)
-    Grid = grid_struct(n)
+    Scene = scene_struct(n)
     wrap = wrap_func(n)
     contains, keep_in_value = region_funcs(n)
     minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles)
-    P = wp.array(dtype=wp.float32)
 
     @wp.kernel(enable_backward=False, module="unique", module_options={"max_unroll": max(2**n, 64)})
     def gbe_rollout(
         values: wp.array(dtype=wp.float32),
-        nodes: int,
         starts: wp.array(dtype=vec),
         inputs: wp.array(dtype=uvec),
         horizon: int,
         stop_at_target: int,
-        grid: Grid,
-        obstacles: Regions,
-        target: Regions,
-        keep_in: Regions,
-        dynamics_params: P,
-        objective_params: P,
-        unused_cells: wp.array(dtype=wp.vec4),
-        unused_states: wp.array(dtype=wp.float32),
+        scene: Scene,
+        no_tables: AxisTables,
         states_out: wp.array2d(dtype=vec),
         inputs_out: wp.array2d(dtype=wp.int32),
         length_out: wp.array(dtype=wp.int32),
         status_out: wp.array(dtype=wp.int32),
     ):
         s = wp.tid()
-        x = wrap(grid, starts[s])
+        x = wrap(scene.grid, starts[s])
         states_out[s, 0] = x
         length_out[s] = 0
         status_out[s] = RAN_HORIZON
-        if contains(obstacles, x, 0.0) != 0:
+        if contains(scene.obstacles, x, 0.0) != 0:
             status_out[s] = START_INFEASIBLE
             return
         off_grid = ivec()
         for t in range(horizon):
             now = float(t)
-            in_target = contains(target, x, now)
+            in_target = contains(scene.target, x, now)
             if stop_at_target != 0 and in_target != 0:
                 status_out[s] = REACHED_TARGET
                 return
-            r = minimise(values, (t + 1) * nodes, inputs, 0, inputs.shape[0], x, off_grid, t, in_target,
-                         keep_in_value(keep_in, x, now), grid, obstacles, dynamics_params, objective_params,
-                         unused_cells, unused_states, 0)
-            if r[1] < 0.0:
+            best = minimise(values, (t + 1) * scene.grid.nodes, inputs, 0, inputs.shape[0], x, off_grid, t, in_target,
+                            keep_in_value(scene.keep_in, x, now), scene, no_tables)
+            if best[1] < 0.0:
                 status_out[s] = NO_ADMISSIBLE_INPUT
                 return
-            k = int(r[1])
-            x = wrap(grid, dynamics(x, inputs[k], t, dynamics_params))
+            k = int(best[1])
+            x = wrap(scene.grid, dynamics(x, inputs[k], t, scene.dynamics_params))
             inputs_out[s, t] = k
             states_out[s, t + 1] = x
             length_out[s] = t + 1
-        if stop_at_target != 0 and contains(target, x, float(horizon)) != 0:
+        if stop_at_target != 0 and contains(scene.target, x, float(horizon)) != 0:
             status_out[s] = REACHED_TARGET
 
     return gbe_rollout
@@ -87,38 +78,34 @@ def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype):
     grid node at each step. An approximation of the re-optimising rollout, for huge grids."""
     vec = state_type(n)
     uvec = input_type(m)
-    Grid = grid_struct(n)
+    Scene = scene_struct(n)
     wrap = wrap_func(n)
     contains, _ = region_funcs(n)
 
     @wp.kernel(enable_backward=False, module="unique")
     def gbe_policy_rollout(
         policy: wp.array(dtype=policy_dtype),
-        nodes: int,
-        no_input: int,
         starts: wp.array(dtype=vec),
         inputs: wp.array(dtype=uvec),
         horizon: int,
         stop_at_target: int,
-        grid: Grid,
-        obstacles: Regions,
-        target: Regions,
-        dynamics_params: wp.array(dtype=wp.float32),
+        scene: Scene,
         states_out: wp.array2d(dtype=vec),
         inputs_out: wp.array2d(dtype=wp.int32),
         length_out: wp.array(dtype=wp.int32),
         status_out: wp.array(dtype=wp.int32),
     ):
         s = wp.tid()
+        grid = scene.grid
         x = wrap(grid, starts[s])
         states_out[s, 0] = x
         length_out[s] = 0
         status_out[s] = RAN_HORIZON
-        if contains(obstacles, x, 0.0) != 0:
+        if contains(scene.obstacles, x, 0.0) != 0:
             status_out[s] = START_INFEASIBLE
             return
         for t in range(horizon):
-            if stop_at_target != 0 and contains(target, x, float(t)) != 0:
+            if stop_at_target != 0 and contains(scene.target, x, float(t)) != 0:
                 status_out[s] = REACHED_TARGET
                 return
             idx = int(0)
@@ -129,19 +116,19 @@ def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype):
                 else:
                     j = wp.clamp(j, 0, grid.points[k] - 1)
                 idx += j * grid.strides[k]
-            k_best = int(policy[t * nodes + idx])
-            if k_best == no_input:
+            k_best = int(policy[t * grid.nodes + idx])
+            if k_best == scene.no_input:
                 status_out[s] = NO_ADMISSIBLE_INPUT
                 return
-            y = wrap(grid, dynamics(x, inputs[k_best], t, dynamics_params))
-            if contains(obstacles, y, float(t + 1)) != 0:
+            y = wrap(grid, dynamics(x, inputs[k_best], t, scene.dynamics_params))
+            if contains(scene.obstacles, y, float(t + 1)) != 0:
                 status_out[s] = NO_ADMISSIBLE_INPUT
                 return
             x = y
             inputs_out[s, t] = k_best
             states_out[s, t + 1] = x
             length_out[s] = t + 1
-        if stop_at_target != 0 and contains(target, x, float(horizon)) != 0:
+        if stop_at_target != 0 and contains(scene.target, x, float(horizon)) != 0:
             status_out[s] = REACHED_TARGET
 
     return gbe_policy_rollout

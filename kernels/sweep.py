@@ -30,7 +30,7 @@ from .geometry import (
     wrap_func,
 )
 from .interpolation import blend_func, locate_func
-from .types import Regions, grid_struct, index_type, input_type, state_type
+from .types import AxisTables, Regions, grid_struct, index_type, input_type, scene_struct, state_type
 
 _OPTIONS = {"enable_backward": False, "module": "unique"}
 
@@ -60,14 +60,13 @@ def minimise_func(
     vec = state_type(n)
     ivec = index_type(n)
     uvec = input_type(m)
-    Grid = grid_struct(n)
+    Scene = scene_struct(n)
     wrap = wrap_func(n)
     contains, _ = region_funcs(n)
     candidates, in_candidates = obstacle_candidate_funcs(n)
     Candidates = candidate_type()
     locate = locate_func(n)
     blend = blend_func(n)
-    P = wp.array(dtype=wp.float32)
     FREE = int(free_axes)
     TABLE = int(table_axes) & ~FREE
     HOIST = bool(hoist_obstacles)
@@ -79,16 +78,15 @@ def minimise_func(
 
     @wp.func
     def next_state(
-        x: vec, y0: vec, node: ivec, k: int, t: int, grid: Grid, inputs: wp.array(dtype=uvec),
-        dynamics_params: P, axis_states: wp.array(dtype=wp.float32), table_points: int,
+        x: vec, y0: vec, node: ivec, k: int, t: int, inputs: wp.array(dtype=uvec), scene: Scene, tables: AxisTables
     ) -> vec:
         if wp.static(Y_FROM_TABLES):
             y = y0
             for a in range(n):
                 if (TABLE >> a) & 1 != 0:
-                    y[a] = axis_states[(a * table_points + node[a]) * inputs.shape[0] + k]
+                    y[a] = tables.states[(a * tables.points + node[a]) * inputs.shape[0] + k]
             return y
-        return wrap(grid, dynamics(x, inputs[k], t, dynamics_params))
+        return wrap(scene.grid, dynamics(x, inputs[k], t, scene.dynamics_params))
 
     @wp.func
     def minimise(
@@ -102,14 +100,10 @@ def minimise_func(
         t: int,
         in_target: int,
         g: float,
-        grid: Grid,
-        obstacles: Regions,
-        dynamics_params: P,
-        objective_params: P,
-        axis_cells: wp.array(dtype=wp.vec4),
-        axis_states: wp.array(dtype=wp.float32),
-        table_points: int,
+        scene: Scene,
+        tables: AxisTables,
     ) -> wp.vec2:
+        grid = scene.grid
         later = float(t + 1)
         low = ivec()
         high = ivec()
@@ -118,7 +112,7 @@ def minimise_func(
         best_input = int(-1)
         y0 = x
         if wp.static(PREPASS):
-            y0 = wrap(grid, dynamics(x, inputs[k_begin], t, dynamics_params))
+            y0 = wrap(grid, dynamics(x, inputs[k_begin], t, scene.dynamics_params))
             for a in range(n):
                 if (FREE >> a) & 1 != 0:
                     cell = locate(grid, a, y0[a])
@@ -128,7 +122,7 @@ def minimise_func(
                     high[a] = int(cell[2])
                     frac[a] = cell[3]
             if wp.static(HOIST):
-                if contains(obstacles, y0, later) != 0:
+                if contains(scene.obstacles, y0, later) != 0:
                     return wp.vec2(best, -1.0)
         cand = Candidates()
         if wp.static(CULL):
@@ -138,28 +132,28 @@ def minimise_func(
                 lo[a] = wp.inf
                 hi[a] = -wp.inf
             for k in range(k_begin, k_end):
-                y = next_state(x, y0, node, k, t, grid, inputs, dynamics_params, axis_states, table_points)
+                y = next_state(x, y0, node, k, t, inputs, scene, tables)
                 for a in range(n):
                     lo[a] = wp.min(lo[a], y[a])
                     hi[a] = wp.max(hi[a], y[a])
-            cand = candidates(obstacles, lo, hi, later)
+            cand = candidates(scene.obstacles, lo, hi, later)
         for k in range(k_begin, k_end):
             u = inputs[k]
             y = y0
             if wp.static(NEED_Y):
-                y = next_state(x, y0, node, k, t, grid, inputs, dynamics_params, axis_states, table_points)
+                y = next_state(x, y0, node, k, t, inputs, scene, tables)
             if wp.static(CULL):
-                if in_candidates(obstacles, cand, y, later) != 0:
+                if in_candidates(scene.obstacles, cand, y, later) != 0:
                     continue
             elif wp.static(not HOIST):
-                if contains(obstacles, y, later) != 0:
+                if contains(scene.obstacles, y, later) != 0:
                     continue
             inside = int(1)
             for a in range(n):
                 if (FREE >> a) & 1 == 0:
                     cell = wp.vec4()
                     if (TABLE >> a) & 1 != 0:
-                        cell = axis_cells[(a * table_points + node[a]) * inputs.shape[0] + k]
+                        cell = tables.cells[(a * tables.points + node[a]) * inputs.shape[0] + k]
                     else:
                         cell = locate(grid, a, y[a])
                     if cell[0] == 0.0:
@@ -172,7 +166,7 @@ def minimise_func(
             z = blend(value_next, base, grid, low, high, frac)
             if wp.isinf(z):
                 continue
-            c = stage(x, u, t, z, in_target, g, objective_params)
+            c = stage(x, u, t, z, in_target, g, scene.objective_params)
             if c < best:
                 best = c
                 best_input = k
@@ -185,39 +179,61 @@ def minimise_func(
 def build_axis_table_kernel(n: int, m: int, dynamics):
     """Kernel `gbe_axis_table`: for each tabulated axis a, node index j on it and input k, the next
     coordinate y_a = f(x, u_k, t)_a at x_a = node j (other coordinates at `lower`: a separable
-    axis does not read them) and its grid cell, laid out [(a · table_points + j) · K + k]."""
-    vec = state_type(n)
+    axis does not read them) and its grid cell, laid out [(a · points + j) · K + k]."""
     uvec = input_type(m)
-    Grid = grid_struct(n)
+    Scene = scene_struct(n)
     wrap = wrap_func(n)
     locate = locate_func(n)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
-    def gbe_axis_table(
-        table_axes: int,
-        table_points: int,
-        inputs: wp.array(dtype=uvec),
-        t: int,
-        grid: Grid,
-        dynamics_params: wp.array(dtype=wp.float32),
-        axis_cells: wp.array(dtype=wp.vec4),
-        axis_states: wp.array(dtype=wp.float32),
-    ):
+    def gbe_axis_table(table_axes: int, inputs: wp.array(dtype=uvec), t: int, scene: Scene, tables: AxisTables):
         tid = wp.tid()
+        grid = scene.grid
         count = inputs.shape[0]
-        a = tid / (table_points * count)
-        rest = tid - a * table_points * count
+        a = tid / (tables.points * count)
+        rest = tid - a * tables.points * count
         j = rest / count
         k = rest - j * count
         if (table_axes >> a) & 1 == 0 or j >= grid.points[a]:
             return
         x = grid.lower
         x[a] = grid.lower[a] + float(j) * grid.spacing[a]
-        y = wrap(grid, dynamics(x, inputs[k], t, dynamics_params))
-        axis_cells[tid] = locate(grid, a, y[a])
-        axis_states[tid] = y[a]
+        y = wrap(grid, dynamics(x, inputs[k], t, scene.dynamics_params))
+        tables.cells[tid] = locate(grid, a, y[a])
+        tables.states[tid] = y[a]
 
     return gbe_axis_table
+
+
+@functools.cache
+def _node_funcs(n: int, empty, policy_dtype):
+    """What every step kernel does at a node before and after the minimisation."""
+    vec = state_type(n)
+    Scene = scene_struct(n)
+    contains, _ = region_funcs(n)
+
+    @wp.func
+    def store(
+        value_out: wp.array(dtype=wp.float32), policy_out: wp.array(dtype=policy_dtype), i: int, x: vec, t: int,
+        in_target: int, g: float, best: wp.vec2, scene: Scene,
+    ):
+        """V(x, t) and the argmin; where Γ(x, t) is empty, the objective's empty value."""
+        if best[1] < 0.0:
+            value_out[i] = empty(x, t, in_target, g, scene.objective_params)
+            policy_out[i] = policy_dtype(scene.no_input)
+        else:
+            value_out[i] = best[0]
+            policy_out[i] = policy_dtype(int(best[1]))
+
+    @wp.func
+    def store_infeasible(
+        value_out: wp.array(dtype=wp.float32), policy_out: wp.array(dtype=policy_dtype), i: int, scene: Scene
+    ):
+        """A node outside X_t: the infeasible value and no input."""
+        value_out[i] = scene.infeasible_value
+        policy_out[i] = policy_dtype(scene.no_input)
+
+    return store, store_infeasible
 
 
 @functools.cache
@@ -236,12 +252,12 @@ def build_step_kernel(
     """Kernel `gbe_step` (one thread per node, all inputs) for state dimension n, input
     dimension m, the given `wp.func`s and flags."""
     uvec = input_type(m)
-    Grid = grid_struct(n)
+    Scene = scene_struct(n)
     node_state = node_state_func(n)
     node_index = node_index_func(n)
     contains, keep_in_value = region_funcs(n)
     minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles, table_axes)
-    P = wp.array(dtype=wp.float32)
+    store, store_infeasible = _node_funcs(n, empty, policy_dtype)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
     def gbe_step(
@@ -250,35 +266,20 @@ def build_step_kernel(
         policy_out: wp.array(dtype=policy_dtype),
         inputs: wp.array(dtype=uvec),
         t: int,
-        grid: Grid,
-        obstacles: Regions,
-        target: Regions,
-        keep_in: Regions,
-        dynamics_params: P,
-        objective_params: P,
-        infeasible_value: float,
-        no_input: int,
-        axis_cells: wp.array(dtype=wp.vec4),
-        axis_states: wp.array(dtype=wp.float32),
-        table_points: int,
+        scene: Scene,
+        tables: AxisTables,
     ):
         i = wp.tid()
-        x = node_state(grid, i)
+        x = node_state(scene.grid, i)
         now = float(t)
-        if contains(obstacles, x, now) != 0:
-            value_out[i] = infeasible_value
-            policy_out[i] = policy_dtype(no_input)
+        if contains(scene.obstacles, x, now) != 0:
+            store_infeasible(value_out, policy_out, i, scene)
             return
-        in_target = contains(target, x, now)
-        g = keep_in_value(keep_in, x, now)
-        r = minimise(value_next, 0, inputs, 0, inputs.shape[0], x, node_index(grid, i), t, in_target, g, grid,
-                     obstacles, dynamics_params, objective_params, axis_cells, axis_states, table_points)
-        if r[1] < 0.0:
-            value_out[i] = empty(x, t, in_target, g, objective_params)
-            policy_out[i] = policy_dtype(no_input)
-        else:
-            value_out[i] = r[0]
-            policy_out[i] = policy_dtype(int(r[1]))
+        in_target = contains(scene.target, x, now)
+        g = keep_in_value(scene.keep_in, x, now)
+        best = minimise(value_next, 0, inputs, 0, inputs.shape[0], x, node_index(scene.grid, i), t, in_target, g,
+                        scene, tables)
+        store(value_out, policy_out, i, x, t, in_target, g, best, scene)
 
     return gbe_step
 
@@ -297,15 +298,15 @@ def build_split_step_kernels(
     table_axes: int = 0,
 ):
     """(`gbe_step_partial`, `gbe_step_combine`): the same step with the inputs split into
-    `slices` contiguous blocks, one thread per (block, node), so small grids fill the GPU.
+    contiguous blocks, one thread per (block, node), so small grids fill the GPU.
     The combine pass takes the first block holding the minimum: ties still go to the lowest index."""
     uvec = input_type(m)
-    Grid = grid_struct(n)
+    Scene = scene_struct(n)
     node_state = node_state_func(n)
     node_index = node_index_func(n)
     contains, keep_in_value = region_funcs(n)
     minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles, table_axes)
-    P = wp.array(dtype=wp.float32)
+    store, store_infeasible = _node_funcs(n, empty, policy_dtype)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
     def gbe_step_partial(
@@ -313,31 +314,24 @@ def build_split_step_kernels(
         partial_out: wp.array(dtype=wp.vec2),
         inputs: wp.array(dtype=uvec),
         block: int,
-        nodes: int,
         t: int,
-        grid: Grid,
-        obstacles: Regions,
-        target: Regions,
-        keep_in: Regions,
-        dynamics_params: P,
-        objective_params: P,
-        axis_cells: wp.array(dtype=wp.vec4),
-        axis_states: wp.array(dtype=wp.float32),
-        table_points: int,
+        scene: Scene,
+        tables: AxisTables,
     ):
         tid = wp.tid()
+        nodes = scene.grid.nodes
         s = tid / nodes
         i = tid - s * nodes
-        x = node_state(grid, i)
+        x = node_state(scene.grid, i)
         now = float(t)
-        if contains(obstacles, x, now) != 0:
+        if contains(scene.obstacles, x, now) != 0:
             partial_out[tid] = wp.vec2(wp.inf, -1.0)
             return
         k_begin = s * block
         k_end = wp.min(k_begin + block, inputs.shape[0])
-        partial_out[tid] = minimise(value_next, 0, inputs, k_begin, k_end, x, node_index(grid, i), t,
-                                    contains(target, x, now), keep_in_value(keep_in, x, now), grid, obstacles,
-                                    dynamics_params, objective_params, axis_cells, axis_states, table_points)
+        partial_out[tid] = minimise(value_next, 0, inputs, k_begin, k_end, x, node_index(scene.grid, i), t,
+                                    contains(scene.target, x, now), keep_in_value(scene.keep_in, x, now), scene,
+                                    tables)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
     def gbe_step_combine(
@@ -345,36 +339,22 @@ def build_split_step_kernels(
         value_out: wp.array(dtype=wp.float32),
         policy_out: wp.array(dtype=policy_dtype),
         slices: int,
-        nodes: int,
         t: int,
-        grid: Grid,
-        obstacles: Regions,
-        target: Regions,
-        keep_in: Regions,
-        objective_params: P,
-        infeasible_value: float,
-        no_input: int,
+        scene: Scene,
     ):
         i = wp.tid()
-        x = node_state(grid, i)
+        x = node_state(scene.grid, i)
         now = float(t)
-        if contains(obstacles, x, now) != 0:
-            value_out[i] = infeasible_value
-            policy_out[i] = policy_dtype(no_input)
+        if contains(scene.obstacles, x, now) != 0:
+            store_infeasible(value_out, policy_out, i, scene)
             return
-        best = float(wp.inf)
-        best_input = int(-1)
+        best = wp.vec2(wp.inf, -1.0)
         for s in range(slices):
-            r = partial[s * nodes + i]
-            if r[1] >= 0.0 and (best_input < 0 or r[0] < best):
-                best = r[0]
-                best_input = int(r[1])
-        if best_input < 0:
-            value_out[i] = empty(x, t, contains(target, x, now), keep_in_value(keep_in, x, now), objective_params)
-            policy_out[i] = policy_dtype(no_input)
-        else:
-            value_out[i] = best
-            policy_out[i] = policy_dtype(best_input)
+            r = partial[s * scene.grid.nodes + i]
+            if r[1] >= 0.0 and (best[1] < 0.0 or r[0] < best[0]):
+                best = r
+        store(value_out, policy_out, i, x, t, contains(scene.target, x, now), keep_in_value(scene.keep_in, x, now),
+              best, scene)
 
     return gbe_step_partial, gbe_step_combine
 
@@ -382,29 +362,20 @@ def build_split_step_kernels(
 @functools.cache
 def build_terminal_kernel(n: int, terminal):
     """Kernel `gbe_terminal`: V(x, T) = φ_T(x), infeasible inside obstacles at T."""
-    Grid = grid_struct(n)
+    Scene = scene_struct(n)
     node_state = node_state_func(n)
     contains, keep_in_value = region_funcs(n)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
-    def gbe_terminal(
-        value_out: wp.array(dtype=wp.float32),
-        horizon: int,
-        grid: Grid,
-        obstacles: Regions,
-        target: Regions,
-        keep_in: Regions,
-        objective_params: wp.array(dtype=wp.float32),
-        infeasible_value: float,
-    ):
+    def gbe_terminal(value_out: wp.array(dtype=wp.float32), horizon: int, scene: Scene):
         i = wp.tid()
-        x = node_state(grid, i)
+        x = node_state(scene.grid, i)
         now = float(horizon)
-        if contains(obstacles, x, now) != 0:
-            value_out[i] = infeasible_value
+        if contains(scene.obstacles, x, now) != 0:
+            value_out[i] = scene.infeasible_value
             return
         value_out[i] = terminal(
-            x, horizon, contains(target, x, now), keep_in_value(keep_in, x, now), objective_params
+            x, horizon, contains(scene.target, x, now), keep_in_value(scene.keep_in, x, now), scene.objective_params
         )
 
     return gbe_terminal

@@ -42,6 +42,7 @@ def grid_struct(n: int):
         strides: ivec
         periodic: ivec
         clamped: ivec
+        nodes: wp.int32
 
     return GridArgs
 
@@ -52,3 +53,34 @@ class Regions:
 
     spheres: wp.array2d(dtype=wp.float32)
     boxes: wp.array2d(dtype=wp.float32)
+
+
+@wp.struct
+class AxisTables:
+    """Per-step tables of the separable axes (kernels/sweep.py `gbe_axis_table`): grid cell
+    (in_bounds, low, high, frac) and next coordinate, at [(axis · points + node index) · K + input]."""
+
+    cells: wp.array(dtype=wp.vec4)
+    states: wp.array(dtype=wp.float32)
+    points: int
+
+
+@functools.cache
+def scene_struct(n: int):
+    """Everything a step reads besides the values and the inputs, grouped by role: the grid, the
+    obstacles that carve X_t, the target S, the keep-in spheres of g_t, the numbers of the
+    dynamics and of the objective, and what an infeasible node holds."""
+    Grid = grid_struct(n)
+
+    @wp.struct
+    class Scene:
+        grid: Grid
+        obstacles: Regions
+        target: Regions
+        keep_in: Regions
+        dynamics_params: wp.array(dtype=wp.float32)
+        objective_params: wp.array(dtype=wp.float32)
+        infeasible_value: wp.float32
+        no_input: wp.int32
+
+    return Scene
