@@ -11,13 +11,12 @@ JSON string (scene, name, model, objective, horizon, device, timings, version)."
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
+from ._files import write_atomic
 from .errors import ResultError
 
 if TYPE_CHECKING:
@@ -70,23 +69,7 @@ def write_result(path, solution: "Solution", trajectories: Sequence["Trajectory"
 
 
 def write_npz_atomic(path, arrays: dict) -> Path:
-    path = Path(path)
-    directory = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, **arrays)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a result file is an ordinary file
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
+    return write_atomic(path, lambda f: np.savez_compressed(f, **arrays))
 
 
 def read_result(path) -> dict:

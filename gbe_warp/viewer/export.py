@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import html as _html
 import json
-import os
 import tempfile
 from pathlib import Path
 
+from .._files import write_atomic
 from ._data import ViewData, load
 from .draw import DrawSummary, ViewOptions, draw, import_meshcat
 
@@ -139,21 +139,7 @@ def export_html(result_path, html_path, options: ViewOptions = ViewOptions()) ->
     html_path = Path(html_path)
     directory = html_path.parent if str(html_path.parent) else Path(".")
     directory.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{html_path.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(page)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, html_path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return html_path
+    return write_atomic(html_path, lambda f: f.write(page.encode("utf-8")))
 
 
 BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
