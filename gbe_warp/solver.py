@@ -58,7 +58,8 @@ def solve(
     keep: 'auto' keeps V for every t when it fits `memory_budget` bytes (default half the free
     device memory), else the policy as compact input indices, else only V(·,0); 'values',
     'policy' and 'final' force a choice. `progress(k)` is called as k more steps finish.
-    `input_split` blocks of inputs per node run in parallel (default: enough to fill a GPU).
+    `input_split` blocks of inputs per node run in parallel (default: on a GPU, enough to fill
+    it for grids below 2^17 nodes; one block otherwise).
     `axis_tables` tabulates the separable axes of the dynamics once per step. Default: on for the
     CPU backend (measured 1.7–2.6× faster, BENCHMARKS.md), off on CUDA until measured there."""
     from .kernels import build_axis_table_kernel, build_split_step_kernels, build_step_kernel, build_terminal_kernel
