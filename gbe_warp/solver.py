@@ -52,6 +52,7 @@ def solve(
     use_graph: bool = True,
     input_split: int | None = None,
     axis_tables: bool | None = None,
+    layer_cache: bool = True,
 ) -> Solution:
     """Solve the GBE backwards from t = T to 0 on `device` ('cpu', 'cuda', 'cuda:N').
 
@@ -61,7 +62,9 @@ def solve(
     `input_split` blocks of inputs per node run in parallel (default: on a GPU, enough to fill
     it for grids below 2^17 nodes; one block otherwise).
     `axis_tables` tabulates the separable axes of the dynamics once per step. Default: on for the
-    CPU backend (measured 1.7–2.6× faster, BENCHMARKS.md), off on CUDA until measured there."""
+    CPU backend (measured 1.7–2.6× faster, BENCHMARKS.md), off on CUDA until measured there.
+    `layer_cache` (when one axis alone moves with the input) reuses the interpolation over the
+    other axes between inputs; off only for ablations."""
     from .kernels import build_axis_table_kernel, build_split_step_kernels, build_step_kernel, build_terminal_kernel
 
     device = _warp.resolve_device(device)
@@ -79,7 +82,7 @@ def solve(
     started = time.perf_counter()
     if axis_tables is None:
         axis_tables = not wp.get_device(device).is_cuda
-    flags = kernel_flags(problem, axis_tables)
+    flags = kernel_flags(problem, axis_tables, layer_cache)
     if slices > 1:
         step_kernels = build_split_step_kernels(n, m, problem.dynamics.func, stage, empty, policy_dtype, **flags)
     else:
@@ -185,7 +188,7 @@ def input_blocks(problem: Problem, device: str, input_split: int | None) -> tupl
     return -(-count // block), block
 
 
-def kernel_flags(problem: Problem, axis_tables: bool = False) -> dict:
+def kernel_flags(problem: Problem, axis_tables: bool = False, layer_cache: bool = True) -> dict:
     """Structural flags of the step kernel: which work can leave the input loop (kernels/sweep.py)."""
     free = set(problem.dynamics.input_free_axes)
     tabulated = set(problem.dynamics.separable_axes) - free if axis_tables else set()
@@ -197,6 +200,7 @@ def kernel_flags(problem: Problem, axis_tables: bool = False) -> dict:
         "hoist_obstacles": hoist,
         "cull_obstacles": bool(shapes) and not hoist,
         "table_axes": sum(1 << k for k in tabulated),
+        "layer_cache": layer_cache and problem.state_dim >= 2 and len(free) == problem.state_dim - 1,
     }
 
 

@@ -87,3 +87,42 @@ def blend_func(n: int):
         return total
 
     return blend
+
+
+@functools.cache
+def layer_func(n: int, axis: int):
+    """`layer(value, offset, grid, low, high, frac)`: the interpolated value on one grid layer of
+    `axis` (its index already in `offset`), blending the 2^(n-1) corners of the other axes.
+
+    The sweep's layer cache uses it when only `axis` moves with the input: the other axes'
+    corners and weights are the same for every input, so a layer read for one input serves
+    every following input whose next state falls in the same cell of `axis`."""
+    vec = state_type(n)
+    ivec = index_type(n)
+    Grid = grid_struct(n)
+    corners = 2**n
+    AXIS = int(axis)
+
+    @wp.func
+    def layer(value: wp.array(dtype=wp.float32), offset: int, grid: Grid, low: ivec, high: ivec, frac: vec) -> float:
+        total = float(0.0)
+        for c in range(corners):
+            if (c >> AXIS) & 1 == 0:
+                w = float(1.0)
+                idx = offset
+                for k in range(n):
+                    if k != AXIS:
+                        if (c >> k) & 1 != 0:
+                            w = w * frac[k]
+                            idx = idx + high[k] * grid.strides[k]
+                        else:
+                            w = w * (1.0 - frac[k])
+                            idx = idx + low[k] * grid.strides[k]
+                if w > 0.0:
+                    v = value[idx]
+                    if wp.isinf(v):
+                        return wp.inf
+                    total = total + w * v
+        return total
+
+    return layer

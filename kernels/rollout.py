@@ -16,7 +16,7 @@ RAN_HORIZON, REACHED_TARGET, NO_ADMISSIBLE_INPUT, START_INFEASIBLE = 0, 1, 2, 3
 
 @functools.cache
 def build_rollout_kernel(n: int, m: int, dynamics, stage, free_axes: int = 0, hoist_obstacles: bool = False,
-                         cull_obstacles: bool = False):
+                         cull_obstacles: bool = False, layer_cache: bool = False):
     """Kernel `gbe_rollout`: the sweep's own `minimise` at the true state, step after step
     (off the grid, so without axis tables)."""
     vec = state_type(n)
@@ -25,7 +25,7 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, free_axes: int = 0, ho
     Scene = scene_struct(n)
     wrap = wrap_func(n)
     contains, keep_in_value = region_funcs(n)
-    minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles)
+    minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles, 0, layer_cache)
 
     @wp.kernel(enable_backward=False, module="unique", module_options={"max_unroll": max(2**n, 64)})
     def gbe_rollout(

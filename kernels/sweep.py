@@ -29,7 +29,7 @@ from .geometry import (
     region_funcs,
     wrap_func,
 )
-from .interpolation import blend_func, locate_func
+from .interpolation import blend_func, layer_func, locate_func
 from .types import AxisTables, Regions, grid_struct, index_type, input_type, scene_struct, state_type
 
 _OPTIONS = {"enable_backward": False, "module": "unique"}
@@ -49,6 +49,7 @@ def minimise_func(
     hoist_obstacles: bool,
     cull_obstacles: bool,
     table_axes: int = 0,
+    layer_cache: bool = False,
 ):
     """`minimise(...) -> vec2(best value, best input index or -1)` over inputs k_begin <= k < k_end:
     the right-hand side of the GBE at state x (V(·, t+1) starts at `base` in `value_next`), the
@@ -68,6 +69,10 @@ def minimise_func(
     locate = locate_func(n)
     blend = blend_func(n)
     FREE = int(free_axes)
+    MOVING = [a for a in range(n) if (FREE >> a) & 1 == 0]
+    LAYERS = bool(layer_cache) and n >= 2 and len(MOVING) == 1
+    AXIS = MOVING[0] if LAYERS else 0
+    layer = layer_func(n, AXIS)
     TABLE = int(table_axes) & ~FREE
     HOIST = bool(hoist_obstacles)
     CULL = bool(cull_obstacles) and not HOIST
@@ -124,6 +129,11 @@ def minimise_func(
             if wp.static(HOIST):
                 if contains(scene.obstacles, y0, later) != 0:
                     return wp.vec2(best, -1.0)
+        # The layer cache: grid index and value of the last two layers of AXIS read (-1: none).
+        cached_a = int(-1)
+        cached_b = int(-1)
+        value_a = float(0.0)
+        value_b = float(0.0)
         cand = Candidates()
         if wp.static(CULL):
             lo = vec()
@@ -163,9 +173,41 @@ def minimise_func(
                     frac[a] = cell[3]
             if inside == 0:
                 continue
-            z = blend(value_next, base, grid, low, high, frac)
-            if wp.isinf(z):
-                continue
+            z = float(0.0)
+            if wp.static(LAYERS):
+                f = frac[AXIS]
+                j_low = low[AXIS]
+                j_high = high[AXIS]
+                z_low = float(0.0)
+                z_high = float(0.0)
+                if f < 1.0:
+                    if j_low == cached_a:
+                        z_low = value_a
+                    elif j_low == cached_b:
+                        z_low = value_b
+                    else:
+                        z_low = layer(value_next, base + j_low * grid.strides[AXIS], grid, low, high, frac)
+                if f > 0.0:
+                    if j_high == cached_b:
+                        z_high = value_b
+                    elif j_high == cached_a:
+                        z_high = value_a
+                    else:
+                        z_high = layer(value_next, base + j_high * grid.strides[AXIS], grid, low, high, frac)
+                if f < 1.0:
+                    cached_a = j_low
+                    value_a = z_low
+                    z = (1.0 - f) * z_low
+                if f > 0.0:
+                    cached_b = j_high
+                    value_b = z_high
+                    z = z + f * z_high
+                if (f < 1.0 and wp.isinf(z_low)) or (f > 0.0 and wp.isinf(z_high)):
+                    continue
+            else:
+                z = blend(value_next, base, grid, low, high, frac)
+                if wp.isinf(z):
+                    continue
             c = stage(x, u, t, z, in_target, g, scene.objective_params)
             if c < best:
                 best = c
@@ -248,6 +290,7 @@ def build_step_kernel(
     hoist_obstacles: bool = False,
     cull_obstacles: bool = False,
     table_axes: int = 0,
+    layer_cache: bool = False,
 ):
     """Kernel `gbe_step` (one thread per node, all inputs) for state dimension n, input
     dimension m, the given `wp.func`s and flags."""
@@ -256,7 +299,8 @@ def build_step_kernel(
     node_state = node_state_func(n)
     node_index = node_index_func(n)
     contains, keep_in_value = region_funcs(n)
-    minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles, table_axes)
+    minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles, table_axes,
+                             layer_cache)
     store, store_infeasible = _node_funcs(n, empty, policy_dtype)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
@@ -296,6 +340,7 @@ def build_split_step_kernels(
     hoist_obstacles: bool = False,
     cull_obstacles: bool = False,
     table_axes: int = 0,
+    layer_cache: bool = False,
 ):
     """(`gbe_step_partial`, `gbe_step_combine`): the same step with the inputs split into
     contiguous blocks, one thread per (block, node), so small grids fill the GPU.
@@ -305,7 +350,8 @@ def build_split_step_kernels(
     node_state = node_state_func(n)
     node_index = node_index_func(n)
     contains, keep_in_value = region_funcs(n)
-    minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles, table_axes)
+    minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles, table_axes,
+                             layer_cache)
     store, store_infeasible = _node_funcs(n, empty, policy_dtype)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)

@@ -112,10 +112,13 @@ def test_kernel_paths_are_exercised():
     flags = [kernel_flags(random_problem(n, k, 100 * n + i)[0]) for n in (1, 2, 3, 4) for i, k in enumerate(OBJECTIVES)]
     assert any(f["free_axes"] for f in flags)
     assert any(f["cull_obstacles"] for f in flags)
+    assert any(f["layer_cache"] for f in flags)
     dubins = gbe.Problem(grid=gbe.Grid([-1, -1, 0], [1, 1, 6], [4, 4, 4]), inputs=[[0.0]], dynamics=dyn.dubins(),
                          objective=obj.min_time(), horizon=2, obstacles=gbe.Region(spheres=(gbe.Sphere([0, 0], 0.2),)),
                          target=gbe.Region(boxes=(gbe.Box([0.5, -1], [1, -0.5]),)))
-    assert kernel_flags(dubins) == {"free_axes": 3, "hoist_obstacles": True, "cull_obstacles": False, "table_axes": 0}
+    assert kernel_flags(dubins) == {"free_axes": 3, "hoist_obstacles": True, "cull_obstacles": False, "table_axes": 0,
+                                    "layer_cache": True}
+    assert not kernel_flags(dubins, layer_cache=False)["layer_cache"]
     assert kernel_flags(dubins, axis_tables=True)["table_axes"] == 4
 
 
@@ -454,6 +457,34 @@ def test_axis_tables_give_the_same_answer(device):
             assert np.array_equal(tabled.value(0), plain.value(0))
             for t in range(problem.horizon):
                 assert np.array_equal(tabled.policy(t), plain.policy(t))
+
+
+def test_layer_cache_changes_only_rounding(device):
+    """The layer cache (one axis moves with the input) reorders the interpolation's sums: the
+    same infeasible set, values equal to float32 rounding, and the same answer with the tables,
+    split inputs and a moving obstacle that forces the per-input obstacle test."""
+    grid = gbe.Grid(lower=[-1, -1, 0], upper=[1, 1, 2 * np.pi], points=[11, 9, 13], periodic=[False, False, True])
+    problems = [gbe.Problem(grid=grid, inputs=gbe.input_grid([-1], [1], [23]), dynamics=dyn.dubins(0.2, 0.4),
+                            objective=obj.min_time(), horizon=6,
+                            obstacles=gbe.Region(spheres=(gbe.Sphere([0.1, 0.2], 0.3),
+                                                          gbe.Sphere([-0.4, 0.5], 0.2, velocity=[0.05, -0.02]))),
+                            target=gbe.Region(boxes=(gbe.Box([0.5, -1], [1, -0.5]),)))]
+    grid = gbe.Grid(lower=[-1, -1], upper=[1, 1], points=[17, 13], periodic=[True, False], clamped=[False, True])
+    problems.append(gbe.Problem(grid=grid, inputs=gbe.input_grid([-0.3], [0.3], [9]),
+                                dynamics=dyn.linear([[0.9, 0.1], [0.0, 1.05]], [[0.0], [1.0]]),
+                                objective=obj.additive(state_weight=1.0, input_weight=0.5), horizon=5,
+                                obstacles=gbe.Region(spheres=(gbe.Sphere([0.2, 0.1], 0.33),))))
+    for problem in problems:
+        assert gbe.solver.kernel_flags(problem)["layer_cache"]
+        plain = gbe.solve(problem, device=device, layer_cache=False)
+        for tables in (False, True):
+            for split in (1, 4):
+                cached = gbe.solve(problem, device=device, axis_tables=tables, input_split=split)
+                for t in range(problem.horizon + 1):
+                    a, b = plain.value(t), cached.value(t)
+                    assert np.array_equal(np.isinf(a), np.isinf(b))
+                    fin = np.isfinite(a)
+                    assert np.all(np.abs(a[fin] - b[fin]) <= 1e-5 * np.maximum(1.0, np.abs(a[fin])))
 
 
 def test_new_numbers_reuse_the_compiled_kernels(device):

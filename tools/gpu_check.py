@@ -16,7 +16,7 @@ import gbe_warp as gbe
 import gbe_warp.solver as solver
 from gbe_warp.bench import WORKLOADS
 
-PLAIN_FLAGS = {"free_axes": 0, "hoist_obstacles": False, "cull_obstacles": False, "table_axes": 0}
+PLAIN_FLAGS = {"free_axes": 0, "hoist_obstacles": False, "cull_obstacles": False, "table_axes": 0, "layer_cache": False}
 
 
 def median_sweep(problem, device, repeats, **options):
@@ -42,7 +42,7 @@ def main(argv=None):
                "flags": solver.kernel_flags(problem), "input_split": gpu.timings["input_split"]}
         if args.ablation:
             original = solver.kernel_flags
-            solver.kernel_flags = lambda p, axis_tables=False: dict(PLAIN_FLAGS)
+            solver.kernel_flags = lambda p, axis_tables=False, layer_cache=True: dict(PLAIN_FLAGS)
             try:
                 plain_s, _ = median_sweep(problem, args.device, args.repeats)
             finally:
@@ -52,6 +52,12 @@ def main(argv=None):
             row.update(unsplit_sweep_s=unsplit_s, split_speedup=unsplit_s / gpu_s)
             tables_s, _ = median_sweep(problem, args.device, args.repeats, axis_tables=True)
             row.update(tables_sweep_s=tables_s, tables_speedup=gpu_s / tables_s)
+            if row["flags"]["layer_cache"]:
+                for tables in (False, True):
+                    uncached_s, _ = median_sweep(problem, args.device, args.repeats, axis_tables=tables, layer_cache=False)
+                    key = "tables_" if tables else ""
+                    row[f"{key}no_layer_cache_sweep_s"] = uncached_s
+                    row[f"{key}layer_cache_speedup"] = uncached_s / (tables_s if tables else gpu_s)
         if not args.skip_cpu:
             cpu = gbe.solve(problem, device="cpu", keep="final")
             a, b = gpu.value(0).astype(np.float64), cpu.value(0).astype(np.float64)
