@@ -30,6 +30,9 @@ class Dynamics:
     #: Separable axes: y_a depends on x_a, u and t only (not on the other coordinates), so the
     #: solver may tabulate it per (node index on axis a, input) once per step.
     separable_axes: tuple[int, ...] = ()
+    #: f does not read t: with static obstacles, which inputs are admissible at a node is the
+    #: same every step, so the solver tests the obstacles once per solve instead of once per step.
+    time_invariant: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "params", tuple(float(p) for p in self.params))
@@ -53,7 +56,8 @@ def integrator(n: int) -> Dynamics:
 
     if not 1 <= n <= 3:
         raise ProblemError("dynamics.model", f"integrator needs 1 to 3 state axes (inputs are 1-3-D), got {n}")
-    return Dynamics("integrator", n, n, integrator_func(n), separable_axes=tuple(range(n)))
+    return Dynamics("integrator", n, n, integrator_func(n), separable_axes=tuple(range(n)),
+                    time_invariant=True)
 
 
 def dubins(speed: float = 0.1, wheelbase: float = 1.0 / 6.0) -> Dynamics:
@@ -64,14 +68,15 @@ def dubins(speed: float = 0.1, wheelbase: float = 1.0 / 6.0) -> Dynamics:
         raise ProblemError("dynamics.speed", "must be a finite number")
     if not (np.isfinite(wheelbase) and wheelbase > 0):
         raise ProblemError("dynamics.wheelbase", f"must be a positive number, got {wheelbase}")
-    return Dynamics("dubins", 3, 1, func, (speed, wheelbase), input_free_axes=(0, 1), separable_axes=(2,))
+    return Dynamics("dubins", 3, 1, func, (speed, wheelbase), input_free_axes=(0, 1), separable_axes=(2,),
+                    time_invariant=True)
 
 
 def switched() -> Dynamics:
     """The paper's switched 2-D system of §7.1 (no parameters)."""
     from .kernels.dynamics import switched as func
 
-    return Dynamics("switched", 2, 1, func, input_free_axes=(0,))
+    return Dynamics("switched", 2, 1, func, input_free_axes=(0,), time_invariant=True)
 
 
 def linear(A: Sequence[Sequence[float]], B: Sequence[Sequence[float]]) -> Dynamics:
@@ -94,7 +99,7 @@ def linear(A: Sequence[Sequence[float]], B: Sequence[Sequence[float]]) -> Dynami
     free = tuple(i for i in range(n) if not np.any(B[i]))
     separable = tuple(i for i in range(n) if not np.any(np.delete(A[i], i)))
     return Dynamics("linear", n, m, linear_func(n, m), tuple(A.ravel()) + tuple(B.ravel()), input_free_axes=free,
-                    separable_axes=separable)
+                    separable_axes=separable, time_invariant=True)
 
 
 def custom(
@@ -105,9 +110,11 @@ def custom(
     name: str = "custom",
     input_free_axes: Sequence[int] = (),
     separable_axes: Sequence[int] = (),
+    time_invariant: bool = False,
 ) -> Dynamics:
     """Wrap a user `@wp.func` f(x, u, t, params) -> x'. Declare `input_free_axes` (axes of the
-    next state that do not depend on u) and `separable_axes` (axes whose next coordinate depends
-    only on that coordinate, u and t) to let the kernel move work out of the input loop."""
+    next state that do not depend on u), `separable_axes` (axes whose next coordinate depends
+    only on that coordinate, u and t) and `time_invariant` (f ignores t) to let the kernel move
+    work out of the input loop."""
     return Dynamics(name, int(state_dim), int(input_dim), func, tuple(params), tuple(input_free_axes),
-                    tuple(separable_axes))
+                    tuple(separable_axes), bool(time_invariant))

@@ -45,8 +45,9 @@ def rollout(solution: "Solution", starts: Sequence[Sequence[float]]) -> list["Tr
     outputs = [states_out, inputs_out, length_out, status_out]
     if solution.keeps_values and (T + 1) * problem.grid.size <= 2**31 - 1:
         stage, _, _ = problem.objective.funcs(n, m)
-        flags = kernel_flags(problem)
-        flags.pop("table_axes")  # tables describe grid nodes; rollout states are off the grid
+        flags = kernel_flags(problem, feasible_mask=False)
+        flags.pop("table_axes")  # tables and masks describe grid nodes; rollout states are off the grid
+        flags.pop("feasible_mask")
         kernel = build_rollout_kernel(n, m, problem.dynamics.func, stage, **flags)
         inputs = [solution._values, starts_arg, args.inputs, T, stop, args.scene, axis_tables_args(0, 0, device),
                   *outputs]

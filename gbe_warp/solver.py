@@ -53,6 +53,7 @@ def solve(
     input_split: int | None = None,
     axis_tables: bool | None = None,
     layer_cache: bool = True,
+    feasible_mask: bool = True,
 ) -> Solution:
     """Solve the GBE backwards from t = T to 0 on `device` ('cpu', 'cuda', 'cuda:N').
 
@@ -64,32 +65,46 @@ def solve(
     `axis_tables` tabulates the separable axes of the dynamics once per step. Default: on for the
     CPU backend (measured 1.7–2.6× faster, BENCHMARKS.md), off on CUDA until measured there.
     `layer_cache` (when one axis alone moves with the input) reuses the interpolation over the
-    other axes between inputs; off only for ablations."""
-    from .kernels import build_axis_table_kernel, build_split_step_kernels, build_step_kernel, build_terminal_kernel
+    other axes between inputs; `feasible_mask` (static obstacles, time-invariant dynamics) tests
+    the obstacles once per solve, one bit per (node, input), when the mask takes at most a
+    quarter of the free memory. Both are on except for ablations."""
+    from .kernels import (
+        build_axis_table_kernel,
+        build_feasible_mask_kernel,
+        build_split_step_kernels,
+        build_step_kernel,
+        build_terminal_kernel,
+    )
 
     device = _warp.resolve_device(device)
     n_nodes = problem.grid.size
     if n_nodes > MAX_NODES:
         raise ProblemError("states.points", f"the grid has {n_nodes} nodes; at most {MAX_NODES} are supported")
     slices, block = input_blocks(problem, device, input_split)
-    scratch = 8 * n_nodes * slices if slices > 1 else 0
-    plan = plan_memory(problem, available_bytes(device), keep, memory_budget, device, scratch)
+    if axis_tables is None:
+        axis_tables = not wp.get_device(device).is_cuda
+    flags = kernel_flags(problem, axis_tables, layer_cache, feasible_mask)
+    free_bytes = available_bytes(device)
+    words = mask_words(problem) if flags["feasible_mask"] else 0
+    if words and (4 * words * n_nodes > free_bytes // 4 or words * n_nodes > MAX_NODES):
+        flags = kernel_flags(problem, axis_tables, layer_cache, feasible_mask=False)
+        words = 0
+    scratch = (8 * n_nodes * slices if slices > 1 else 0) + 4 * words * n_nodes
+    plan = plan_memory(problem, free_bytes, keep, memory_budget, device, scratch)
     n, m, T = problem.state_dim, problem.input_dim, problem.horizon
     policy_dtype = wp.uint8 if policy_bytes_per_entry(problem.input_count) == 1 else wp.uint16
     no_input = 255 if policy_dtype == wp.uint8 else 65535
     stage, terminal, empty = problem.objective.funcs(n, m)
 
     started = time.perf_counter()
-    if axis_tables is None:
-        axis_tables = not wp.get_device(device).is_cuda
-    flags = kernel_flags(problem, axis_tables, layer_cache)
     if slices > 1:
         step_kernels = build_split_step_kernels(n, m, problem.dynamics.func, stage, empty, policy_dtype, **flags)
     else:
         step_kernels = (build_step_kernel(n, m, problem.dynamics.func, stage, empty, policy_dtype, **flags),)
     terminal_kernel = build_terminal_kernel(n, terminal)
     table_kernel = build_axis_table_kernel(n, m, problem.dynamics.func) if flags["table_axes"] else None
-    for kernel in (*step_kernels, terminal_kernel, *([table_kernel] if table_kernel else [])):
+    mask_kernel = build_feasible_mask_kernel(n, m, problem.dynamics.func) if words else None
+    for kernel in (*step_kernels, terminal_kernel, *(k for k in (table_kernel, mask_kernel) if k is not None)):
         wp.load_module(kernel.module, device=device)
     compiled = time.perf_counter()
 
@@ -114,7 +129,7 @@ def solve(
 
     partial = wp.empty(n_nodes * slices, dtype=wp.vec2, device=device) if slices > 1 else None
     tables = axis_tables_args(n * max(problem.grid.points) * problem.input_count if table_kernel else 0,
-                              max(problem.grid.points) if table_kernel else 0, device)
+                              max(problem.grid.points) if table_kernel else 0, device, words, n_nodes)
 
     def launch_step(t: int):
         if table_kernel is not None:
@@ -144,6 +159,8 @@ def solve(
     wp.synchronize_device(device)
     prepared = time.perf_counter()
 
+    if mask_kernel is not None:  # part of the sweep's time: it replaces every step's obstacle tests
+        wp.launch(mask_kernel, dim=words * n_nodes, inputs=[args.inputs, args.scene, tables], device=device)
     launch_terminal()
     for i, chunk in enumerate(chunks):
         if graphs is not None:
@@ -188,31 +205,43 @@ def input_blocks(problem: Problem, device: str, input_split: int | None) -> tupl
     return -(-count // block), block
 
 
-def kernel_flags(problem: Problem, axis_tables: bool = False, layer_cache: bool = True) -> dict:
+def kernel_flags(problem: Problem, axis_tables: bool = False, layer_cache: bool = True,
+                 feasible_mask: bool = True) -> dict:
     """Structural flags of the step kernel: which work can leave the input loop (kernels/sweep.py)."""
     free = set(problem.dynamics.input_free_axes)
     tabulated = set(problem.dynamics.separable_axes) - free if axis_tables else set()
     shapes = (*problem.obstacles.spheres, *problem.obstacles.boxes)
     tested = {k for shape in shapes for k in range(shape.ndim)}
     hoist = tested <= free
+    mask = (feasible_mask and bool(shapes) and not hoist and problem.dynamics.time_invariant
+            and not any(shape.moving for shape in shapes))
     return {
         "free_axes": sum(1 << k for k in free),
         "hoist_obstacles": hoist,
-        "cull_obstacles": bool(shapes) and not hoist,
+        "cull_obstacles": bool(shapes) and not hoist and not mask,
+        "feasible_mask": mask,
         "table_axes": sum(1 << k for k in tabulated),
         "layer_cache": layer_cache and problem.state_dim >= 2 and len(free) == problem.state_dim - 1,
     }
 
 
-def axis_tables_args(size: int, points: int, device: str):
-    """The `AxisTables` struct: `size` entries (one placeholder entry when there are none)."""
+def axis_tables_args(size: int, points: int, device: str, mask_words: int = 0, nodes: int = 0):
+    """The `AxisTables` struct: `size` axis-table entries and a feasibility mask of `mask_words`
+    words per node (one placeholder entry where there are none)."""
     from .kernels.types import AxisTables
 
     tables = AxisTables()
     tables.cells = wp.zeros(max(1, size), dtype=wp.vec4, device=device)
     tables.states = wp.zeros(max(1, size), dtype=wp.float32, device=device)
     tables.points = int(points)
+    tables.feasible = wp.zeros(max(1, mask_words * nodes), dtype=wp.int32, device=device)
+    tables.words = int(mask_words)
     return tables
+
+
+def mask_words(problem: Problem) -> int:
+    """32-bit words per node of the feasibility mask: one bit per input."""
+    return -(-problem.input_count // 32)
 
 
 def _chunks(items: list, size: int) -> list[list]:

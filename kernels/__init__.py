@@ -7,6 +7,7 @@ This package never imports the CLI, scene or viewer layers."""
 from .types import Regions, grid_struct, index_type, input_type, state_type
 from .sweep import (
     build_axis_table_kernel,
+    build_feasible_mask_kernel,
     build_node_mask_kernel,
     build_split_step_kernels,
     build_step_kernel,
@@ -22,6 +23,7 @@ __all__ = [
     "state_type",
     "build_step_kernel",
     "build_axis_table_kernel",
+    "build_feasible_mask_kernel",
     "build_split_step_kernels",
     "build_terminal_kernel",
     "build_node_mask_kernel",

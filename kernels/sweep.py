@@ -50,6 +50,7 @@ def minimise_func(
     cull_obstacles: bool,
     table_axes: int = 0,
     layer_cache: bool = False,
+    feasible_mask: bool = False,
 ):
     """`minimise(...) -> vec2(best value, best input index or -1)` over inputs k_begin <= k < k_end:
     the right-hand side of the GBE at state x (V(·, t+1) starts at `base` in `value_next`), the
@@ -75,11 +76,12 @@ def minimise_func(
     layer = layer_func(n, AXIS)
     TABLE = int(table_axes) & ~FREE
     HOIST = bool(hoist_obstacles)
-    CULL = bool(cull_obstacles) and not HOIST
+    MASK = bool(feasible_mask) and not HOIST
+    CULL = bool(cull_obstacles) and not HOIST and not MASK
     PREPASS = FREE != 0 or HOIST
     # y is built from the prepass and the tables when every axis is input-free or tabulated.
     Y_FROM_TABLES = TABLE != 0 and (FREE | TABLE) == (1 << n) - 1
-    NEED_Y = not HOIST or (FREE | TABLE) != (1 << n) - 1
+    NEED_Y = (not HOIST and not MASK) or (FREE | TABLE) != (1 << n) - 1
 
     @wp.func
     def next_state(
@@ -134,6 +136,11 @@ def minimise_func(
         cached_b = int(-1)
         value_a = float(0.0)
         value_b = float(0.0)
+        mask_base = int(0)
+        if wp.static(MASK):
+            for a in range(n):
+                mask_base = mask_base + node[a] * grid.strides[a]
+            mask_base = mask_base * tables.words
         cand = Candidates()
         if wp.static(CULL):
             lo = vec()
@@ -152,7 +159,10 @@ def minimise_func(
             y = y0
             if wp.static(NEED_Y):
                 y = next_state(x, y0, node, k, t, inputs, scene, tables)
-            if wp.static(CULL):
+            if wp.static(MASK):
+                if (tables.feasible[mask_base + k / 32] >> (k & 31)) & 1 == 0:
+                    continue
+            elif wp.static(CULL):
                 if in_candidates(scene.obstacles, cand, y, later) != 0:
                     continue
             elif wp.static(not HOIST):
@@ -248,6 +258,35 @@ def build_axis_table_kernel(n: int, m: int, dynamics):
 
 
 @functools.cache
+def build_feasible_mask_kernel(n: int, m: int, dynamics):
+    """Kernel `gbe_feasible_mask`, one thread per (node, 32 inputs): bit k of the node's mask is 1
+    when f(x, u_k) lies outside every obstacle. Valid for every step when the obstacles are static
+    and f ignores t (the solver checks both)."""
+    uvec = input_type(m)
+    Scene = scene_struct(n)
+    node_state = node_state_func(n)
+    wrap = wrap_func(n)
+    contains, _ = region_funcs(n)
+
+    @wp.kernel(module_options=_module_options(n), **_OPTIONS)
+    def gbe_feasible_mask(inputs: wp.array(dtype=uvec), scene: Scene, tables: AxisTables):
+        tid = wp.tid()
+        i = tid / tables.words
+        word = tid - i * tables.words
+        x = node_state(scene.grid, i)
+        bits = int(0)
+        for b in range(32):
+            k = word * 32 + b
+            if k < inputs.shape[0]:
+                y = wrap(scene.grid, dynamics(x, inputs[k], 0, scene.dynamics_params))
+                if contains(scene.obstacles, y, 1.0) == 0:
+                    bits = bits | (1 << b)
+        tables.feasible[tid] = bits
+
+    return gbe_feasible_mask
+
+
+@functools.cache
 def _node_funcs(n: int, empty, policy_dtype):
     """What every step kernel does at a node before and after the minimisation."""
     vec = state_type(n)
@@ -291,6 +330,7 @@ def build_step_kernel(
     cull_obstacles: bool = False,
     table_axes: int = 0,
     layer_cache: bool = False,
+    feasible_mask: bool = False,
 ):
     """Kernel `gbe_step` (one thread per node, all inputs) for state dimension n, input
     dimension m, the given `wp.func`s and flags."""
@@ -300,7 +340,7 @@ def build_step_kernel(
     node_index = node_index_func(n)
     contains, keep_in_value = region_funcs(n)
     minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles, table_axes,
-                             layer_cache)
+                             layer_cache, feasible_mask)
     store, store_infeasible = _node_funcs(n, empty, policy_dtype)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
@@ -341,6 +381,7 @@ def build_split_step_kernels(
     cull_obstacles: bool = False,
     table_axes: int = 0,
     layer_cache: bool = False,
+    feasible_mask: bool = False,
 ):
     """(`gbe_step_partial`, `gbe_step_combine`): the same step with the inputs split into
     contiguous blocks, one thread per (block, node), so small grids fill the GPU.
@@ -351,7 +392,7 @@ def build_split_step_kernels(
     node_index = node_index_func(n)
     contains, keep_in_value = region_funcs(n)
     minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles, table_axes,
-                             layer_cache)
+                             layer_cache, feasible_mask)
     store, store_infeasible = _node_funcs(n, empty, policy_dtype)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)

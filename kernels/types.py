@@ -57,12 +57,18 @@ class Regions:
 
 @wp.struct
 class AxisTables:
-    """Per-step tables of the separable axes (kernels/sweep.py `gbe_axis_table`): grid cell
-    (in_bounds, low, high, frac) and next coordinate, at [(axis · points + node index) · K + input]."""
+    """What the solver tabulates ahead of the step kernel (kernels/sweep.py).
+
+    Per step, for the separable axes (`gbe_axis_table`): grid cell (in_bounds, low, high, frac)
+    and next coordinate, at [(axis · points + node index) · K + input]. Once per solve, for
+    static obstacles and time-invariant dynamics (`gbe_feasible_mask`): bit k % 32 of
+    `feasible[node · words + k / 32]` is 1 when f(x, u_k) is outside every obstacle."""
 
     cells: wp.array(dtype=wp.vec4)
     states: wp.array(dtype=wp.float32)
     points: int
+    feasible: wp.array(dtype=wp.int32)
+    words: int
 
 
 @functools.cache

@@ -25,7 +25,7 @@ OBJECTIVES = {
 POINTS = {1: [41], 2: [13, 11], 3: [8, 7, 9], 4: [6, 5, 6, 5], 5: [4, 3, 4, 3, 4], 6: [3, 4, 3, 3, 4, 3]}
 
 
-def random_problem(n: int, kind: str, seed: int):
+def random_problem(n: int, kind: str, seed: int, static: bool = False):
     """A random linear problem on [-1, 1]^n (shifted to [1, 3]^n for sqrt, whose map is
     ill-conditioned near a zero argument), with periodic, clamped and plain axes, static and
     moving spheres and boxes, a target and keep-in spheres."""
@@ -45,11 +45,11 @@ def random_problem(n: int, kind: str, seed: int):
     spheres = []
     for _ in range(int(rng.integers(1, 4))):
         k = int(rng.integers(1, n + 1))
-        moving = rng.random() < 0.5
+        moving = rng.random() < 0.5 and not static
         spheres.append(gbe.Sphere(center=o + np.round(rng.uniform(-0.9, 0.9, k), 3), radius=float(rng.uniform(0.1, 0.3)),
                                   velocity=np.round(rng.uniform(-0.1, 0.1, k), 3) if moving else None))
     k = min(n, 2)
-    boxes = [gbe.Box(lower=[o + 0.537] * k, upper=[o + 0.813] * k, velocity=[-0.043] * k)]
+    boxes = [gbe.Box(lower=[o + 0.537] * k, upper=[o + 0.813] * k, velocity=None if static else [-0.043] * k)]
     target = gbe.Region(boxes=(gbe.Box(lower=[o - 0.513] * n, upper=[o + 0.207] * n),),
                         spheres=(gbe.Sphere(center=[o + 0.6] * n, radius=0.3137),))
     keep_in = gbe.Region(spheres=(gbe.Sphere(center=[o + 0.1] * n, radius=1.1, velocity=[0.05] * n),
@@ -94,6 +94,21 @@ def test_matches_float64_reference(n, kind, device):
         assert_values_close(solution.value(t), ref[t])
 
 
+@pytest.mark.parametrize("n, kind", [(1, "additive"), (2, "min_time"), (3, "max"), (4, "stopped_additive"),
+                                     (5, "additive")])
+def test_static_obstacles_match_reference(n, kind, device):
+    """Static shapes only: the obstacle tests come from the once-per-solve feasibility mask."""
+    for attempt in range(6):
+        problem, model = random_problem(n, kind, seed=9100 + 10 * n + attempt, static=True)
+        ref, _ = solve_reference(problem, model)
+        if np.isfinite(ref[0]).mean() > 0.1:
+            break
+    assert gbe.solver.kernel_flags(problem)["feasible_mask"]
+    solution = gbe.solve(problem, device=device)
+    for t in range(problem.horizon + 1):
+        assert_values_close(solution.value(t), ref[t])
+
+
 @pytest.mark.parametrize("n, kind", [(5, "min_time"), (5, "additive"), (6, "min_time"), (6, "max")])
 def test_five_and_six_dimensions_match_reference(n, kind, device):
     for attempt in range(6):
@@ -113,11 +128,13 @@ def test_kernel_paths_are_exercised():
     assert any(f["free_axes"] for f in flags)
     assert any(f["cull_obstacles"] for f in flags)
     assert any(f["layer_cache"] for f in flags)
+    assert not any(f["feasible_mask"] for f in flags)  # every draw has a moving box
+    assert all(kernel_flags(random_problem(n, "additive", n, static=True)[0])["feasible_mask"] for n in (1, 2, 3, 4))
     dubins = gbe.Problem(grid=gbe.Grid([-1, -1, 0], [1, 1, 6], [4, 4, 4]), inputs=[[0.0]], dynamics=dyn.dubins(),
                          objective=obj.min_time(), horizon=2, obstacles=gbe.Region(spheres=(gbe.Sphere([0, 0], 0.2),)),
                          target=gbe.Region(boxes=(gbe.Box([0.5, -1], [1, -0.5]),)))
     assert kernel_flags(dubins) == {"free_axes": 3, "hoist_obstacles": True, "cull_obstacles": False, "table_axes": 0,
-                                    "layer_cache": True}
+                                    "layer_cache": True, "feasible_mask": False}
     assert not kernel_flags(dubins, layer_cache=False)["layer_cache"]
     assert kernel_flags(dubins, axis_tables=True)["table_axes"] == 4
 
@@ -457,6 +474,34 @@ def test_axis_tables_give_the_same_answer(device):
             assert np.array_equal(tabled.value(0), plain.value(0))
             for t in range(problem.horizon):
                 assert np.array_equal(tabled.policy(t), plain.policy(t))
+
+
+def test_feasible_mask_gives_the_same_answer(device):
+    """Static obstacles and time-invariant dynamics: the obstacle tests done once per solve (one
+    bit per node and input, here 49 inputs over two words) give the same V and policy as testing
+    at every step; a moving shape or a custom f (which may read t) keeps the per-step test."""
+    grid = gbe.Grid(lower=[-1, -1], upper=[1, 1], points=[19, 15], periodic=[False, True])
+    obstacles = gbe.Region(spheres=(gbe.Sphere([0.2, 0.1], 0.33), gbe.Sphere([-0.5], 0.1)),
+                           boxes=(gbe.Box([0.4, -0.9], [0.8, -0.3]),))
+    problem = gbe.Problem(grid=grid, inputs=gbe.input_grid([-0.2, -0.3], [0.2, 0.3], [7, 7]),
+                          dynamics=dyn.linear([[0.95, 0.0], [0.1, 1.0]], [[1.0, 0.0], [0.2, 1.0]]),
+                          objective=obj.additive(state_weight=1.0, input_weight=0.5), horizon=5, obstacles=obstacles,
+                          target=gbe.Region(boxes=(gbe.Box([-0.3, -0.3], [0.0, 0.0]),)))
+    flags = gbe.solver.kernel_flags(problem)
+    assert flags["feasible_mask"] and not flags["cull_obstacles"]
+    plain = gbe.solve(problem, device=device, keep="policy", feasible_mask=False)
+    for tables in (False, True):
+        for split in (1, 3):
+            masked = gbe.solve(problem, device=device, keep="policy", axis_tables=tables, input_split=split)
+            assert np.array_equal(masked.value(0), plain.value(0))
+            for t in range(problem.horizon):
+                assert np.array_equal(masked.policy(t), plain.policy(t))
+    moving = gbe.Region(spheres=(gbe.Sphere([0.2, 0.1], 0.33, velocity=[0.01, 0.0]),))
+    assert not gbe.solver.kernel_flags(problem.replace(obstacles=moving))["feasible_mask"]
+    own = dyn.custom(problem.dynamics.func, 2, 2, problem.dynamics.params)
+    assert not gbe.solver.kernel_flags(problem.replace(dynamics=own))["feasible_mask"]
+    assert gbe.solver.kernel_flags(problem.replace(dynamics=dyn.custom(
+        problem.dynamics.func, 2, 2, problem.dynamics.params, time_invariant=True)))["feasible_mask"]
 
 
 def test_layer_cache_changes_only_rounding(device):

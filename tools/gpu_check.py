@@ -16,7 +16,8 @@ import gbe_warp as gbe
 import gbe_warp.solver as solver
 from gbe_warp.bench import WORKLOADS
 
-PLAIN_FLAGS = {"free_axes": 0, "hoist_obstacles": False, "cull_obstacles": False, "table_axes": 0, "layer_cache": False}
+PLAIN_FLAGS = {"free_axes": 0, "hoist_obstacles": False, "cull_obstacles": False, "table_axes": 0, "layer_cache": False,
+               "feasible_mask": False}
 
 
 def median_sweep(problem, device, repeats, **options):
@@ -42,7 +43,7 @@ def main(argv=None):
                "flags": solver.kernel_flags(problem), "input_split": gpu.timings["input_split"]}
         if args.ablation:
             original = solver.kernel_flags
-            solver.kernel_flags = lambda p, axis_tables=False, layer_cache=True: dict(PLAIN_FLAGS)
+            solver.kernel_flags = lambda p, *args, **kwargs: dict(PLAIN_FLAGS)
             try:
                 plain_s, _ = median_sweep(problem, args.device, args.repeats)
             finally:
@@ -52,6 +53,11 @@ def main(argv=None):
             row.update(unsplit_sweep_s=unsplit_s, split_speedup=unsplit_s / gpu_s)
             tables_s, _ = median_sweep(problem, args.device, args.repeats, axis_tables=True)
             row.update(tables_sweep_s=tables_s, tables_speedup=gpu_s / tables_s)
+            if row["flags"]["feasible_mask"]:
+                unmasked_s, _ = median_sweep(problem, args.device, args.repeats, feasible_mask=False)
+                row.update(no_mask_sweep_s=unmasked_s, mask_speedup=unmasked_s / gpu_s)
+                tmask_s, _ = median_sweep(problem, args.device, args.repeats, axis_tables=True, feasible_mask=False)
+                row.update(tables_no_mask_sweep_s=tmask_s, tables_mask_speedup=tmask_s / tables_s)
             if row["flags"]["layer_cache"]:
                 for tables in (False, True):
                     uncached_s, _ = median_sweep(problem, args.device, args.repeats, axis_tables=tables, layer_cache=False)
