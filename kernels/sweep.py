@@ -91,7 +91,7 @@ def minimise_func(
             y = y0
             for a in range(n):
                 if (TABLE >> a) & 1 != 0:
-                    y[a] = tables.states[(a * tables.points + node[a]) * inputs.shape[0] + k]
+                    y[a] = tables.states[(a * inputs.shape[0] + k) * tables.points + node[a]]
             return y
         return wrap(scene.grid, dynamics(x, inputs[k], t, scene.dynamics_params))
 
@@ -140,7 +140,6 @@ def minimise_func(
         if wp.static(MASK):
             for a in range(n):
                 mask_base = mask_base + node[a] * grid.strides[a]
-            mask_base = mask_base * tables.words
         cand = Candidates()
         if wp.static(CULL):
             lo = vec()
@@ -160,7 +159,7 @@ def minimise_func(
             if wp.static(NEED_Y):
                 y = next_state(x, y0, node, k, t, inputs, scene, tables)
             if wp.static(MASK):
-                if (tables.feasible[mask_base + k / 32] >> (k & 31)) & 1 == 0:
+                if (tables.feasible[(k / 32) * grid.nodes + mask_base] >> (k & 31)) & 1 == 0:
                     continue
             elif wp.static(CULL):
                 if in_candidates(scene.obstacles, cand, y, later) != 0:
@@ -173,7 +172,7 @@ def minimise_func(
                 if (FREE >> a) & 1 == 0:
                     cell = wp.vec4()
                     if (TABLE >> a) & 1 != 0:
-                        cell = tables.cells[(a * tables.points + node[a]) * inputs.shape[0] + k]
+                        cell = tables.cells[(a * inputs.shape[0] + k) * tables.points + node[a]]
                     else:
                         cell = locate(grid, a, y[a])
                     if cell[0] == 0.0:
@@ -231,7 +230,8 @@ def minimise_func(
 def build_axis_table_kernel(n: int, m: int, dynamics):
     """Kernel `gbe_axis_table`: for each tabulated axis a, node index j on it and input k, the next
     coordinate y_a = f(x, u_k, t)_a at x_a = node j (other coordinates at `lower`: a separable
-    axis does not read them) and its grid cell, laid out [(a · points + j) · K + k]."""
+    axis does not read them) and its grid cell, laid out [(a · K + k) · points + j] so that
+    neighbouring threads (neighbouring nodes) read neighbouring entries."""
     uvec = input_type(m)
     Scene = scene_struct(n)
     wrap = wrap_func(n)
@@ -244,8 +244,8 @@ def build_axis_table_kernel(n: int, m: int, dynamics):
         count = inputs.shape[0]
         a = tid / (tables.points * count)
         rest = tid - a * tables.points * count
-        j = rest / count
-        k = rest - j * count
+        k = rest / tables.points
+        j = rest - k * tables.points
         if (table_axes >> a) & 1 == 0 or j >= grid.points[a]:
             return
         x = grid.lower
@@ -271,8 +271,8 @@ def build_feasible_mask_kernel(n: int, m: int, dynamics):
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
     def gbe_feasible_mask(inputs: wp.array(dtype=uvec), scene: Scene, tables: AxisTables):
         tid = wp.tid()
-        i = tid / tables.words
-        word = tid - i * tables.words
+        word = tid / scene.grid.nodes
+        i = tid - word * scene.grid.nodes
         x = node_state(scene.grid, i)
         bits = int(0)
         for b in range(32):

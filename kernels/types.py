@@ -60,9 +60,9 @@ class AxisTables:
     """What the solver tabulates ahead of the step kernel (kernels/sweep.py).
 
     Per step, for the separable axes (`gbe_axis_table`): grid cell (in_bounds, low, high, frac)
-    and next coordinate, at [(axis · points + node index) · K + input]. Once per solve, for
+    and next coordinate, at [(axis · K + input) · points + node index]. Once per solve, for
     static obstacles and time-invariant dynamics (`gbe_feasible_mask`): bit k % 32 of
-    `feasible[node · words + k / 32]` is 1 when f(x, u_k) is outside every obstacle."""
+    `feasible[(k / 32) · nodes + node]` is 1 when f(x, u_k) is outside every obstacle."""
 
     cells: wp.array(dtype=wp.vec4)
     states: wp.array(dtype=wp.float32)
