@@ -43,18 +43,36 @@ class Peer(TorchPeer):
             chunk, message = plan_chunk(problem, device)
         if chunk == 0:
             raise MemoryError(f"out of memory: {message}")
+        self.problem, self.mode, self.chunk, self.retries = problem, mode, chunk, []
+        self._build(chunk)
+        self.synchronize()
+        self.setup_s = time.perf_counter() - started
+
+    def _build(self, chunk: int) -> None:
+        torch = self.torch
         with torch.no_grad():
-            self.solver = TorchMinTime(problem, device, chunk=chunk)
+            self.solver = TorchMinTime(self.problem, self.device, chunk=chunk)
         dynamo = torch._dynamo.config
         for key in ("cache_size_limit", "recompile_limit", "accumulated_cache_size_limit"):
             if hasattr(dynamo, key):  # one compiled step per workload shape, several in one process
                 setattr(dynamo, key, max(int(getattr(dynamo, key)), 64))
-        self.solver.step_fn = torch.compile(self.solver.step, dynamic=False, fullgraph=True, mode=mode)
-        self.synchronize()
-        self.setup_s = time.perf_counter() - started
+        self.solver.step_fn = torch.compile(self.solver.step, dynamic=False, fullgraph=True, mode=self.mode)
+        self.chunk = chunk
         blocks = len(self.solver.input_blocks)
-        self.notes = f"inductor{'' if mode is None else ' ' + mode}; inputs in {blocks} block{'s' if blocks > 1 else ''} of {chunk}"
+        self.notes = (f"inductor{'' if self.mode is None else ' ' + self.mode}; inputs in {blocks} "
+                      f"block{'s' if blocks > 1 else ''} of {chunk}" + "".join(self.retries))
 
     def sweep(self):
-        with self.torch.no_grad():
-            return self.solver.sweep()
+        """The first sweep compiles. If a compiled kernel fails to launch (Inductor has failed on
+        the full Dubins block with 'CUDA driver error: invalid argument'), a user would retry
+        with smaller input blocks: so does this peer, and its notes say so."""
+        while True:
+            try:
+                with self.torch.no_grad():
+                    return self.solver.sweep()
+            except RuntimeError as exc:
+                if "CUDA" not in str(exc) or self.chunk <= 1 or len(self.retries) >= 4:
+                    raise
+                self.retries.append(f"; retried with {max(1, self.chunk // 2)} after: {str(exc).splitlines()[0][:60]}")
+                self.torch._dynamo.reset()
+                self._build(max(1, self.chunk // 2))
