@@ -51,7 +51,7 @@ def solve(
     progress: Callable[[int], None] | None = None,
     use_graph: bool = True,
     input_split: int | None = None,
-    axis_tables: bool | None = None,
+    axis_tables: bool = True,
     layer_cache: bool = True,
     feasible_mask: bool = True,
 ) -> Solution:
@@ -62,12 +62,12 @@ def solve(
     'policy' and 'final' force a choice. `progress(k)` is called as k more steps finish.
     `input_split` blocks of inputs per node run in parallel (default: on a GPU, enough to fill
     it for grids below 2^17 nodes; one block otherwise).
-    `axis_tables` tabulates the separable axes of the dynamics once per step. Default: on for the
-    CPU backend (measured 1.7–2.6× faster, BENCHMARKS.md), off on CUDA until measured there.
+    `axis_tables` tabulates the separable axes of the dynamics once per step (BENCHMARKS.md:
+    1.7–2.6× on the CPU backend).
     `layer_cache` (when one axis alone moves with the input) reuses the interpolation over the
     other axes between inputs; `feasible_mask` (static obstacles, time-invariant dynamics) tests
     the obstacles once per solve, one bit per (node, input), when the mask takes at most a
-    quarter of the free memory. Both are on except for ablations."""
+    quarter of the free memory. All three are on except for ablations."""
     from .kernels import (
         build_axis_table_kernel,
         build_feasible_mask_kernel,
@@ -81,8 +81,6 @@ def solve(
     if n_nodes > MAX_NODES:
         raise ProblemError("states.points", f"the grid has {n_nodes} nodes; at most {MAX_NODES} are supported")
     slices, block = input_blocks(problem, device, input_split)
-    if axis_tables is None:
-        axis_tables = not wp.get_device(device).is_cuda
     flags = kernel_flags(problem, axis_tables, layer_cache, feasible_mask)
     free_bytes = available_bytes(device)
     words = mask_words(problem) if flags["feasible_mask"] else 0
@@ -205,7 +203,7 @@ def input_blocks(problem: Problem, device: str, input_split: int | None) -> tupl
     return -(-count // block), block
 
 
-def kernel_flags(problem: Problem, axis_tables: bool = False, layer_cache: bool = True,
+def kernel_flags(problem: Problem, axis_tables: bool = True, layer_cache: bool = True,
                  feasible_mask: bool = True) -> dict:
     """Structural flags of the step kernel: which work can leave the input loop (kernels/sweep.py)."""
     free = set(problem.dynamics.input_free_axes)

@@ -133,8 +133,9 @@ def test_kernel_paths_are_exercised():
     dubins = gbe.Problem(grid=gbe.Grid([-1, -1, 0], [1, 1, 6], [4, 4, 4]), inputs=[[0.0]], dynamics=dyn.dubins(),
                          objective=obj.min_time(), horizon=2, obstacles=gbe.Region(spheres=(gbe.Sphere([0, 0], 0.2),)),
                          target=gbe.Region(boxes=(gbe.Box([0.5, -1], [1, -0.5]),)))
-    assert kernel_flags(dubins) == {"free_axes": 3, "hoist_obstacles": True, "cull_obstacles": False, "table_axes": 0,
-                                    "layer_cache": True, "feasible_mask": False}
+    assert kernel_flags(dubins, axis_tables=False) == {
+        "free_axes": 3, "hoist_obstacles": True, "cull_obstacles": False, "table_axes": 0, "layer_cache": True,
+        "feasible_mask": False}
     assert not kernel_flags(dubins, layer_cache=False)["layer_cache"]
     assert kernel_flags(dubins, axis_tables=True)["table_axes"] == 4
 
@@ -468,7 +469,7 @@ def test_axis_tables_give_the_same_answer(device):
                                 obstacles=gbe.Region(spheres=(gbe.Sphere([0.2, 0.1], 0.33),))))
     for problem in problems:
         assert gbe.solver.kernel_flags(problem, axis_tables=True)["table_axes"]
-        plain = gbe.solve(problem, device=device, keep="policy")
+        plain = gbe.solve(problem, device=device, keep="policy", axis_tables=False)
         for split in (1, 3):
             tabled = gbe.solve(problem, device=device, keep="policy", axis_tables=True, input_split=split)
             assert np.array_equal(tabled.value(0), plain.value(0))

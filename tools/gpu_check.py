@@ -1,4 +1,4 @@
-"""CPU vs GPU agreement on the paper's workloads, and an ablation of the kernel's hoisting.
+"""CPU vs GPU agreement on the paper's workloads, and an ablation of the kernel's optimisations.
 
     PYTHONPATH=$PWD python3 tools/gpu_check.py --device cuda:0 [--ablation] [--only dubins,...]
 
@@ -31,7 +31,7 @@ def main(argv=None):
     ap.add_argument("--device", default="cuda:0")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--only", default="dubins,point_mass,point_mass_moving")
-    ap.add_argument("--ablation", action="store_true", help="also time the kernel without hoisting or culling")
+    ap.add_argument("--ablation", action="store_true", help="also time the kernel with no hoisting at all, and with each optimisation off alone")
     ap.add_argument("--skip-cpu", action="store_true")
     args = ap.parse_args(argv)
     for name in args.only.split(","):
@@ -49,21 +49,16 @@ def main(argv=None):
             finally:
                 solver.kernel_flags = original
             row.update(plain_sweep_s=plain_s, plain_pairs_per_s=pairs / plain_s, hoisting_speedup=plain_s / gpu_s)
-            unsplit_s, _ = median_sweep(problem, args.device, args.repeats, input_split=1)
-            row.update(unsplit_sweep_s=unsplit_s, split_speedup=unsplit_s / gpu_s)
-            tables_s, _ = median_sweep(problem, args.device, args.repeats, axis_tables=True)
-            row.update(tables_sweep_s=tables_s, tables_speedup=gpu_s / tables_s)
-            if row["flags"]["feasible_mask"]:
-                unmasked_s, _ = median_sweep(problem, args.device, args.repeats, feasible_mask=False)
-                row.update(no_mask_sweep_s=unmasked_s, mask_speedup=unmasked_s / gpu_s)
-                tmask_s, _ = median_sweep(problem, args.device, args.repeats, axis_tables=True, feasible_mask=False)
-                row.update(tables_no_mask_sweep_s=tmask_s, tables_mask_speedup=tmask_s / tables_s)
+            # Each optimisation switched off alone: speed-up = that sweep / the default sweep.
+            variants = {"unsplit": {"input_split": 1}, "no_tables": {"axis_tables": False}}
             if row["flags"]["layer_cache"]:
-                for tables in (False, True):
-                    uncached_s, _ = median_sweep(problem, args.device, args.repeats, axis_tables=tables, layer_cache=False)
-                    key = "tables_" if tables else ""
-                    row[f"{key}no_layer_cache_sweep_s"] = uncached_s
-                    row[f"{key}layer_cache_speedup"] = uncached_s / (tables_s if tables else gpu_s)
+                variants["no_layer_cache"] = {"layer_cache": False}
+            if row["flags"]["feasible_mask"]:
+                variants["no_mask"] = {"feasible_mask": False}
+            for name, options in variants.items():
+                variant_s, _ = median_sweep(problem, args.device, args.repeats, **options)
+                row[f"{name}_sweep_s"] = variant_s
+                row[f"{name}_slowdown"] = variant_s / gpu_s
         if not args.skip_cpu:
             cpu = gbe.solve(problem, device="cpu", keep="final")
             a, b = gpu.value(0).astype(np.float64), cpu.value(0).astype(np.float64)
