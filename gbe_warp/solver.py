@@ -219,8 +219,20 @@ def kernel_flags(problem: Problem, axis_tables: bool = True, layer_cache: bool =
         "cull_obstacles": bool(shapes) and not hoist and not mask,
         "feasible_mask": mask,
         "table_axes": sum(1 << k for k in tabulated),
-        "layer_cache": layer_cache and problem.state_dim >= 2 and len(free) == problem.state_dim - 1,
+        "layer_cache": layer_cache and layers_pay(problem),
     }
+
+
+def layers_pay(problem: Problem) -> bool:
+    """Whether the layer cache (kernels/sweep.py) should hit often: one axis moves with the input
+    (Dubins), or every moving axis is separable and driven by an input axis of its own, the last
+    by the fastest-varying one (the integrator). Elsewhere (the 6-D double integrator: u_z moves
+    both p_z and v_z) almost every input would miss, so the plain blend is kept."""
+    dynamics = problem.dynamics
+    moving = [a for a in range(problem.state_dim) if a not in dynamics.input_free_axes]
+    if len(moving) == 1:
+        return True
+    return len(moving) == problem.input_dim and set(moving) <= set(dynamics.separable_axes)
 
 
 def axis_tables_args(size: int, points: int, device: str, mask_words: int = 0, nodes: int = 0):

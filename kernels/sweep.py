@@ -58,7 +58,17 @@ def minimise_func(
 
     `table_axes` (a bitmask, for grid nodes only) are separable axes — y_a depends on x_a and u
     alone — whose next coordinate and grid cell were tabulated per (node index, input) by
-    `gbe_axis_table` this step, so the inner loop reads them instead of evaluating f."""
+    `gbe_axis_table` this step, so the inner loop reads them instead of evaluating f.
+
+    `feasible_mask` (grid nodes, static obstacles, time-invariant dynamics): the obstacle test
+    of each (node, input) was done once per solve by `gbe_feasible_mask`; the loop reads a bit.
+
+    `layer_cache` picks the last axis of y that moves with the input (Dubins: the heading; the
+    point mass: z, moved by the fastest-varying input) and blends V over the other axes once per
+    layer of that axis, keeping the last two layers: while the other axes' cells and weights stay
+    the same (always, for Dubins; over each run of inputs that differ only in u_z for the point
+    mass), an input whose next state falls in a layer already read costs one lerp instead of
+    2^n loads. A miss costs what the plain blend does."""
     vec = state_type(n)
     ivec = index_type(n)
     uvec = input_type(m)
@@ -71,8 +81,10 @@ def minimise_func(
     blend = blend_func(n)
     FREE = int(free_axes)
     MOVING = [a for a in range(n) if (FREE >> a) & 1 == 0]
-    LAYERS = bool(layer_cache) and n >= 2 and len(MOVING) == 1
-    AXIS = MOVING[0] if LAYERS else 0
+    LAYERS = bool(layer_cache) and len(MOVING) >= 1
+    AXIS = MOVING[-1] if LAYERS else 0
+    # The other moving axes: the cached layers are valid while their cells and weights repeat.
+    OTHERS = sum(1 << a for a in MOVING[:-1]) if LAYERS else 0
     layer = layer_func(n, AXIS)
     TABLE = int(table_axes) & ~FREE
     HOIST = bool(hoist_obstacles)
@@ -136,6 +148,8 @@ def minimise_func(
         cached_b = int(-1)
         value_a = float(0.0)
         value_b = float(0.0)
+        layer_low = ivec()
+        layer_frac = vec()
         mask_base = int(0)
         if wp.static(MASK):
             for a in range(n):
@@ -184,6 +198,17 @@ def minimise_func(
                 continue
             z = float(0.0)
             if wp.static(LAYERS):
+                if wp.static(OTHERS != 0):
+                    same = int(1)
+                    for a in range(n):
+                        if (OTHERS >> a) & 1 != 0:
+                            if low[a] != layer_low[a] or frac[a] != layer_frac[a]:
+                                same = 0
+                    if same == 0:
+                        cached_a = -1
+                        cached_b = -1
+                        layer_low = low
+                        layer_frac = frac
                 f = frac[AXIS]
                 j_low = low[AXIS]
                 j_high = high[AXIS]

@@ -138,6 +138,10 @@ def test_kernel_paths_are_exercised():
         "feasible_mask": False}
     assert not kernel_flags(dubins, layer_cache=False)["layer_cache"]
     assert kernel_flags(dubins, axis_tables=True)["table_axes"] == 4
+    six = gbe.Problem(grid=gbe.Grid([-1] * 6, [1] * 6, [3] * 6), inputs=np.zeros((1, 3)),
+                      dynamics=dyn.linear(np.eye(6) + np.eye(6, k=3), np.vstack([np.eye(3), np.eye(3)])),
+                      objective=obj.additive(), horizon=1)
+    assert not kernel_flags(six)["layer_cache"]  # u_z moves p_z and v_z: the cache would miss
 
 
 def test_dubins_matches_reference(device):
@@ -506,9 +510,9 @@ def test_feasible_mask_gives_the_same_answer(device):
 
 
 def test_layer_cache_changes_only_rounding(device):
-    """The layer cache (one axis moves with the input) reorders the interpolation's sums: the
-    same infeasible set, values equal to float32 rounding, and the same answer with the tables,
-    split inputs and a moving obstacle that forces the per-input obstacle test."""
+    """The layer cache (Dubins: one axis moves with the input; the integrator: z moves with the
+    fastest input) reorders the interpolation's sums: the same infeasible set, values equal to
+    float32 rounding, with or without the tables, split inputs, the mask, and a moving obstacle."""
     grid = gbe.Grid(lower=[-1, -1, 0], upper=[1, 1, 2 * np.pi], points=[11, 9, 13], periodic=[False, False, True])
     problems = [gbe.Problem(grid=grid, inputs=gbe.input_grid([-1], [1], [23]), dynamics=dyn.dubins(0.2, 0.4),
                             objective=obj.min_time(), horizon=6,
@@ -520,6 +524,11 @@ def test_layer_cache_changes_only_rounding(device):
                                 dynamics=dyn.linear([[0.9, 0.1], [0.0, 1.05]], [[0.0], [1.0]]),
                                 objective=obj.additive(state_weight=1.0, input_weight=0.5), horizon=5,
                                 obstacles=gbe.Region(spheres=(gbe.Sphere([0.2, 0.1], 0.33),))))
+    grid = gbe.Grid(lower=[-1, -1, -1], upper=[1, 1, 1], points=[9, 8, 11], periodic=[False, True, False])
+    problems.append(gbe.Problem(grid=grid, inputs=gbe.input_grid([-0.2] * 3, [0.2] * 3, [3, 4, 5]),
+                                dynamics=dyn.integrator(3), objective=obj.min_time(), horizon=6,
+                                obstacles=gbe.Region(spheres=(gbe.Sphere([0.2, 0.1, 0.0], 0.4),)),
+                                target=gbe.Region(boxes=(gbe.Box([0.5, -1, -1], [1, -0.5, -0.5]),))))
     for problem in problems:
         assert gbe.solver.kernel_flags(problem)["layer_cache"]
         plain = gbe.solve(problem, device=device, layer_cache=False)
