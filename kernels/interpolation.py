@@ -61,32 +61,7 @@ def locate_func(n: int):
 @functools.cache
 def blend_func(n: int):
     """Σ over the 2^n corners of weight · value, skipping zero weights, +inf if a weighted corner is."""
-    vec = state_type(n)
-    ivec = index_type(n)
-    Grid = grid_struct(n)
-    corners = 2**n
-
-    @wp.func
-    def blend(value: wp.array(dtype=wp.float32), base: int, grid: Grid, low: ivec, high: ivec, frac: vec) -> float:
-        total = float(0.0)
-        for c in range(corners):
-            w = float(1.0)
-            idx = base
-            for k in range(n):
-                if (c >> k) & 1 != 0:
-                    w = w * frac[k]
-                    idx = idx + high[k] * grid.strides[k]
-                else:
-                    w = w * (1.0 - frac[k])
-                    idx = idx + low[k] * grid.strides[k]
-            if w > 0.0:
-                v = value[idx]
-                if wp.isinf(v):
-                    return wp.inf
-                total = total + w * v
-        return total
-
-    return blend
+    return _corner_sum_func(n, -1)
 
 
 @functools.cache
@@ -94,22 +69,29 @@ def layer_func(n: int, axis: int):
     """`layer(value, offset, grid, low, high, frac)`: the interpolated value on one grid layer of
     `axis` (its index already in `offset`), blending the 2^(n-1) corners of the other axes.
 
-    The sweep's layer cache uses it when only `axis` moves with the input: the other axes'
-    corners and weights are the same for every input, so a layer read for one input serves
-    every following input whose next state falls in the same cell of `axis`."""
+    The sweep's layer cache uses it when only `axis` moves between consecutive inputs: the other
+    axes' corners and weights stay the same, so a layer read for one input serves every
+    following input whose next state falls in the same cell of `axis`."""
+    return _corner_sum_func(n, axis)
+
+
+@functools.cache
+def _corner_sum_func(n: int, axis: int):
+    """The weighted corner sum over every axis but `axis` (-1: over all axes)."""
     vec = state_type(n)
     ivec = index_type(n)
     Grid = grid_struct(n)
     corners = 2**n
     AXIS = int(axis)
+    SKIP = 0 if AXIS < 0 else 1 << AXIS
 
     @wp.func
-    def layer(value: wp.array(dtype=wp.float32), offset: int, grid: Grid, low: ivec, high: ivec, frac: vec) -> float:
+    def corner_sum(value: wp.array(dtype=wp.float32), base: int, grid: Grid, low: ivec, high: ivec, frac: vec) -> float:
         total = float(0.0)
         for c in range(corners):
-            if (c >> AXIS) & 1 == 0:
+            if c & SKIP == 0:
                 w = float(1.0)
-                idx = offset
+                idx = base
                 for k in range(n):
                     if k != AXIS:
                         if (c >> k) & 1 != 0:
@@ -125,4 +107,4 @@ def layer_func(n: int, axis: int):
                     total = total + w * v
         return total
 
-    return layer
+    return corner_sum
