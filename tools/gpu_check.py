@@ -20,6 +20,17 @@ PLAIN_FLAGS = {"free_axes": 0, "hoist_obstacles": False, "cull_obstacles": False
                "feasible_mask": False}
 
 
+def kernel_decorator_options(options: dict) -> None:
+    """Rebuild the step kernels with these `@wp.kernel` options (e.g. launch_bounds), for the
+    ablation only: the factories are cleared so the next solve compiles fresh kernels."""
+    from gbe_warp.kernels import sweep
+
+    sweep._OPTIONS.clear()
+    sweep._OPTIONS.update(options)
+    for factory in (sweep.minimise_func, sweep.build_step_kernel, sweep.build_split_step_kernels):
+        factory.cache_clear()
+
+
 def median_sweep(problem, device, repeats, **options):
     gbe.solve(problem.with_horizon(1), device=device, keep="final", **options)  # compile and load
     runs = [gbe.solve(problem, device=device, keep="final", **options) for _ in range(repeats)]
@@ -59,6 +70,18 @@ def main(argv=None):
                 variant_s, _ = median_sweep(problem, args.device, args.repeats, **options)
                 row[f"{name}_sweep_s"] = variant_s
                 row[f"{name}_slowdown"] = variant_s / gpu_s
+            # Register caps (more resident warps, some spills): 6 and 8 blocks of 256 per SM.
+            from gbe_warp.kernels import sweep
+
+            default_options = dict(sweep._OPTIONS)
+            for blocks in (6, 8):
+                kernel_decorator_options({**default_options, "launch_bounds": (256, blocks)})
+                try:
+                    capped_s, _ = median_sweep(problem, args.device, args.repeats)
+                finally:
+                    kernel_decorator_options(default_options)
+                row[f"launch_bounds_{blocks}_sweep_s"] = capped_s
+                row[f"launch_bounds_{blocks}_slowdown"] = capped_s / gpu_s
         if not args.skip_cpu:
             cpu = gbe.solve(problem, device="cpu", keep="final")
             a, b = gpu.value(0).astype(np.float64), cpu.value(0).astype(np.float64)

@@ -1,0 +1,115 @@
+"""Registers, stack frame (spills) and code size of the step kernels, for sm_90 (H100/H200),
+without a GPU: each workload's kernels are compiled ahead of time by Warp's bundled NVRTC and
+the attributes are read from the cubin's `.nv.info` section.
+
+    PYTHONPATH=$PWD python3 tools/kernel_report.py [--arch 90] [--only dubins,point_mass]
+
+Registers decide occupancy (65,536 per SM: ≤ 32 per thread for 64 warps, ≤ 64 for 32); a
+non-zero frame means local memory, usually spills of arrays indexed at run time."""
+
+import argparse
+import struct
+import sys
+import tempfile
+from pathlib import Path
+
+import warp as wp
+
+#: `.nv.info` attribute codes (EIATTR_*) of the values reported.
+REGCOUNT, FRAME_SIZE, MAX_STACK_SIZE = 0x2F, 0x11, 0x23
+#: `.nv.info` value formats: no value, 2-byte value, sized block.
+EIFMT_NVAL, EIFMT_HVAL, EIFMT_SVAL = 0x01, 0x03, 0x04
+
+
+def elf_sections(data: bytes) -> dict[str, bytes]:
+    """Section name -> contents of a 64-bit little-endian ELF file."""
+    shoff, = struct.unpack_from("<Q", data, 0x28)
+    shentsize, shnum, shstrndx = struct.unpack_from("<HHH", data, 0x3A)
+    headers = [struct.unpack_from("<IIQQQQIIQQ", data, shoff + i * shentsize) for i in range(shnum)]
+    names = headers[shstrndx]
+    strtab = data[names[4]:names[4] + names[5]]
+    out = {}
+    for h in headers:
+        name = strtab[h[0]:strtab.index(b"\0", h[0])].decode()
+        out[name] = data[h[4]:h[4] + h[5]] if h[1] != 8 else b""  # 8: NOBITS
+    return out
+
+
+def function_attributes(info: bytes) -> dict[int, dict[int, int]]:
+    """Per function symbol index, {attribute: value} for the (symbol, value) attributes."""
+    out: dict[int, dict[int, int]] = {}
+    pos = 0
+    while pos + 2 <= len(info):
+        fmt, attr = info[pos], info[pos + 1]
+        pos += 2
+        if fmt == EIFMT_NVAL:
+            continue
+        if fmt == EIFMT_HVAL:
+            pos += 2
+            continue
+        size, = struct.unpack_from("<H", info, pos)
+        pos += 2
+        if fmt == EIFMT_SVAL and size == 8 and attr in (REGCOUNT, FRAME_SIZE, MAX_STACK_SIZE):
+            symbol, value = struct.unpack_from("<II", info, pos)
+            out.setdefault(symbol, {})[attr] = value
+        pos += size
+    return out
+
+
+def cubin_report(path: Path) -> list[dict]:
+    sections = elf_sections(path.read_bytes())
+    attrs = function_attributes(sections.get(".nv.info", b""))
+    texts = {name[len(".text."):]: len(body) for name, body in sections.items() if name.startswith(".text.")}
+    rows = []
+    for values in attrs.values():
+        if REGCOUNT in values:
+            rows.append({"registers": values[REGCOUNT], "frame_bytes": values.get(FRAME_SIZE, 0),
+                         "stack_bytes": values.get(MAX_STACK_SIZE, 0)})
+    for row, (name, size) in zip(rows, sorted(texts.items())):
+        row["kernel"], row["code_bytes"] = name.split("_", 1)[-1][:60], size
+    return rows
+
+
+def workload_kernels(problem):
+    """The step kernel(s) `solve` would launch for `problem` on a GPU, with its flags."""
+    from gbe_warp import solver
+    from gbe_warp.kernels import build_split_step_kernels, build_step_kernel
+    from gbe_warp.memory import policy_bytes_per_entry
+
+    n, m = problem.state_dim, problem.input_dim
+    stage, _, empty = problem.objective.funcs(n, m)
+    policy = wp.uint8 if policy_bytes_per_entry(problem.input_count) == 1 else wp.uint16
+    flags = solver.kernel_flags(problem)
+    split = problem.grid.size < solver.SPLIT_BELOW
+    if split:
+        return flags, build_split_step_kernels(n, m, problem.dynamics.func, stage, empty, policy, **flags)
+    return flags, (build_step_kernel(n, m, problem.dynamics.func, stage, empty, policy, **flags),)
+
+
+def main(argv=None) -> int:
+    from gbe_warp import _warp
+    from gbe_warp.bench import WORKLOADS
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--arch", type=int, default=90)
+    ap.add_argument("--only", default="dubins,point_mass,point_mass_moving,dubins_large,double_integrator_6d")
+    args = ap.parse_args(argv)
+    _warp.init()
+    print("| workload | kernel | registers | frame (spill) bytes | code bytes |")
+    print("|---|---|---:|---:|---:|")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in args.only.split(","):
+            flags, kernels = workload_kernels(WORKLOADS[name].problem())
+            for kernel in kernels:
+                out = Path(tmp) / f"{name}_{kernel.key}"
+                wp.compile_aot_module(kernel.module, arch=args.arch, module_dir=out, use_ptx=False)
+                for cubin in sorted(out.glob("*.cubin")):
+                    for row in cubin_report(cubin):
+                        print(f"| {name} | {row.get('kernel', '?')} | {row['registers']} | {row['frame_bytes']} | "
+                              f"{row.get('code_bytes', 0):,} |")
+            print(f"<!-- {name} flags: {flags} -->")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
