@@ -8,6 +8,7 @@ Registers decide occupancy (65,536 per SM: ≤ 32 per thread for 64 warps, ≤ 6
 non-zero frame means local memory, usually spills of arrays indexed at run time."""
 
 import argparse
+import re
 import struct
 import sys
 import tempfile
@@ -66,7 +67,8 @@ def cubin_report(path: Path) -> list[dict]:
             rows.append({"registers": values[REGCOUNT], "frame_bytes": values.get(FRAME_SIZE, 0),
                          "stack_bytes": values.get(MAX_STACK_SIZE, 0)})
     for row, (name, size) in zip(rows, sorted(texts.items())):
-        row["kernel"], row["code_bytes"] = name.split("_", 1)[-1][:60], size
+        short = re.search(r"(gbe_[a-z_]+?)_[0-9a-f]{8}", name)
+        row["kernel"], row["code_bytes"] = short.group(1) if short else name[:60], size
     return rows
 
 
