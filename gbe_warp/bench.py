@@ -342,8 +342,20 @@ def _run_engine(record: dict, problem, device: str, repeats: int, budget_s: floa
         peak = int(solution.plan.device_bytes)
         record["peak_source"] = "engine memory plan"
     record["peak_bytes"] = peak
-    record["notes"] = "wall = whole solve call (alloc + graph capture + sweep)"
+    record["notes"] = "wall = whole solve call (alloc + graph capture + sweep); " + engine_notes(solution)
     return solution.value(0)
+
+
+def engine_notes(solution) -> str:
+    """Which of the kernel's optimisations this solve used (docs/kernels.md)."""
+    from .solver import kernel_flags
+
+    flags = solution.timings.get("flags") or kernel_flags(solution.problem)
+    names = {"hoist_obstacles": "obstacles hoisted", "feasible_mask": "feasibility mask",
+             "cull_obstacles": "obstacle cull", "table_axes": "axis tables", "layer_cache": "layer cache"}
+    used = [text for key, text in names.items() if flags.get(key)]
+    split = solution.timings.get("input_split", 1)
+    return ", ".join(used + ([f"inputs split in {split}"] if split > 1 else [])) or "plain kernel"
 
 
 def _run_peer(record: dict, problem, solver: str, device: str, repeats: int, budget_s: float | None,

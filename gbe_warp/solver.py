@@ -174,6 +174,7 @@ def solve(
 
     timings = {
         "input_split": slices,
+        "flags": flags,
         "compile_s": compiled - started,
         "prepare_s": prepared - compiled,
         "sweep_s": finished - prepared,
