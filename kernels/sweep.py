@@ -410,7 +410,8 @@ def build_split_step_kernels(
 ):
     """(`gbe_step_partial`, `gbe_step_combine`): the same step with the inputs split into
     contiguous blocks, one thread per (block, node), so small grids fill the GPU.
-    The combine pass takes the first block holding the minimum: ties still go to the lowest index."""
+    The combine pass takes the first block holding the minimum: ties still go to the lowest index,
+    and it alone tests whether the node itself is inside an obstacle."""
     uvec = input_type(m)
     Scene = scene_struct(n)
     node_state = node_state_func(n)
@@ -436,9 +437,8 @@ def build_split_step_kernels(
         i = tid - s * nodes
         x = node_state(scene.grid, i)
         now = float(t)
-        if contains(scene.obstacles, x, now) != 0:
-            partial_out[tid] = wp.vec2(wp.inf, -1.0)
-            return
+        # No obstacle test at the node here: the combine pass makes it once per node, not once
+        # per block (with 35 spheres and 8 inputs a block, it cost as much as the inputs).
         k_begin = s * block
         k_end = wp.min(k_begin + block, inputs.shape[0])
         partial_out[tid] = minimise(value_next, 0, inputs, k_begin, k_end, x, node_index(scene.grid, i), t,
