@@ -84,10 +84,10 @@ def solve(
     flags = kernel_flags(problem, axis_tables, layer_cache, feasible_mask)
     free_bytes = available_bytes(device)
     words = mask_words(problem) if flags["feasible_mask"] else 0
-    if words and (4 * words * n_nodes > free_bytes // 4 or words * n_nodes > MAX_NODES):
+    if words and ((4 * words + 1) * n_nodes > free_bytes // 4 or words * n_nodes > MAX_NODES):
         flags = kernel_flags(problem, axis_tables, layer_cache, feasible_mask=False)
         words = 0
-    scratch = (8 * n_nodes * slices if slices > 1 else 0) + 4 * words * n_nodes
+    scratch = (8 * n_nodes * slices if slices > 1 else 0) + (4 * words + 1 if words else 0) * n_nodes
     plan = plan_memory(problem, free_bytes, keep, memory_budget, device, scratch)
     n, m, T = problem.state_dim, problem.input_dim, problem.horizon
     policy_dtype = wp.uint8 if policy_bytes_per_entry(problem.input_count) == 1 else wp.uint16
@@ -141,7 +141,7 @@ def solve(
         wp.launch(step_kernels[0], dim=n_nodes * slices,
                   inputs=[value_slice(t + 1), partial, args.inputs, block, t, args.scene, tables], device=device)
         wp.launch(step_kernels[1], dim=n_nodes,
-                  inputs=[partial, value_slice(t), policy_slice(t), slices, t, args.scene], device=device)
+                  inputs=[partial, value_slice(t), policy_slice(t), slices, t, args.scene, tables], device=device)
 
     steps = list(range(T - 1, -1, -1))
     chunks = _chunks(steps, 1 if progress is not None and not wp.get_device(device).is_cuda else
@@ -247,6 +247,7 @@ def axis_tables_args(size: int, points: int, device: str, mask_words: int = 0, n
     tables.points = int(points)
     tables.feasible = wp.zeros(max(1, mask_words * nodes), dtype=wp.int32, device=device)
     tables.words = int(mask_words)
+    tables.blocked = wp.zeros(max(1, nodes if mask_words else 0), dtype=wp.uint8, device=device)
     return tables
 
 

@@ -285,8 +285,9 @@ def build_axis_table_kernel(n: int, m: int, dynamics):
 @functools.cache
 def build_feasible_mask_kernel(n: int, m: int, dynamics):
     """Kernel `gbe_feasible_mask`, one thread per (node, 32 inputs): bit k of the node's mask is 1
-    when f(x, u_k) lies outside every obstacle. Valid for every step when the obstacles are static
-    and f ignores t (the solver checks both)."""
+    when f(x, u_k) lies outside every obstacle, and the node's `blocked` flag is 1 when it lies
+    inside one. Valid for every step when the obstacles are static and f ignores t (the solver
+    checks both)."""
     uvec = input_type(m)
     Scene = scene_struct(n)
     node_state = node_state_func(n)
@@ -307,16 +308,26 @@ def build_feasible_mask_kernel(n: int, m: int, dynamics):
                 if contains(scene.obstacles, y, 1.0) == 0:
                     bits = bits | (1 << b)
         tables.feasible[tid] = bits
+        if word == 0:
+            tables.blocked[i] = wp.uint8(contains(scene.obstacles, x, 0.0))
 
     return gbe_feasible_mask
 
 
 @functools.cache
-def _node_funcs(n: int, empty, policy_dtype):
+def _node_funcs(n: int, empty, policy_dtype, feasible_mask: bool = False):
     """What every step kernel does at a node before and after the minimisation."""
     vec = state_type(n)
     Scene = scene_struct(n)
     contains, _ = region_funcs(n)
+    MASK = bool(feasible_mask)
+
+    @wp.func
+    def blocked(i: int, x: vec, t: int, scene: Scene, tables: AxisTables) -> int:
+        """1 when node i is inside an obstacle at t: from the solve's mask when there is one."""
+        if wp.static(MASK):
+            return int(tables.blocked[i])
+        return contains(scene.obstacles, x, float(t))
 
     @wp.func
     def store(
@@ -339,7 +350,7 @@ def _node_funcs(n: int, empty, policy_dtype):
         value_out[i] = scene.infeasible_value
         policy_out[i] = policy_dtype(scene.no_input)
 
-    return store, store_infeasible
+    return blocked, store, store_infeasible
 
 
 @functools.cache
@@ -366,7 +377,7 @@ def build_step_kernel(
     contains, keep_in_value = region_funcs(n)
     minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles, table_axes,
                              layer_cache, feasible_mask)
-    store, store_infeasible = _node_funcs(n, empty, policy_dtype)
+    blocked, store, store_infeasible = _node_funcs(n, empty, policy_dtype, feasible_mask)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
     def gbe_step(
@@ -381,7 +392,7 @@ def build_step_kernel(
         i = wp.tid()
         x = node_state(scene.grid, i)
         now = float(t)
-        if contains(scene.obstacles, x, now) != 0:
+        if blocked(i, x, t, scene, tables) != 0:
             store_infeasible(value_out, policy_out, i, scene)
             return
         in_target = contains(scene.target, x, now)
@@ -419,7 +430,7 @@ def build_split_step_kernels(
     contains, keep_in_value = region_funcs(n)
     minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles, table_axes,
                              layer_cache, feasible_mask)
-    store, store_infeasible = _node_funcs(n, empty, policy_dtype)
+    blocked, store, store_infeasible = _node_funcs(n, empty, policy_dtype, feasible_mask)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
     def gbe_step_partial(
@@ -453,11 +464,12 @@ def build_split_step_kernels(
         slices: int,
         t: int,
         scene: Scene,
+        tables: AxisTables,
     ):
         i = wp.tid()
         x = node_state(scene.grid, i)
         now = float(t)
-        if contains(scene.obstacles, x, now) != 0:
+        if blocked(i, x, t, scene, tables) != 0:
             store_infeasible(value_out, policy_out, i, scene)
             return
         best = wp.vec2(wp.inf, -1.0)

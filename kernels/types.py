@@ -62,13 +62,15 @@ class AxisTables:
     Per step, for the separable axes (`gbe_axis_table`): grid cell (in_bounds, low, high, frac)
     and next coordinate, at [(axis · K + input) · points + node index]. Once per solve, for
     static obstacles and time-invariant dynamics (`gbe_feasible_mask`): bit k % 32 of
-    `feasible[(k / 32) · nodes + node]` is 1 when f(x, u_k) is outside every obstacle."""
+    `feasible[(k / 32) · nodes + node]` is 1 when f(x, u_k) is outside every obstacle, and
+    `blocked[node]` is 1 when the node itself is inside one."""
 
     cells: wp.array(dtype=wp.vec4)
     states: wp.array(dtype=wp.float32)
     points: int
     feasible: wp.array(dtype=wp.int32)
     words: int
+    blocked: wp.array(dtype=wp.uint8)
 
 
 @functools.cache
