@@ -129,10 +129,16 @@ def solve(
     tables = axis_tables_args(n * max(problem.grid.points) * problem.input_count if table_kernel else 0,
                               max(problem.grid.points) if table_kernel else 0, device, words, n_nodes)
 
+    # Tables of a time-invariant f are the same every step: built once, with the sweep's time.
+    tables_once = problem.dynamics.time_invariant
+
+    def launch_tables(t: int):
+        wp.launch(table_kernel, dim=tables.cells.shape[0],
+                  inputs=[flags["table_axes"], args.inputs, t, args.scene, tables], device=device)
+
     def launch_step(t: int):
-        if table_kernel is not None:
-            wp.launch(table_kernel, dim=tables.cells.shape[0],
-                      inputs=[flags["table_axes"], args.inputs, t, args.scene, tables], device=device)
+        if table_kernel is not None and not tables_once:
+            launch_tables(t)
         if slices == 1:
             wp.launch(step_kernels[0], dim=n_nodes,
                       inputs=[value_slice(t + 1), value_slice(t), policy_slice(t), args.inputs, t, args.scene, tables],
@@ -159,6 +165,8 @@ def solve(
 
     if mask_kernel is not None:  # part of the sweep's time: it replaces every step's obstacle tests
         wp.launch(mask_kernel, dim=words * n_nodes, inputs=[args.inputs, args.scene, tables], device=device)
+    if table_kernel is not None and tables_once:
+        launch_tables(0)
     launch_terminal()
     for i, chunk in enumerate(chunks):
         if graphs is not None:

@@ -31,3 +31,9 @@ def damped_pendulum(x: wp.vec2, u: vec1, t: int, params: wp.array(dtype=wp.float
     """User dynamics: a pendulum step with dt = params[0] (angle periodic)."""
     dt = params[0]
     return wp.vec2(x[0] + dt * x[1], x[1] + dt * (-wp.sin(x[0]) - 0.1 * x[1] + u[0]))
+
+
+@wp.func
+def drifting_integrator(x: vec1, u: vec1, t: int, params: wp.array(dtype=wp.float32)) -> vec1:
+    """User dynamics that read t: x + u · (1 + params[0] · t) (separable, not time-invariant)."""
+    return vec1(x[0] + u[0] * (1.0 + params[0] * float(t)))

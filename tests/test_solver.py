@@ -481,6 +481,26 @@ def test_axis_tables_give_the_same_answer(device):
                 assert np.array_equal(tabled.policy(t), plain.policy(t))
 
 
+def test_tables_of_time_varying_dynamics_are_rebuilt_each_step(device):
+    """A separable f that reads t: the tables must be rebuilt every step (a time-invariant f
+    has them built once per solve); the tabled sweep equals the untabled one exactly."""
+    from _funcs import drifting_integrator
+
+    grid = gbe.Grid(lower=[-1], upper=[1], points=[41])
+    problem = gbe.Problem(grid=grid, inputs=gbe.input_grid([-0.2], [0.2], [5]),
+                          dynamics=dyn.custom(drifting_integrator, 1, 1, params=[0.3], separable_axes=(0,)),
+                          objective=obj.additive(state_weight=1.0, input_weight=0.5), horizon=6,
+                          obstacles=gbe.Region(spheres=(gbe.Sphere([0.3], 0.1),)))
+    assert gbe.solver.kernel_flags(problem)["table_axes"] == 1
+    plain = gbe.solve(problem, device=device, axis_tables=False)
+    tabled = gbe.solve(problem, device=device)
+    for t in range(problem.horizon + 1):
+        assert np.array_equal(tabled.value(t), plain.value(t))
+    frozen = gbe.solve(problem.replace(dynamics=dyn.custom(drifting_integrator, 1, 1, params=[0.0],
+                                                           separable_axes=(0,))), device=device)
+    assert not np.array_equal(frozen.value(0), plain.value(0))  # the drift matters in this problem
+
+
 def test_feasible_mask_gives_the_same_answer(device):
     """Static obstacles and time-invariant dynamics: the obstacle tests done once per solve (one
     bit per node and input, here 49 inputs over two words) give the same V and policy as testing
