@@ -6,6 +6,7 @@ graphs and replayed."""
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Callable
 
@@ -66,8 +67,8 @@ def solve(
     1.7–2.6× on the CPU backend).
     `layer_cache` (when one axis alone moves with the input) reuses the interpolation over the
     other axes between inputs; `feasible_mask` (static obstacles, time-invariant dynamics) tests
-    the obstacles once per solve, one bit per (node, input), when the mask takes at most a
-    quarter of the free memory. All three are on except for ablations."""
+    the obstacles once per solve, one bit per (node, input), when the mask takes at most half of
+    the memory the solve leaves free. All three are on except for ablations."""
     from .kernels import (
         build_axis_table_kernel,
         build_feasible_mask_kernel,
@@ -83,12 +84,16 @@ def solve(
     slices, block = input_blocks(problem, device, input_split)
     flags = kernel_flags(problem, axis_tables, layer_cache, feasible_mask)
     free_bytes = available_bytes(device)
-    words = mask_words(problem) if flags["feasible_mask"] else 0
-    if words and ((4 * words + 1) * n_nodes > free_bytes // 4 or words * n_nodes > MAX_NODES):
-        flags = kernel_flags(problem, axis_tables, layer_cache, feasible_mask=False)
-        words = 0
-    scratch = (8 * n_nodes * slices if slices > 1 else 0) + (4 * words + 1 if words else 0) * n_nodes
+    scratch = 8 * n_nodes * slices if slices > 1 else 0
     plan = plan_memory(problem, free_bytes, keep, memory_budget, device, scratch)
+    # The mask is an optimisation: it takes at most half of what the plan leaves free, and never
+    # changes what the solve keeps.
+    words = mask_words(problem) if flags["feasible_mask"] else 0
+    mask_bytes = (4 * words + 1) * n_nodes if words else 0
+    if words and (mask_bytes > (free_bytes - plan.device_bytes) // 2 or words * n_nodes > MAX_NODES):
+        flags = kernel_flags(problem, axis_tables, layer_cache, feasible_mask=False)
+        words, mask_bytes = 0, 0
+    plan = dataclasses.replace(plan, device_bytes=plan.device_bytes + mask_bytes)
     n, m, T = problem.state_dim, problem.input_dim, problem.horizon
     policy_dtype = wp.uint8 if policy_bytes_per_entry(problem.input_count) == 1 else wp.uint16
     no_input = 255 if policy_dtype == wp.uint8 else 65535

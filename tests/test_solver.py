@@ -529,6 +529,19 @@ def test_feasible_mask_gives_the_same_answer(device):
         problem.dynamics.func, 2, 2, problem.dynamics.params, time_invariant=True)))["feasible_mask"]
 
 
+def test_feasible_mask_gives_way_when_memory_is_short(device, monkeypatch):
+    """The mask is an optimisation: with too little memory left after the plan it is skipped
+    (same answer), and it never turns a solve that fits into one that does not."""
+    problem, _ = random_problem(3, "additive", seed=3, static=True)
+    masked = gbe.solve(problem, device=device, keep="final")
+    assert masked.timings["flags"]["feasible_mask"]
+    need = gbe.memory.plan_memory(problem, 1 << 40, "final").device_bytes
+    monkeypatch.setattr(gbe.solver, "available_bytes", lambda device: need + 64)
+    tight = gbe.solve(problem, device=device, keep="final")
+    assert not tight.timings["flags"]["feasible_mask"]
+    assert np.array_equal(tight.value(0), masked.value(0))
+
+
 def test_layer_cache_changes_only_rounding(device):
     """The layer cache (Dubins: one axis moves with the input; the integrator: z moves with the
     fastest input) reorders the interpolation's sums: the same infeasible set, values equal to
