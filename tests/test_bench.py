@@ -238,3 +238,22 @@ def test_cli_smoke_in_process(capsys):
     assert out.count("| dubins (14×12×16 × 9, T=8) |") == len(solvers.split(","))
     bad = parser.parse_args(["--workloads", "nope", "--quiet"])
     assert bench.run(bad) == 2
+
+
+def test_kernel_report_reads_registers_from_the_cubin(tmp_path):
+    """tools/kernel_report.py: the Dubins step compiled for sm_90 by Warp's NVRTC (no GPU needed)
+    reports a register count in the range a GPU allows, and a frame size."""
+    import warp as wp
+
+    spec = importlib.util.spec_from_file_location("kernel_report", ROOT / "tools" / "kernel_report.py")
+    report = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(report)
+    flags, kernels = report.workload_kernels(bench.WORKLOADS["dubins"].problem(smoke=True))
+    assert flags["layer_cache"] and flags["hoist_obstacles"]
+    try:
+        wp.compile_aot_module(kernels[0].module, arch=90, module_dir=tmp_path, use_ptx=False)
+    except Exception as exc:  # a Warp build without NVRTC
+        pytest.skip(f"no CUDA compiler in this Warp: {exc}")
+    rows = [row for cubin in tmp_path.glob("*.cubin") for row in report.cubin_report(cubin)]
+    assert rows and all(16 <= row["registers"] <= 255 and row["frame_bytes"] >= 0 for row in rows)
+    assert rows[0]["kernel"].startswith("gbe_step")  # the smoke grid is small: the split kernels
