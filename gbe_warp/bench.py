@@ -348,9 +348,7 @@ def _run_engine(record: dict, problem, device: str, repeats: int, budget_s: floa
 
 def engine_notes(solution) -> str:
     """Which of the kernel's optimisations this solve used (docs/kernels.md)."""
-    from .solver import kernel_flags
-
-    flags = solution.timings.get("flags") or kernel_flags(solution.problem)
+    flags = solution.timings["flags"]
     names = {"hoist_obstacles": "obstacles hoisted", "feasible_mask": "feasibility mask",
              "cull_obstacles": "obstacle cull", "table_axes": "axis tables", "layer_cache": "layer cache"}
     used = [text for key, text in names.items() if flags.get(key)]
