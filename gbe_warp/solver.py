@@ -214,7 +214,19 @@ def input_blocks(problem: Problem, device: str, input_split: int | None) -> tupl
     if problem.grid.size * slices > MAX_NODES:
         slices = max(1, MAX_NODES // problem.grid.size)
     block = -(-count // slices)
+    run = input_run(problem.inputs)
+    if 1 < run < block:
+        block = -(-block // run) * run  # whole runs per block keep the layer cache's hits
     return -(-count // block), block
+
+
+def input_run(inputs: np.ndarray) -> int:
+    """How many leading inputs differ only in their last component (a Cartesian input grid's last
+    axis): consecutive inputs the layer cache serves from the same cells of the other axes."""
+    if inputs.shape[1] < 2:
+        return 1
+    same = np.all(inputs[:, :-1] == inputs[0, :-1], axis=1)
+    return int(np.argmin(same)) if not same.all() else int(inputs.shape[0])
 
 
 def kernel_flags(problem: Problem, axis_tables: bool = True, layer_cache: bool = True,

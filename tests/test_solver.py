@@ -457,6 +457,22 @@ def test_input_split_gives_the_same_answer(split, device):
     assert np.array_equal(ties, gbe.solve(dub, device=device, keep="policy", input_split=1).policy(0))
 
 
+def test_input_blocks_hold_whole_runs_of_the_last_input_axis():
+    """The 5³ point-mass inputs in 16 blocks would be 8 a block and cut the runs of 5 that share
+    their x and y cells (the layer cache's hits); blocks of 10 keep them whole."""
+    from gbe_warp.solver import input_blocks, input_run
+
+    grid = gbe.Grid(lower=[-1, -1, -1], upper=[1, 1, 1], points=[5, 5, 5])
+    problem = gbe.Problem(grid=grid, inputs=gbe.input_grid([-1] * 3, [1] * 3, [5, 5, 5]),
+                          dynamics=dyn.integrator(3), objective=obj.min_time(), horizon=2,
+                          target=gbe.Region(boxes=(gbe.Box([-0.2] * 3, [0.2] * 3),)))
+    assert input_run(problem.inputs) == 5
+    assert input_blocks(problem, "cpu", 16) == (13, 10)
+    assert input_blocks(problem, "cpu", 25) == (25, 5)
+    assert input_blocks(problem, "cpu", 2) == (2, 65)
+    assert input_run(np.array([[0.0], [1.0]])) == 1 and input_run(np.zeros((4, 2))) == 4
+
+
 def test_axis_tables_give_the_same_answer(device):
     """The separable-axis tables (integrator: every axis; Dubins: the heading; a diagonal linear
     model) change where y is computed, not what it is."""
