@@ -56,6 +56,16 @@ class Objective:
     def stops_at_target(self) -> bool:
         return self.kind == "min_time"
 
+    @property
+    def ignores_input(self) -> bool:
+        """Whether φ_t(x, u, z) does not depend on u (the kernel's input runs need it): max and
+        min_time always, additive and stopped_additive without an input weight."""
+        if self.kind in ("max", "min_time"):
+            return True
+        if self.kind in ("additive", "stopped_additive"):
+            return not np.any(np.asarray(self.options.get("input_weight", 0.0), dtype=np.float64) != 0.0)
+        return False
+
     def infeasible_value(self, horizon: int) -> float:
         """The value held by nodes outside X_t: the cap T for min_time, +inf otherwise."""
         return float(horizon) if self.kind == "min_time" else float("inf")

@@ -55,6 +55,7 @@ def solve(
     axis_tables: bool = True,
     layer_cache: bool = True,
     feasible_mask: bool = True,
+    input_runs: bool = True,
 ) -> Solution:
     """Solve the GBE backwards from t = T to 0 on `device` ('cpu', 'cuda', 'cuda:N').
 
@@ -68,10 +69,13 @@ def solve(
     `layer_cache` (when one axis alone moves with the input) reuses the interpolation over the
     other axes between inputs; `feasible_mask` (static obstacles, time-invariant dynamics) tests
     the obstacles once per solve, one bit per (node, input), when the mask takes at most half of
-    the memory the solve leaves free. All three are on except for ablations."""
+    the memory the solve leaves free; `input_runs` (φ ignoring u, one moving axis: Dubins) reads
+    two inputs per run of inputs sharing a cell instead of every input, with the same result. All
+    are on except for ablations."""
     from .kernels import (
         build_axis_table_kernel,
         build_feasible_mask_kernel,
+        build_input_runs_kernel,
         build_split_step_kernels,
         build_step_kernel,
         build_terminal_kernel,
@@ -82,7 +86,7 @@ def solve(
     if n_nodes > MAX_NODES:
         raise ProblemError("states.points", f"the grid has {n_nodes} nodes; at most {MAX_NODES} are supported")
     slices, block = input_blocks(problem, device, input_split)
-    flags = kernel_flags(problem, axis_tables, layer_cache, feasible_mask)
+    flags = kernel_flags(problem, axis_tables, layer_cache, feasible_mask, input_runs)
     free_bytes = available_bytes(device)
     scratch = 8 * n_nodes * slices if slices > 1 else 0
     plan = plan_memory(problem, free_bytes, keep, memory_budget, device, scratch)
@@ -91,7 +95,7 @@ def solve(
     words = mask_words(problem) if flags["feasible_mask"] else 0
     mask_bytes = (4 * words + 1) * n_nodes if words else 0
     if words and (mask_bytes > (free_bytes - plan.device_bytes) // 2 or words * n_nodes > MAX_NODES):
-        flags = kernel_flags(problem, axis_tables, layer_cache, feasible_mask=False)
+        flags = kernel_flags(problem, axis_tables, layer_cache, feasible_mask=False, input_runs=input_runs)
         words, mask_bytes = 0, 0
     plan = dataclasses.replace(plan, device_bytes=plan.device_bytes + mask_bytes)
     n, m, T = problem.state_dim, problem.input_dim, problem.horizon
@@ -107,7 +111,10 @@ def solve(
     terminal_kernel = build_terminal_kernel(n, terminal)
     table_kernel = build_axis_table_kernel(n, m, problem.dynamics.func) if flags["table_axes"] else None
     mask_kernel = build_feasible_mask_kernel(n, m, problem.dynamics.func) if words else None
-    for kernel in (*step_kernels, terminal_kernel, *(k for k in (table_kernel, mask_kernel) if k is not None)):
+    runs_kernel = build_input_runs_kernel() if flags["input_runs"] else None
+    run_axis = moving_axes(problem)[-1]
+    for kernel in (*step_kernels, terminal_kernel,
+                   *(k for k in (table_kernel, mask_kernel, runs_kernel) if k is not None)):
         wp.load_module(kernel.module, device=device)
     compiled = time.perf_counter()
 
@@ -132,7 +139,8 @@ def solve(
 
     partial = wp.empty(n_nodes * slices, dtype=wp.vec2, device=device) if slices > 1 else None
     tables = axis_tables_args(n * max(problem.grid.points) * problem.input_count if table_kernel else 0,
-                              max(problem.grid.points) if table_kernel else 0, device, words, n_nodes)
+                              max(problem.grid.points) if table_kernel else 0, device, words, n_nodes,
+                              problem.input_count if runs_kernel else 0)
 
     # Tables of a time-invariant f are the same every step: built once, with the sweep's time.
     tables_once = problem.dynamics.time_invariant
@@ -172,6 +180,9 @@ def solve(
         wp.launch(mask_kernel, dim=words * n_nodes, inputs=[args.inputs, args.scene, tables], device=device)
     if table_kernel is not None and tables_once:
         launch_tables(0)
+    if runs_kernel is not None:
+        wp.launch(runs_kernel, dim=problem.grid.points[run_axis], inputs=[run_axis, problem.input_count, tables],
+                  device=device)
     launch_terminal()
     for i, chunk in enumerate(chunks):
         if graphs is not None:
@@ -230,7 +241,7 @@ def input_run(inputs: np.ndarray) -> int:
 
 
 def kernel_flags(problem: Problem, axis_tables: bool = True, layer_cache: bool = True,
-                 feasible_mask: bool = True) -> dict:
+                 feasible_mask: bool = True, input_runs: bool = True) -> dict:
     """Structural flags of the step kernel: which work can leave the input loop (kernels/sweep.py)."""
     free = set(problem.dynamics.input_free_axes)
     tabulated = set(problem.dynamics.separable_axes) - free if axis_tables else set()
@@ -246,7 +257,15 @@ def kernel_flags(problem: Problem, axis_tables: bool = True, layer_cache: bool =
         "feasible_mask": mask,
         "table_axes": sum(1 << k for k in tabulated),
         "layer_cache": layer_cache and layers_pay(problem),
+        "input_runs": bool(input_runs and layer_cache and hoist and problem.dynamics.time_invariant
+                           and problem.objective.ignores_input and len(moving_axes(problem)) == 1
+                           and set(moving_axes(problem)) <= tabulated),
     }
+
+
+def moving_axes(problem: Problem) -> list[int]:
+    """Axes of f(x, u) that move with the input, in order (Dubins: the heading)."""
+    return [a for a in range(problem.state_dim) if a not in problem.dynamics.input_free_axes]
 
 
 def layers_pay(problem: Problem) -> bool:
@@ -255,15 +274,16 @@ def layers_pay(problem: Problem) -> bool:
     by the fastest-varying one (the integrator). Elsewhere (the 6-D double integrator: u_z moves
     both p_z and v_z) almost every input would miss, so the plain blend is kept."""
     dynamics = problem.dynamics
-    moving = [a for a in range(problem.state_dim) if a not in dynamics.input_free_axes]
+    moving = moving_axes(problem)
     if len(moving) == 1:
         return True
     return len(moving) == problem.input_dim and set(moving) <= set(dynamics.separable_axes)
 
 
-def axis_tables_args(size: int, points: int, device: str, mask_words: int = 0, nodes: int = 0):
-    """The `AxisTables` struct: `size` axis-table entries and a feasibility mask of `mask_words`
-    words per node (one placeholder entry where there are none)."""
+def axis_tables_args(size: int, points: int, device: str, mask_words: int = 0, nodes: int = 0, run_inputs: int = 0):
+    """The `AxisTables` struct: `size` axis-table entries, a feasibility mask of `mask_words`
+    words per node and room for the runs of `run_inputs` inputs at each of `points` node indices
+    (one placeholder entry where there are none)."""
     from .kernels.types import AxisTables
 
     tables = AxisTables()
@@ -273,6 +293,8 @@ def axis_tables_args(size: int, points: int, device: str, mask_words: int = 0, n
     tables.feasible = wp.zeros(max(1, mask_words * nodes), dtype=wp.int32, device=device)
     tables.words = int(mask_words)
     tables.blocked = wp.zeros(max(1, nodes if mask_words else 0), dtype=wp.uint8, device=device)
+    tables.runs = wp.zeros(max(1, run_inputs * points), dtype=wp.vec4i, device=device)
+    tables.run_counts = wp.zeros(max(1, points if run_inputs else 0), dtype=wp.int32, device=device)
     return tables
 
 

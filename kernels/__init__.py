@@ -8,6 +8,7 @@ from .types import Regions, grid_struct, index_type, input_type, state_type
 from .sweep import (
     build_axis_table_kernel,
     build_feasible_mask_kernel,
+    build_input_runs_kernel,
     build_node_mask_kernel,
     build_split_step_kernels,
     build_step_kernel,
@@ -24,6 +25,7 @@ __all__ = [
     "build_step_kernel",
     "build_axis_table_kernel",
     "build_feasible_mask_kernel",
+    "build_input_runs_kernel",
     "build_split_step_kernels",
     "build_terminal_kernel",
     "build_node_mask_kernel",

@@ -39,6 +39,17 @@ def _module_options(n: int) -> dict:
     return {"max_unroll": max(2**n, 64)}
 
 
+@wp.func
+def between_layers(z_low: float, z_high: float, f: float) -> float:
+    """V between two layers of the moving axis at weight f. Written z_low + f (z_high - z_low) so
+    that it is monotone in f (the input runs rely on it) and exact at f = 0 and f = 1."""
+    if f <= 0.0:
+        return z_low
+    if f >= 1.0:
+        return z_high
+    return z_low + f * (z_high - z_low)
+
+
 @functools.cache
 def minimise_func(
     n: int,
@@ -51,6 +62,7 @@ def minimise_func(
     table_axes: int = 0,
     layer_cache: bool = False,
     feasible_mask: bool = False,
+    input_runs: bool = False,
 ):
     """`minimise(...) -> vec2(best value, best input index or -1)` over inputs k_begin <= k < k_end:
     the right-hand side of the GBE at state x (V(·, t+1) starts at `base` in `value_next`), the
@@ -68,7 +80,15 @@ def minimise_func(
     layer of that axis, keeping the last two layers: while the other axes' cells and weights stay
     the same (always, for Dubins; over each run of inputs that differ only in u_z for the point
     mass), an input whose next state falls in a layer already read costs one lerp instead of
-    2^n loads. A miss costs what the plain blend does."""
+    2^n loads. A miss costs what the plain blend does.
+
+    `input_runs` (one moving axis, tabulated once per solve, obstacles hoisted, φ_t ignoring u and
+    non-decreasing in z): the inputs of a node fall into runs (`gbe_input_runs`) that share the
+    moving axis's cell, with weights f non-decreasing along the run. There z = z_low + f (z_high -
+    z_low) is monotone in f even in float32 (every rounding is monotone), so φ over the run is
+    smallest at its first input (z_high >= z_low) or its last (then the lowest input with that
+    same φ is found by stepping back). Two evaluations a run replace one per input, and the
+    result — value, and input index, ties included — is the one the input-by-input loop gives."""
     vec = state_type(n)
     ivec = index_type(n)
     uvec = input_type(m)
@@ -94,6 +114,9 @@ def minimise_func(
     # y is built from the prepass and the tables when every axis is input-free or tabulated.
     Y_FROM_TABLES = TABLE != 0 and (FREE | TABLE) == (1 << n) - 1
     NEED_Y = (not HOIST and not MASK) or (FREE | TABLE) != (1 << n) - 1
+    RUNS = bool(input_runs)
+    if RUNS and not (LAYERS and OTHERS == 0 and (TABLE >> AXIS) & 1 and HOIST and not NEED_Y):
+        raise ValueError("input runs need one tabulated moving axis, the layer cache and hoisted obstacles")
 
     @wp.func
     def next_state(
@@ -167,6 +190,65 @@ def minimise_func(
                     lo[a] = wp.min(lo[a], y[a])
                     hi[a] = wp.max(hi[a], y[a])
             cand = candidates(scene.obstacles, lo, hi, later)
+        if wp.static(RUNS):
+            count = inputs.shape[0]
+            j = node[AXIS]
+            cells_at = (AXIS * count) * tables.points + j
+            for r in range(tables.run_counts[j]):
+                run = tables.runs[r * tables.points + j]
+                k0 = wp.max(run[0], k_begin)
+                k1 = wp.min(run[1], k_end - 1)
+                if k0 > k1:
+                    continue
+                j_low = run[2]
+                j_high = run[3]
+                f0 = tables.cells[cells_at + k0 * tables.points][3]
+                f1 = tables.cells[cells_at + k1 * tables.points][3]
+                z_low = float(0.0)
+                if j_low == cached_a:
+                    z_low = value_a
+                elif j_low == cached_b:
+                    z_low = value_b
+                else:
+                    z_low = layer(value_next, base + j_low * grid.strides[AXIS], grid, low, high, frac)
+                cached_a = j_low
+                value_a = z_low
+                if wp.isinf(z_low):
+                    continue
+                z_high = float(0.0)
+                if f1 > 0.0:
+                    if j_high == cached_b:
+                        z_high = value_b
+                    elif j_high == cached_a:
+                        z_high = value_a
+                    else:
+                        z_high = layer(value_next, base + j_high * grid.strides[AXIS], grid, low, high, frac)
+                    cached_b = j_high
+                    value_b = z_high
+                k = k0
+                c = float(0.0)
+                if f1 > 0.0 and wp.isinf(z_high):
+                    if f0 > 0.0:
+                        continue  # only inputs with f = 0 (at the run's start) avoid the +inf layer
+                    c = stage(x, inputs[k0], t, z_low, in_target, g, scene.objective_params)
+                elif f1 <= 0.0 or z_high >= z_low:
+                    c = stage(x, inputs[k0], t, between_layers(z_low, z_high, f0), in_target, g,
+                              scene.objective_params)
+                else:
+                    k = k1
+                    c = stage(x, inputs[k1], t, between_layers(z_low, z_high, f1), in_target, g,
+                              scene.objective_params)
+                    while k > k0:
+                        f_prev = tables.cells[cells_at + (k - 1) * tables.points][3]
+                        c_prev = stage(x, inputs[k - 1], t, between_layers(z_low, z_high, f_prev), in_target, g,
+                                       scene.objective_params)
+                        if c_prev != c:
+                            break
+                        k = k - 1
+                if c < best:
+                    best = c
+                    best_input = k
+            return wp.vec2(best, float(best_input))
         for k in range(k_begin, k_end):
             u = inputs[k]
             y = y0
@@ -231,13 +313,12 @@ def minimise_func(
                 if f < 1.0:
                     cached_a = j_low
                     value_a = z_low
-                    z = (1.0 - f) * z_low
                 if f > 0.0:
                     cached_b = j_high
                     value_b = z_high
-                    z = z + f * z_high
                 if (f < 1.0 and wp.isinf(z_low)) or (f > 0.0 and wp.isinf(z_high)):
                     continue
+                z = between_layers(z_low, z_high, f)
             else:
                 z = blend(value_next, base, grid, low, high, frac)
                 if wp.isinf(z):
@@ -280,6 +361,51 @@ def build_axis_table_kernel(n: int, m: int, dynamics):
         tables.states[tid] = y[a]
 
     return gbe_axis_table
+
+
+@functools.cache
+def build_input_runs_kernel():
+    """Kernel `gbe_input_runs`, one thread per node index j of the moving axis: splits the inputs
+    (in index order) into runs that share that axis's cell, with non-decreasing weights, from the
+    axis tables. An input outside the grid ends a run and joins none; one at weight 1 (the last
+    cell of a bounded axis) is a run of its own whose low and high layers are both its node."""
+
+    @wp.kernel(**_OPTIONS)
+    def gbe_input_runs(axis: int, count: int, tables: AxisTables):
+        j = wp.tid()
+        r = int(0)
+        open_run = int(0)
+        first = int(0)
+        low = int(0)
+        high = int(0)
+        last_f = float(0.0)
+        for k in range(count):
+            cell = tables.cells[(axis * count + k) * tables.points + j]
+            lo = int(cell[1])
+            hi = int(cell[2])
+            f = cell[3]
+            if open_run != 0 and (cell[0] == 0.0 or f >= 1.0 or lo != low or hi != high or f < last_f):
+                tables.runs[r * tables.points + j] = wp.vec4i(first, k - 1, low, high)
+                r = r + 1
+                open_run = 0
+            if cell[0] == 0.0:
+                continue
+            if f >= 1.0:
+                tables.runs[r * tables.points + j] = wp.vec4i(k, k, hi, hi)
+                r = r + 1
+                continue
+            if open_run == 0:
+                open_run = 1
+                first = k
+                low = lo
+                high = hi
+            last_f = f
+        if open_run != 0:
+            tables.runs[r * tables.points + j] = wp.vec4i(first, count - 1, low, high)
+            r = r + 1
+        tables.run_counts[j] = r
+
+    return gbe_input_runs
 
 
 @functools.cache
@@ -367,6 +493,7 @@ def build_step_kernel(
     table_axes: int = 0,
     layer_cache: bool = False,
     feasible_mask: bool = False,
+    input_runs: bool = False,
 ):
     """Kernel `gbe_step` (one thread per node, all inputs) for state dimension n, input
     dimension m, the given `wp.func`s and flags."""
@@ -376,7 +503,7 @@ def build_step_kernel(
     node_index = node_index_func(n)
     contains, keep_in_value = region_funcs(n)
     minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles, table_axes,
-                             layer_cache, feasible_mask)
+                             layer_cache, feasible_mask, input_runs)
     blocked, store, store_infeasible = _node_funcs(n, empty, policy_dtype, feasible_mask)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
@@ -418,6 +545,7 @@ def build_split_step_kernels(
     table_axes: int = 0,
     layer_cache: bool = False,
     feasible_mask: bool = False,
+    input_runs: bool = False,
 ):
     """(`gbe_step_partial`, `gbe_step_combine`): the same step with the inputs split into
     contiguous blocks, one thread per (block, node), so small grids fill the GPU.
@@ -429,7 +557,7 @@ def build_split_step_kernels(
     node_index = node_index_func(n)
     contains, keep_in_value = region_funcs(n)
     minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles, table_axes,
-                             layer_cache, feasible_mask)
+                             layer_cache, feasible_mask, input_runs)
     blocked, store, store_infeasible = _node_funcs(n, empty, policy_dtype, feasible_mask)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)

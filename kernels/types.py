@@ -63,7 +63,9 @@ class AxisTables:
     and next coordinate, at [(axis · K + input) · points + node index]. Once per solve, for
     static obstacles and time-invariant dynamics (`gbe_feasible_mask`): bit k % 32 of
     `feasible[(k / 32) · nodes + node]` is 1 when f(x, u_k) is outside every obstacle, and
-    `blocked[node]` is 1 when the node itself is inside one."""
+    `blocked[node]` is 1 when the node itself is inside one. Once per solve, for the input runs
+    (`gbe_input_runs`): run r of node index j on the moving axis is `runs[r · points + j]` =
+    (first input, last input, low node, high node), `run_counts[j]` of them."""
 
     cells: wp.array(dtype=wp.vec4)
     states: wp.array(dtype=wp.float32)
@@ -71,6 +73,8 @@ class AxisTables:
     feasible: wp.array(dtype=wp.int32)
     words: int
     blocked: wp.array(dtype=wp.uint8)
+    runs: wp.array(dtype=wp.vec4i)
+    run_counts: wp.array(dtype=wp.int32)
 
 
 @functools.cache

@@ -135,9 +135,12 @@ def test_kernel_paths_are_exercised():
                          target=gbe.Region(boxes=(gbe.Box([0.5, -1], [1, -0.5]),)))
     assert kernel_flags(dubins, axis_tables=False) == {
         "free_axes": 3, "hoist_obstacles": True, "cull_obstacles": False, "table_axes": 0, "layer_cache": True,
-        "feasible_mask": False}
+        "feasible_mask": False, "input_runs": False}
     assert not kernel_flags(dubins, layer_cache=False)["layer_cache"]
     assert kernel_flags(dubins, axis_tables=True)["table_axes"] == 4
+    assert kernel_flags(dubins)["input_runs"] and not kernel_flags(dubins, layer_cache=False)["input_runs"]
+    assert not kernel_flags(dubins.replace(objective=obj.additive(input_weight=0.1)))["input_runs"]  # φ reads u
+    assert kernel_flags(dubins.replace(objective=obj.additive(state_weight=1.0)))["input_runs"]
     six = gbe.Problem(grid=gbe.Grid([-1] * 6, [1] * 6, [3] * 6), inputs=np.zeros((1, 3)),
                       dynamics=dyn.linear(np.eye(6) + np.eye(6, k=3), np.vstack([np.eye(3), np.eye(3)])),
                       objective=obj.additive(), horizon=1)
@@ -455,6 +458,46 @@ def test_input_split_gives_the_same_answer(split, device):
     assert np.array_equal(gbe.solve(dub, device=device, input_split=split).value(0), bfs_distances(dub))
     ties = gbe.solve(dub, device=device, keep="policy", input_split=split).policy(0)
     assert np.array_equal(ties, gbe.solve(dub, device=device, keep="policy", input_split=1).policy(0))
+
+
+def _runs_problems():
+    """One moving axis and φ ignoring u: the cases the input runs serve (kernels/sweep.py)."""
+    grid = gbe.Grid(lower=[-1, -1, 0], upper=[1, 1, 2 * np.pi], points=[9, 8, 10], periodic=[False, False, True])
+    dubins = gbe.Problem(grid=grid, inputs=gbe.input_grid([-1], [1], [31]), dynamics=dyn.dubins(0.3, 0.5),
+                         objective=obj.min_time(), horizon=6, obstacles=gbe.Region(spheres=(gbe.Sphere([0.1, 0.2], 0.3),)),
+                         target=gbe.Region(boxes=(gbe.Box([0.5, -1], [1, -0.5]),)))
+    shuffled = dubins.replace(inputs=np.random.default_rng(7).permutation(dubins.inputs))
+    keep_in = gbe.Region(spheres=(gbe.Sphere([0.2, -0.1], 0.7), gbe.Sphere([-0.5, 0.4], 0.5, velocity=[0.05, 0.0])))
+    invariant = dubins.replace(objective=obj.max_invariant(), keep_in=keep_in, target=gbe.Region())
+    A, B = np.diag([0.9, 1.0]), np.array([[0.0], [0.3]])
+    bounded = gbe.Problem(grid=gbe.Grid([-1, -1], [1, 1], [13, 11]), inputs=gbe.input_grid([-1], [1], [23]),
+                          dynamics=dyn.linear(A, B), objective=obj.additive(step_cost=0.2, state_weight=[0.5, 1.0]),
+                          horizon=5, obstacles=gbe.Region(spheres=(gbe.Sphere([0.3], 0.1),)))
+    return {"dubins": (dubins, None), "shuffled": (shuffled, None), "invariant": (invariant, None),
+            "bounded": (bounded, linear_model(np.float32(A), np.float32(B))), "split": (dubins, 3)}
+
+
+@pytest.mark.parametrize("case", ["dubins", "shuffled", "invariant", "bounded", "split"])
+def test_input_runs_give_the_input_by_input_answer(case, device):
+    """Two evaluations a run (first and last input, then stepping back over ties) must give the
+    values and the input indices of the loop over every input, bit for bit, at every t: min_time
+    plateaus, max(g, z) plateaus, unsorted inputs, inputs off a bounded axis and at its last node."""
+    problem, model = _runs_problems()[case]
+    split = model if case == "split" else None
+    model = None if case == "split" else model
+    assert gbe.solver.kernel_flags(problem)["input_runs"]
+    solve = lambda keep, **runs: gbe.solve(problem, device=device, keep=keep, input_split=split, **runs)  # noqa: E731
+    runs, each = solve("values"), solve("values", input_runs=False)
+    assert runs.timings["flags"]["input_runs"] and not each.timings["flags"]["input_runs"]
+    run_policy, each_policy = solve("policy"), solve("policy", input_runs=False)
+    for t in range(problem.horizon):
+        assert np.array_equal(runs.value(t), each.value(t)), t
+        assert np.array_equal(run_policy.policy(t), each_policy.policy(t)), t
+    assert len(np.unique(run_policy.policy(0))) > 3
+    if model is not None:
+        ref, _ = solve_reference(problem, model)
+        for t in range(problem.horizon + 1):
+            assert_values_close(runs.value(t), ref[t])
 
 
 def test_input_blocks_hold_whole_runs_of_the_last_input_axis():

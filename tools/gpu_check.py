@@ -17,7 +17,7 @@ import gbe_warp.solver as solver
 from gbe_warp.bench import WORKLOADS
 
 PLAIN_FLAGS = {"free_axes": 0, "hoist_obstacles": False, "cull_obstacles": False, "table_axes": 0, "layer_cache": False,
-               "feasible_mask": False}
+               "feasible_mask": False, "input_runs": False}
 
 
 def kernel_decorator_options(options: dict) -> None:
@@ -64,8 +64,10 @@ def main(argv=None):
             variants = {"unsplit": {"input_split": 1}, "no_tables": {"axis_tables": False}}
             if row["flags"]["layer_cache"]:
                 variants["no_layer_cache"] = {"layer_cache": False}
+            if row["flags"]["input_runs"]:
+                variants["no_input_runs"] = {"input_runs": False}
             if row["flags"]["feasible_mask"]:
-                variants["no_mask"] = {"feasible_mask": False}
+                variants["no_mask"] = {"feasible_mask": False, "input_runs": False}
             for name, options in variants.items():
                 variant_s, _ = median_sweep(problem, args.device, args.repeats, **options)
                 row[f"{name}_sweep_s"] = variant_s

@@ -16,7 +16,7 @@ nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv | tee "$OUT/
 timeout 170 python3 tools/bench.py --device cuda:0 --workloads paper --repeats 5 --budget-s 6 \
     --case-timeout 55 --deadline-s 140 -o "$OUT/paper.json" 2>&1 | tee "$OUT/paper.md"
 # 2. what each optimisation is worth on this card, and register caps
-timeout 60 python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --skip-cpu \
+timeout 80 python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --skip-cpu \
     --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/ablation.jsonl"
 # 3. scale: large Dubins against the peers, then the 10^9-state problem (peers: memory estimates)
 timeout 90 python3 tools/bench.py --device cuda:0 --workloads dubins_large --repeats 5 --budget-s 5 \
@@ -27,4 +27,4 @@ timeout 80 python3 tools/bench.py --device cuda:0 --workloads double_integrator_
 # 4. correctness on CUDA: the solver tests, and CPU vs GPU agreement (what time is left)
 (cd tests && GBE_TEST_DEVICE=cuda:0 timeout 90 python3 -m pytest -p no:cacheprovider -q -x test_solver.py \
     2>&1 | tail -6) | tee "$OUT/tests.log"
-timeout 100 python3 tools/gpu_check.py --device cuda:0 --repeats 3 2>&1 | tee "$OUT/agreement.jsonl"
+timeout 80 python3 tools/gpu_check.py --device cuda:0 --repeats 3 2>&1 | tee "$OUT/agreement.jsonl"
