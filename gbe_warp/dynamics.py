@@ -33,6 +33,10 @@ class Dynamics:
     #: f does not read t: with static obstacles, which inputs are admissible at a node is the
     #: same every step, so the solver tests the obstacles once per solve instead of once per step.
     time_invariant: bool = False
+    #: For each state axis, the one input component its next coordinate reads (-1: none, or
+    #: several). With every axis separable and driven by its own component (the integrator),
+    #: the solver interpolates V one axis at a time (kernels/passes.py).
+    axis_inputs: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "params", tuple(float(p) for p in self.params))
@@ -48,6 +52,11 @@ class Dynamics:
             raise ProblemError("dynamics", f"state dimension must be 1 to 6, got {self.state_dim}")
         if not 1 <= self.input_dim <= 3:
             raise ProblemError("dynamics", f"input dimension must be 1 to 3, got {self.input_dim}")
+        drive = tuple(int(c) for c in self.axis_inputs)
+        if drive and (len(drive) != self.state_dim or any(not -1 <= c < self.input_dim for c in drive)):
+            raise ProblemError("dynamics", f"axis_inputs {drive} needs one entry per state axis, each -1 or an input "
+                                           f"component 0..{self.input_dim - 1}")
+        object.__setattr__(self, "axis_inputs", drive)
 
 
 def integrator(n: int) -> Dynamics:
@@ -57,7 +66,7 @@ def integrator(n: int) -> Dynamics:
     if not 1 <= n <= 3:
         raise ProblemError("dynamics.model", f"integrator needs 1 to 3 state axes (inputs are 1-3-D), got {n}")
     return Dynamics("integrator", n, n, integrator_func(n), separable_axes=tuple(range(n)),
-                    time_invariant=True)
+                    time_invariant=True, axis_inputs=tuple(range(n)))
 
 
 def dubins(speed: float = 0.1, wheelbase: float = 1.0 / 6.0) -> Dynamics:
@@ -98,8 +107,9 @@ def linear(A: Sequence[Sequence[float]], B: Sequence[Sequence[float]]) -> Dynami
         raise ProblemError("dynamics.B", f"input dimension must be 1 to 3, got {m}")
     free = tuple(i for i in range(n) if not np.any(B[i]))
     separable = tuple(i for i in range(n) if not np.any(np.delete(A[i], i)))
+    drive = tuple(int(np.flatnonzero(B[i])[0]) if np.count_nonzero(B[i]) == 1 else -1 for i in range(n))
     return Dynamics("linear", n, m, linear_func(n, m), tuple(A.ravel()) + tuple(B.ravel()), input_free_axes=free,
-                    separable_axes=separable, time_invariant=True)
+                    separable_axes=separable, time_invariant=True, axis_inputs=drive)
 
 
 def custom(
@@ -111,10 +121,12 @@ def custom(
     input_free_axes: Sequence[int] = (),
     separable_axes: Sequence[int] = (),
     time_invariant: bool = False,
+    axis_inputs: Sequence[int] = (),
 ) -> Dynamics:
     """Wrap a user `@wp.func` f(x, u, t, params) -> x'. Declare `input_free_axes` (axes of the
     next state that do not depend on u), `separable_axes` (axes whose next coordinate depends
     only on that coordinate, u and t) and `time_invariant` (f ignores t) to let the kernel move
-    work out of the input loop."""
+    work out of the input loop; `axis_inputs` (per state axis, the one input component it reads,
+    or -1) with every axis separable lets it interpolate one axis at a time."""
     return Dynamics(name, int(state_dim), int(input_dim), func, tuple(params), tuple(input_free_axes),
-                    tuple(separable_axes), bool(time_invariant))
+                    tuple(separable_axes), bool(time_invariant), tuple(axis_inputs))

@@ -48,6 +48,7 @@ def rollout(solution: "Solution", starts: Sequence[Sequence[float]]) -> list["Tr
         flags = kernel_flags(problem, feasible_mask=False)
         flags.pop("table_axes")  # tables and masks describe grid nodes; rollout states are off the grid
         flags.pop("feasible_mask")
+        flags.pop("axis_passes")
         flags.pop("input_runs")  # runs are tabulated per grid node, like the axis tables
         kernel = build_rollout_kernel(n, m, problem.dynamics.func, stage, **flags)
         inputs = [solution._values, starts_arg, args.inputs, T, stop, args.scene, axis_tables_args(0, 0, device),

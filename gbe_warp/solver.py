@@ -14,6 +14,7 @@ import numpy as np
 import warp as wp
 
 from . import _warp
+from .axis_passes import AxisMoves, AxisPassStep, axis_moves
 from .errors import ProblemError
 from .memory import available_bytes, plan_memory, policy_bytes_per_entry
 from .problem import Problem
@@ -56,6 +57,7 @@ def solve(
     layer_cache: bool = True,
     feasible_mask: bool = True,
     input_runs: bool = True,
+    axis_passes: bool = False,
 ) -> Solution:
     """Solve the GBE backwards from t = T to 0 on `device` ('cpu', 'cuda', 'cuda:N').
 
@@ -70,8 +72,11 @@ def solve(
     other axes between inputs; `feasible_mask` (static obstacles, time-invariant dynamics) tests
     the obstacles once per solve, one bit per (node, input), when the mask takes at most half of
     the memory the solve leaves free; `input_runs` (φ ignoring u, one moving axis: Dubins) reads
-    two inputs per run of inputs sharing a cell instead of every input, with the same result. All
-    are on except for ablations."""
+    two inputs per run of inputs sharing a cell instead of every input, with the same result;
+    `axis_passes` (separable f whose inputs are a product of per-axis moves: the point mass)
+    interpolates V one axis at a time (kernels/passes.py; off by default: no faster on the CPU
+    backend, measured on a GPU by `tools/gpu_check.py --ablation`). The others are on except
+    for ablations."""
     from .kernels import (
         build_axis_table_kernel,
         build_feasible_mask_kernel,
@@ -85,17 +90,23 @@ def solve(
     n_nodes = problem.grid.size
     if n_nodes > MAX_NODES:
         raise ProblemError("states.points", f"the grid has {n_nodes} nodes; at most {MAX_NODES} are supported")
-    slices, block = input_blocks(problem, device, input_split)
-    flags = kernel_flags(problem, axis_tables, layer_cache, feasible_mask, input_runs)
+    flags = kernel_flags(problem, axis_tables, layer_cache, feasible_mask, input_runs, axis_passes)
+    moves = axis_moves(problem) if flags["axis_passes"] else None
+    if moves is not None:
+        slices, block = group_blocks(problem, moves, device, input_split)
+        scratch = moves.scratch_bytes(n_nodes, slices)
+    else:
+        slices, block = input_blocks(problem, device, input_split)
+        scratch = 8 * n_nodes * slices if slices > 1 else 0
     free_bytes = available_bytes(device)
-    scratch = 8 * n_nodes * slices if slices > 1 else 0
     plan = plan_memory(problem, free_bytes, keep, memory_budget, device, scratch)
     # The mask is an optimisation: it takes at most half of what the plan leaves free, and never
     # changes what the solve keeps.
     words = mask_words(problem) if flags["feasible_mask"] else 0
     mask_bytes = (4 * words + 1) * n_nodes if words else 0
     if words and (mask_bytes > (free_bytes - plan.device_bytes) // 2 or words * n_nodes > MAX_NODES):
-        flags = kernel_flags(problem, axis_tables, layer_cache, feasible_mask=False, input_runs=input_runs)
+        flags = kernel_flags(problem, axis_tables, layer_cache, feasible_mask=False, input_runs=input_runs,
+                             axis_passes=axis_passes)
         words, mask_bytes = 0, 0
     plan = dataclasses.replace(plan, device_bytes=plan.device_bytes + mask_bytes)
     n, m, T = problem.state_dim, problem.input_dim, problem.horizon
@@ -104,10 +115,16 @@ def solve(
     stage, terminal, empty = problem.objective.funcs(n, m)
 
     started = time.perf_counter()
-    if slices > 1:
-        step_kernels = build_split_step_kernels(n, m, problem.dynamics.func, stage, empty, policy_dtype, **flags)
+    pass_step = None
+    if moves is not None:
+        pass_step = AxisPassStep(problem, moves, device, flags, stage, empty, policy_dtype, slices, block)
+        step_kernels = pass_step.kernels
+    elif slices > 1:
+        step_kernels = build_split_step_kernels(n, m, problem.dynamics.func, stage, empty, policy_dtype,
+                                                **step_kernel_flags(flags))
     else:
-        step_kernels = (build_step_kernel(n, m, problem.dynamics.func, stage, empty, policy_dtype, **flags),)
+        step_kernels = (build_step_kernel(n, m, problem.dynamics.func, stage, empty, policy_dtype,
+                                          **step_kernel_flags(flags)),)
     terminal_kernel = build_terminal_kernel(n, terminal)
     table_kernel = build_axis_table_kernel(n, m, problem.dynamics.func) if flags["table_axes"] else None
     mask_kernel = build_feasible_mask_kernel(n, m, problem.dynamics.func) if words else None
@@ -137,7 +154,7 @@ def solve(
     def launch_terminal():
         wp.launch(terminal_kernel, dim=n_nodes, inputs=[value_slice(T), T, args.scene], device=device)
 
-    partial = wp.empty(n_nodes * slices, dtype=wp.vec2, device=device) if slices > 1 else None
+    partial = wp.empty(n_nodes * slices, dtype=wp.vec2, device=device) if slices > 1 and moves is None else None
     tables = axis_tables_args(n * max(problem.grid.points) * problem.input_count if table_kernel else 0,
                               max(problem.grid.points) if table_kernel else 0, device, words, n_nodes,
                               problem.input_count if runs_kernel else 0)
@@ -152,6 +169,9 @@ def solve(
     def launch_step(t: int):
         if table_kernel is not None and not tables_once:
             launch_tables(t)
+        if pass_step is not None:
+            pass_step.launch(value_slice(t + 1), value_slice(t), policy_slice(t), t, args.inputs, args.scene, tables)
+            return
         if slices == 1:
             wp.launch(step_kernels[0], dim=n_nodes,
                       inputs=[value_slice(t + 1), value_slice(t), policy_slice(t), args.inputs, t, args.scene, tables],
@@ -241,7 +261,7 @@ def input_run(inputs: np.ndarray) -> int:
 
 
 def kernel_flags(problem: Problem, axis_tables: bool = True, layer_cache: bool = True,
-                 feasible_mask: bool = True, input_runs: bool = True) -> dict:
+                 feasible_mask: bool = True, input_runs: bool = True, axis_passes: bool = False) -> dict:
     """Structural flags of the step kernel: which work can leave the input loop (kernels/sweep.py)."""
     free = set(problem.dynamics.input_free_axes)
     tabulated = set(problem.dynamics.separable_axes) - free if axis_tables else set()
@@ -260,7 +280,36 @@ def kernel_flags(problem: Problem, axis_tables: bool = True, layer_cache: bool =
         "input_runs": bool(input_runs and layer_cache and hoist and problem.dynamics.time_invariant
                            and problem.objective.ignores_input and len(moving_axes(problem)) == 1
                            and set(moving_axes(problem)) <= tabulated),
+        "axis_passes": bool(axis_passes and tabulated == set(range(problem.state_dim)) and passes_fit(problem)),
     }
+
+
+def step_kernel_flags(flags: dict) -> dict:
+    """The flags `build_step_kernel` and `build_split_step_kernels` take (not the solver's choice
+    of the one-axis-at-a-time step, which uses kernels of its own)."""
+    return {key: value for key, value in flags.items() if key != "axis_passes"}
+
+
+def passes_fit(problem: Problem) -> bool:
+    """Whether the one-axis-at-a-time step serves this problem and its last level stays within
+    the kernels' int32 indexing."""
+    moves = axis_moves(problem)
+    return moves is not None and moves.level_sizes(problem.grid.size)[-1] <= MAX_NODES
+
+
+def group_blocks(problem: Problem, moves: AxisMoves, device: str, input_split: int | None) -> tuple[int, int]:
+    """(number of blocks, groups per block) of the one-axis-at-a-time step: like `input_blocks`,
+    enough (block, node) threads to fill a GPU on small grids, one block on the CPU backend."""
+    groups = moves.groups
+    if input_split is None:
+        if not wp.get_device(device).is_cuda or problem.grid.size >= SPLIT_BELOW:
+            return 1, groups
+        input_split = -(-GPU_THREADS // problem.grid.size)
+    slices = max(1, min(int(input_split), groups))
+    if problem.grid.size * slices > MAX_NODES:
+        slices = max(1, MAX_NODES // problem.grid.size)
+    block = -(-groups // slices)
+    return -(-groups // block), block
 
 
 def moving_axes(problem: Problem) -> list[int]:

@@ -584,6 +584,19 @@ def build_split_step_kernels(
                                     contains(scene.target, x, now), keep_in_value(scene.keep_in, x, now), scene,
                                     tables)
 
+    return gbe_step_partial, build_combine_kernel(n, empty, policy_dtype, feasible_mask)
+
+
+@functools.cache
+def build_combine_kernel(n: int, empty, policy_dtype=wp.int32, feasible_mask: bool = False):
+    """Kernel `gbe_step_combine`: the minimum over the partial results (value, input index) of a
+    node's input blocks, ties to the lowest index, stored with the node's own obstacle test
+    (made here once per node, not once per block)."""
+    Scene = scene_struct(n)
+    node_state = node_state_func(n)
+    contains, keep_in_value = region_funcs(n)
+    blocked, store, store_infeasible = _node_funcs(n, empty, policy_dtype, feasible_mask)
+
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
     def gbe_step_combine(
         partial: wp.array(dtype=wp.vec2),
@@ -603,12 +616,12 @@ def build_split_step_kernels(
         best = wp.vec2(wp.inf, -1.0)
         for s in range(slices):
             r = partial[s * scene.grid.nodes + i]
-            if r[1] >= 0.0 and (best[1] < 0.0 or r[0] < best[0]):
+            if r[1] >= 0.0 and (best[1] < 0.0 or r[0] < best[0] or (r[0] == best[0] and r[1] < best[1])):
                 best = r
         store(value_out, policy_out, i, x, t, contains(scene.target, x, now), keep_in_value(scene.keep_in, x, now),
               best, scene)
 
-    return gbe_step_partial, gbe_step_combine
+    return gbe_step_combine
 
 
 @functools.cache

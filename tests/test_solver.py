@@ -135,7 +135,7 @@ def test_kernel_paths_are_exercised():
                          target=gbe.Region(boxes=(gbe.Box([0.5, -1], [1, -0.5]),)))
     assert kernel_flags(dubins, axis_tables=False) == {
         "free_axes": 3, "hoist_obstacles": True, "cull_obstacles": False, "table_axes": 0, "layer_cache": True,
-        "feasible_mask": False, "input_runs": False}
+        "feasible_mask": False, "input_runs": False, "axis_passes": False}
     assert not kernel_flags(dubins, layer_cache=False)["layer_cache"]
     assert kernel_flags(dubins, axis_tables=True)["table_axes"] == 4
     assert kernel_flags(dubins)["input_runs"] and not kernel_flags(dubins, layer_cache=False)["input_runs"]
@@ -498,6 +498,60 @@ def test_input_runs_give_the_input_by_input_answer(case, device):
         ref, _ = solve_reference(problem, model)
         for t in range(problem.horizon + 1):
             assert_values_close(runs.value(t), ref[t])
+
+
+def _passes_problem(moving: bool, periodic: bool, shuffle: bool, objective=None):
+    grid = gbe.Grid(lower=[-1, -1, -1], upper=[1, 1, 1], points=[9, 8, 7], periodic=[False, periodic, False],
+                    clamped=[False, False, not periodic])
+    inputs = gbe.input_grid([-0.3, -0.2, -0.25], [0.3, 0.2, 0.25], [5, 3, 4])
+    if shuffle:
+        inputs = np.random.default_rng(3).permutation(inputs)
+    spheres = (gbe.Sphere([0.2, 0.1, -0.3], 0.35, velocity=[0.05, 0.0, 0.02] if moving else None),
+               gbe.Sphere([-0.6, 0.5], 0.3))
+    return gbe.Problem(grid=grid, inputs=inputs, dynamics=dyn.integrator(3),
+                       objective=objective or obj.min_time(), horizon=6, obstacles=gbe.Region(spheres=spheres),
+                       target=gbe.Region(boxes=(gbe.Box([0.4, -1, -1], [1, -0.4, 1]),)))
+
+
+@pytest.mark.parametrize("moving, periodic, shuffle, split", [(False, False, False, None), (True, True, False, None),
+                                                              (False, True, True, 2), (True, False, True, 5)])
+def test_axis_passes_match_the_reference(moving, periodic, shuffle, split, device):
+    """One axis at a time (kernels/passes.py) against float64, with the obstacle mask (static)
+    and the candidate cull (moving), a periodic and a clamped axis, unsorted inputs, and the
+    group blocks of the split; values also match the direct blend to float32 rounding."""
+    objective = obj.additive(step_cost=0.3, state_weight=[1.0, 0.5, 0.2], input_weight=0.4) if shuffle else None
+    problem = _passes_problem(moving, periodic, shuffle, objective)
+    flags = gbe.solver.kernel_flags(problem, axis_passes=True)
+    assert flags["axis_passes"] and flags["feasible_mask"] != moving and flags["cull_obstacles"] == moving
+    passes = gbe.solve(problem, device=device, keep="values", axis_passes=True, input_split=split)
+    direct = gbe.solve(problem, device=device, keep="values", input_split=split)
+    assert passes.timings["flags"]["axis_passes"] and not direct.timings["flags"]["axis_passes"]
+    ref, ref_policy = solve_reference(problem, integrator_model)
+    for t in range(problem.horizon + 1):
+        assert_values_close(passes.value(t), ref[t])
+        assert_values_close(passes.value(t), direct.value(t))
+    if objective is not None:  # min_time's plateaus tie too often for its input indices to be compared
+        policy = gbe.solve(problem, device=device, keep="policy", axis_passes=True, input_split=split).policy(0)
+        p = policy.astype(np.int64)
+        p[p == 255] = -1
+        both = np.isfinite(ref[0])
+        assert np.mean(p[both] == ref_policy[0][both]) > 0.99
+
+
+def test_axis_moves_need_a_product_of_per_axis_moves():
+    from gbe_warp.axis_passes import axis_moves
+
+    problem = _passes_problem(False, False, True)
+    moves = axis_moves(problem)
+    assert moves.sizes == (5, 3, 4) and moves.groups == 12
+    for flat, k in enumerate(moves.input_of):  # input k makes the moves (s0, s1, s2) of its index
+        s = np.unravel_index(flat, moves.sizes)
+        for a in range(3):
+            assert problem.inputs[k, a] == problem.inputs[moves.moves[a][s[a]], a]
+    assert axis_moves(problem.replace(inputs=problem.inputs[:-1])) is None  # one combination missing
+    assert axis_moves(problem.replace(dynamics=dyn.linear(np.eye(3), np.ones((3, 3))))) is None  # u mixes axes
+    diagonal = dyn.linear(np.diag([0.9, 1.0, 1.1]), np.eye(3))
+    assert diagonal.axis_inputs == (0, 1, 2) and axis_moves(problem.replace(dynamics=diagonal)) is not None
 
 
 def test_input_blocks_hold_whole_runs_of_the_last_input_axis():

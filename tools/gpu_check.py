@@ -66,6 +66,8 @@ def main(argv=None):
                 variants["no_layer_cache"] = {"layer_cache": False}
             if row["flags"]["input_runs"]:
                 variants["no_input_runs"] = {"input_runs": False}
+            if solver.kernel_flags(problem, axis_passes=True)["axis_passes"]:
+                variants["axis_passes"] = {"axis_passes": True}  # opt-in: "slowdown" < 1 means faster
             if row["flags"]["feasible_mask"]:
                 variants["no_mask"] = {"feasible_mask": False, "input_runs": False}
             for name, options in variants.items():

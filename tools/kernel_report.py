@@ -81,7 +81,7 @@ def workload_kernels(problem):
     n, m = problem.state_dim, problem.input_dim
     stage, _, empty = problem.objective.funcs(n, m)
     policy = wp.uint8 if policy_bytes_per_entry(problem.input_count) == 1 else wp.uint16
-    flags = solver.kernel_flags(problem)
+    flags = solver.step_kernel_flags(solver.kernel_flags(problem))
     split = problem.grid.size < solver.SPLIT_BELOW
     if split:
         return flags, build_split_step_kernels(n, m, problem.dynamics.func, stage, empty, policy, **flags)
