@@ -7,7 +7,7 @@ OUT=${OUT:-gpu-out}
 mkdir -p "$OUT"
 # 1. the moving point mass against every peer (its own table: one run)
 timeout 130 python3 tools/bench.py --device cuda:0 --workloads point_mass_moving --repeats 5 --budget-s 6 \
-    --case-timeout 50 --deadline-s 120 -o "$OUT/moving.json" 2>&1 | tee "$OUT/moving.md"
+    --case-timeout 50 --deadline-s 120 -o /tmp/moving.json 2>&1 | tee "$OUT/moving.md"
 # 2. the 10^9-state problem: wall time of one solve in a fresh process (compilation included)
 timeout 100 python3 - <<'PY' 2>&1 | tee "$OUT/six_wall.log"
 import time
@@ -31,9 +31,9 @@ timeout 60 python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --s
 # 4. the solver tests on CUDA
 (cd tests && GBE_TEST_DEVICE=cuda:0 timeout 100 python3 -m pytest -p no:cacheprovider -q -p no:warnings \
     test_solver.py 2>&1 | tail -15) > "$OUT/tests.log"; cat "$OUT/tests.log"
-# 5. Nsight Compute on the Dubins step
-WORKLOADS=dubins CAP_S=80 bash tools/gpu_profile.sh
+# 5. Nsight Compute on the Dubins and point-mass steps
+WORKLOADS="dubins point_mass" CAP_S=60 bash tools/gpu_profile.sh
 # 6. the 6-D peers (memory estimates or timeouts; the engine's row is step 2)
 timeout 100 python3 tools/bench.py --device cuda:0 --workloads double_integrator_6d \
     --solvers torch_eager,torch_compile,torch_sparse,jax_scan --repeats 1 --case-timeout 22 \
-    -o "$OUT/six.json" 2>&1 | tee "$OUT/six.md"
+    -o /tmp/six.json 2>&1 | tee "$OUT/six.md"
