@@ -29,11 +29,11 @@ PY
 timeout 60 python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --skip-cpu --only point_mass \
     2>&1 | tee "$OUT/ablation2.jsonl"
 # 4. the solver tests on CUDA
-(cd tests && GBE_TEST_DEVICE=cuda:0 timeout 100 python3 -m pytest -p no:cacheprovider -q -p no:warnings \
+(cd tests && GBE_TEST_DEVICE=cuda:0 timeout 90 python3 -m pytest -p no:cacheprovider -q -p no:warnings \
     test_solver.py 2>&1 | tail -15) > "$OUT/tests.log"; cat "$OUT/tests.log"
 # 5. Nsight Compute on the Dubins and point-mass steps
 WORKLOADS="dubins point_mass" CAP_S=60 bash tools/gpu_profile.sh
 # 6. the 6-D peers (memory estimates or timeouts; the engine's row is step 2)
-timeout 100 python3 tools/bench.py --device cuda:0 --workloads double_integrator_6d \
-    --solvers torch_eager,torch_compile,torch_sparse,jax_scan --repeats 1 --case-timeout 22 \
+timeout 80 python3 tools/bench.py --device cuda:0 --workloads double_integrator_6d \
+    --solvers torch_eager,torch_compile,torch_sparse,jax_scan --repeats 1 --case-timeout 18 \
     -o /tmp/six.json 2>&1 | tee "$OUT/six.md"
