@@ -350,8 +350,10 @@ def engine_notes(solution) -> str:
     """Which of the kernel's optimisations this solve used (docs/kernels.md)."""
     flags = solution.timings["flags"]
     names = {"hoist_obstacles": "obstacles hoisted", "feasible_mask": "feasibility mask",
-             "cull_obstacles": "obstacle cull", "table_axes": "axis tables", "layer_cache": "layer cache"}
-    used = [text for key, text in names.items() if flags.get(key)]
+             "cull_obstacles": "obstacle cull", "table_axes": "axis tables", "layer_cache": "layer cache",
+             "input_runs": "input runs", "axis_passes": "axis passes"}
+    skipped = {"layer_cache"} if flags.get("axis_passes") else set()  # the passes' own kernels have none
+    used = [text for key, text in names.items() if flags.get(key) and key not in skipped]
     split = solution.timings.get("input_split", 1)
     return ", ".join(used + ([f"inputs split in {split}"] if split > 1 else [])) or "plain kernel"
 
