@@ -14,16 +14,16 @@ OUT=${OUT:-gpu-out}
 mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv | tee "$OUT/gpu.txt"
 # 1. the paper workloads against every peer (the issue's main table)
-timeout 240 python3 tools/bench.py --device cuda:0 --workloads paper --repeats 5 --budget-s 6 \
-    --case-timeout 40 --deadline-s 225 -o /tmp/paper.json 2>&1 | tee "$OUT/paper.md"
+timeout 215 python3 tools/bench.py --device cuda:0 --workloads paper --repeats 5 --budget-s 5 \
+    --case-timeout 35 --deadline-s 200 -o /tmp/paper.json 2>&1 | tee "$OUT/paper.md"
 # 2. what each optimisation is worth on this card, and register caps
-timeout 60 python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --skip-cpu \
+timeout 50 python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --skip-cpu \
     --only dubins,point_mass 2>&1 | tee "$OUT/ablation.jsonl"
 # 3. scale: large Dubins against the peers
-timeout 75 python3 tools/bench.py --device cuda:0 --workloads dubins_large --repeats 5 --budget-s 5 \
-    --case-timeout 25 --deadline-s 65 -o /tmp/large.json 2>&1 | tee "$OUT/large.md"
+timeout 65 python3 tools/bench.py --device cuda:0 --workloads dubins_large --repeats 5 --budget-s 4 \
+    --case-timeout 20 --deadline-s 55 -o /tmp/large.json 2>&1 | tee "$OUT/large.md"
 # 4. the 10^9-state problem: wall time of one solve in a fresh process (compilation included)
-timeout 90 python3 - <<'PY' 2>&1 | tee "$OUT/six.log"
+timeout 80 python3 - <<'PY' 2>&1 | tee "$OUT/six.log"
 import time
 started = time.perf_counter()
 import numpy as np
@@ -41,5 +41,5 @@ print(f"6-D {problem.grid.size:,} states x {problem.input_count} inputs, T={prob
       f"plan {solution.plan}; device memory in use {wp.get_device('cuda:0').total_memory - wp.get_device('cuda:0').free_memory:,} B")
 PY
 # 5. the solver tests on CUDA (what time is left)
-(cd tests && GBE_TEST_DEVICE=cuda:0 timeout 80 python3 -m pytest -p no:cacheprovider -q -p no:warnings \
+(cd tests && GBE_TEST_DEVICE=cuda:0 timeout 60 python3 -m pytest -p no:cacheprovider -q -p no:warnings \
     test_solver.py 2>&1 | tail -15) > "$OUT/tests.log"; cat "$OUT/tests.log"
