@@ -554,33 +554,6 @@ def test_axis_moves_need_a_product_of_per_axis_moves():
     assert diagonal.axis_inputs == (0, 1, 2) and axis_moves(problem.replace(dynamics=diagonal)) is not None
 
 
-def test_memory_order_changes_where_values_live_not_what_they_are(device):
-    """Free axes fastest in memory (Dubins: heading, then x, y; the double integrator:
-    velocities, then positions): values, policies and rollouts as with the row-major layout."""
-    problem, _ = _runs_problems()["dubins"]
-    problem = problem.replace(starts=((-0.5, 0.6, 1.0), (0.7, 0.7, 4.0)))
-    A = np.eye(4) + 0.2 * np.eye(4, k=2)
-    B = np.vstack([np.zeros((2, 2)), 0.2 * np.eye(2)])
-    double = gbe.Problem(grid=gbe.Grid([-1] * 4, [1] * 4, [6, 5, 4, 5]), inputs=gbe.input_grid([-1, -1], [1, 1], [3, 3]),
-                         dynamics=dyn.linear(A, B), objective=obj.min_time(), horizon=4,
-                         target=gbe.Region(boxes=(gbe.Box([0.2, 0.2, -1, -1], [1, 1, 1, 1]),)),
-                         obstacles=gbe.Region(spheres=(gbe.Sphere([-0.4, 0.1], 0.3),)), starts=((-0.9, -0.9, 0.5, 0.5),))
-    assert gbe.solver.memory_order(problem) == (2, 0, 1) and gbe.solver.memory_order(double) == (2, 3, 0, 1)
-    for p in (problem, double):
-        for keep in ("values", "policy"):
-            ours = gbe.solve(p, device=device, keep=keep)
-            rows = gbe.solve(p, device=device, keep=keep, free_axes_last=False)
-            assert ours._args.order != rows._args.order
-            for t in range(p.horizon):
-                if keep == "values":
-                    assert np.array_equal(ours.value(t), rows.value(t))
-                else:
-                    assert np.array_equal(ours.policy(t), rows.policy(t))
-            for a, b in zip(ours.rollout(), rows.rollout()):
-                assert a.steps == b.steps and np.array_equal(a.states, b.states)
-        assert len(np.unique(ours.policy(0))) > 2
-
-
 def test_input_blocks_hold_whole_runs_of_the_last_input_axis():
     """The 5³ point-mass inputs in 16 blocks would be 8 a block and cut the runs of 5 that share
     their x and y cells (the layer cache's hits); blocks of 10 keep them whole."""

@@ -62,8 +62,6 @@ def main(argv=None):
             row.update(plain_sweep_s=plain_s, plain_pairs_per_s=pairs / plain_s, hoisting_speedup=plain_s / gpu_s)
             # Each optimisation switched off alone: speed-up = that sweep / the default sweep.
             variants = {"unsplit": {"input_split": 1}, "no_tables": {"axis_tables": False}}
-            if solver.memory_order(problem) != tuple(range(problem.state_dim)):
-                variants["row_major"] = {"free_axes_last": False}
             if row["flags"]["layer_cache"]:
                 variants["no_layer_cache"] = {"layer_cache": False}
             if row["flags"]["input_runs"]:
