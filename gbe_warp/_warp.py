@@ -62,12 +62,10 @@ def resolve_device(device: str) -> str:
     raise ProblemError("device", f"expected 'cpu', 'cuda' or 'cuda:N', got {name!r}")
 
 
-def grid_args(grid: Grid, order=None):
-    """The kernels' `GridArgs`, with the node arrays laid out in `order` (default row-major)."""
+def grid_args(grid: Grid):
     from .kernels.types import grid_struct, index_type, state_type
 
     n = grid.ndim
-    order = tuple(range(n)) if order is None else tuple(order)
     vec, ivec = state_type(n), index_type(n)
     g = grid_struct(n)()
     g.lower = vec(*grid.lower)
@@ -75,8 +73,7 @@ def grid_args(grid: Grid, order=None):
     g.spacing = vec(*grid.spacing)
     g.inv_spacing = vec(*[1.0 / s for s in grid.spacing])
     g.points = ivec(*grid.points)
-    g.strides = ivec(*grid.strides_in(order))
-    g.order = ivec(*order)
+    g.strides = ivec(*grid.strides)
     g.periodic = ivec(*[1 if p else 0 for p in grid.periodic])
     g.clamped = ivec(*[1 if c else 0 for c in grid.clamped])
     g.nodes = min(grid.size, 2**31 - 1)

@@ -97,15 +97,6 @@ class Grid:
             out[k] = out[k + 1] * self.points[k + 1]
         return tuple(out)
 
-    def strides_in(self, order) -> tuple[int, ...]:
-        """Strides of the flattened grid with the axes laid out in `order` (slowest first)."""
-        out = [1] * self.ndim
-        step = 1
-        for k in reversed(tuple(order)):
-            out[k] = step
-            step *= self.points[k]
-        return tuple(out)
-
     def axis(self, k: int) -> np.ndarray:
         """Node coordinates along axis k (float64)."""
         return self.lower[k] + self.spacing[k] * np.arange(self.points[k], dtype=np.float64)

@@ -59,13 +59,7 @@ class Solution:
         return self.plan.keep_policy
 
     def _slice(self, array, t: int, per_step: int) -> np.ndarray:
-        return self._grid_layout(array[t * per_step : (t + 1) * per_step].numpy())
-
-    def _grid_layout(self, flat: np.ndarray) -> np.ndarray:
-        """A node array from the device's memory order (`SolverArgs.order`) to the grid's shape."""
-        order = self._args.order
-        shape = tuple(self.problem.grid.points[a] for a in order)
-        return np.ascontiguousarray(flat.reshape(shape).transpose(np.argsort(order)))
+        return array[t * per_step : (t + 1) * per_step].numpy().reshape(self.problem.grid.shape)
 
     def value(self, t: int = 0) -> np.ndarray:
         """V(·, t) as float32 shaped like the grid's points."""
@@ -89,7 +83,7 @@ class Solution:
         if self.keeps_policy:
             return self._slice(self._policy, t, n_nodes)
         if t == 0:
-            return self._grid_layout(self._policy.numpy())
+            return self._policy.numpy().reshape(self.problem.grid.shape)
         raise ProblemError("t", "the policy was not kept for every t (solve with keep='policy')")
 
     def rollout(self, starts: Sequence[Sequence[float]] | None = None) -> list[Trajectory]:

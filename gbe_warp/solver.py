@@ -27,15 +27,13 @@ class SolverArgs:
     """The device-side arguments of a problem, shared by the sweep and the rollout: the inputs
     and the `Scene` struct (grid, regions, parameters; kernels/types.py)."""
 
-    def __init__(self, problem: Problem, device: str, no_input: int = 255, order: tuple[int, ...] | None = None):
+    def __init__(self, problem: Problem, device: str, no_input: int = 255):
         from .kernels.types import input_type, scene_struct
 
-        #: Memory layout of every node array (V, policy, masks): axes slowest first.
-        self.order = tuple(range(problem.state_dim)) if order is None else tuple(order)
         n, m = problem.state_dim, problem.input_dim
         self.inputs = wp.array(problem.inputs.astype(np.float32), dtype=input_type(m), device=device)
         scene = scene_struct(n)()
-        scene.grid = _warp.grid_args(problem.grid, self.order)
+        scene.grid = _warp.grid_args(problem.grid)
         scene.obstacles = _warp.region_args(problem.obstacles, n, device)
         scene.target = _warp.region_args(problem.target, n, device)
         scene.keep_in = _warp.region_args(problem.keep_in, n, device)
@@ -60,7 +58,6 @@ def solve(
     feasible_mask: bool = True,
     input_runs: bool = True,
     axis_passes: bool = False,
-    free_axes_last: bool = True,
 ) -> Solution:
     """Solve the GBE backwards from t = T to 0 on `device` ('cpu', 'cuda', 'cuda:N').
 
@@ -79,10 +76,7 @@ def solve(
     `axis_passes` (separable f whose inputs are a product of per-axis moves: the point mass)
     interpolates V one axis at a time (kernels/passes.py; off by default: no faster on the CPU
     backend, measured on a GPU by `tools/gpu_check.py --ablation`). The others are on except
-    for ablations. `free_axes_last` stores V with the input-free axes fastest in memory
-    (Dubins: x, y after the heading), so a warp's neighbouring nodes, which share the heading and
-    so the move, read neighbouring values (coalesced gathers); results are laid out back in grid
-    order by `Solution`."""
+    for ablations."""
     from .kernels import (
         build_axis_table_kernel,
         build_feasible_mask_kernel,
@@ -141,7 +135,7 @@ def solve(
         wp.load_module(kernel.module, device=device)
     compiled = time.perf_counter()
 
-    args = SolverArgs(problem, device, no_input, memory_order(problem) if free_axes_last else None)
+    args = SolverArgs(problem, device, no_input)
     if plan.keep_values:
         values = wp.empty((T + 1) * n_nodes, dtype=wp.float32, device=device)
         value_slice = lambda t: values[t * n_nodes : (t + 1) * n_nodes]  # noqa: E731
@@ -288,13 +282,6 @@ def kernel_flags(problem: Problem, axis_tables: bool = True, layer_cache: bool =
                            and set(moving_axes(problem)) <= tabulated),
         "axis_passes": bool(axis_passes and tabulated == set(range(problem.state_dim)) and passes_fit(problem)),
     }
-
-
-def memory_order(problem: Problem) -> tuple[int, ...]:
-    """Axes slowest first for the node arrays: the axes that move with the input, then the
-    input-free ones (each group in grid order). Row-major when no axis, or every axis, is free."""
-    free = set(problem.dynamics.input_free_axes)
-    return tuple(a for a in range(problem.state_dim) if a not in free) + tuple(sorted(free))
 
 
 def step_kernel_flags(flags: dict) -> dict:

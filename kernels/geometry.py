@@ -11,7 +11,7 @@ from .types import Regions, grid_struct, index_type, state_type
 
 @functools.cache
 def node_state_func(n: int):
-    """x of grid node `i` (flat, in the grid's memory `order`)."""
+    """x of grid node `i` (flat, row-major)."""
     vec = state_type(n)
     Grid = grid_struct(n)
 
@@ -20,7 +20,7 @@ def node_state_func(n: int):
         x = vec()
         rest = i
         for kk in range(n):
-            k = grid.order[n - 1 - kk]
+            k = n - 1 - kk
             j = rest % grid.points[k]
             rest = rest / grid.points[k]
             x[k] = grid.lower[k] + float(j) * grid.spacing[k]
@@ -31,7 +31,7 @@ def node_state_func(n: int):
 
 @functools.cache
 def node_index_func(n: int):
-    """Per-axis indices of grid node `i` (flat, in the grid's memory `order`)."""
+    """Per-axis indices of grid node `i` (flat, row-major)."""
     ivec = index_type(n)
     Grid = grid_struct(n)
 
@@ -40,7 +40,7 @@ def node_index_func(n: int):
         j = ivec()
         rest = i
         for kk in range(n):
-            k = grid.order[n - 1 - kk]
+            k = n - 1 - kk
             j[k] = rest % grid.points[k]
             rest = rest / grid.points[k]
         return j

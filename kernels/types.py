@@ -28,9 +28,7 @@ def index_type(n: int):
 
 @functools.cache
 def grid_struct(n: int):
-    """Kernel view of a `Grid`: origin, spacing, node counts, periodic flags, and the memory
-    layout of every array over the nodes: `order` lists the axes from slowest to fastest
-    (row-major: 0, 1, …, n-1) and `strides` are the matching flat-index strides."""
+    """Kernel view of a `Grid`: origin, spacing, node counts, row-major strides, periodic flags."""
     vec = state_type(n)
     ivec = index_type(n)
 
@@ -42,7 +40,6 @@ def grid_struct(n: int):
         inv_spacing: vec
         points: ivec
         strides: ivec
-        order: ivec
         periodic: ivec
         clamped: ivec
         nodes: wp.int32
