@@ -17,7 +17,7 @@ import gbe_warp.solver as solver
 from gbe_warp.bench import WORKLOADS
 
 PLAIN_FLAGS = {"free_axes": 0, "hoist_obstacles": False, "cull_obstacles": False, "table_axes": 0, "layer_cache": False,
-               "feasible_mask": False, "input_runs": False}
+               "feasible_mask": False, "input_runs": False, "axis_passes": False}
 
 
 def kernel_decorator_options(options: dict) -> None:
@@ -69,7 +69,7 @@ def main(argv=None):
             if solver.kernel_flags(problem, axis_passes=True)["axis_passes"]:
                 variants["axis_passes"] = {"axis_passes": True}  # opt-in: "slowdown" < 1 means faster
             if row["flags"]["feasible_mask"]:
-                variants["no_mask"] = {"feasible_mask": False, "input_runs": False}
+                variants["no_mask"] = {"feasible_mask": False, "input_runs": False, "axis_passes": False}
             for name, options in variants.items():
                 variant_s, _ = median_sweep(problem, args.device, args.repeats, **options)
                 row[f"{name}_sweep_s"] = variant_s
