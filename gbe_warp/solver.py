@@ -14,7 +14,7 @@ import numpy as np
 import warp as wp
 
 from . import _warp
-from .axis_passes import AxisMoves, AxisPassStep, axis_moves
+from .axis_passes import AxisPassStep, axis_moves
 from .errors import ProblemError
 from .memory import available_bytes, plan_memory, policy_bytes_per_entry
 from .problem import Problem
@@ -93,7 +93,7 @@ def solve(
     flags = kernel_flags(problem, axis_tables, layer_cache, feasible_mask, input_runs, axis_passes)
     moves = axis_moves(problem) if flags["axis_passes"] else None
     if moves is not None:
-        slices, block = group_blocks(problem, moves, device, input_split)
+        slices, block = split_blocks(problem, moves.groups, device, input_split)
         scratch = moves.scratch_bytes(n_nodes, slices)
     else:
         slices, block = input_blocks(problem, device, input_split)
@@ -236,7 +236,13 @@ SPLIT_BELOW = 1 << 17
 
 def input_blocks(problem: Problem, device: str, input_split: int | None) -> tuple[int, int]:
     """(number of input blocks, inputs per block). One block on the CPU backend (one thread)."""
-    count = problem.input_count
+    return split_blocks(problem, problem.input_count, device, input_split, input_run(problem.inputs))
+
+
+def split_blocks(problem: Problem, count: int, device: str, input_split: int | None, run: int = 1) -> tuple[int, int]:
+    """(number of blocks, items per block) for `count` items a node (inputs, or the axis
+    passes' groups): on a GPU and a grid below SPLIT_BELOW nodes, enough (block, node) threads
+    to fill it, blocks rounded up to whole runs of `run` items; one block on the CPU backend."""
     if input_split is None:
         if not wp.get_device(device).is_cuda or problem.grid.size >= SPLIT_BELOW:
             return 1, count
@@ -245,7 +251,6 @@ def input_blocks(problem: Problem, device: str, input_split: int | None) -> tupl
     if problem.grid.size * slices > MAX_NODES:
         slices = max(1, MAX_NODES // problem.grid.size)
     block = -(-count // slices)
-    run = input_run(problem.inputs)
     if 1 < run < block:
         block = -(-block // run) * run  # whole runs per block keep the layer cache's hits
     return -(-count // block), block
@@ -295,21 +300,6 @@ def passes_fit(problem: Problem) -> bool:
     the kernels' int32 indexing."""
     moves = axis_moves(problem)
     return moves is not None and moves.level_sizes(problem.grid.size)[-1] <= MAX_NODES
-
-
-def group_blocks(problem: Problem, moves: AxisMoves, device: str, input_split: int | None) -> tuple[int, int]:
-    """(number of blocks, groups per block) of the one-axis-at-a-time step: like `input_blocks`,
-    enough (block, node) threads to fill a GPU on small grids, one block on the CPU backend."""
-    groups = moves.groups
-    if input_split is None:
-        if not wp.get_device(device).is_cuda or problem.grid.size >= SPLIT_BELOW:
-            return 1, groups
-        input_split = -(-GPU_THREADS // problem.grid.size)
-    slices = max(1, min(int(input_split), groups))
-    if problem.grid.size * slices > MAX_NODES:
-        slices = max(1, MAX_NODES // problem.grid.size)
-    block = -(-groups // slices)
-    return -(-groups // block), block
 
 
 def moving_axes(problem: Problem) -> list[int]:

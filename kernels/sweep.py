@@ -106,6 +106,20 @@ def minimise_func(
     # The other moving axes: the cached layers are valid while their cells and weights repeat.
     OTHERS = sum(1 << a for a in MOVING[:-1]) if LAYERS else 0
     layer = layer_func(n, AXIS)
+    Grid = grid_struct(n)
+
+    @wp.func
+    def cached_layer(
+        value_next: wp.array(dtype=wp.float32), base: int, grid: Grid, low: ivec, high: ivec, frac: vec, j: int,
+        index_a: int, value_a: float, index_b: int, value_b: float,
+    ) -> float:
+        """V blended over the other axes on layer j of AXIS: from the two cached layers when one
+        of them is j, else read from V (the caller then caches it)."""
+        if j == index_a:
+            return value_a
+        if j == index_b:
+            return value_b
+        return layer(value_next, base + j * grid.strides[AXIS], grid, low, high, frac)
     TABLE = int(table_axes) & ~FREE
     HOIST = bool(hoist_obstacles)
     MASK = bool(feasible_mask) and not HOIST
@@ -204,25 +218,16 @@ def minimise_func(
                 j_high = run[3]
                 f0 = tables.cells[cells_at + k0 * tables.points][3]
                 f1 = tables.cells[cells_at + k1 * tables.points][3]
-                z_low = float(0.0)
-                if j_low == cached_a:
-                    z_low = value_a
-                elif j_low == cached_b:
-                    z_low = value_b
-                else:
-                    z_low = layer(value_next, base + j_low * grid.strides[AXIS], grid, low, high, frac)
+                z_low = cached_layer(value_next, base, grid, low, high, frac, j_low, cached_a, value_a, cached_b,
+                                     value_b)
                 cached_a = j_low
                 value_a = z_low
                 if wp.isinf(z_low):
                     continue
                 z_high = float(0.0)
                 if f1 > 0.0:
-                    if j_high == cached_b:
-                        z_high = value_b
-                    elif j_high == cached_a:
-                        z_high = value_a
-                    else:
-                        z_high = layer(value_next, base + j_high * grid.strides[AXIS], grid, low, high, frac)
+                    z_high = cached_layer(value_next, base, grid, low, high, frac, j_high, cached_b, value_b, cached_a,
+                                          value_a)
                     cached_b = j_high
                     value_b = z_high
                 k = k0
@@ -297,19 +302,11 @@ def minimise_func(
                 z_low = float(0.0)
                 z_high = float(0.0)
                 if f < 1.0:
-                    if j_low == cached_a:
-                        z_low = value_a
-                    elif j_low == cached_b:
-                        z_low = value_b
-                    else:
-                        z_low = layer(value_next, base + j_low * grid.strides[AXIS], grid, low, high, frac)
+                    z_low = cached_layer(value_next, base, grid, low, high, frac, j_low, cached_a, value_a, cached_b,
+                                         value_b)
                 if f > 0.0:
-                    if j_high == cached_b:
-                        z_high = value_b
-                    elif j_high == cached_a:
-                        z_high = value_a
-                    else:
-                        z_high = layer(value_next, base + j_high * grid.strides[AXIS], grid, low, high, frac)
+                    z_high = cached_layer(value_next, base, grid, low, high, frac, j_high, cached_b, value_b, cached_a,
+                                          value_a)
                 if f < 1.0:
                     cached_a = j_low
                     value_a = z_low
