@@ -129,7 +129,6 @@ def solve(
     table_kernel = build_axis_table_kernel(n, m, problem.dynamics.func) if flags["table_axes"] else None
     mask_kernel = build_feasible_mask_kernel(n, m, problem.dynamics.func) if words else None
     runs_kernel = build_input_runs_kernel() if flags["input_runs"] else None
-    run_axis = moving_axes(problem)[-1]
     for kernel in (*step_kernels, terminal_kernel,
                    *(k for k in (table_kernel, mask_kernel, runs_kernel) if k is not None)):
         wp.load_module(kernel.module, device=device)
@@ -201,6 +200,7 @@ def solve(
     if table_kernel is not None and tables_once:
         launch_tables(0)
     if runs_kernel is not None:
+        run_axis = moving_axes(problem)[-1]
         wp.launch(runs_kernel, dim=problem.grid.points[run_axis], inputs=[run_axis, problem.input_count, tables],
                   device=device)
     launch_terminal()

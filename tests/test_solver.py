@@ -554,6 +554,16 @@ def test_axis_moves_need_a_product_of_per_axis_moves():
     assert diagonal.axis_inputs == (0, 1, 2) and axis_moves(problem.replace(dynamics=diagonal)) is not None
 
 
+def test_dynamics_that_ignore_the_input_solve(device):
+    """Every axis input-free (B = 0): nothing moves with u, so no axis serves the input runs or
+    the layer cache; V is the cost along the one trajectory, every input ties (index 0)."""
+    problem = gbe.Problem(grid=gbe.Grid([-1, -1], [1, 1], [5, 5]), inputs=[[0.0], [1.0]],
+                          dynamics=dyn.linear(np.eye(2) * 0.5, np.zeros((2, 1))),
+                          objective=obj.additive(step_cost=1.0), horizon=3)
+    solution = gbe.solve(problem, device=device, keep="policy")
+    assert np.allclose(solution.value(0), 3.0) and np.all(solution.policy(0) == 0)
+
+
 def test_input_blocks_hold_whole_runs_of_the_last_input_axis():
     """The 5³ point-mass inputs in 16 blocks would be 8 a block and cut the runs of 5 that share
     their x and y cells (the layer cache's hits); blocks of 10 keep them whole."""
