@@ -270,6 +270,7 @@ def kernel_flags(problem: Problem, axis_tables: bool = True, layer_cache: bool =
     """Structural flags of the step kernel: which work can leave the input loop (kernels/sweep.py)."""
     free = set(problem.dynamics.input_free_axes)
     tabulated = set(problem.dynamics.separable_axes) - free if axis_tables else set()
+    moving = moving_axes(problem)
     shapes = (*problem.obstacles.spheres, *problem.obstacles.boxes)
     tested = {k for shape in shapes for k in range(shape.ndim)}
     hoist = tested <= free
@@ -283,8 +284,8 @@ def kernel_flags(problem: Problem, axis_tables: bool = True, layer_cache: bool =
         "table_axes": sum(1 << k for k in tabulated),
         "layer_cache": layer_cache and layers_pay(problem),
         "input_runs": bool(input_runs and layer_cache and hoist and problem.dynamics.time_invariant
-                           and problem.objective.ignores_input and len(moving_axes(problem)) == 1
-                           and set(moving_axes(problem)) <= tabulated),
+                           and problem.objective.ignores_input and len(moving) == 1
+                           and set(moving) <= tabulated),
         "axis_passes": bool(axis_passes and tabulated == set(range(problem.state_dim)) and passes_fit(problem)),
     }
 

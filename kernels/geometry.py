@@ -10,26 +10,6 @@ from .types import Regions, grid_struct, index_type, state_type
 
 
 @functools.cache
-def node_state_func(n: int):
-    """x of grid node `i` (flat, row-major)."""
-    vec = state_type(n)
-    Grid = grid_struct(n)
-
-    @wp.func
-    def node_state(grid: Grid, i: int) -> vec:
-        x = vec()
-        rest = i
-        for kk in range(n):
-            k = n - 1 - kk
-            j = rest % grid.points[k]
-            rest = rest / grid.points[k]
-            x[k] = grid.lower[k] + float(j) * grid.spacing[k]
-        return x
-
-    return node_state
-
-
-@functools.cache
 def node_index_func(n: int):
     """Per-axis indices of grid node `i` (flat, row-major)."""
     ivec = index_type(n)
@@ -46,6 +26,24 @@ def node_index_func(n: int):
         return j
 
     return node_index
+
+
+@functools.cache
+def node_state_func(n: int):
+    """x of grid node `i` (flat, row-major): its per-axis indices scaled onto the grid."""
+    vec = state_type(n)
+    Grid = grid_struct(n)
+    node_index = node_index_func(n)
+
+    @wp.func
+    def node_state(grid: Grid, i: int) -> vec:
+        j = node_index(grid, i)
+        x = vec()
+        for k in range(n):
+            x[k] = grid.lower[k] + float(j[k]) * grid.spacing[k]
+        return x
+
+    return node_state
 
 
 @functools.cache
