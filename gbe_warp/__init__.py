@@ -23,11 +23,13 @@ from .dynamics import Dynamics  # noqa: E402
 from .errors import GbeError, MemoryBudgetError, ProblemError, ResultError, SceneError  # noqa: E402
 from .grid import Grid  # noqa: E402
 from .masks import region_mask  # noqa: E402
+from .plan import StepPlan, all_plans, plan_step  # noqa: E402
 from .objectives import Objective  # noqa: E402
 from .problem import Problem, input_grid  # noqa: E402
 from .regions import Box, Region, Sphere  # noqa: E402
 from .results import read_result  # noqa: E402
-from .solution import Solution, Trajectory  # noqa: E402
+from .solution import Solution  # noqa: E402
+from .trajectory import Trajectory  # noqa: E402
 from .solver import solve  # noqa: E402
 
 
@@ -52,12 +54,15 @@ __all__ = [
     "SceneError",
     "Solution",
     "Sphere",
+    "StepPlan",
     "Trajectory",
     "__version__",
+    "all_plans",
     "dynamics",
     "input_grid",
     "load_scene",
     "objectives",
+    "plan_step",
     "read_result",
     "region_mask",
     "solve",

@@ -1,4 +1,4 @@
-"""Warp set-up shared by solver and rollout: quiet initialisation, device names, kernel arguments."""
+"""Warp set-up shared by every layer that launches: quiet initialisation, device names, small arrays."""
 
 from __future__ import annotations
 
@@ -8,8 +8,6 @@ import numpy as np
 import warp as wp
 
 from .errors import ProblemError
-from .grid import Grid
-from .regions import Region
 
 
 _NO_DRIVER = "Could not find or load the NVIDIA CUDA driver"
@@ -60,33 +58,6 @@ def resolve_device(device: str) -> str:
             raise ProblemError("device", f"{name!r} does not exist; this machine has {wp.get_cuda_device_count()} CUDA devices")
         return name
     raise ProblemError("device", f"expected 'cpu', 'cuda' or 'cuda:N', got {name!r}")
-
-
-def grid_args(grid: Grid):
-    from .kernels.types import grid_struct, index_type, state_type
-
-    n = grid.ndim
-    vec, ivec = state_type(n), index_type(n)
-    g = grid_struct(n)()
-    g.lower = vec(*grid.lower)
-    g.upper = vec(*grid.upper)
-    g.spacing = vec(*grid.spacing)
-    g.inv_spacing = vec(*[1.0 / s for s in grid.spacing])
-    g.points = ivec(*grid.points)
-    g.strides = ivec(*grid.strides)
-    g.periodic = ivec(*[1 if p else 0 for p in grid.periodic])
-    g.clamped = ivec(*[1 if c else 0 for c in grid.clamped])
-    g.nodes = min(grid.size, 2**31 - 1)
-    return g
-
-
-def region_args(region: Region, n: int, device: str):
-    from .kernels.types import Regions
-
-    r = Regions()
-    r.spheres = wp.array(region.sphere_table(n), dtype=wp.float32, device=device)
-    r.boxes = wp.array(region.box_table(n), dtype=wp.float32, device=device)
-    return r
 
 
 def float_array(values, device: str):

@@ -23,7 +23,6 @@ PROG = "gbe-warp"
 REPO_ROOT = Path(__file__).resolve().parent.parent
 PLUGINS = {
     "view": ("gbe_warp.viewer", "open a result in the meshcat viewer, or export it as HTML"),
-    "bench": ("gbe_warp.bench", "run the benchmarks"),
 }
 
 EPILOG = """\
@@ -72,8 +71,8 @@ def _positive_int(text: str) -> int:
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
-    """The full parser. Optional subcommands (view, bench) import their module only when
-    `command` names them, so `gbe-warp solve` never pays for the viewer's imports."""
+    """The full parser. Optional subcommands (view) import their module only when `command`
+    names them, so `gbe-warp solve` never pays for the viewer's imports."""
     parser = _Parser(
         prog=PROG,
         description="GPU dynamic programming for the Generalized Bellman Equation (Jones & Peet): "
@@ -115,6 +114,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         else:
             sub.add_parser(name, help=help_text, add_help=False)
 
+    sub.add_parser("bench", help="run the benchmarks (source checkout: tools/bench.py)", add_help=False)
     sub.add_parser("reproduce", help="reproduce the paper's figures (source checkout: tools/reproduce_paper.py)",
                    add_help=False)
     return parser
@@ -165,6 +165,8 @@ def main(argv: list[str] | None = None) -> int:
         command = _command_of(argv)
         if command == "reproduce":
             return _cmd_reproduce(argv[argv.index("reproduce") + 1:])
+        if command == "bench":
+            return _cmd_bench(argv[argv.index("bench") + 1:])
         parser = build_parser(command)
         if command in parser.unavailable:
             return _unavailable(command, parser.unavailable[command])
@@ -324,6 +326,7 @@ def summary(problem, solution, trajectories, scene_path: Path, out: Path, timing
     lines.append(f"  grid     {shape} = {g.size:,} nodes on " + " x ".join(axes))
     lines.append(f"  inputs   {problem.input_count:,} ({problem.input_dim}-D)")
     lines.append(f"  device   {solution.device}")
+    lines.append(f"  plan     {solution.plan.describe()}")
     t = solution.timings
     lines.append(f"  time     {timings['solve_s']:.2f} s (compile {t.get('compile_s', 0):.2f} s, sweep "
                  f"{t.get('sweep_s', 0):.2f} s = {1000 * t.get('step_s', 0):.1f} ms/step), rollouts "
@@ -379,7 +382,7 @@ def _num_down(x: float) -> str:
     return _num(math.floor(float(x) * 100.0) / 100.0)
 
 
-# ---- scenes, reproduce --------------------------------------------------------------------------
+# ---- scenes, reproduce, bench -----------------------------------------------------------------
 
 
 def _cmd_scenes(args) -> int:
@@ -401,13 +404,37 @@ def _cmd_scenes(args) -> int:
     return 0
 
 
+def _load_tool(name: str, script: Path):
+    """A script of the source checkout's tools/ folder, loaded as the module `name`."""
+    spec = importlib.util.spec_from_file_location(name, script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def _cmd_reproduce(argv: list[str]) -> int:
     script = REPO_ROOT / "tools" / "reproduce_paper.py"
     if not script.is_file():
         return _unavailable("reproduce", f"it needs a source checkout of gbe-warp ({script} not found)")
-    spec = importlib.util.spec_from_file_location("_gbe_reproduce_paper", script)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = _load_tool("_gbe_reproduce_paper", script)
     if not hasattr(module, "main"):
         return _unavailable("reproduce", f"{script} has no main(argv)")
     return int(module.main(argv) or 0)
+
+
+def _cmd_bench(argv: list[str]) -> int:
+    """`gbe-warp bench`: the benchmark harness of the source checkout (tools/bench.py)."""
+    script = REPO_ROOT / "tools" / "bench.py"
+    if not script.is_file():
+        raise UsageError(f"`{PROG} bench` runs the benchmarks of a source checkout of gbe-warp, and there is "
+                         f"none here ({script} not found)")
+    module = _load_tool("_gbe_bench", script)
+    if not (callable(getattr(module, "add_arguments", None)) and callable(getattr(module, "run", None))):
+        return _unavailable("bench", f"{script} has no add_arguments(parser) and run(args)")
+    parser = _Parser(prog=f"{PROG} bench", description=getattr(module, "DESCRIPTION", "run the benchmarks"))
+    module.add_arguments(parser)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0) if not isinstance(exc.code, str) else 2
+    return int(module.run(args) or 0)

@@ -4,16 +4,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .kernels.status import MAX_INDEX
 from .problem import Problem
+from .shapes import SHAPES
 
 VALUE_BYTES = 4
 #: Warp arrays are indexed with int32: a history longer than this cannot be one array.
-MAX_ELEMENTS = 2**31 - 1
+MAX_ELEMENTS = MAX_INDEX
 
 
 def policy_bytes_per_entry(input_count: int) -> int:
-    """Compact input indices: one byte up to 255 inputs, two up to 65535 (the max is 'no input')."""
-    return 1 if input_count < 255 else 2
+    """Compact input indices: one byte up to 254 inputs, two up to 65534 (the max is 'no input')."""
+    from .kernels.plan import PolicyType
+
+    return 1 if PolicyType.for_inputs(input_count) is PolicyType.UINT8 else 2
 
 
 @dataclass(frozen=True)
@@ -29,12 +33,13 @@ class MemoryPlan:
 def base_bytes(problem: Problem) -> int:
     """Two value slices, one policy slice, inputs and shape tables: the least any solve needs."""
     n_nodes = problem.grid.size
-    shapes = sum(len(r.spheres) + len(r.boxes) for r in (problem.obstacles, problem.target, problem.keep_in))
+    width = max(kind.row_width(problem.state_dim) for kind in SHAPES)
+    shapes = sum(len(r.shapes) for r in (problem.obstacles, problem.target, problem.keep_in))
     return (
         2 * n_nodes * VALUE_BYTES
         + n_nodes * policy_bytes_per_entry(problem.input_count)
         + problem.inputs.size * 4
-        + shapes * (3 * problem.state_dim + 1) * 4
+        + shapes * width * 4
         + (1 << 20)
     )
 

@@ -1,164 +1,112 @@
-"""Spheres and boxes, static or moving: obstacles, targets and keep-in constraints.
-
-A shape with k coordinates tests only the first k state axes (a circle for a Dubins state).
-Inside means strictly inside: `|y - c(t)|² < r²` for spheres, `lower < y < upper` for boxes,
-with `c(t) = center + t · velocity` (and likewise for box corners)."""
+"""Regions: unions of shapes (gbe_warp/shapes), static or moving — obstacles, targets and
+keep-in constraints. A shape with k coordinates tests only the first k state axes."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from typing import Iterable
 
 import numpy as np
 
 from .errors import ProblemError
+from .shapes import SHAPES, Box, Shape, Sphere
+
+__all__ = ["Box", "Region", "Sphere"]
 
 
-def _floats(values, key: str) -> tuple[float, ...]:
-    arr = np.atleast_1d(np.asarray(values, dtype=np.float64))
-    if arr.ndim != 1 or arr.size == 0:
-        raise ProblemError(key, "expected a non-empty list of numbers")
-    if not np.all(np.isfinite(arr)):
-        raise ProblemError(key, "must be finite numbers")
-    return tuple(float(v) for v in arr)
-
-
-@dataclass(frozen=True)
-class Sphere:
-    """A ball (circle, interval) over the first len(center) axes, moving at `velocity` per step."""
-
-    center: tuple[float, ...]
-    radius: float
-    velocity: tuple[float, ...] | None = None
-
-    def __post_init__(self) -> None:
-        center = _floats(self.center, "center")
-        object.__setattr__(self, "center", center)
-        radius = float(self.radius)
-        if not np.isfinite(radius) or radius < 0:
-            raise ProblemError("radius", f"must be a non-negative number, got {self.radius}")
-        object.__setattr__(self, "radius", radius)
-        velocity = (0.0,) * len(center) if self.velocity is None else _floats(self.velocity, "velocity")
-        if len(velocity) != len(center):
-            raise ProblemError("velocity", f"has {len(velocity)} entries but center has {len(center)}")
-        object.__setattr__(self, "velocity", velocity)
-
-    @property
-    def ndim(self) -> int:
-        return len(self.center)
-
-    @property
-    def moving(self) -> bool:
-        return any(v != 0.0 for v in self.velocity)
-
-    def center_at(self, t: float) -> np.ndarray:
-        return np.asarray(self.center) + t * np.asarray(self.velocity)
-
-    def contains(self, states: np.ndarray, t: float = 0) -> np.ndarray:
-        states = np.asarray(states, dtype=np.float64)
-        d = states[..., : self.ndim] - self.center_at(t)
-        return np.sum(d * d, axis=-1) < self.radius**2
-
-
-@dataclass(frozen=True)
-class Box:
-    """An axis-aligned box over the first len(lower) axes, moving at `velocity` per step."""
-
-    lower: tuple[float, ...]
-    upper: tuple[float, ...]
-    velocity: tuple[float, ...] | None = None
-
-    def __post_init__(self) -> None:
-        lower = _floats(self.lower, "lower")
-        upper = _floats(self.upper, "upper")
-        if len(lower) != len(upper):
-            raise ProblemError("upper", f"has {len(upper)} entries but lower has {len(lower)}")
-        for k, (lo, hi) in enumerate(zip(lower, upper)):
-            if lo >= hi:
-                raise ProblemError("upper", f"axis {k}: lower {lo} must be below upper {hi}")
-        velocity = (0.0,) * len(lower) if self.velocity is None else _floats(self.velocity, "velocity")
-        if len(velocity) != len(lower):
-            raise ProblemError("velocity", f"has {len(velocity)} entries but lower has {len(lower)}")
-        object.__setattr__(self, "lower", lower)
-        object.__setattr__(self, "upper", upper)
-        object.__setattr__(self, "velocity", velocity)
-
-    @property
-    def ndim(self) -> int:
-        return len(self.lower)
-
-    @property
-    def moving(self) -> bool:
-        return any(v != 0.0 for v in self.velocity)
-
-    def contains(self, states: np.ndarray, t: float = 0) -> np.ndarray:
-        states = np.asarray(states, dtype=np.float64)[..., : self.ndim]
-        shift = t * np.asarray(self.velocity)
-        lo = np.asarray(self.lower) + shift
-        hi = np.asarray(self.upper) + shift
-        return np.all((states > lo) & (states < hi), axis=-1)
-
-
-@dataclass(frozen=True)
 class Region:
-    """A union of spheres and boxes (empty by default: contains nothing)."""
+    """A union of shapes (empty by default: contains nothing). `Region(spheres=..., boxes=...)`
+    or `Region(shapes=[...])`; `region.spheres`, `region.boxes` list the shapes of each kind."""
 
-    spheres: tuple[Sphere, ...] = field(default_factory=tuple)
-    boxes: tuple[Box, ...] = field(default_factory=tuple)
+    __slots__ = ("shapes",)
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "spheres", tuple(self.spheres))
-        object.__setattr__(self, "boxes", tuple(self.boxes))
+    def __init__(self, spheres: Iterable[Sphere] = (), boxes: Iterable[Box] = (), shapes: Iterable[Shape] = ()):
+        given = (*spheres, *boxes, *shapes)
+        for shape in given:
+            if not isinstance(shape, SHAPES):
+                raise ProblemError("region", f"expected shapes ({', '.join(s.kind for s in SHAPES)}), got {shape!r}")
+        # Grouped by kind in registry order: the order of the kernels' packed table.
+        object.__setattr__(self, "shapes", tuple(s for kind in SHAPES for s in given if type(s) is kind))
+
+    def __setattr__(self, name, value):
+        raise AttributeError("Region is immutable")
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, Region) and self.shapes == other.shapes
+
+    def __hash__(self) -> int:
+        return hash(self.shapes)
+
+    def __repr__(self) -> str:
+        return f"Region({', '.join(map(repr, self.shapes))})"
 
     def __bool__(self) -> bool:
-        return bool(self.spheres or self.boxes)
+        return bool(self.shapes)
+
+    def of_kind(self, kind: type[Shape]) -> tuple[Shape, ...]:
+        return tuple(s for s in self.shapes if type(s) is kind)
+
+    @property
+    def spheres(self) -> tuple[Sphere, ...]:
+        return self.of_kind(Sphere)  # type: ignore[return-value]
+
+    @property
+    def boxes(self) -> tuple[Box, ...]:
+        return self.of_kind(Box)  # type: ignore[return-value]
 
     @property
     def moving(self) -> bool:
-        return any(s.moving for s in self.spheres) or any(b.moving for b in self.boxes)
+        return any(s.moving for s in self.shapes)
+
+    @property
+    def tested_axes(self) -> set[int]:
+        """The state axes any of the shapes tests."""
+        return {k for s in self.shapes for k in range(s.ndim)}
 
     def contains(self, states: np.ndarray, t: float = 0) -> np.ndarray:
         states = np.asarray(states, dtype=np.float64)
         inside = np.zeros(states.shape[:-1], dtype=bool)
-        for shape in (*self.spheres, *self.boxes):
+        for shape in self.shapes:
             inside |= shape.contains(states, t)
         return inside
 
     def keep_in_value(self, states: np.ndarray, t: float = 0) -> np.ndarray:
-        """g_t(x) = max over spheres of |x − c(t)|² − r²: negative inside every keep-in sphere."""
+        """g_t(x) = max over shapes of their level (spheres: |x − c(t)|² − r²): negative inside all."""
         states = np.asarray(states, dtype=np.float64)
         g = np.full(states.shape[:-1], -np.inf)
-        for s in self.spheres:
-            d = states[..., : s.ndim] - s.center_at(t)
-            g = np.maximum(g, np.sum(d * d, axis=-1) - s.radius**2)
+        for shape in self.shapes:
+            g = np.maximum(g, shape.level(states, t))
         return g
 
     def check_dim(self, n: int, key: str) -> None:
-        for i, s in enumerate(self.spheres):
-            if s.ndim > n:
-                raise ProblemError(f"{key}.spheres[{i}].center", f"has {s.ndim} coordinates but the state has {n}")
-        for i, b in enumerate(self.boxes):
-            if b.ndim > n:
-                raise ProblemError(f"{key}.boxes[{i}].lower", f"has {b.ndim} coordinates but the state has {n}")
+        for kind in SHAPES:
+            for i, s in enumerate(self.of_kind(kind)):
+                if s.ndim > n:
+                    raise ProblemError(f"{key}.{kind.plural}[{i}].{kind.position_key}",
+                                       f"has {s.ndim} coordinates but the state has {n}")
 
+    def table(self, kind: type[Shape], n: int) -> np.ndarray:
+        """The shapes of one kind packed one row each (result files keep these tables)."""
+        rows = [s.pack(n) for s in self.of_kind(kind)]
+        return np.stack(rows) if rows else np.zeros((0, kind.row_width(n)), dtype=np.float32)
+
+    def packed(self, n: int) -> tuple[np.ndarray, list[int]]:
+        """Every shape in one float32 table (rows padded to the widest kind) and the first row of
+        each kind, plus the end: the kernels' `Regions` struct."""
+        width = max(kind.row_width(n) for kind in SHAPES)
+        rows, starts = [], [0]
+        for kind in SHAPES:
+            for s in self.of_kind(kind):
+                row = np.zeros(width, dtype=np.float32)
+                packed = s.pack(n)
+                row[: packed.size] = packed
+                rows.append(row)
+            starts.append(len(rows))
+        table = np.stack(rows) if rows else np.zeros((0, width), dtype=np.float32)
+        return table, starts
+
+    # Kept for readers of the old API and of result files.
     def sphere_table(self, n: int) -> np.ndarray:
-        """Kernel layout, one row per sphere: center(n) | velocity(n) | axis mask(n) | radius."""
-        table = np.zeros((len(self.spheres), 3 * n + 1), dtype=np.float32)
-        for i, s in enumerate(self.spheres):
-            k = s.ndim
-            table[i, :k] = s.center
-            table[i, n : n + k] = s.velocity
-            table[i, 2 * n : 2 * n + k] = 1.0
-            table[i, 3 * n] = s.radius
-        return table
+        return self.table(Sphere, n)
 
     def box_table(self, n: int) -> np.ndarray:
-        """Kernel layout, one row per box: lower(n) | upper(n) | velocity(n); untested axes ±inf."""
-        table = np.zeros((len(self.boxes), 3 * n), dtype=np.float32)
-        for i, b in enumerate(self.boxes):
-            k = b.ndim
-            table[i, :n] = -np.inf
-            table[i, n : 2 * n] = np.inf
-            table[i, :k] = b.lower
-            table[i, n : n + k] = b.upper
-            table[i, 2 * n : 2 * n + k] = b.velocity
-        return table
+        return self.table(Box, n)

@@ -2,70 +2,76 @@
 
 Keys: `value` (V at t = 0, float32, grid-shaped); `lower`, `upper`, `points`, `periodic`;
 `horizon`; `inputs` (K, m); `rollout_<i>_states` (L+1, n), `rollout_<i>_inputs` (L, m),
-`rollout_<i>_status` (0 ran the horizon, 1 reached the target, 2 no admissible input,
-3 infeasible start); the scene's shapes for viewers — `obstacle_spheres`, `target_spheres`,
-`keep_in_spheres` (rows: center(n) | velocity(n) | axis mask(n) | radius) and `obstacle_boxes`,
-`target_boxes` (rows: lower(n) | upper(n) | velocity(n), ±inf on untested axes); and `meta`, a
-JSON string (scene, name, model, objective, horizon, device, timings, version)."""
+`rollout_<i>_status` (kernels/status.py: 0 ran the horizon, 1 reached the target, 2 no
+admissible input, 3 infeasible start); the scene's shapes for viewers, one table per region and
+registered shape kind — `obstacle_spheres`, `target_boxes`, `keep_in_spheres`, … (rows: each
+kind's `pack`, gbe_warp/shapes: spheres center(n) | velocity(n) | axis mask(n) | radius, boxes
+lower(n) | upper(n) | velocity(n) with ±inf on untested axes); and `meta`, a JSON string
+(scene, name, model, objective, horizon, device, timings, plan, version)."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from ._files import write_atomic
+from ._version import __version__
 from .errors import ResultError
+from .problem import Problem
+from .shapes import SHAPES
+from .trajectory import Trajectory
 
-if TYPE_CHECKING:
-    from .solution import Solution, Trajectory
+
+#: Result-file prefix of each region of a Problem.
+REGION_KEYS = {"obstacles": "obstacle", "target": "target", "keep_in": "keep_in"}
 
 
-def result_arrays(solution: "Solution", trajectories: Sequence["Trajectory"], meta: dict) -> dict:
-    from . import __version__
+def region_tables(problem: Problem) -> dict:
+    """`<region>_<kind plural>` → the kind's packed rows, for every region and registered kind."""
+    n = problem.state_dim
+    return {f"{prefix}_{kind.plural}": getattr(problem, region).table(kind, n)
+            for region, prefix in REGION_KEYS.items() for kind in SHAPES}
 
-    p = solution.problem
-    n = p.state_dim
+
+def result_arrays(problem: Problem, value: np.ndarray, trajectories: Sequence[Trajectory], info: dict) -> dict:
+    """The arrays of a result file: V(·, 0) `value`, the grid, the shapes, the rollouts and `info`
+    (device, timings, plan, …) merged into `meta`."""
+    p = problem
     arrays = {
-        "value": solution.value(0).astype(np.float32),
+        "value": np.asarray(value, dtype=np.float32),
         "lower": np.asarray(p.grid.lower, dtype=np.float64),
         "upper": np.asarray(p.grid.upper, dtype=np.float64),
         "points": np.asarray(p.grid.points, dtype=np.int64),
         "periodic": np.asarray(p.grid.periodic, dtype=bool),
         "horizon": np.asarray(p.horizon, dtype=np.int64),
         "inputs": p.inputs.astype(np.float64),
-        "obstacle_spheres": p.obstacles.sphere_table(n),
-        "obstacle_boxes": p.obstacles.box_table(n),
-        "target_spheres": p.target.sphere_table(n),
-        "target_boxes": p.target.box_table(n),
-        "keep_in_spheres": p.keep_in.sphere_table(n),
+        **region_tables(p),
     }
     for i, traj in enumerate(trajectories):
         arrays[f"rollout_{i}_states"] = np.asarray(traj.states, dtype=np.float64)
         arrays[f"rollout_{i}_inputs"] = np.asarray(traj.inputs, dtype=np.float64).reshape(-1, p.input_dim)
         arrays[f"rollout_{i}_status"] = np.asarray(traj.status, dtype=np.int64)
-    info = {
+    meta = {
         "name": p.name,
         "description": p.description,
         "model": p.dynamics.name,
         "model_params": list(p.dynamics.params),
         "objective": p.objective.kind,
         "horizon": p.horizon,
-        "device": solution.device,
-        "timings": solution.timings,
         "version": __version__,
         "rollouts": len(trajectories),
     }
-    info.update(meta)
-    arrays["meta"] = np.asarray(json.dumps(info, default=str))
+    meta.update(info)
+    arrays["meta"] = np.asarray(json.dumps(meta, default=str))
     return arrays
 
 
-def write_result(path, solution: "Solution", trajectories: Sequence["Trajectory"], meta: dict) -> Path:
+def write_result(path, problem: Problem, value: np.ndarray, trajectories: Sequence[Trajectory], info: dict) -> Path:
     """Write to a temporary file beside `path`, then rename: never a half-written result."""
-    return write_npz_atomic(path, result_arrays(solution, trajectories, meta))
+    return write_npz_atomic(path, result_arrays(problem, value, trajectories, info))
 
 
 def write_npz_atomic(path, arrays: dict) -> Path:

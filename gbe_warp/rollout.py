@@ -1,25 +1,28 @@
-"""Batched closed-loop rollouts on the device (kernel in kernels/rollout.py)."""
+"""Batched closed-loop rollouts on the device (kernels/rollout.py), from a solve's arrays."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Sequence
+from typing import Sequence
 
 import numpy as np
 import warp as wp
 
+from .args import DeviceArgs, axis_tables_args
 from .errors import ProblemError
+from .kernels.plan import StepPlan
+from .kernels.status import MAX_INDEX
+from .problem import Problem
+from .trajectory import Trajectory
 
-if TYPE_CHECKING:
-    from .solution import Solution, Trajectory
 
-
-def rollout(solution: "Solution", starts: Sequence[Sequence[float]]) -> list["Trajectory"]:
-    from .kernels import build_policy_rollout_kernel, build_rollout_kernel
+def rollout(problem: Problem, plan: StepPlan, args: DeviceArgs, device: str, starts: Sequence[Sequence[float]],
+            values=None, policy=None) -> list[Trajectory]:
+    """Roll out from `starts`, re-optimising at the true state with the kept V(·, t) for every t
+    (`values`, the rollout's plan derived from the solve's `plan`), else following the nearest
+    node's input of the kept `policy`."""
+    from .kernels.rollout import build_policy_rollout_kernel, build_rollout_kernel
     from .kernels.types import state_type
-    from .solver import axis_tables_args, kernel_flags
-    from .solution import Trajectory
 
-    problem = solution.problem
     n, m, T = problem.state_dim, problem.input_dim, problem.horizon
     starts = np.asarray(starts, dtype=np.float64)
     if starts.size == 0:
@@ -28,33 +31,22 @@ def rollout(solution: "Solution", starts: Sequence[Sequence[float]]) -> list["Tr
         starts = starts[None, :]
     if starts.ndim != 2 or starts.shape[1] != n:
         raise ProblemError("rollouts.start", f"each start needs {n} coordinates, got shape {starts.shape}")
-    if not (solution.keeps_values or solution.keeps_policy):
-        raise ProblemError(
-            "rollouts", "rollouts need V(·, t) or the policy for every t; neither fitted the memory budget"
-        )
-    device = solution.device
-    args = solution._args
+    if values is None and policy is None:
+        raise ProblemError("rollouts", "rollouts need V(·, t) or the policy for every t; neither fitted the memory budget")
     count = starts.shape[0]
-    vec = state_type(n)
-    starts_arg = wp.array(starts.astype(np.float32), dtype=vec, device=device)
-    states_out = wp.zeros((count, T + 1), dtype=vec, device=device)
+    starts_arg = wp.array(starts.astype(np.float32), dtype=state_type(n), device=device)
+    states_out = wp.zeros((count, T + 1), dtype=state_type(n), device=device)
     inputs_out = wp.full((count, max(T, 1)), -1, dtype=wp.int32, device=device)
     length_out = wp.zeros(count, dtype=wp.int32, device=device)
     status_out = wp.zeros(count, dtype=wp.int32, device=device)
     stop = 1 if problem.objective.stops_at_target else 0
     outputs = [states_out, inputs_out, length_out, status_out]
-    if solution.keeps_values and (T + 1) * problem.grid.size <= 2**31 - 1:
+    if values is not None and (T + 1) * problem.grid.size <= MAX_INDEX:
         stage, _, _ = problem.objective.funcs(n, m)
-        flags = kernel_flags(problem, feasible_mask=False)
-        flags.pop("table_axes")  # tables and masks describe grid nodes; rollout states are off the grid
-        flags.pop("feasible_mask")
-        flags.pop("axis_passes")
-        flags.pop("input_runs")  # runs are tabulated per grid node, like the axis tables
-        kernel = build_rollout_kernel(n, m, problem.dynamics.func, stage, **flags)
-        inputs = [solution._values, starts_arg, args.inputs, T, stop, args.scene, axis_tables_args(0, 0, device),
+        kernel = build_rollout_kernel(n, m, problem.dynamics.func, stage, plan.for_rollout().kernel_key)
+        inputs = [values, starts_arg, args.inputs, T, stop, args.scene, axis_tables_args(problem, None, device),
                   *outputs]
-    elif solution.keeps_policy and T * problem.grid.size <= 2**31 - 1:
-        policy = solution._policy
+    elif policy is not None and T * problem.grid.size <= MAX_INDEX:
         kernel = build_policy_rollout_kernel(n, m, problem.dynamics.func, policy.dtype)
         inputs = [policy, starts_arg, args.inputs, T, stop, args.scene, *outputs]
     else:

@@ -1,98 +1,84 @@
-"""`Solution`: the value function of a solve, its policy, rollouts and result file."""
+"""`Solution`: what a solve produced — plain data with public fields, and the views on it."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Sequence
 
 import numpy as np
 
+from .args import DeviceArgs
 from .errors import ProblemError
+from .kernels.plan import StepPlan
 from .memory import MemoryPlan
 from .problem import Problem
+from .rollout import rollout
+from .trajectory import Trajectory
 
-STATUS_NAMES = {0: "ran the horizon", 1: "reached the target", 2: "no admissible input", 3: "start is infeasible"}
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """A closed-loop rollout: `states` (L+1, n), `inputs` (L, m), their indices into U, and why it stopped."""
-
-    states: np.ndarray
-    inputs: np.ndarray
-    input_indices: np.ndarray
-    status: int
-
-    @property
-    def steps(self) -> int:
-        return int(self.inputs.shape[0])
-
-    @property
-    def reached_target(self) -> bool:
-        return self.status == 1
-
-    @property
-    def status_text(self) -> str:
-        return STATUS_NAMES.get(self.status, f"status {self.status}")
+__all__ = ["Solution", "Trajectory"]
 
 
+@dataclass
 class Solution:
-    """What `solve` returns. V(·, 0) is always there; V(·, t) for every t when `keeps_values`,
-    else the policy for every t when `keeps_policy`."""
+    """The arrays of a solve on `device`: `values` (V for every t when `memory.keep_values`,
+    else the last slice written, V(·, 0)), `policy_indices` (input indices for every t when
+    `memory.keep_policy`, else those of t = 0), with the `plan` and `memory` plan that made
+    them, the device `args` the rollout reuses, and `timings` in seconds."""
 
-    def __init__(self, problem: Problem, device: str, plan: MemoryPlan, values, policy, args, timings: dict):
-        self.problem = problem
-        self.device = device
-        self.plan = plan
-        self.timings = dict(timings)
-        self._values = values
-        self._policy = policy
-        self._args = args
-        self._value0: np.ndarray | None = None
+    problem: Problem
+    device: str
+    plan: StepPlan
+    memory: MemoryPlan
+    values: Any
+    policy_indices: Any
+    args: DeviceArgs
+    timings: dict = field(default_factory=dict)
+    _value0: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def keeps_values(self) -> bool:
-        return self.plan.keep_values
+        return self.memory.keep_values
 
     @property
     def keeps_policy(self) -> bool:
-        return self.plan.keep_policy
+        return self.memory.keep_policy
 
-    def _slice(self, array, t: int, per_step: int) -> np.ndarray:
-        return array[t * per_step : (t + 1) * per_step].numpy().reshape(self.problem.grid.shape)
+    def _slice(self, array, t: int) -> np.ndarray:
+        nodes = self.problem.grid.size
+        return array[t * nodes : (t + 1) * nodes].numpy().reshape(self.problem.grid.shape)
 
     def value(self, t: int = 0) -> np.ndarray:
         """V(·, t) as float32 shaped like the grid's points."""
-        T, n_nodes = self.problem.horizon, self.problem.grid.size
+        T = self.problem.horizon
         if not 0 <= t <= T:
             raise ProblemError("t", f"must be in 0..{T}, got {t}")
         if self.keeps_values:
-            return self._slice(self._values, t, n_nodes)
+            return self._slice(self.values, t)
         if t == 0:
             if self._value0 is None:
-                self._value0 = self._slice(self._values, 0, n_nodes)
+                self._value0 = self._slice(self.values, 0)
             return self._value0
         raise ProblemError("t", "only V(·, 0) was kept (the history did not fit the memory budget)")
 
     def policy(self, t: int = 0) -> np.ndarray:
         """Indices into `problem.inputs` of the minimising input at each node at time t
-        (the dtype's maximum where no input is admissible)."""
-        T, n_nodes = self.problem.horizon, self.problem.grid.size
+        (the policy type's maximum where no input is admissible)."""
+        T = self.problem.horizon
         if not 0 <= t < T:
             raise ProblemError("t", f"must be in 0..{T - 1}, got {t}")
         if self.keeps_policy:
-            return self._slice(self._policy, t, n_nodes)
+            return self._slice(self.policy_indices, t)
         if t == 0:
-            return self._policy.numpy().reshape(self.problem.grid.shape)
+            return self.policy_indices.numpy().reshape(self.problem.grid.shape)
         raise ProblemError("t", "the policy was not kept for every t (solve with keep='policy')")
 
     def rollout(self, starts: Sequence[Sequence[float]] | None = None) -> list[Trajectory]:
         """Closed-loop trajectories from continuous start states (default: the problem's starts),
         all in one kernel launch; min_time rollouts stop on entering the target."""
-        from .rollout import rollout
-
         starts = self.problem.starts if starts is None else starts
-        return rollout(self, starts)
+        return rollout(self.problem, self.plan, self.args, self.device, starts,
+                       values=self.values if self.keeps_values else None,
+                       policy=self.policy_indices if self.keeps_policy else None)
 
     def save(self, path, trajectories: Sequence[Trajectory] | None = None, meta: dict | None = None) -> None:
         """Write the result file (GUIDE §4) atomically; rolls out the problem's starts if not given."""
@@ -100,4 +86,5 @@ class Solution:
 
         if trajectories is None:
             trajectories = self.rollout() if self.problem.starts else []
-        write_result(path, self, trajectories, meta or {})
+        info = {"device": self.device, "timings": self.timings, "plan": self.plan.as_dict(), **(meta or {})}
+        write_result(path, self.problem, self.value(0), trajectories, info)

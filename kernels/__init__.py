@@ -1,34 +1,12 @@
 """Hand-written Warp kernels of gbe-warp (installed as `gbe_warp.kernels`).
 
-Kernels are built by factories keyed on structure (dimensions, the problem's `wp.func`s,
-flags), never on numbers, so a new scene with new numbers reuses a compiled kernel.
-This package never imports the CLI, scene or viewer layers."""
+One module, one job: `plan` (the StepPlan the factories are keyed on), `step` (the GBE step,
+terminal and mask kernels), `input_search` (the minimisation, assembled from `moves`,
+`obstacle_tests`, `interpolation` and the objective's `stage`), `tables` (what is tabulated
+ahead of a step), `rollout`, `regions` (the registered shapes in one table), `geometry` (grid
+nodes), `objectives` and `dynamics` (built-in `wp.func`s), `types`/`scene` (structs).
 
-from .types import Regions, grid_struct, index_type, input_type, state_type
-from .sweep import (
-    build_axis_table_kernel,
-    build_feasible_mask_kernel,
-    build_input_runs_kernel,
-    build_node_mask_kernel,
-    build_split_step_kernels,
-    build_step_kernel,
-    build_terminal_kernel,
-)
-from .rollout import build_policy_rollout_kernel, build_rollout_kernel
-
-__all__ = [
-    "Regions",
-    "grid_struct",
-    "index_type",
-    "input_type",
-    "state_type",
-    "build_step_kernel",
-    "build_axis_table_kernel",
-    "build_feasible_mask_kernel",
-    "build_input_runs_kernel",
-    "build_split_step_kernels",
-    "build_terminal_kernel",
-    "build_node_mask_kernel",
-    "build_rollout_kernel",
-    "build_policy_rollout_kernel",
-]
+Kernels are built by factories keyed on structure (dimensions, the problem's `wp.func`s, the
+plan), never on numbers, so a new scene with new numbers reuses a compiled kernel. This package
+imports nothing from the layers above it but the shape registry (gbe_warp/shapes); import its
+modules directly (this file imports none, so that importing one kernel module stays cheap)."""

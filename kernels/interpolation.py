@@ -4,14 +4,26 @@ The value is read from the 2^n surrounding nodes; periodic axes wrap; y outside 
 non-periodic axis is infeasible (returns +inf). A corner with zero weight is skipped and an
 infinite corner with nonzero weight makes the result +inf, so no NaN can appear.
 
-`locate` (one axis) and `blend` (the corners) are separate so the sweep kernel can locate
-input-independent axes once per node instead of once per input."""
+`locate` (one axis) and `blend` (the corners) are separate so the step can locate
+input-independent axes once per node instead of once per input; `layer_cache_func` is the
+`LAYERS` interpolation of the step plan (docs/kernels.md)."""
 
 import functools
 
 import warp as wp
 
 from .types import SNAP, grid_struct, index_type, state_type
+
+
+@wp.func
+def between_layers(z_low: float, z_high: float, f: float) -> float:
+    """V between two layers at weight f. Written z_low + f (z_high - z_low) so that it is monotone
+    in f (the input runs rely on it) and exact at f = 0 and f = 1."""
+    if f <= 0.0:
+        return z_low
+    if f >= 1.0:
+        return z_high
+    return z_low + f * (z_high - z_low)
 
 
 @functools.cache
@@ -108,3 +120,95 @@ def _corner_sum_func(n: int, axis: int):
         return total
 
     return corner_sum
+
+
+@functools.cache
+def layer_cache_type(n: int):
+    """The layer cache of one node's input loop: grid index and value of the last two layers of
+    the cached axis read (-1: none), the other axes' cell they are valid for, and `z`, the value
+    of the last lookup (+inf when a layer with weight is +inf)."""
+    vec = state_type(n)
+    ivec = index_type(n)
+
+    @wp.struct
+    class LayerCache:
+        index_a: int
+        value_a: float
+        index_b: int
+        value_b: float
+        low: ivec
+        frac: vec
+        z: float
+
+    return LayerCache
+
+
+@functools.cache
+def layer_cache_func(n: int, axis: int, others: int):
+    """(`empty_cache() -> LayerCache`, `cached_layer`, `lookup`): V(y) on the cell (low, high, frac)
+    through the cache of layers of `axis`. `others` (a bitmask) are the other axes that move with
+    the input: a change of their cell or weight empties the cache. A hit costs one lerp instead of
+    2^n loads; a miss reads the layer (2^(n-1) corners) and keeps it."""
+    vec = state_type(n)
+    ivec = index_type(n)
+    Grid = grid_struct(n)
+    Cache = layer_cache_type(n)
+    layer = layer_func(n, axis)
+    AXIS = int(axis)
+    OTHERS = int(others)
+
+    @wp.func
+    def empty_cache() -> Cache:
+        cache = Cache()
+        cache.index_a = -1
+        cache.index_b = -1
+        return cache
+
+    @wp.func
+    def cached_layer(value_next: wp.array(dtype=wp.float32), base: int, grid: Grid, low: ivec, high: ivec, frac: vec,
+                     j: int, index_a: int, value_a: float, index_b: int, value_b: float) -> float:
+        """V blended over the other axes on layer j of the axis: from the cache when one of its
+        layers is j, else read from V."""
+        if j == index_a:
+            return value_a
+        if j == index_b:
+            return value_b
+        return layer(value_next, base + j * grid.strides[AXIS], grid, low, high, frac)
+
+    @wp.func
+    def lookup(cache: Cache, value_next: wp.array(dtype=wp.float32), base: int, grid: Grid, low: ivec, high: ivec,
+               frac: vec) -> Cache:
+        out = cache
+        if wp.static(OTHERS != 0):
+            same = int(1)
+            for a in range(n):
+                if (OTHERS >> a) & 1 != 0:
+                    if low[a] != out.low[a] or frac[a] != out.frac[a]:
+                        same = 0
+            if same == 0:
+                out.index_a = -1
+                out.index_b = -1
+                out.low = low
+                out.frac = frac
+        f = frac[AXIS]
+        z_low = float(0.0)
+        z_high = float(0.0)
+        if f < 1.0:
+            z_low = cached_layer(value_next, base, grid, low, high, frac, low[AXIS], out.index_a, out.value_a,
+                                 out.index_b, out.value_b)
+        if f > 0.0:
+            z_high = cached_layer(value_next, base, grid, low, high, frac, high[AXIS], out.index_b, out.value_b,
+                                  out.index_a, out.value_a)
+        if f < 1.0:
+            out.index_a = low[AXIS]
+            out.value_a = z_low
+        if f > 0.0:
+            out.index_b = high[AXIS]
+            out.value_b = z_high
+        if (f < 1.0 and wp.isinf(z_low)) or (f > 0.0 and wp.isinf(z_high)):
+            out.z = wp.inf
+        else:
+            out.z = between_layers(z_low, z_high, f)
+        return out
+
+    return empty_cache, cached_layer, lookup

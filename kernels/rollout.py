@@ -6,28 +6,30 @@ import functools
 
 import warp as wp
 
-from .geometry import region_funcs, wrap_func
-from .sweep import minimise_func
-from .types import AxisTables, index_type, input_type, scene_struct, state_type
-
-#: Trajectory status codes written by the kernel.
-RAN_HORIZON, REACHED_TARGET, NO_ADMISSIBLE_INPUT, START_INFEASIBLE = 0, 1, 2, 3
+from .geometry import wrap_func
+from .input_search import minimise_func
+from .options import KERNEL_OPTIONS, module_options
+from .plan import StepPlan
+from .regions import region_funcs
+from .scene import scene_struct
+from .status import NO_ADMISSIBLE_INPUT, RAN_HORIZON, REACHED_TARGET, START_INFEASIBLE
+from .types import AxisTables, index_type, input_type, state_type
 
 
 @functools.cache
-def build_rollout_kernel(n: int, m: int, dynamics, stage, free_axes: int = 0, hoist_obstacles: bool = False,
-                         cull_obstacles: bool = False, layer_cache: bool = False):
-    """Kernel `gbe_rollout`: the sweep's own `minimise` at the true state, step after step
-    (off the grid, so without axis tables)."""
+def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
+    """Kernel `gbe_rollout`: the sweep's own `minimise` at the true state, step after step, with
+    the rollout's plan (`StepPlan.for_rollout`: off the grid, so without per-node tables)."""
     vec = state_type(n)
     ivec = index_type(n)
     uvec = input_type(m)
     Scene = scene_struct(n)
     wrap = wrap_func(n)
-    contains, keep_in_value = region_funcs(n)
-    minimise = minimise_func(n, m, dynamics, stage, free_axes, hoist_obstacles, cull_obstacles, 0, layer_cache)
+    regions = region_funcs(n)
+    contains, keep_in_value = regions.contains, regions.keep_in_value
+    minimise = minimise_func(n, m, dynamics, stage, plan.for_rollout().kernel_key)
 
-    @wp.kernel(enable_backward=False, module="unique", module_options={"max_unroll": max(2**n, 64)})
+    @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
     def gbe_rollout(
         values: wp.array(dtype=wp.float32),
         starts: wp.array(dtype=vec),
@@ -35,7 +37,7 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, free_axes: int = 0, ho
         horizon: int,
         stop_at_target: int,
         scene: Scene,
-        no_tables: AxisTables,
+        tables: AxisTables,
         states_out: wp.array2d(dtype=vec),
         inputs_out: wp.array2d(dtype=wp.int32),
         length_out: wp.array(dtype=wp.int32),
@@ -57,7 +59,7 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, free_axes: int = 0, ho
                 status_out[s] = REACHED_TARGET
                 return
             best = minimise(values, (t + 1) * scene.grid.nodes, inputs, 0, inputs.shape[0], x, off_grid, t, in_target,
-                            keep_in_value(scene.keep_in, x, now), scene, no_tables)
+                            keep_in_value(scene.keep_in, x, now), scene, tables)
             if best[1] < 0.0:
                 status_out[s] = NO_ADMISSIBLE_INPUT
                 return
@@ -80,9 +82,9 @@ def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype):
     uvec = input_type(m)
     Scene = scene_struct(n)
     wrap = wrap_func(n)
-    contains, _ = region_funcs(n)
+    contains = region_funcs(n).contains
 
-    @wp.kernel(enable_backward=False, module="unique")
+    @wp.kernel(**KERNEL_OPTIONS)
     def gbe_policy_rollout(
         policy: wp.array(dtype=policy_dtype),
         starts: wp.array(dtype=vec),

@@ -1,4 +1,5 @@
-"""Warp types shared by all kernels, made once per dimension and cached so they are identical objects."""
+"""Warp types shared by all kernels, made once per dimension and cached so they are identical objects.
+(The region and scene structs are in regions.py and scene.py.)"""
 
 
 import functools
@@ -48,14 +49,6 @@ def grid_struct(n: int):
 
 
 @wp.struct
-class Regions:
-    """A union of shapes in the tables of `Region.sphere_table` / `Region.box_table`."""
-
-    spheres: wp.array2d(dtype=wp.float32)
-    boxes: wp.array2d(dtype=wp.float32)
-
-
-@wp.struct
 class AxisTables:
     """What the solver tabulates ahead of the step kernel (kernels/sweep.py).
 
@@ -75,24 +68,3 @@ class AxisTables:
     blocked: wp.array(dtype=wp.uint8)
     runs: wp.array(dtype=wp.vec4i)
     run_counts: wp.array(dtype=wp.int32)
-
-
-@functools.cache
-def scene_struct(n: int):
-    """Everything a step reads besides the values and the inputs, grouped by role: the grid, the
-    obstacles that carve X_t, the target S, the keep-in spheres of g_t, the numbers of the
-    dynamics and of the objective, and what an infeasible node holds."""
-    Grid = grid_struct(n)
-
-    @wp.struct
-    class Scene:
-        grid: Grid
-        obstacles: Regions
-        target: Regions
-        keep_in: Regions
-        dynamics_params: wp.array(dtype=wp.float32)
-        objective_params: wp.array(dtype=wp.float32)
-        infeasible_value: wp.float32
-        no_input: wp.int32
-
-    return Scene

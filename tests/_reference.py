@@ -104,8 +104,10 @@ def objective_maps(objective, n: int, m: int, horizon: int):
     raise KeyError(kind)
 
 
-def solve_reference(problem, dynamics, stage=None, terminal=None, empty=None):
-    """V(·, t) for every t (shape (T+1, *grid.points)) and the policy (T, *points; -1 = none).
+def solve_reference(problem, dynamics, stage=None, terminal=None, empty=None, gaps=False):
+    """V(·, t) for every t (shape (T+1, *grid.points)) and the policy (T, *points; -1 = none);
+    with `gaps`, also how much the second-best admissible input loses to the best (T, *points;
+    +inf with one admissible input): where it is large the minimiser is unique.
 
     `dynamics(x, u, t) -> y` is the float64 model, vectorised over rows of x and u."""
     grid, T = problem.grid, problem.horizon
@@ -118,6 +120,7 @@ def solve_reference(problem, dynamics, stage=None, terminal=None, empty=None):
     inputs = problem.inputs.astype(np.float32).astype(np.float64)
     values = np.empty((T + 1, N))
     policy = np.full((T, N), -1, dtype=np.int64)
+    gap = np.full((T, N), np.inf)
     obst = problem.obstacles.contains(x, T)
     values[T] = terminal(x, T, problem.target.contains(x, T), problem.keep_in.keep_in_value(x, T))
     values[T][obst] = infeasible
@@ -125,6 +128,7 @@ def solve_reference(problem, dynamics, stage=None, terminal=None, empty=None):
         tgt = problem.target.contains(x, t)
         g = problem.keep_in.keep_in_value(x, t)
         best = np.full(N, np.inf)
+        second = np.full(N, np.inf)
         arg = np.full(N, -1)
         nxt = values[t + 1].reshape(grid.points)
         for k, u in enumerate(inputs):
@@ -134,6 +138,7 @@ def solve_reference(problem, dynamics, stage=None, terminal=None, empty=None):
             ok = ~problem.obstacles.contains(y, t + 1) & np.isfinite(z)
             c = stage(x, uu, t, np.where(ok, z, 0.0), tgt, g)
             better = ok & (c < best)
+            second = np.where(better, best, np.where(ok, np.minimum(second, c), second))
             best = np.where(better, c, best)
             arg = np.where(better, k, arg)
         none = arg < 0
@@ -143,7 +148,10 @@ def solve_reference(problem, dynamics, stage=None, terminal=None, empty=None):
         arg[obst] = -1
         values[t] = best
         policy[t] = arg
-    return values.reshape((T + 1, *grid.points)), policy.reshape((T, *grid.points))
+        with np.errstate(invalid="ignore"):
+            gap[t] = second - best
+    shaped = values.reshape((T + 1, *grid.points)), policy.reshape((T, *grid.points))
+    return (*shaped, gap.reshape((T, *grid.points))) if gaps else shaped
 
 
 def linear_model(A, B):

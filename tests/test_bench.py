@@ -1,4 +1,4 @@
-"""The benchmark harness (gbe_warp/bench.py) and its peers (tools/peers), CPU smoke sizes only.
+"""The benchmark harness (tools/benchmarks) and its peers (tools/peers), CPU smoke sizes only.
 
 Every peer must reproduce the engine's V(·, 0) to float32 rounding (docs/semantics.md): max |ΔV|
 ≤ 1e-4 and the same nodes at the infeasible value. Benchmarks are never timed here."""
@@ -14,9 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gbe_warp import bench
+import gbe_warp as gbe
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tools"))
+import benchmarks as bench  # noqa: E402
 TOLERANCE = 1e-4
 
 HAS_TORCH = importlib.util.find_spec("torch") is not None
@@ -84,12 +86,12 @@ def test_peer_input_blocks(peer, workload, chunk):
 
 @needs_torch
 def test_torch_peer_clamped_axes():
-    """Clamped axes (a wall the state slides along) as the engine does them."""
-    import gbe_warp as gbe
-
+    """Clamped axes (a wall the state slides along) as the engine does them; the Dubins scene
+    has them, the same problem without them is checked too."""
     problem = bench.WORKLOADS["dubins"].problem(True)
     grid = problem.grid
-    problem = problem.replace(grid=gbe.Grid(grid.lower, grid.upper, grid.points, grid.periodic, (True, True, False)))
+    assert grid.clamped == (True, True, False)
+    problem = problem.replace(grid=gbe.Grid(grid.lower, grid.upper, grid.points, grid.periodic))
     reference = gbe.solve(problem, "cpu", keep="final").value(0)
     bench.load_peers()
     from gbe_bench_peers import common, torch_eager  # registered by load_peers
@@ -111,8 +113,6 @@ def test_peer_problem_rounds_like_the_engine():
     assert len(p.obstacles.sphere_axes) == 15 and set(p.obstacles.sphere_axes) == {2}
     assert p.target.box_axes == (2,)
     with pytest.raises(NotImplementedError, match="min_time"):
-        import gbe_warp as gbe
-
         PeerProblem.from_problem(problem.replace(objective=gbe.objectives.additive(), target=gbe.Region()))
 
 
@@ -153,15 +153,20 @@ def test_agreement_counts_mask_mismatches_beyond_rounding():
 
 
 def test_workloads_full_sizes():
-    """The full sizes of issue 5 (built, not solved)."""
+    """The full sizes of issue 5 (built, not solved); the paper's are the bundled scenes."""
     sizes = {name: w.problem(False) for name, w in bench.WORKLOADS.items()}
+    for name in ("dubins", "point_mass", "point_mass_moving"):
+        scene = gbe.load_scene(ROOT / "scenes" / f"{name}.toml")
+        assert same_problem(sizes[name], scene), name
     d = sizes["dubins"]
     assert d.grid.points == (60, 60, 60) and d.input_count == 100 and d.horizon == 50
     assert len(d.obstacles.spheres) == 15 and d.grid.periodic == (False, False, True)
     pm = sizes["point_mass"]
     assert pm.grid.points == (40,) * 3 and pm.input_count == 125 and pm.horizon == 60 and len(pm.obstacles.spheres) == 35
     assert not pm.obstacles.moving and sizes["point_mass_moving"].obstacles.moving
-    assert sizes["dubins_large"].grid.points == (128,) * 3 and sizes["dubins_large"].input_count == 100
+    large = sizes["dubins_large"]
+    assert large.grid.points == (128,) * 3 and large.input_count == 100
+    assert large.obstacles == d.obstacles and large.grid.clamped == d.grid.clamped
     six = sizes["double_integrator_6d"]
     assert six.grid.size == 32**6 >= 10**9 and six.input_count == 27 and 10 <= six.horizon <= 20
     assert bench.parse_list("paper", tuple(bench.WORKLOADS), bench.WORKLOAD_GROUPS) == \
@@ -170,19 +175,40 @@ def test_workloads_full_sizes():
         bench.parse_list("engine,numba", bench.SOLVERS, what="solver")
 
 
+def same_problem(a, b) -> bool:
+    return (a.grid == b.grid and np.array_equal(a.inputs, b.inputs) and a.dynamics == b.dynamics
+            and a.objective == b.objective and a.horizon == b.horizon and a.obstacles == b.obstacles
+            and a.target == b.target and a.keep_in == b.keep_in)
+
+
+@pytest.mark.parametrize("name", list(bench.WORKLOADS))
+def test_smoke_sizes_shrink_only_grid_inputs_and_horizon(name):
+    full, smoke = bench.WORKLOADS[name].problem(False), bench.WORKLOADS[name].problem(True)
+    assert smoke.grid.size < full.grid.size and smoke.horizon < full.horizon
+    assert smoke.input_count <= full.input_count
+    assert smoke.name == full.name and smoke.dynamics.name == full.dynamics.name
+    assert (smoke.grid.lower, smoke.grid.upper) == (full.grid.lower, full.grid.upper)
+    assert (smoke.grid.periodic, smoke.grid.clamped) == (full.grid.periodic, full.grid.clamped)
+    assert smoke.objective == full.objective and smoke.target == full.target
+    if name != "double_integrator_6d":  # the 6-D smoke size has a longer dt: another model
+        assert smoke.dynamics == full.dynamics and smoke.obstacles == full.obstacles
+
+
 def test_markdown_and_json_output():
     problem = bench.WORKLOADS["dubins"].problem(True)
-    engine = bench._record("dubins", "engine", problem, "cpu")
-    engine.update(sweep_s=0.01, runs=5, step_ms=1.25, pairs_per_s=1e9, peak_bytes=1 << 30)
-    peer = bench._record("dubins", "torch_eager", problem, "cpu")
+    engine = bench.new_record("dubins", "engine", problem, "cpu")
+    engine.update(sweep_s=0.01, runs=5, step_ms=1.25, pairs_per_s=1e9, peak_bytes=1 << 30,
+                  notes="obstacles hoisted, input runs")
+    peer = bench.new_record("dubins", "torch_eager", problem, "cpu")
     peer.update(sweep_s=0.1, runs=5, max_abs_dv=1e-6, mask_mismatch=0)
-    oom = bench._record("dubins", "torch_sparse", problem, "cpu")
+    oom = bench.new_record("dubins", "torch_sparse", problem, "cpu")
     oom.update(status="OOM", message="needs ≈99.0 GiB (estimate), 79.0 GiB free")
     records = [engine, peer, oom]
-    bench._fill_speedups(records)
+    bench.fill_speedups(records)
     assert peer["speedup"] == pytest.approx(10.0)
     text = bench.format_markdown(records, bench.environment("cpu"))
     assert "| dubins (14×12×16 × 9, T=8) | engine |" in text and "10.0×" in text and "OOM (needs" in text
+    assert "Engine plans: dubins: obstacles hoisted, input runs." in text
     data = json.loads(bench.format_json(records, {"device": "cpu"}))
     assert [r["solver"] for r in data["results"]] == ["engine", "torch_eager", "torch_sparse"]
     assert bench.failures(records) == []
@@ -240,6 +266,57 @@ def test_cli_smoke_in_process(capsys):
     assert bench.run(bad) == 2
 
 
+def test_engine_record_names_its_plan():
+    record, value = bench.run_case("dubins", "engine", repeats=1, smoke=True)
+    plan = gbe.plan_step(bench.WORKLOADS["dubins"].problem(True), "cpu")
+    assert record["status"] == "ok" and record["notes"] == plan.describe() and record["plan"] == plan.as_dict()
+    assert record["peak_bytes"] > 0 and record["peak_source"] == "engine memory plan"
+    json.dumps(record)
+
+
+def test_gbe_warp_bench_runs_the_checkout_harness(capfd, monkeypatch, tmp_path):
+    """`gbe-warp bench` loads tools/bench.py of the checkout; without one it says so in one line."""
+    from gbe_warp import cli
+
+    code = cli.main(["bench", "--smoke", "--workloads", "dubins", "--solvers", "engine", "--repeats", "1",
+                     "--format", "json", "--quiet"])
+    out, err = capfd.readouterr()
+    assert code == 0, err
+    assert [r["solver"] for r in json.loads(out)["results"]] == ["engine"]
+    assert cli.main(["bench", "--help"]) == 0 and "--workloads" in capfd.readouterr().out
+    for argv in (["bench", "--repeats", "many"], ["bench", "--workloads", "nope", "--quiet"]):
+        code = cli.main(argv)
+        err = capfd.readouterr().err
+        assert code == 2 and len(err.strip().splitlines()) == 1, err
+    monkeypatch.setattr(cli, "REPO_ROOT", tmp_path)
+    code = cli.main(["bench", "--smoke"])
+    err = capfd.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "source checkout" in err, err
+
+
+def load_tool(name: str):
+    spec = importlib.util.spec_from_file_location(f"_tool_{name}", ROOT / "tools" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("name", list(bench.WORKLOADS))
+def test_gpu_check_ablation_plans_fit(name):
+    """tools/gpu_check.py --ablation: the plain plan and each optimisation switched off alone are
+    plans plan_step takes, each differing from the engine's in what its name says."""
+    gpu_check = load_tool("gpu_check")
+    problem = bench.WORKLOADS[name].problem(True)
+    plan = gbe.plan_step(problem, "cpu")
+    plain = gpu_check.plain_plan(problem, "cpu").as_dict()
+    assert plain["interpolation"] == "blend" and plain["obstacles"] in ("each", "none") and not plain["table_axes"]
+    variants = gpu_check.ablations(plan)
+    assert "no_tables" in variants and "obstacles_each" in variants
+    for overrides in variants.values():
+        changed = gbe.plan_step(problem, "cpu", **overrides)
+        assert changed != plan
+
+
 def test_kernel_report_reads_registers_from_the_cubin(tmp_path):
     """tools/kernel_report.py: the Dubins step compiled for sm_90 by Warp's NVRTC (no GPU needed)
     reports a register count in the range a GPU allows, and a frame size."""
@@ -248,8 +325,8 @@ def test_kernel_report_reads_registers_from_the_cubin(tmp_path):
     spec = importlib.util.spec_from_file_location("kernel_report", ROOT / "tools" / "kernel_report.py")
     report = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(report)
-    flags, kernels = report.workload_kernels(bench.WORKLOADS["dubins"].problem(smoke=True))
-    assert flags["layer_cache"] and flags["hoist_obstacles"]
+    plan, kernels = report.workload_kernels(bench.WORKLOADS["dubins"].problem(smoke=True))
+    assert plan.as_dict()["obstacles"] == "hoist" and plan.as_dict()["input_blocks"] > 1
     try:
         wp.compile_aot_module(kernels[0].module, arch=90, module_dir=tmp_path, use_ptx=False)
     except Exception as exc:  # a Warp build without NVRTC
@@ -257,3 +334,4 @@ def test_kernel_report_reads_registers_from_the_cubin(tmp_path):
     rows = [row for cubin in tmp_path.glob("*.cubin") for row in report.cubin_report(cubin)]
     assert rows and all(16 <= row["registers"] <= 255 and row["frame_bytes"] >= 0 for row in rows)
     assert rows[0]["kernel"].startswith("gbe_step")  # the smoke grid is small: the split kernels
+    assert len(kernels) == 2

@@ -319,32 +319,29 @@ def test_no_command_prints_help(capfd):
     assert code == 2 and "solve" in out
 
 
-@pytest.mark.parametrize("command, module", [("view", "gbe_warp.viewer"), ("bench", "gbe_warp.bench")])
-def test_optional_command_missing(command, module, capfd, monkeypatch):
-    monkeypatch.setitem(sys.modules, module, None)  # as if the module were not installed
-    for args in ([command, "x.npz"], [command, "--help"]):
+def test_optional_command_missing(capfd, monkeypatch):
+    monkeypatch.setitem(sys.modules, "gbe_warp.viewer", None)  # as if the viewer were not installed
+    for args in (["view", "x.npz"], ["view", "--help"]):
         code, out, err = run_cli(args, capfd)
         assert code == 1
-        assert len(err.strip().splitlines()) == 1 and "not available" in err and module in err
+        assert len(err.strip().splitlines()) == 1 and "not available" in err and "gbe_warp.viewer" in err
 
 
-def test_optional_command_without_entry_points(capfd, monkeypatch):
-    import types
-
-    monkeypatch.setitem(sys.modules, "gbe_warp.bench", types.ModuleType("gbe_warp.bench"))
-    code, out, err = run_cli(["bench"], capfd)
-    assert code == 1 and "add_arguments" in err and len(err.strip().splitlines()) == 1
-
-
-def test_plugin_command_is_dispatched(capfd, monkeypatch):
-    import types
-
-    fake = types.ModuleType("gbe_warp.bench")
-    fake.add_arguments = lambda p: p.add_argument("--format", default="text")
-    fake.run = lambda args: 0 if args.format == "json" else 3
-    monkeypatch.setitem(sys.modules, "gbe_warp.bench", fake)
+def test_bench_dispatch(capfd, monkeypatch, tmp_path):
+    """`gbe-warp bench` is a thin entry point to the checkout's tools/bench.py."""
+    script = tmp_path / "tools" / "bench.py"
+    script.parent.mkdir()
+    script.write_text("def add_arguments(p):\n    p.add_argument('--format', default='text')\n\n"
+                      "def run(args):\n    return 0 if args.format == 'json' else 3\n")
+    monkeypatch.setattr(cli, "REPO_ROOT", tmp_path)
     assert run_cli(["bench", "--format", "json"], capfd)[0] == 0
     assert run_cli(["bench"], capfd)[0] == 3
+    script.write_text("")
+    code, out, err = run_cli(["bench"], capfd)
+    assert code == 1 and "add_arguments" in err and len(err.strip().splitlines()) == 1
+    script.unlink()
+    code, out, err = run_cli(["bench"], capfd)
+    assert code == 2 and "source checkout" in err and len(err.strip().splitlines()) == 1
 
 
 def test_reproduce_dispatch(capfd, monkeypatch, tmp_path):

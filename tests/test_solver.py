@@ -10,6 +10,8 @@ import gbe_warp as gbe
 from gbe_warp import dynamics as dyn
 from gbe_warp import objectives as obj
 
+from gbe_warp.plan import Interpolation, ObstacleTest, PolicyType
+
 from _reference import dubins_model, integrator_model, linear_model, solve_reference, switched_model
 
 OBJECTIVES = {
@@ -103,7 +105,7 @@ def test_static_obstacles_match_reference(n, kind, device):
         ref, _ = solve_reference(problem, model)
         if np.isfinite(ref[0]).mean() > 0.1:
             break
-    assert gbe.solver.kernel_flags(problem)["feasible_mask"]
+    assert gbe.plan_step(problem).obstacles is ObstacleTest.MASK
     solution = gbe.solve(problem, device=device)
     for t in range(problem.horizon + 1):
         assert_values_close(solution.value(t), ref[t])
@@ -121,30 +123,52 @@ def test_five_and_six_dimensions_match_reference(n, kind, device):
         assert_values_close(solution.value(t), ref[t])
 
 
-def test_kernel_paths_are_exercised():
-    from gbe_warp.solver import kernel_flags
-
-    flags = [kernel_flags(random_problem(n, k, 100 * n + i)[0]) for n in (1, 2, 3, 4) for i, k in enumerate(OBJECTIVES)]
-    assert any(f["free_axes"] for f in flags)
-    assert any(f["cull_obstacles"] for f in flags)
-    assert any(f["layer_cache"] for f in flags)
-    assert not any(f["feasible_mask"] for f in flags)  # every draw has a moving box
-    assert all(kernel_flags(random_problem(n, "additive", n, static=True)[0])["feasible_mask"] for n in (1, 2, 3, 4))
+def test_plans_are_chosen_from_the_problem():
+    """The engine's own choice: hoist what only input-free axes see, mask static obstacles, cull
+    moving ones; runs for one moving axis and φ ignoring u; no obstacle test without obstacles."""
+    plans = [gbe.plan_step(random_problem(n, k, 100 * n + i)[0]) for n in (1, 2, 3, 4) for i, k in enumerate(OBJECTIVES)]
+    assert any(p.free_axes for p in plans)
+    assert all(p.obstacles is ObstacleTest.CULL for p in plans)  # every draw has a moving box
+    assert any(p.interpolation is Interpolation.LAYERS for p in plans)
+    assert all(gbe.plan_step(random_problem(n, "additive", n, static=True)[0]).obstacles is ObstacleTest.MASK
+               for n in (1, 2, 3, 4))
     dubins = gbe.Problem(grid=gbe.Grid([-1, -1, 0], [1, 1, 6], [4, 4, 4]), inputs=[[0.0]], dynamics=dyn.dubins(),
                          objective=obj.min_time(), horizon=2, obstacles=gbe.Region(spheres=(gbe.Sphere([0, 0], 0.2),)),
                          target=gbe.Region(boxes=(gbe.Box([0.5, -1], [1, -0.5]),)))
-    assert kernel_flags(dubins, axis_tables=False) == {
-        "free_axes": 3, "hoist_obstacles": True, "cull_obstacles": False, "table_axes": 0, "layer_cache": True,
-        "feasible_mask": False, "input_runs": False, "axis_passes": False}
-    assert not kernel_flags(dubins, layer_cache=False)["layer_cache"]
-    assert kernel_flags(dubins, axis_tables=True)["table_axes"] == 4
-    assert kernel_flags(dubins)["input_runs"] and not kernel_flags(dubins, layer_cache=False)["input_runs"]
-    assert not kernel_flags(dubins.replace(objective=obj.additive(input_weight=0.1)))["input_runs"]  # φ reads u
-    assert kernel_flags(dubins.replace(objective=obj.additive(state_weight=1.0)))["input_runs"]
+    plan = gbe.plan_step(dubins)
+    assert (plan.obstacles, plan.interpolation, plan.free_axes, plan.table_axes, plan.input_blocks, plan.policy) == (
+        ObstacleTest.HOIST, Interpolation.RUNS, (0, 1), (2,), 1, PolicyType.UINT8)
+    assert gbe.plan_step(dubins, tables=False).interpolation is Interpolation.LAYERS  # runs read the tables
+    assert gbe.plan_step(dubins, obstacles="cull").interpolation is Interpolation.LAYERS
+    assert gbe.plan_step(dubins.replace(obstacles=gbe.Region())).obstacles is ObstacleTest.NONE
+    assert gbe.plan_step(dubins.replace(obstacles=gbe.Region())).interpolation is Interpolation.RUNS
+    assert gbe.plan_step(dubins.replace(objective=obj.additive(input_weight=0.1))).interpolation is Interpolation.LAYERS
+    assert gbe.plan_step(dubins.replace(objective=obj.additive(state_weight=1.0))).interpolation is Interpolation.RUNS
+    many = dubins.replace(inputs=gbe.input_grid([-1], [1], [20]))
+    assert gbe.plan_step(many, "cuda:0").input_blocks == 20 and gbe.plan_step(many).input_blocks == 1  # fill a GPU
     six = gbe.Problem(grid=gbe.Grid([-1] * 6, [1] * 6, [3] * 6), inputs=np.zeros((1, 3)),
                       dynamics=dyn.linear(np.eye(6) + np.eye(6, k=3), np.vstack([np.eye(3), np.eye(3)])),
                       objective=obj.additive(), horizon=1)
-    assert not kernel_flags(six)["layer_cache"]  # u_z moves p_z and v_z: the cache would miss
+    assert gbe.plan_step(six).interpolation is Interpolation.BLEND  # u_z moves p_z and v_z: the cache would miss
+    for key, value in (("obstacles", "hoist"), ("obstacles", "mask"), ("interpolation", "runs"),
+                       ("obstacles", "nope"), ("input_blocks", 0)):
+        with pytest.raises(gbe.ProblemError, match=f"plan.{key}"):
+            gbe.plan_step(six.replace(obstacles=gbe.Region(spheres=(gbe.Sphere([0.0] * 6, 0.3, [0.1] * 6),))),
+                          **{key: value})
+    with pytest.raises(gbe.ProblemError, match="plan.obstacles"):
+        gbe.solve(dubins.replace(obstacles=gbe.Region()), plan=plan)  # a plan for another problem
+
+
+def test_rollout_plan_is_derived_from_the_solve_plan():
+    dubins = gbe.load_scene(gbe.__path__[0] + "/../scenes/dubins.toml")
+    plan = gbe.plan_step(dubins)
+    rollout = plan.for_rollout()
+    assert plan.interpolation is Interpolation.RUNS and rollout.interpolation is Interpolation.LAYERS
+    assert rollout.table_axes == () and rollout.obstacles is plan.obstacles and not rollout.split
+    masked = gbe.plan_step(random_problem(2, "additive", 2, static=True)[0], input_blocks=3)
+    assert masked.obstacles is ObstacleTest.MASK and masked.for_rollout().obstacles is ObstacleTest.CULL
+    assert masked.split and masked.kernel_key == gbe.plan_step(random_problem(2, "additive", 2, static=True)[0],
+                                                               input_blocks=2).kernel_key
 
 
 def test_dubins_matches_reference(device):
@@ -447,17 +471,18 @@ def test_policy_rollout_on_aligned_grid(device):
 def test_input_split_gives_the_same_answer(split, device):
     problem, model = random_problem(3, "additive", seed=4242)
     ref, ref_policy = solve_reference(problem, model)
-    solution = gbe.solve(problem, device=device, keep="policy", input_split=split)
-    assert solution.timings["input_split"] == min(split, problem.input_count)
+    solution = gbe.solve(problem, device=device, keep="policy", plan=gbe.plan_step(problem, device, input_blocks=split))
+    assert solution.plan.input_blocks == min(split, problem.input_count)
     assert_values_close(solution.value(0), ref[0])
     p = solution.policy(0).astype(np.int64)
     p[p == 255] = -1
     both = np.isfinite(ref[0])
     assert np.mean(p[both] == ref_policy[0][both]) > 0.99
     dub = aligned_problem(2, gbe.Region(spheres=(gbe.Sphere([0.9, 0.9], 0.41),)))
-    assert np.array_equal(gbe.solve(dub, device=device, input_split=split).value(0), bfs_distances(dub))
-    ties = gbe.solve(dub, device=device, keep="policy", input_split=split).policy(0)
-    assert np.array_equal(ties, gbe.solve(dub, device=device, keep="policy", input_split=1).policy(0))
+    blocks = lambda b: gbe.plan_step(dub, device, input_blocks=b)  # noqa: E731
+    assert np.array_equal(gbe.solve(dub, device=device, plan=blocks(split)).value(0), bfs_distances(dub))
+    ties = gbe.solve(dub, device=device, keep="policy", plan=blocks(split)).policy(0)
+    assert np.array_equal(ties, gbe.solve(dub, device=device, keep="policy", plan=blocks(1)).policy(0))
 
 
 def _runs_problems():
@@ -485,11 +510,12 @@ def test_input_runs_give_the_input_by_input_answer(case, device):
     problem, model = _runs_problems()[case]
     split = model if case == "split" else None
     model = None if case == "split" else model
-    assert gbe.solver.kernel_flags(problem)["input_runs"]
-    solve = lambda keep, **runs: gbe.solve(problem, device=device, keep=keep, input_split=split, **runs)  # noqa: E731
-    runs, each = solve("values"), solve("values", input_runs=False)
-    assert runs.timings["flags"]["input_runs"] and not each.timings["flags"]["input_runs"]
-    run_policy, each_policy = solve("policy"), solve("policy", input_runs=False)
+    assert gbe.plan_step(problem).interpolation is Interpolation.RUNS
+    solve = lambda keep, way=None: gbe.solve(problem, device=device, keep=keep, plan=gbe.plan_step(  # noqa: E731
+        problem, device, interpolation=way, input_blocks=split))
+    runs, each = solve("values"), solve("values", "layers")
+    assert runs.plan.interpolation is Interpolation.RUNS and each.plan.interpolation is Interpolation.LAYERS
+    run_policy, each_policy = solve("policy"), solve("policy", "layers")
     for t in range(problem.horizon):
         assert np.array_equal(runs.value(t), each.value(t)), t
         assert np.array_equal(run_policy.policy(t), each_policy.policy(t)), t
@@ -498,60 +524,6 @@ def test_input_runs_give_the_input_by_input_answer(case, device):
         ref, _ = solve_reference(problem, model)
         for t in range(problem.horizon + 1):
             assert_values_close(runs.value(t), ref[t])
-
-
-def _passes_problem(moving: bool, periodic: bool, shuffle: bool, objective=None):
-    grid = gbe.Grid(lower=[-1, -1, -1], upper=[1, 1, 1], points=[9, 8, 7], periodic=[False, periodic, False],
-                    clamped=[False, False, not periodic])
-    inputs = gbe.input_grid([-0.3, -0.2, -0.25], [0.3, 0.2, 0.25], [5, 3, 4])
-    if shuffle:
-        inputs = np.random.default_rng(3).permutation(inputs)
-    spheres = (gbe.Sphere([0.2, 0.1, -0.3], 0.35, velocity=[0.05, 0.0, 0.02] if moving else None),
-               gbe.Sphere([-0.6, 0.5], 0.3))
-    return gbe.Problem(grid=grid, inputs=inputs, dynamics=dyn.integrator(3),
-                       objective=objective or obj.min_time(), horizon=6, obstacles=gbe.Region(spheres=spheres),
-                       target=gbe.Region(boxes=(gbe.Box([0.4, -1, -1], [1, -0.4, 1]),)))
-
-
-@pytest.mark.parametrize("moving, periodic, shuffle, split", [(False, False, False, None), (True, True, False, None),
-                                                              (False, True, True, 2), (True, False, True, 5)])
-def test_axis_passes_match_the_reference(moving, periodic, shuffle, split, device):
-    """One axis at a time (kernels/passes.py) against float64, with the obstacle mask (static)
-    and the candidate cull (moving), a periodic and a clamped axis, unsorted inputs, and the
-    group blocks of the split; values also match the direct blend to float32 rounding."""
-    objective = obj.additive(step_cost=0.3, state_weight=[1.0, 0.5, 0.2], input_weight=0.4) if shuffle else None
-    problem = _passes_problem(moving, periodic, shuffle, objective)
-    flags = gbe.solver.kernel_flags(problem, axis_passes=True)
-    assert flags["axis_passes"] and flags["feasible_mask"] != moving and flags["cull_obstacles"] == moving
-    passes = gbe.solve(problem, device=device, keep="values", axis_passes=True, input_split=split)
-    direct = gbe.solve(problem, device=device, keep="values", input_split=split)
-    assert passes.timings["flags"]["axis_passes"] and not direct.timings["flags"]["axis_passes"]
-    ref, ref_policy = solve_reference(problem, integrator_model)
-    for t in range(problem.horizon + 1):
-        assert_values_close(passes.value(t), ref[t])
-        assert_values_close(passes.value(t), direct.value(t))
-    if objective is not None:  # min_time's plateaus tie too often for its input indices to be compared
-        policy = gbe.solve(problem, device=device, keep="policy", axis_passes=True, input_split=split).policy(0)
-        p = policy.astype(np.int64)
-        p[p == 255] = -1
-        both = np.isfinite(ref[0])
-        assert np.mean(p[both] == ref_policy[0][both]) > 0.99
-
-
-def test_axis_moves_need_a_product_of_per_axis_moves():
-    from gbe_warp.axis_passes import axis_moves
-
-    problem = _passes_problem(False, False, True)
-    moves = axis_moves(problem)
-    assert moves.sizes == (5, 3, 4) and moves.groups == 12
-    for flat, k in enumerate(moves.input_of):  # input k makes the moves (s0, s1, s2) of its index
-        s = np.unravel_index(flat, moves.sizes)
-        for a in range(3):
-            assert problem.inputs[k, a] == problem.inputs[moves.moves[a][s[a]], a]
-    assert axis_moves(problem.replace(inputs=problem.inputs[:-1])) is None  # one combination missing
-    assert axis_moves(problem.replace(dynamics=dyn.linear(np.eye(3), np.ones((3, 3))))) is None  # u mixes axes
-    diagonal = dyn.linear(np.diag([0.9, 1.0, 1.1]), np.eye(3))
-    assert diagonal.axis_inputs == (0, 1, 2) and axis_moves(problem.replace(dynamics=diagonal)) is not None
 
 
 def test_dynamics_that_ignore_the_input_solve(device):
@@ -567,16 +539,17 @@ def test_dynamics_that_ignore_the_input_solve(device):
 def test_input_blocks_hold_whole_runs_of_the_last_input_axis():
     """The 5³ point-mass inputs in 16 blocks would be 8 a block and cut the runs of 5 that share
     their x and y cells (the layer cache's hits); blocks of 10 keep them whole."""
-    from gbe_warp.solver import input_blocks, input_run
+    from gbe_warp.plan import input_run, split_blocks
 
     grid = gbe.Grid(lower=[-1, -1, -1], upper=[1, 1, 1], points=[5, 5, 5])
     problem = gbe.Problem(grid=grid, inputs=gbe.input_grid([-1] * 3, [1] * 3, [5, 5, 5]),
                           dynamics=dyn.integrator(3), objective=obj.min_time(), horizon=2,
                           target=gbe.Region(boxes=(gbe.Box([-0.2] * 3, [0.2] * 3),)))
     assert input_run(problem.inputs) == 5
-    assert input_blocks(problem, "cpu", 16) == (13, 10)
-    assert input_blocks(problem, "cpu", 25) == (25, 5)
-    assert input_blocks(problem, "cpu", 2) == (2, 65)
+    blocks = lambda b: split_blocks(problem, 125, "cpu", b, input_run(problem.inputs))  # noqa: E731
+    assert blocks(16) == (13, 10) and blocks(25) == (25, 5) and blocks(2) == (2, 65)
+    plan = gbe.plan_step(problem, "cpu", input_blocks=16)
+    assert (plan.input_blocks, plan.block_size) == (13, 10)
     assert input_run(np.array([[0.0], [1.0]])) == 1 and input_run(np.zeros((4, 2))) == 4
 
 
@@ -595,10 +568,11 @@ def test_axis_tables_give_the_same_answer(device):
                                 objective=obj.additive(state_weight=1.0, input_weight=0.5), horizon=5,
                                 obstacles=gbe.Region(spheres=(gbe.Sphere([0.2, 0.1], 0.33),))))
     for problem in problems:
-        assert gbe.solver.kernel_flags(problem, axis_tables=True)["table_axes"]
-        plain = gbe.solve(problem, device=device, keep="policy", axis_tables=False)
+        assert gbe.plan_step(problem).table_axes
+        plain = gbe.solve(problem, device=device, keep="policy", plan=gbe.plan_step(problem, device, tables=False))
         for split in (1, 3):
-            tabled = gbe.solve(problem, device=device, keep="policy", axis_tables=True, input_split=split)
+            tabled = gbe.solve(problem, device=device, keep="policy", plan=gbe.plan_step(problem, device, tables=True,
+                                                                                          input_blocks=split))
             assert np.array_equal(tabled.value(0), plain.value(0))
             for t in range(problem.horizon):
                 assert np.array_equal(tabled.policy(t), plain.policy(t))
@@ -614,8 +588,8 @@ def test_tables_of_time_varying_dynamics_are_rebuilt_each_step(device):
                           dynamics=dyn.custom(drifting_integrator, 1, 1, params=[0.3], separable_axes=(0,)),
                           objective=obj.additive(state_weight=1.0, input_weight=0.5), horizon=6,
                           obstacles=gbe.Region(spheres=(gbe.Sphere([0.3], 0.1),)))
-    assert gbe.solver.kernel_flags(problem)["table_axes"] == 1
-    plain = gbe.solve(problem, device=device, axis_tables=False)
+    assert gbe.plan_step(problem).table_axes == (0,)
+    plain = gbe.solve(problem, device=device, plan=gbe.plan_step(problem, device, tables=False))
     tabled = gbe.solve(problem, device=device)
     for t in range(problem.horizon + 1):
         assert np.array_equal(tabled.value(t), plain.value(t))
@@ -635,21 +609,24 @@ def test_feasible_mask_gives_the_same_answer(device):
                           dynamics=dyn.linear([[0.95, 0.0], [0.1, 1.0]], [[1.0, 0.0], [0.2, 1.0]]),
                           objective=obj.additive(state_weight=1.0, input_weight=0.5), horizon=5, obstacles=obstacles,
                           target=gbe.Region(boxes=(gbe.Box([-0.3, -0.3], [0.0, 0.0]),)))
-    flags = gbe.solver.kernel_flags(problem)
-    assert flags["feasible_mask"] and not flags["cull_obstacles"]
-    plain = gbe.solve(problem, device=device, keep="policy", feasible_mask=False)
+    assert gbe.plan_step(problem).obstacles is ObstacleTest.MASK
+    plain = gbe.solve(problem, device=device, keep="policy", plan=gbe.plan_step(problem, device, obstacles="cull"))
     for tables in (False, True):
         for split in (1, 3):
-            masked = gbe.solve(problem, device=device, keep="policy", axis_tables=tables, input_split=split)
+            masked = gbe.solve(problem, device=device, keep="policy",
+                               plan=gbe.plan_step(problem, device, tables=tables, input_blocks=split))
+            assert masked.plan.obstacles is ObstacleTest.MASK
             assert np.array_equal(masked.value(0), plain.value(0))
             for t in range(problem.horizon):
                 assert np.array_equal(masked.policy(t), plain.policy(t))
     moving = gbe.Region(spheres=(gbe.Sphere([0.2, 0.1], 0.33, velocity=[0.01, 0.0]),))
-    assert not gbe.solver.kernel_flags(problem.replace(obstacles=moving))["feasible_mask"]
+    assert ObstacleTest.MASK not in gbe.plan.obstacle_tests(problem.replace(obstacles=moving))
     own = dyn.custom(problem.dynamics.func, 2, 2, problem.dynamics.params)
-    assert not gbe.solver.kernel_flags(problem.replace(dynamics=own))["feasible_mask"]
-    assert gbe.solver.kernel_flags(problem.replace(dynamics=dyn.custom(
-        problem.dynamics.func, 2, 2, problem.dynamics.params, time_invariant=True)))["feasible_mask"]
+    assert ObstacleTest.MASK not in gbe.plan.obstacle_tests(problem.replace(dynamics=own))
+    with pytest.raises(gbe.ProblemError, match="plan.obstacles"):
+        gbe.plan_step(problem.replace(dynamics=own), obstacles="mask")
+    assert gbe.plan_step(problem.replace(dynamics=dyn.custom(
+        problem.dynamics.func, 2, 2, problem.dynamics.params, time_invariant=True))).obstacles is ObstacleTest.MASK
 
 
 def test_feasible_mask_gives_way_when_memory_is_short(device, monkeypatch):
@@ -657,11 +634,11 @@ def test_feasible_mask_gives_way_when_memory_is_short(device, monkeypatch):
     (same answer), and it never turns a solve that fits into one that does not."""
     problem, _ = random_problem(3, "additive", seed=3, static=True)
     masked = gbe.solve(problem, device=device, keep="final")
-    assert masked.timings["flags"]["feasible_mask"]
+    assert masked.plan.obstacles is ObstacleTest.MASK
     need = gbe.memory.plan_memory(problem, 1 << 40, "final").device_bytes
     monkeypatch.setattr(gbe.solver, "available_bytes", lambda device: need + 64)
     tight = gbe.solve(problem, device=device, keep="final")
-    assert not tight.timings["flags"]["feasible_mask"]
+    assert tight.plan.obstacles is ObstacleTest.CULL
     assert np.array_equal(tight.value(0), masked.value(0))
 
 
@@ -686,11 +663,12 @@ def test_layer_cache_changes_only_rounding(device):
                                 obstacles=gbe.Region(spheres=(gbe.Sphere([0.2, 0.1, 0.0], 0.4),)),
                                 target=gbe.Region(boxes=(gbe.Box([0.5, -1, -1], [1, -0.5, -0.5]),))))
     for problem in problems:
-        assert gbe.solver.kernel_flags(problem)["layer_cache"]
-        plain = gbe.solve(problem, device=device, layer_cache=False)
+        assert gbe.plan_step(problem).interpolation in (Interpolation.LAYERS, Interpolation.RUNS)
+        plain = gbe.solve(problem, device=device, plan=gbe.plan_step(problem, device, interpolation="blend"))
         for tables in (False, True):
             for split in (1, 4):
-                cached = gbe.solve(problem, device=device, axis_tables=tables, input_split=split)
+                cached = gbe.solve(problem, device=device, plan=gbe.plan_step(
+                    problem, device, interpolation="layers", tables=tables, input_blocks=split))
                 for t in range(problem.horizon + 1):
                     a, b = plain.value(t), cached.value(t)
                     assert np.array_equal(np.isinf(a), np.isinf(b))
@@ -700,7 +678,7 @@ def test_layer_cache_changes_only_rounding(device):
 
 def test_new_numbers_reuse_the_compiled_kernels(device):
     """Kernels are keyed on structure only: new bounds, radii, speeds and targets recompile nothing."""
-    from gbe_warp.kernels import build_step_kernel, build_terminal_kernel
+    from gbe_warp.kernels.step import build_step_kernels as build_step_kernel, build_terminal_kernel
 
     def dubins_problem(speed, radius, upper):
         grid = gbe.Grid(lower=[-1, -1, 0], upper=[upper, upper, 2 * np.pi], points=[7, 6, 8], periodic=[False, False, True])
@@ -718,7 +696,7 @@ def test_new_numbers_reuse_the_compiled_kernels(device):
 
 def test_obstacle_cull_with_many_nearby_spheres(device):
     """More spheres near a node than its candidate list holds: every sphere is tested there."""
-    from gbe_warp.kernels.geometry import CANDIDATES
+    from gbe_warp.kernels.regions import CANDIDATES
 
     rng = np.random.default_rng(3)
     spheres = tuple(gbe.Sphere(center=[0.9 + rng.uniform(-0.2, 0.2), 0.9 + rng.uniform(-0.2, 0.2)],
@@ -727,7 +705,7 @@ def test_obstacle_cull_with_many_nearby_spheres(device):
     spheres += (gbe.Sphere([0.2, 1.7], 0.2),)
     problem = aligned_problem(2, gbe.Region(spheres=spheres, boxes=(gbe.Box([1.3, 0.3], [1.45, 0.8]),)))
     problem = problem.replace(inputs=0.137 * king_moves(2))  # off the grid: interpolation and exact tests
-    assert gbe.solver.kernel_flags(problem)["cull_obstacles"]
+    assert gbe.plan_step(problem).obstacles is ObstacleTest.CULL
     ref, _ = solve_reference(problem, integrator_model)
     solution = gbe.solve(problem, device=device)
     for t in range(problem.horizon + 1):

@@ -1,40 +1,63 @@
-"""CPU vs GPU agreement on the paper's workloads, and an ablation of the kernel's optimisations.
+"""CPU vs GPU agreement on the paper's workloads, and an ablation of the step plan's optimisations.
 
     PYTHONPATH=$PWD python3 tools/gpu_check.py --device cuda:0 [--ablation] [--only dubins,...]
 
-Uses the benchmark workloads (gbe_warp/bench.py). Prints one JSON line per workload: sizes, GPU
-sweep time (median), pairs per second, Warp-CPU sweep time, and the agreement of V(·,0)."""
+Uses the benchmark workloads (tools/benchmarks/workloads.py). Prints one JSON line per workload:
+sizes, the engine's plan, GPU sweep time (median), pairs per second, Warp-CPU sweep time, and the
+agreement of V(·,0). With --ablation also the plain kernel (every obstacle tested at every
+input, corner blend, no tables, no input-free axes) and each optimisation of the engine's plan
+switched off alone: `slowdown` = that sweep / the engine plan's sweep."""
 
 import argparse
 import json
 import statistics
 import sys
+from pathlib import Path
 
 import numpy as np
 
-import gbe_warp as gbe
-import gbe_warp.solver as solver
-from gbe_warp.bench import WORKLOADS
+_TOOLS = Path(__file__).resolve().parent
+if str(_TOOLS) not in sys.path:
+    sys.path.insert(0, str(_TOOLS))
 
-PLAIN_FLAGS = {"free_axes": 0, "hoist_obstacles": False, "cull_obstacles": False, "table_axes": 0, "layer_cache": False,
-               "feasible_mask": False, "input_runs": False, "axis_passes": False}
-
-
-def kernel_decorator_options(options: dict) -> None:
-    """Rebuild the step kernels with these `@wp.kernel` options (e.g. launch_bounds), for the
-    ablation only: the factories are cleared so the next solve compiles fresh kernels."""
-    from gbe_warp.kernels import sweep
-
-    sweep._OPTIONS.clear()
-    sweep._OPTIONS.update(options)
-    for factory in (sweep.minimise_func, sweep.build_step_kernel, sweep.build_split_step_kernels):
-        factory.cache_clear()
+import gbe_warp as gbe  # noqa: E402
+from benchmarks import WORKLOADS  # noqa: E402
+from benchmarks.workloads import pairs  # noqa: E402
 
 
-def median_sweep(problem, device, repeats, **options):
-    gbe.solve(problem.with_horizon(1), device=device, keep="final", **options)  # compile and load
-    runs = [gbe.solve(problem, device=device, keep="final", **options) for _ in range(repeats)]
+def median_sweep(problem, device, repeats, plan):
+    """(median sweep seconds, last solution) of `repeats` solves with `plan`, after a one-step warm-up."""
+    gbe.solve(problem.with_horizon(1), device=device, keep="final", plan=plan)  # compile and load
+    runs = [gbe.solve(problem, device=device, keep="final", plan=plan) for _ in range(repeats)]
     return statistics.median(s.timings["sweep_s"] for s in runs), runs[-1]
+
+
+def plain_plan(problem, device):
+    """No optional optimisation (the dynamics' input-free axes are still located once per node):
+    the reference of `hoisting_speedup`."""
+    return gbe.plan_step(problem, device, obstacles="each" if problem.obstacles else "none", interpolation="blend",
+                         tables=False)
+
+
+def ablations(plan) -> dict:
+    """name -> plan_step overrides that switch one optimisation of `plan` off."""
+    out = {}
+    own = plan.as_dict()
+    if own["obstacles"] not in ("none", "each"):
+        out["obstacles_each"] = {"obstacles": "each"}
+    if own["obstacles"] == "mask":
+        out["obstacles_cull"] = {"obstacles": "cull"}
+    if own["interpolation"] == "runs":
+        out["interpolation_layers"] = {"interpolation": "layers"}
+    if own["interpolation"] != "blend":
+        out["interpolation_blend"] = {"interpolation": "blend"}
+    if own["table_axes"]:
+        out["no_tables"] = {"tables": False}
+    if own["input_blocks"] > 1:
+        out["unsplit"] = {"input_blocks": 1}
+    if own["graph"]:
+        out["no_graph"] = {"graph": False}
+    return out
 
 
 def main(argv=None):
@@ -42,50 +65,30 @@ def main(argv=None):
     ap.add_argument("--device", default="cuda:0")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--only", default="dubins,point_mass,point_mass_moving")
-    ap.add_argument("--ablation", action="store_true", help="also time the kernel with no hoisting at all, and with each optimisation off alone")
+    ap.add_argument("--ablation", action="store_true",
+                    help="also time the plain kernel, and the engine's plan with each optimisation off alone")
     ap.add_argument("--skip-cpu", action="store_true")
     args = ap.parse_args(argv)
     for name in args.only.split(","):
         problem = WORKLOADS[name].problem()
-        pairs = problem.grid.size * problem.input_count * problem.horizon
-        gpu_s, gpu = median_sweep(problem, args.device, args.repeats)
+        work = pairs(problem)
+        plan = gbe.plan_step(problem, args.device)
+        gpu_s, gpu = median_sweep(problem, args.device, args.repeats, plan)
         row = {"workload": name, "nodes": problem.grid.size, "inputs": problem.input_count, "T": problem.horizon,
-               "gpu_sweep_s": gpu_s, "gpu_step_ms": 1e3 * gpu_s / problem.horizon, "gpu_pairs_per_s": pairs / gpu_s,
-               "flags": solver.kernel_flags(problem), "input_split": gpu.timings["input_split"]}
+               "gpu_sweep_s": gpu_s, "gpu_step_ms": 1e3 * gpu_s / problem.horizon, "gpu_pairs_per_s": work / gpu_s,
+               "plan": gpu.plan.describe(), "plan_dict": gpu.plan.as_dict()}
         if args.ablation:
-            original = solver.kernel_flags
-            solver.kernel_flags = lambda p, *args, **kwargs: dict(PLAIN_FLAGS)
-            try:
-                plain_s, _ = median_sweep(problem, args.device, args.repeats)
-            finally:
-                solver.kernel_flags = original
-            row.update(plain_sweep_s=plain_s, plain_pairs_per_s=pairs / plain_s, hoisting_speedup=plain_s / gpu_s)
-            # Each optimisation switched off alone: speed-up = that sweep / the default sweep.
-            variants = {"unsplit": {"input_split": 1}, "no_tables": {"axis_tables": False}}
-            if row["flags"]["layer_cache"]:
-                variants["no_layer_cache"] = {"layer_cache": False}
-            if row["flags"]["input_runs"]:
-                variants["no_input_runs"] = {"input_runs": False}
-            if solver.kernel_flags(problem, axis_passes=True)["axis_passes"]:
-                variants["axis_passes"] = {"axis_passes": True}  # opt-in: "slowdown" < 1 means faster
-            if row["flags"]["feasible_mask"]:
-                variants["no_mask"] = {"feasible_mask": False, "input_runs": False, "axis_passes": False}
-            for name, options in variants.items():
-                variant_s, _ = median_sweep(problem, args.device, args.repeats, **options)
-                row[f"{name}_sweep_s"] = variant_s
-                row[f"{name}_slowdown"] = variant_s / gpu_s
-            # Register caps (more resident warps, some spills): 6 and 8 blocks of 256 per SM.
-            from gbe_warp.kernels import sweep
-
-            default_options = dict(sweep._OPTIONS)
-            for blocks in (6, 8):
-                kernel_decorator_options({**default_options, "launch_bounds": (256, blocks)})
+            plain_s, _ = median_sweep(problem, args.device, args.repeats, plain_plan(problem, args.device))
+            row.update(plain_sweep_s=plain_s, plain_pairs_per_s=work / plain_s, hoisting_speedup=plain_s / gpu_s)
+            for variant, overrides in ablations(plan).items():
                 try:
-                    capped_s, _ = median_sweep(problem, args.device, args.repeats)
-                finally:
-                    kernel_decorator_options(default_options)
-                row[f"launch_bounds_{blocks}_sweep_s"] = capped_s
-                row[f"launch_bounds_{blocks}_slowdown"] = capped_s / gpu_s
+                    changed = gbe.plan_step(problem, args.device, **overrides)
+                except gbe.ProblemError as exc:  # an override this problem does not take
+                    row[f"{variant}_skipped"] = str(exc)
+                    continue
+                variant_s, _ = median_sweep(problem, args.device, args.repeats, changed)
+                row[f"{variant}_sweep_s"] = variant_s
+                row[f"{variant}_slowdown"] = variant_s / gpu_s
         if not args.skip_cpu:
             cpu = gbe.solve(problem, device="cpu", keep="final")
             a, b = gpu.value(0).astype(np.float64), cpu.value(0).astype(np.float64)

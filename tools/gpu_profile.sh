@@ -14,10 +14,12 @@ SECTIONS="--section SpeedOfLight --section Occupancy --section LaunchStats --sec
 for workload in ${WORKLOADS:-dubins point_mass}; do
     timeout ${CAP_S:-120} ncu --target-processes all --kernel-name regex:gbe_step --launch-skip 4 --launch-count 2 \
         $SECTIONS python3 -c "
+import sys
+sys.path.insert(0, 'tools')
 import gbe_warp as gbe
-from gbe_warp.bench import WORKLOADS
+from benchmarks import WORKLOADS
 problem = WORKLOADS['$workload'].problem().with_horizon(6)
-gbe.solve(problem, device='cuda:0', keep='final', use_graph=False)
+gbe.solve(problem, device='cuda:0', keep='final', plan=gbe.plan_step(problem, 'cuda:0', graph=False))
 " > "$OUT/ncu_$workload.txt" 2>&1
     grep -E "Duration|Compute \(SM\) Throughput|Memory Throughput|Registers Per|Achieved Occupancy|Theoretical Occupancy|Executed Ipc|Issue Slots Busy|Warp Cycles Per Issued|Executed Instructions  " "$OUT/ncu_$workload.txt"
 done

@@ -16,7 +16,7 @@ nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv | tee "$OUT/
 # 1. the paper workloads against every peer (the issue's main table)
 timeout 215 python3 tools/bench.py --device cuda:0 --workloads paper --repeats 5 --budget-s 5 \
     --case-timeout 35 --deadline-s 200 -o /tmp/paper.json 2>&1 | tee "$OUT/paper.md"
-# 2. what each optimisation is worth on this card, and register caps
+# 2. what each optimisation of the step plan is worth on this card
 timeout 50 python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --skip-cpu \
     --only dubins,point_mass 2>&1 | tee "$OUT/ablation.jsonl"
 # 3. scale: large Dubins against the peers
@@ -28,8 +28,10 @@ import time
 started = time.perf_counter()
 import numpy as np
 import warp as wp
+import sys
+sys.path.insert(0, "tools")
 import gbe_warp as gbe
-from gbe_warp.bench import WORKLOADS
+from benchmarks import WORKLOADS
 problem = WORKLOADS["double_integrator_6d"].problem()
 solution = gbe.solve(problem, device="cuda:0", keep="final")
 v0 = solution.value(0)
@@ -38,7 +40,7 @@ finite = np.isfinite(v0)
 print(f"6-D {problem.grid.size:,} states x {problem.input_count} inputs, T={problem.horizon}: wall {wall:.1f} s "
       f"(import + compile + allocate + sweep + copy of V(.,0)); timings {solution.timings}; "
       f"V(.,0) finite on {finite.sum():,} nodes, below the cap T on {(v0 < problem.horizon).sum():,}; "
-      f"plan {solution.plan}; device memory in use {wp.get_device('cuda:0').total_memory - wp.get_device('cuda:0').free_memory:,} B")
+      f"plan: {solution.plan.describe()}; memory {solution.memory}; device memory in use {wp.get_device('cuda:0').total_memory - wp.get_device('cuda:0').free_memory:,} B")
 PY
 # 5. the solver tests on CUDA (what time is left)
 (cd tests && GBE_TEST_DEVICE=cuda:0 timeout 60 python3 -m pytest -p no:cacheprovider -q -p no:warnings \

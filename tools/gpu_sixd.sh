@@ -10,8 +10,10 @@ import time
 started = time.perf_counter()
 import numpy as np
 import warp as wp
+import sys
+sys.path.insert(0, "tools")
 import gbe_warp as gbe
-from gbe_warp.bench import WORKLOADS
+from benchmarks import WORKLOADS
 problem = WORKLOADS["double_integrator_6d"].problem()
 for attempt in ("cold", "warm"):
     began = time.perf_counter()
@@ -23,7 +25,8 @@ for attempt in ("cold", "warm"):
     device = wp.get_device("cuda:0")
     print(f"6-D {attempt}: {problem.grid.size:,} states x {problem.input_count} inputs, T={problem.horizon}: "
           f"wall {wall:.1f} s; timings {solution.timings}; V(.,0) finite on {finite.sum():,} nodes, below the "
-          f"cap T on {(v0 < problem.horizon).sum():,}; plan {solution.plan}; device memory in use "
+          f"cap T on {(v0 < problem.horizon).sum():,}; plan: {solution.plan.describe()}; memory {solution.memory}; "
+          f"device memory in use "
           f"{device.total_memory - device.free_memory:,} B of {device.total_memory:,}", flush=True)
     del solution, v0
 PY

@@ -4,6 +4,9 @@ the attributes are read from the cubin's `.nv.info` section.
 
     PYTHONPATH=$PWD python3 tools/kernel_report.py [--arch 90] [--only dubins,point_mass]
 
+The kernels are those of the plan `gbe.plan_step(problem, "cuda:0")` chooses (input blocks
+included), which needs no GPU to be chosen.
+
 Registers decide occupancy (65,536 per SM: ≤ 32 per thread for 64 warps, ≤ 64 for 32); a
 non-zero frame means local memory, usually spills of arrays indexed at run time."""
 
@@ -15,6 +18,10 @@ import tempfile
 from pathlib import Path
 
 import warp as wp
+
+_TOOLS = Path(__file__).resolve().parent
+if str(_TOOLS) not in sys.path:
+    sys.path.insert(0, str(_TOOLS))
 
 #: `.nv.info` attribute codes (EIATTR_*) of the values reported.
 REGCOUNT, FRAME_SIZE, MAX_STACK_SIZE = 0x2F, 0x11, 0x23
@@ -72,36 +79,31 @@ def cubin_report(path: Path) -> list[dict]:
     return rows
 
 
-def workload_kernels(problem):
-    """The step kernel(s) `solve` would launch for `problem` on a GPU, with its flags."""
-    from gbe_warp import solver
-    from gbe_warp.kernels import build_split_step_kernels, build_step_kernel
-    from gbe_warp.memory import policy_bytes_per_entry
+def workload_kernels(problem, device: str = "cuda:0"):
+    """(plan, step kernels) that `solve` would launch for `problem` on `device`."""
+    import gbe_warp as gbe
+    from gbe_warp.kernels.step import build_step_kernels
 
     n, m = problem.state_dim, problem.input_dim
     stage, _, empty = problem.objective.funcs(n, m)
-    policy = wp.uint8 if policy_bytes_per_entry(problem.input_count) == 1 else wp.uint16
-    flags = solver.step_kernel_flags(solver.kernel_flags(problem))
-    split = problem.grid.size < solver.SPLIT_BELOW
-    if split:
-        return flags, build_split_step_kernels(n, m, problem.dynamics.func, stage, empty, policy, **flags)
-    return flags, (build_step_kernel(n, m, problem.dynamics.func, stage, empty, policy, **flags),)
+    plan = gbe.plan_step(problem, device)
+    return plan, build_step_kernels(n, m, problem.dynamics.func, stage, empty, plan)
 
 
 def main(argv=None) -> int:
-    from gbe_warp import _warp
-    from gbe_warp.bench import WORKLOADS
+    from benchmarks import WORKLOADS
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--arch", type=int, default=90)
     ap.add_argument("--only", default="dubins,point_mass,point_mass_moving,dubins_large,double_integrator_6d")
     args = ap.parse_args(argv)
-    _warp.init()
+    wp.config.quiet = True
+    wp.init()
     print("| workload | kernel | registers | frame (spill) bytes | code bytes |")
     print("|---|---|---:|---:|---:|")
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.only.split(","):
-            flags, kernels = workload_kernels(WORKLOADS[name].problem())
+            plan, kernels = workload_kernels(WORKLOADS[name].problem())
             for kernel in kernels:
                 out = Path(tmp) / f"{name}_{kernel.key}"
                 wp.compile_aot_module(kernel.module, arch=args.arch, module_dir=out, use_ptx=False)
@@ -109,7 +111,7 @@ def main(argv=None) -> int:
                     for row in cubin_report(cubin):
                         print(f"| {name} | {row.get('kernel', '?')} | {row['registers']} | {row['frame_bytes']} | "
                               f"{row.get('code_bytes', 0):,} |")
-            print(f"<!-- {name} flags: {flags} -->")
+            print(f"<!-- {name} plan: {plan.describe()} -->")
     return 0
 
 

@@ -5,31 +5,14 @@ Reads the `.npz` with NumPy only (via `gbe_warp.results`); never touches the sol
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import ResultError
-from ..results import read_result
-
-
-@dataclass(frozen=True)
-class Shape:
-    """A sphere or box of the scene in state coordinates. `axes` are the state axes it tests
-    (the leading ones); untested axes are unbounded. Moving shapes go at `velocity` per step."""
-
-    kind: str  # "sphere" | "box"
-    center: np.ndarray | None = None
-    radius: float = 0.0
-    lower: np.ndarray | None = None
-    upper: np.ndarray | None = None
-    velocity: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    axes: int = 0
-
-    @property
-    def moving(self) -> bool:
-        return bool(np.any(self.velocity != 0))
+from ..errors import ProblemError, ResultError
+from ..results import REGION_KEYS, read_result
+from ..shapes import SHAPES, Shape
 
 
 @dataclass(frozen=True)
@@ -77,27 +60,19 @@ class ViewData:
         return np.linspace(self.lower[k], self.upper[k], n)
 
 
-def _sphere_rows(table: np.ndarray, n: int, key: str, path: str) -> tuple[Shape, ...]:
-    table = np.asarray(table, dtype=np.float64).reshape(-1, 3 * n + 1) if np.size(table) else np.zeros((0, 3 * n + 1))
-    if table.shape[1] != 3 * n + 1:
-        raise ResultError(f"{path}: {key} has {table.shape[1]} columns, expected {3 * n + 1}")
+def _shape_rows(kind: type[Shape], table: np.ndarray, n: int, key: str, path: str) -> tuple[Shape, ...]:
+    """The shapes of one kind from its result-file table (rows: the kind's `pack`)."""
+    width = kind.row_width(n)
+    table = np.asarray(table, dtype=np.float64)
+    table = table.reshape(-1, table.shape[-1]) if table.size else np.zeros((0, width))
+    if table.shape[1] != width:
+        raise ResultError(f"{path}: {key} has {table.shape[1]} columns, expected {width}")
     shapes = []
-    for row in table:
-        axes = int(round(row[2 * n : 3 * n].sum()))
-        shapes.append(Shape("sphere", center=row[:n].copy(), velocity=row[n : 2 * n].copy(), radius=float(row[3 * n]),
-                            axes=max(1, axes)))
-    return tuple(shapes)
-
-
-def _box_rows(table: np.ndarray, n: int, key: str, path: str) -> tuple[Shape, ...]:
-    table = np.asarray(table, dtype=np.float64).reshape(-1, 3 * n) if np.size(table) else np.zeros((0, 3 * n))
-    if table.shape[1] != 3 * n:
-        raise ResultError(f"{path}: {key} has {table.shape[1]} columns, expected {3 * n}")
-    shapes = []
-    for row in table:
-        lower, upper = row[:n].copy(), row[n : 2 * n].copy()
-        axes = int(np.sum(np.isfinite(lower) | np.isfinite(upper)))
-        shapes.append(Shape("box", lower=lower, upper=upper, velocity=row[2 * n :].copy(), axes=axes))
+    for i, row in enumerate(table):
+        try:
+            shapes.append(kind.from_row(row, n))
+        except ProblemError as exc:
+            raise ResultError(f"{path}: {key} row {i}: {exc.key} {exc.reason}") from None
     return tuple(shapes)
 
 
@@ -135,8 +110,9 @@ def load(path) -> ViewData:
             raise ResultError(f"{path}: rollout_{i}_states has shape {states.shape}, expected (L+1, {n})")
         rollouts.append(Rollout(states, np.asarray(r["inputs"], dtype=np.float64), int(r["status"])))
 
-    def table(key, reader):
-        return reader(arrays[key], n, key, path) if key in arrays else ()
+    def region(prefix: str) -> tuple[Shape, ...]:
+        return tuple(shape for kind in SHAPES if f"{prefix}_{kind.plural}" in arrays
+                     for shape in _shape_rows(kind, arrays[f"{prefix}_{kind.plural}"], n, f"{prefix}_{kind.plural}", path))
 
     heading_axis = 2 if (model == "dubins" and n == 3) else None
     if n <= 2 or heading_axis is not None:
@@ -146,8 +122,7 @@ def load(path) -> ViewData:
     return ViewData(
         path=path, value=value, lower=lower, upper=upper, points=points, periodic=periodic, horizon=horizon,
         objective=objective, model=model, name=str(meta.get("name", "") or Path(path).stem),
-        obstacles=table("obstacle_spheres", _sphere_rows) + table("obstacle_boxes", _box_rows),
-        target=table("target_spheres", _sphere_rows) + table("target_boxes", _box_rows),
-        keep_in=table("keep_in_spheres", _sphere_rows),
+        obstacles=region(REGION_KEYS["obstacles"]), target=region(REGION_KEYS["target"]),
+        keep_in=region(REGION_KEYS["keep_in"]),
         rollouts=tuple(rollouts), mode=mode, display_axes=display, slice_axes=slices, heading_axis=heading_axis,
     )

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._data import Shape, ViewData
+from ._data import ViewData
 
 OBSTACLE = 0xD62728
 TARGET = 0x2CA02C
@@ -83,39 +83,35 @@ def _material(g, color, opacity=1.0, **kwargs):
     return g.MeshLambertMaterial(color=color, opacity=opacity, transparent=opacity < 1, depthWrite=opacity >= 1, **kwargs)
 
 
-def _shape_geometry(data: ViewData, shape: Shape):
-    """meshcat geometry for a shape at t = 0, and its transform (state → view, before the root)."""
-    import meshcat.geometry as g
+class ViewFrame:
+    """What a shape needs to draw itself (`Shape.view_geometry`): meshcat's geometry module `g`,
+    the view bounds, the plane thickness, and state → view conversions."""
 
-    lo, hi = view_bounds(data)
-    n_shown = len(data.display_axes)
-    if shape.kind == "sphere":
-        tested = min(shape.axes, n_shown)
-        center = to_view(data, shape.center)
-        r = shape.radius
-        if data.mode == "plane":
-            if n_shown == 1 or tested == 1:  # an interval of x1: a strip across the plane
-                size = [2 * r, hi[1] - lo[1], plane_thickness(data)]
-                center[1], center[2] = (lo[1] + hi[1]) / 2, plane_thickness(data) / 2
-                return g.Box(size), translation(center)
-            center[2] = plane_thickness(data) / 2
-            return g.Cylinder(plane_thickness(data), radius=r), translation(center) @ _X_TO_Z
-        if tested >= 3:
-            return g.Sphere(r), translation(center)
-        if tested == 2:
-            center[2] = (lo[2] + hi[2]) / 2
-            return g.Cylinder(hi[2] - lo[2], radius=r), translation(center) @ _X_TO_Z
-        size = [2 * r, hi[1] - lo[1], hi[2] - lo[2]]
-        center[1:] = (lo[1:] + hi[1:]) / 2
-        return g.Box(size), translation(center)
-    # A box: clip its untested (infinite) sides to the bounds.
-    blo = to_view(data, np.where(np.isfinite(shape.lower), shape.lower, -np.inf))
-    bhi = to_view(data, np.where(np.isfinite(shape.upper), shape.upper, np.inf))
-    blo, bhi = np.maximum(np.nan_to_num(blo, nan=-np.inf), lo), np.minimum(np.nan_to_num(bhi, nan=np.inf), hi)
-    if data.mode == "plane":
-        blo[2], bhi[2] = 0.0, plane_thickness(data)
-    size = np.maximum(bhi - blo, 1e-9 * extent(data))
-    return g.Box(size.tolist()), translation((blo + bhi) / 2)
+    upright = _X_TO_Z
+
+    def __init__(self, data: ViewData):
+        import meshcat.geometry as g
+
+        self.g = g
+        self.mode = data.mode
+        self.ndim = data.ndim
+        self.shown = len(data.display_axes)
+        self.lower, self.upper = view_bounds(data)
+        self.thickness = plane_thickness(data)
+        self.extent = extent(data)
+        self._data = data
+
+    def to_view(self, states, z: float = 0.0) -> np.ndarray:
+        return to_view(self._data, states, z)
+
+    @staticmethod
+    def translation(p) -> np.ndarray:
+        return translation(p)
+
+
+def _padded(values, n: int) -> np.ndarray:
+    values = np.asarray(values, dtype=np.float64)
+    return np.pad(values, (0, n - values.size))
 
 
 def _circle(radius: float, z: float, segments: int = 96):
@@ -152,6 +148,7 @@ def draw_shapes(vis, data: ViewData, animation, frames_per_step: float, clip_ste
     returns how many of each were drawn."""
     import meshcat.geometry as g
 
+    view = ViewFrame(data)
     counts = {}
     groups = (
         ("obstacles", data.obstacles, dict(color=OBSTACLE)),
@@ -160,17 +157,17 @@ def draw_shapes(vis, data: ViewData, animation, frames_per_step: float, clip_ste
     )
     for group, shapes, style in groups:
         for i, shape in enumerate(shapes):
-            geometry, transform = _shape_geometry(data, shape)
+            geometry, transform = shape.view_geometry(view)
             node = vis[f"{group}/{shape.kind}_{i}"]
-            if group == "keep_in" and data.mode == "plane" and shape.kind == "sphere" and shape.axes >= 2:
+            if group == "keep_in" and data.mode == "plane" and shape.kind == "sphere" and shape.ndim >= 2:
                 # A keep-in disc would hide the sets inside it: draw its rim instead.
-                transform = translation(to_view(data, shape.center))
+                transform = translation(to_view(data, _padded(shape.center, data.ndim)))
                 node.set_object(_circle(shape.radius, 1.2 * plane_thickness(data)))
             else:
                 node.set_object(geometry, _material(g, **style))
             node.set_transform(transform)
             if shape.moving and clip_steps > 0:
-                shift = to_view(data, shape.velocity)
+                shift = to_view(data, _padded(shape.velocity, data.ndim))
                 if data.mode == "plane":
                     shift[2] = 0.0
                 for t in (0, clip_steps):

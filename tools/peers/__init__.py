@@ -1,5 +1,6 @@
 """Benchmark peers: the GBE sweep of docs/semantics.md written the way a strong user of another
-framework would write it, for `gbe-warp bench` (gbe_warp/bench.py) to time against the engine.
+framework would write it, for the benchmark harness (tools/benchmarks; `gbe-warp bench`) to time
+against the engine.
 
 Not part of the package and never imported by it at import time: the harness loads this folder
 from the source checkout. Every peer module has the same small interface:

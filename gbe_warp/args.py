@@ -1,0 +1,95 @@
+"""The device-side arguments of a problem — the one host→device packing, shared by the sweep,
+the rollout and the masks: inputs, the `Scene` struct (grid, regions, parameters) and the
+`AxisTables` a plan needs."""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from . import _warp
+from .grid import Grid
+from .kernels.plan import StepPlan
+from .problem import Problem
+from .regions import Region
+
+
+class DeviceArgs:
+    """`inputs` (K, m) and `scene` of a problem on a device, with the plan's no-input index."""
+
+    def __init__(self, problem: Problem, device: str, plan: StepPlan):
+        from .kernels.scene import scene_struct
+        from .kernels.types import input_type
+
+        n, m = problem.state_dim, problem.input_dim
+        self.inputs = wp.array(problem.inputs.astype(np.float32), dtype=input_type(m), device=device)
+        scene = scene_struct(n)()
+        scene.grid = grid_args(problem.grid)
+        scene.obstacles = region_args(problem.obstacles, n, device)
+        scene.target = region_args(problem.target, n, device)
+        scene.keep_in = region_args(problem.keep_in, n, device)
+        scene.dynamics_params = _warp.float_array(problem.dynamics.params, device)
+        scene.objective_params = _warp.float_array(problem.objective.kernel_params(n, m, problem.horizon), device)
+        scene.infeasible_value = problem.objective.infeasible_value(problem.horizon)
+        scene.no_input = plan.policy.no_input
+        self.scene = scene
+        self.no_input = plan.policy.no_input
+
+
+def grid_args(grid: Grid):
+    """The kernels' `GridArgs` of a grid."""
+    from .kernels.status import MAX_INDEX
+    from .kernels.types import grid_struct, index_type, state_type
+
+    n = grid.ndim
+    vec, ivec = state_type(n), index_type(n)
+    g = grid_struct(n)()
+    g.lower = vec(*grid.lower)
+    g.upper = vec(*grid.upper)
+    g.spacing = vec(*grid.spacing)
+    g.inv_spacing = vec(*[1.0 / s for s in grid.spacing])
+    g.points = ivec(*grid.points)
+    g.strides = ivec(*grid.strides)
+    g.periodic = ivec(*[1 if p else 0 for p in grid.periodic])
+    g.clamped = ivec(*[1 if c else 0 for c in grid.clamped])
+    g.nodes = min(grid.size, MAX_INDEX)
+    return g
+
+
+def region_args(region: Region, n: int, device: str):
+    """The kernels' `Regions` of a region: every shape in one table, the rows of each kind."""
+    from .kernels.regions import regions_struct, starts_type
+
+    table, starts = region.packed(n)
+    r = regions_struct()()
+    r.rows = wp.array(table, dtype=wp.float32, device=device)
+    r.starts = starts_type()(*starts)
+    return r
+
+
+def axis_tables_args(problem: Problem, plan: StepPlan | None, device: str, mask_words: int = 0):
+    """The `AxisTables` struct for `plan` (None: the empty tables of an off-grid rollout): axis
+    tables of the plan's table axes, a feasibility mask of `mask_words` words a node, and room
+    for the input runs (one placeholder entry where there are none)."""
+    from .kernels.plan import Interpolation
+    from .kernels.types import AxisTables
+
+    points = max(problem.grid.points) if plan is not None and plan.table_axes else 0
+    size = problem.state_dim * points * problem.input_count
+    nodes = problem.grid.size if mask_words else 0
+    run_inputs = problem.input_count if plan is not None and plan.interpolation is Interpolation.RUNS else 0
+    tables = AxisTables()
+    tables.cells = wp.zeros(max(1, size), dtype=wp.vec4, device=device)
+    tables.states = wp.zeros(max(1, size), dtype=wp.float32, device=device)
+    tables.points = int(points)
+    tables.feasible = wp.zeros(max(1, mask_words * nodes), dtype=wp.int32, device=device)
+    tables.words = int(mask_words)
+    tables.blocked = wp.zeros(max(1, nodes), dtype=wp.uint8, device=device)
+    tables.runs = wp.zeros(max(1, run_inputs * points), dtype=wp.vec4i, device=device)
+    tables.run_counts = wp.zeros(max(1, points if run_inputs else 0), dtype=wp.int32, device=device)
+    return tables
+
+
+def mask_words(problem: Problem) -> int:
+    """32-bit words per node of the feasibility mask: one bit per input."""
+    return -(-problem.input_count // 32)

@@ -1,0 +1,195 @@
+"""Choosing a solve's `StepPlan` (kernels/plan.py) from the Problem and the device — once, here.
+
+`plan_step` picks the fastest exact strategy of each kind, or takes overrides (ablations,
+tests); `all_plans` lists every plan `plan_step` can return for a problem, so that each can be
+checked against the exact references. What each strategy does: docs/kernels.md."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from .errors import ProblemError
+from .kernels.plan import Interpolation, ObstacleTest, PolicyType, StepPlan
+from .kernels.status import MAX_INDEX
+from .problem import Problem
+
+__all__ = ["Interpolation", "ObstacleTest", "PolicyType", "StepPlan", "all_plans", "plan_step"]
+
+#: On a GPU, grids below SPLIT_BELOW nodes get their inputs split into blocks so that about
+#: GPU_THREADS threads run. Measured on an H100 (BENCHMARKS.md): the 40³ point mass gains 1.21×
+#: with 16 blocks, while the 60³ Dubins car (216,000 nodes) is 12 % slower with 5 blocks.
+GPU_THREADS = 1 << 20
+SPLIT_BELOW = 1 << 17
+
+
+def plan_step(
+    problem: Problem,
+    device: str = "cpu",
+    *,
+    obstacles: str | ObstacleTest | None = None,
+    interpolation: str | Interpolation | None = None,
+    tables: bool | None = None,
+    input_blocks: int | None = None,
+    graph: bool | None = None,
+    mask_fits: bool = True,
+) -> StepPlan:
+    """The plan for `problem` on `device`; each override None means the engine's choice, and an
+    override that does not fit the problem raises ProblemError. `mask_fits` (the solver's memory
+    plan) lets the default take the feasibility mask."""
+    free = tuple(problem.dynamics.input_free_axes)
+    table_axes = tabulable_axes(problem) if tables is None or tables else ()
+    choices = obstacle_tests(problem)
+    test = _pick(obstacles, ObstacleTest, choices, "obstacles")
+    if test is None:
+        test = next(c for c in (ObstacleTest.HOIST, ObstacleTest.MASK, ObstacleTest.CULL, ObstacleTest.NONE)
+                    if c in choices and (c is not ObstacleTest.MASK or mask_fits))
+    ways = interpolations(problem, test, table_axes)
+    way = _pick(interpolation, Interpolation, ways, "interpolation")
+    if way is None:
+        if Interpolation.RUNS in ways:
+            way = Interpolation.RUNS
+        elif Interpolation.LAYERS in ways and layers_pay(problem):
+            way = Interpolation.LAYERS
+        else:
+            way = Interpolation.BLEND
+    if input_blocks is not None and (isinstance(input_blocks, bool) or int(input_blocks) != input_blocks
+                                     or input_blocks < 1):
+        raise ProblemError("plan.input_blocks", f"must be a whole number >= 1, got {input_blocks!r}")
+    blocks, size = split_blocks(problem, problem.input_count, device, input_blocks, input_run(problem.inputs))
+    return StepPlan(obstacles=test, interpolation=way, free_axes=free, table_axes=table_axes, input_blocks=blocks,
+                    block_size=size, policy=PolicyType.for_inputs(problem.input_count),
+                    graph=True if graph is None else bool(graph))
+
+
+def all_plans(problem: Problem, input_blocks=(1, 2)) -> list[StepPlan]:
+    """Every plan `plan_step` can return for `problem` (one per kernel structure), with the
+    split plans at `input_blocks` > 1."""
+    plans = set()
+    for tables, test, blocks in itertools.product((False, True), obstacle_tests(problem), input_blocks):
+        table_axes = tabulable_axes(problem) if tables else ()
+        for way in interpolations(problem, test, table_axes):
+            plans.add(plan_step(problem, "cpu", obstacles=test, interpolation=way, tables=tables,
+                                input_blocks=blocks).kernel_key)
+    return sorted(plans, key=lambda p: str(p.as_dict()))
+
+
+def check_plan(problem: Problem, plan: StepPlan) -> StepPlan:
+    """A plan given to `solve` must be one `plan_step` could choose for this problem."""
+    if not isinstance(plan, StepPlan):
+        raise ProblemError("plan", f"expected a StepPlan (gbe_warp.plan_step), got {type(plan).__name__}")
+    if plan.free_axes != tuple(problem.dynamics.input_free_axes):
+        raise ProblemError("plan.free_axes", f"must be the dynamics' input-free axes {problem.dynamics.input_free_axes}")
+    if plan.table_axes not in ((), tabulable_axes(problem)):
+        raise ProblemError("plan.table_axes", f"must be () or {tabulable_axes(problem)}")
+    if plan.obstacles not in obstacle_tests(problem):
+        raise ProblemError("plan.obstacles", _unfit(plan.obstacles, obstacle_tests(problem)))
+    if plan.interpolation not in interpolations(problem, plan.obstacles, plan.table_axes):
+        raise ProblemError("plan.interpolation",
+                           _unfit(plan.interpolation, interpolations(problem, plan.obstacles, plan.table_axes)))
+    if plan.policy is PolicyType.UINT8 and problem.input_count >= 255:
+        raise ProblemError("plan.policy", f"uint8 holds at most 254 inputs; the problem has {problem.input_count}")
+    if plan.input_blocks < 1 or (plan.split and plan.block_size * plan.input_blocks < problem.input_count):
+        raise ProblemError("plan.input_blocks", f"{plan.input_blocks} blocks of {plan.block_size} do not cover "
+                                                f"{problem.input_count} inputs")
+    if problem.grid.size * plan.input_blocks > MAX_INDEX:
+        raise ProblemError("plan.input_blocks", f"{plan.input_blocks} blocks × {problem.grid.size:,} nodes exceed "
+                                                f"{MAX_INDEX:,} threads")
+    return plan
+
+
+# ---- what fits a problem --------------------------------------------------------------------------
+
+def tabulable_axes(problem: Problem) -> tuple[int, ...]:
+    """Separable axes that move with the input: tabulated per (node index, input) once per step."""
+    dynamics = problem.dynamics
+    return tuple(sorted(set(dynamics.separable_axes) - set(dynamics.input_free_axes)))
+
+
+def moving_axes(problem: Problem) -> list[int]:
+    """Axes of f(x, u) that move with the input, in order (Dubins: the heading)."""
+    return [a for a in range(problem.state_dim) if a not in problem.dynamics.input_free_axes]
+
+
+def obstacle_tests(problem: Problem) -> list[ObstacleTest]:
+    """The exact obstacle tests for this problem, fastest first."""
+    obstacles = problem.obstacles
+    if not obstacles:
+        return [ObstacleTest.NONE]
+    tests = []
+    if obstacles.tested_axes <= set(problem.dynamics.input_free_axes):
+        tests.append(ObstacleTest.HOIST)
+    if problem.dynamics.time_invariant and not obstacles.moving:
+        tests.append(ObstacleTest.MASK)
+    return tests + [ObstacleTest.CULL, ObstacleTest.EACH]
+
+
+def interpolations(problem: Problem, test: ObstacleTest, table_axes: tuple[int, ...]) -> list[Interpolation]:
+    """Blend always; layers with an axis that moves; runs with exactly one, tabulated, no
+    per-input obstacle test, f ignoring t and φ ignoring u (docs/kernels.md: why that is exact)."""
+    moving = moving_axes(problem)
+    ways = [Interpolation.BLEND]
+    if moving:
+        ways.append(Interpolation.LAYERS)
+    if (len(moving) == 1 and moving[0] in table_axes and test in (ObstacleTest.HOIST, ObstacleTest.NONE)
+            and problem.dynamics.time_invariant and problem.objective.ignores_input):
+        ways.append(Interpolation.RUNS)
+    return ways
+
+
+def layers_pay(problem: Problem) -> bool:
+    """Whether the layer cache should hit often: one axis moves with the input (Dubins), or every
+    moving axis is separable and driven by an input axis of its own (the integrator). Elsewhere
+    (the 6-D double integrator: u_z moves p_z and v_z) almost every input would miss."""
+    moving = moving_axes(problem)
+    if len(moving) == 1:
+        return True
+    return len(moving) == problem.input_dim and set(moving) <= set(problem.dynamics.separable_axes)
+
+
+def split_blocks(problem: Problem, count: int, device: str, input_blocks: int | None, run: int = 1) -> tuple[int, int]:
+    """(number of blocks, items per block) for `count` inputs a node: on a GPU and a grid below
+    SPLIT_BELOW nodes, enough (block, node) threads to fill it, blocks rounded up to whole runs of
+    `run` inputs (the layer cache's hits); one block on the CPU backend unless asked."""
+    if input_blocks is None:
+        if not _is_cuda(device) or problem.grid.size >= SPLIT_BELOW:
+            return 1, count
+        input_blocks = -(-GPU_THREADS // problem.grid.size)
+    blocks = max(1, min(int(input_blocks), count))
+    if problem.grid.size * blocks > MAX_INDEX:
+        blocks = max(1, MAX_INDEX // problem.grid.size)
+    block = -(-count // blocks)
+    if 1 < run < block:
+        block = -(-block // run) * run
+    return -(-count // block), block
+
+
+def input_run(inputs: np.ndarray) -> int:
+    """How many leading inputs differ only in their last component (a Cartesian input grid's last
+    axis): consecutive inputs the layer cache serves from the same cells of the other axes."""
+    if inputs.shape[1] < 2:
+        return 1
+    same = np.all(inputs[:, :-1] == inputs[0, :-1], axis=1)
+    return int(np.argmin(same)) if not same.all() else int(inputs.shape[0])
+
+
+def _is_cuda(device: str) -> bool:
+    return str(device).startswith("cuda")
+
+
+def _pick(value, enum, choices: list, key: str):
+    if value is None:
+        return None
+    try:
+        choice = value if isinstance(value, enum) else enum(str(value))
+    except ValueError:
+        raise ProblemError(f"plan.{key}", f"unknown {key} {value!r}; expected one of "
+                                          f"{', '.join(e.value for e in enum)}") from None
+    if choice not in choices:
+        raise ProblemError(f"plan.{key}", _unfit(choice, choices))
+    return choice
+
+
+def _unfit(choice, choices) -> str:
+    return f"{choice.value!r} does not fit this problem; it takes {', '.join(repr(c.value) for c in choices)}"

@@ -1,0 +1,116 @@
+"""The `Shape` protocol: what a region shape (sphere, box, mesh…) provides to every layer.
+
+A shape over the first `ndim` state axes, possibly moving at `velocity` per step, gives
+- NumPy membership (`contains`) and signed distance, for masks, references and reports;
+- one row of floats (`pack`, `from_row`): its kernel data, also stored in result files;
+- `wp.func`s (`kernel_funcs(n)`): inside, level, signed distance and the cull's box test;
+- its bounding box at t, for the cull;
+- its meshcat geometry (`view_geometry`), for the viewer.
+
+Inside means strictly inside. A shape with k < n coordinates tests the first k axes only."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..errors import ProblemError
+
+
+def floats(values, key: str) -> tuple[float, ...]:
+    """A non-empty tuple of finite floats, or a ProblemError naming `key`."""
+    try:
+        arr = np.atleast_1d(np.asarray(values, dtype=np.float64))
+    except (TypeError, ValueError):
+        raise ProblemError(key, "expected a non-empty list of numbers") from None
+    if arr.ndim != 1 or arr.size == 0:
+        raise ProblemError(key, "expected a non-empty list of numbers")
+    if not np.all(np.isfinite(arr)):
+        raise ProblemError(key, "must be finite numbers")
+    return tuple(float(v) for v in arr)
+
+
+@dataclass(frozen=True)
+class KernelFuncs:
+    """A shape kind's `wp.func`s over rows of its packed table, for states with n coordinates:
+
+    inside(rows, r, y, t) -> int            1 when y is strictly inside row r at time t
+    level(rows, r, y, t) -> float           negative inside, >= 0 outside (keep-in g_t)
+    signed_distance(rows, r, y, t) -> float Euclidean, negative inside
+    meets(rows, r, lo, hi, t) -> int        0 only if no point of the box [lo, hi] is inside
+    """
+
+    inside: Any
+    level: Any
+    signed_distance: Any
+    meets: Any
+
+
+class Shape:
+    """Base of the shape kinds; subclasses are frozen dataclasses registered in shapes/__init__."""
+
+    #: Registry name (result-file keys use `plural`: `obstacle_spheres`).
+    kind: ClassVar[str] = ""
+    plural: ClassVar[str] = ""
+    #: The field that fixes the shape's dimension (error keys: `obstacles.spheres[2].center`).
+    position_key: ClassVar[str] = ""
+
+    @property
+    def ndim(self) -> int:
+        raise NotImplementedError
+
+    @property
+    def velocity_vector(self) -> np.ndarray:
+        return np.asarray(self.velocity, dtype=np.float64)  # type: ignore[attr-defined]
+
+    @property
+    def moving(self) -> bool:
+        return bool(np.any(self.velocity_vector != 0.0))
+
+    # NumPy side ------------------------------------------------------------------------------
+    def contains(self, states: np.ndarray, t: float = 0) -> np.ndarray:
+        raise NotImplementedError
+
+    def signed_distance(self, states: np.ndarray, t: float = 0) -> np.ndarray:
+        raise NotImplementedError
+
+    def level(self, states: np.ndarray, t: float = 0) -> np.ndarray:
+        """The keep-in function of this shape: negative inside (the kernel's `level`)."""
+        return self.signed_distance(states, t)
+
+    def bounds(self, t: float = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper corners of a box holding the shape at t (its ndim axes)."""
+        raise NotImplementedError
+
+    # Kernel data -------------------------------------------------------------------------------
+    @staticmethod
+    def row_width(n: int) -> int:
+        raise NotImplementedError
+
+    def pack(self, n: int) -> np.ndarray:
+        raise NotImplementedError
+
+    @classmethod
+    def from_row(cls, row: np.ndarray, n: int) -> "Shape":
+        raise NotImplementedError
+
+    @classmethod
+    def check_row(cls, row: np.ndarray, n: int) -> str | None:
+        """Why a stored row is not a valid shape of this kind (None when it is)."""
+        try:
+            cls.from_row(row, n)
+        except ProblemError as exc:
+            return exc.reason
+        return None
+
+    @staticmethod
+    def kernel_funcs(n: int) -> KernelFuncs:
+        raise NotImplementedError
+
+    # Viewer ------------------------------------------------------------------------------------
+    def view_geometry(self, frame) -> tuple[Any, np.ndarray]:
+        """meshcat geometry at t = 0 and its transform, in the viewer's `frame`
+        (gbe_warp/viewer/scene_objects.py: to_view, bounds, thickness, mode, shown)."""
+        raise NotImplementedError

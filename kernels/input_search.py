@@ -1,0 +1,169 @@
+"""The right-hand side of the GBE at one state, over a block of inputs — the part every step
+kernel and the rollout share:
+
+    minimise(...) = (min over u_k in Γ(x, t), k_begin <= k < k_end, of φ_t(x, u_k, V(f(x, u_k, t), t + 1)),
+                     the lowest minimising k, or -1 when no input is admissible)
+
+assembled from the plan's pieces: where the inputs take the node (moves.py), the obstacle test
+(obstacle_tests.py), the interpolation of V (interpolation.py) and φ_t (`stage`). Input-free
+axes are located once, from the block's first input. Why the runs are exact: docs/kernels.md."""
+
+import functools
+
+import warp as wp
+
+from .interpolation import between_layers, blend_func, layer_cache_func, locate_func
+from .moves import axis_mask, move_funcs
+from .obstacle_tests import obstacle_test_funcs
+from .plan import Interpolation, ObstacleTest, StepPlan
+from .scene import scene_struct
+from .geometry import wrap_func
+from .types import AxisTables, index_type, input_type, state_type
+
+
+@functools.cache
+def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
+    """`minimise(value_next, base, inputs, k_begin, k_end, x, node, t, in_target, g, scene, tables)
+    -> vec2(best value, best input index or -1)`; V(·, t+1) starts at `base` in `value_next`."""
+    vec = state_type(n)
+    ivec = index_type(n)
+    uvec = input_type(m)
+    Scene = scene_struct(n)
+    wrap = wrap_func(n)
+    locate = locate_func(n)
+    blend = blend_func(n)
+    next_state, next_cell = move_funcs(n, m, dynamics, plan.free_axes, plan.table_axes)
+    prepare, blocked = obstacle_test_funcs(plan.obstacles, n, m, dynamics, plan.free_axes, plan.table_axes)
+    FREE = axis_mask(plan.free_axes)
+    TABLE = axis_mask(plan.table_axes) & ~FREE
+    MOVING = [a for a in range(n) if (FREE >> a) & 1 == 0]
+    LAYERS = plan.interpolation in (Interpolation.LAYERS, Interpolation.RUNS) and len(MOVING) >= 1
+    RUNS = plan.interpolation is Interpolation.RUNS
+    AXIS = MOVING[-1] if LAYERS else 0
+    OTHERS = axis_mask(MOVING[:-1]) if LAYERS else 0
+    empty_cache, cached_layer, lookup = layer_cache_func(n, AXIS, OTHERS)
+    HOIST = plan.obstacles is ObstacleTest.HOIST
+    HOISTED = plan.obstacles in (ObstacleTest.HOIST, ObstacleTest.NONE)
+    PREPASS = FREE != 0 or plan.obstacles is ObstacleTest.HOIST
+    # y itself is needed for a test at y, or for an axis neither input-free nor tabulated.
+    NEED_Y = plan.obstacles in (ObstacleTest.CULL, ObstacleTest.EACH) or (FREE | TABLE) != (1 << n) - 1
+    if RUNS and not (LAYERS and OTHERS == 0 and (TABLE >> AXIS) & 1 and HOISTED and not NEED_Y):
+        raise ValueError(f"input runs need one tabulated moving axis and no per-input obstacle test: {plan}")
+
+    @wp.func
+    def input_runs(value_next: wp.array(dtype=wp.float32), base: int, inputs: wp.array(dtype=uvec), k_begin: int,
+                   k_end: int, x: vec, node: ivec, t: int, in_target: int, g: float, scene: Scene,
+                   tables: AxisTables, low: ivec, high: ivec, frac: vec) -> wp.vec2:
+        """The inputs of a node fall into runs sharing the moving axis's cell with non-decreasing
+        weights (`gbe_input_runs`); φ over a run is smallest at its first or its last input."""
+        grid = scene.grid
+        best = float(wp.inf)
+        best_input = int(-1)
+        cache = empty_cache()
+        count = inputs.shape[0]
+        j = node[AXIS]
+        cells_at = (AXIS * count) * tables.points + j
+        for r in range(tables.run_counts[j]):
+            run = tables.runs[r * tables.points + j]
+            k0 = wp.max(run[0], k_begin)
+            k1 = wp.min(run[1], k_end - 1)
+            if k0 > k1:
+                continue
+            f0 = tables.cells[cells_at + k0 * tables.points][3]
+            f1 = tables.cells[cells_at + k1 * tables.points][3]
+            z_low = cached_layer(value_next, base, grid, low, high, frac, run[2], cache.index_a, cache.value_a,
+                                 cache.index_b, cache.value_b)
+            cache.index_a = run[2]
+            cache.value_a = z_low
+            if wp.isinf(z_low):
+                continue
+            z_high = float(0.0)
+            if f1 > 0.0:
+                z_high = cached_layer(value_next, base, grid, low, high, frac, run[3], cache.index_b, cache.value_b,
+                                      cache.index_a, cache.value_a)
+                cache.index_b = run[3]
+                cache.value_b = z_high
+            k = k0
+            c = float(0.0)
+            if f1 > 0.0 and wp.isinf(z_high):
+                if f0 > 0.0:
+                    continue  # only inputs with f = 0 (at the run's start) avoid the +inf layer
+                c = stage(x, inputs[k0], t, z_low, in_target, g, scene.objective_params)
+            elif f1 <= 0.0 or z_high >= z_low:
+                c = stage(x, inputs[k0], t, between_layers(z_low, z_high, f0), in_target, g, scene.objective_params)
+            else:
+                k = k1
+                c = stage(x, inputs[k1], t, between_layers(z_low, z_high, f1), in_target, g, scene.objective_params)
+                while k > k0:
+                    f_prev = tables.cells[cells_at + (k - 1) * tables.points][3]
+                    c_prev = stage(x, inputs[k - 1], t, between_layers(z_low, z_high, f_prev), in_target, g,
+                                   scene.objective_params)
+                    if c_prev != c:
+                        break
+                    k = k - 1
+            if c < best:
+                best = c
+                best_input = k
+        return wp.vec2(best, float(best_input))
+
+    @wp.func
+    def minimise(value_next: wp.array(dtype=wp.float32), base: int, inputs: wp.array(dtype=uvec), k_begin: int,
+                 k_end: int, x: vec, node: ivec, t: int, in_target: int, g: float, scene: Scene,
+                 tables: AxisTables) -> wp.vec2:
+        grid = scene.grid
+        low = ivec()
+        high = ivec()
+        frac = vec()
+        best = float(wp.inf)
+        best_input = int(-1)
+        y0 = x
+        if wp.static(PREPASS):
+            y0 = wrap(grid, dynamics(x, inputs[k_begin], t, scene.dynamics_params))
+            for a in range(n):
+                if (FREE >> a) & 1 != 0:
+                    cell = locate(grid, a, y0[a])
+                    if cell[0] == 0.0:
+                        return wp.vec2(best, -1.0)
+                    low[a] = int(cell[1])
+                    high[a] = int(cell[2])
+                    frac[a] = cell[3]
+        cand = prepare(x, y0, node, k_begin, k_end, t, inputs, scene, tables)
+        if wp.static(HOIST):
+            if cand[0] != 0:
+                return wp.vec2(best, -1.0)
+        if wp.static(RUNS):
+            return input_runs(value_next, base, inputs, k_begin, k_end, x, node, t, in_target, g, scene, tables,
+                              low, high, frac)
+        cache = empty_cache()
+        for k in range(k_begin, k_end):
+            y = y0
+            if wp.static(NEED_Y):
+                y = next_state(x, y0, node, k, t, inputs, scene, tables)
+            if blocked(cand, k, y, t, scene, tables) != 0:
+                continue
+            inside = int(1)
+            for a in range(n):
+                if (FREE >> a) & 1 == 0:
+                    cell = next_cell(a, k, y, node, inputs, grid, tables)
+                    if cell[0] == 0.0:
+                        inside = 0
+                    low[a] = int(cell[1])
+                    high[a] = int(cell[2])
+                    frac[a] = cell[3]
+            if inside == 0:
+                continue
+            z = float(0.0)
+            if wp.static(LAYERS):
+                cache = lookup(cache, value_next, base, grid, low, high, frac)
+                z = cache.z
+            else:
+                z = blend(value_next, base, grid, low, high, frac)
+            if wp.isinf(z):
+                continue
+            c = stage(x, inputs[k], t, z, in_target, g, scene.objective_params)
+            if c < best:
+                best = c
+                best_input = k
+        return wp.vec2(best, float(best_input))
+
+    return minimise

@@ -1,0 +1,67 @@
+"""The plan's obstacle tests, one piece per `ObstacleTest`, all with the same two `wp.func`s:
+
+    prepare(x, y0, node, k_begin, k_end, t, inputs, scene, tables) -> cand
+        once per node: cand[0] = 1 when every next state is blocked (HOIST); the mask's base
+        index (MASK); the cull's candidate shapes (CULL)
+    blocked(cand, k, y, t, scene, tables) -> int
+        per input: 1 when y = f(x, u_k, t) lies inside an obstacle at t + 1
+
+Each is exact: the cull lists every shape that meets the box of all the node's next states."""
+
+import functools
+
+import warp as wp
+
+from .moves import move_funcs
+from .plan import ObstacleTest
+from .regions import candidate_type, region_funcs
+from .scene import scene_struct
+from .types import AxisTables, index_type, input_type, state_type
+
+
+@functools.cache
+def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes: tuple, table_axes: tuple):
+    vec = state_type(n)
+    ivec = index_type(n)
+    uvec = input_type(m)
+    Scene = scene_struct(n)
+    cvec = candidate_type()
+    regions = region_funcs(n)
+    contains, candidates, in_candidates = regions.contains, regions.candidates, regions.in_candidates
+    next_state, _ = move_funcs(n, m, dynamics, free_axes, table_axes)
+    TEST = test
+
+    @wp.func
+    def prepare(x: vec, y0: vec, node: ivec, k_begin: int, k_end: int, t: int, inputs: wp.array(dtype=uvec),
+                scene: Scene, tables: AxisTables) -> cvec:
+        cand = cvec()
+        if wp.static(TEST == ObstacleTest.HOIST):
+            cand[0] = contains(scene.obstacles, y0, float(t + 1))
+        if wp.static(TEST == ObstacleTest.MASK):
+            for a in range(n):
+                cand[0] = cand[0] + node[a] * scene.grid.strides[a]
+        if wp.static(TEST == ObstacleTest.CULL):
+            lo = vec()
+            hi = vec()
+            for a in range(n):
+                lo[a] = wp.inf
+                hi[a] = -wp.inf
+            for k in range(k_begin, k_end):
+                y = next_state(x, y0, node, k, t, inputs, scene, tables)
+                for a in range(n):
+                    lo[a] = wp.min(lo[a], y[a])
+                    hi[a] = wp.max(hi[a], y[a])
+            cand = candidates(scene.obstacles, lo, hi, float(t + 1), cand)
+        return cand
+
+    @wp.func
+    def blocked(cand: cvec, k: int, y: vec, t: int, scene: Scene, tables: AxisTables) -> int:
+        if wp.static(TEST == ObstacleTest.MASK):
+            return 1 - ((tables.feasible[(k / 32) * scene.grid.nodes + cand[0]] >> (k & 31)) & 1)
+        if wp.static(TEST == ObstacleTest.CULL):
+            return in_candidates(scene.obstacles, cand, y, float(t + 1))
+        if wp.static(TEST == ObstacleTest.EACH):
+            return contains(scene.obstacles, y, float(t + 1))
+        return 0
+
+    return prepare, blocked

@@ -1,0 +1,101 @@
+"""`StepPlan`: the strategies of one solve's step kernel — plain data, the kernel factories' key.
+
+Chosen once per solve from the Problem and the device (gbe_warp/plan.py), frozen, stored on
+the Solution; the rollout's plan is derived from it (`for_rollout`). What each strategy does
+and why each is exact: docs/kernels.md."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from enum import Enum
+
+
+class ObstacleTest(Enum):
+    """How Γ(x, t)'s obstacle test at the next states y = f(x, u, t) is made."""
+
+    NONE = "none"    # no obstacles
+    HOIST = "hoist"  # every obstacle tests input-free axes only: one test per node
+    MASK = "mask"    # static obstacles, time-invariant f: one bit per (node, input), once per solve
+    CULL = "cull"    # per node, the few shapes near the box of all next states; test only those
+    EACH = "each"    # every shape at every next state
+
+
+class Interpolation(Enum):
+    """How V(y, t + 1) is read for the node's inputs."""
+
+    BLEND = "blend"    # the 2^n-corner multilinear blend per input
+    LAYERS = "layers"  # blend the other axes once per layer of the last moving axis, keep two layers
+    RUNS = "runs"      # one moving axis: two evaluations per run of inputs sharing its cell
+
+
+class PolicyType(Enum):
+    """Compact input indices; the type's maximum means 'no admissible input'."""
+
+    UINT8 = "uint8"
+    UINT16 = "uint16"
+
+    @property
+    def no_input(self) -> int:
+        return 255 if self is PolicyType.UINT8 else 65535
+
+    @staticmethod
+    def for_inputs(count: int) -> "PolicyType":
+        return PolicyType.UINT8 if count < 255 else PolicyType.UINT16
+
+
+@dataclass(frozen=True)
+class StepPlan:
+    """One solve's step: obstacle test, interpolation, the input-free axes located once per node,
+    the separable axes read from per-step tables, the input blocks, the policy type, graphs."""
+
+    obstacles: ObstacleTest
+    interpolation: Interpolation
+    free_axes: tuple[int, ...] = ()
+    table_axes: tuple[int, ...] = ()
+    #: Inputs split into `input_blocks` blocks of `block_size`, one thread per (block, node).
+    input_blocks: int = 1
+    block_size: int = 0
+    policy: PolicyType = PolicyType.UINT8
+    #: Capture the T launches in CUDA graphs (CUDA devices only; no effect on the kernels).
+    graph: bool = True
+
+    @property
+    def split(self) -> bool:
+        return self.input_blocks > 1
+
+    @property
+    def kernel_key(self) -> "StepPlan":
+        """The plan with its launch-only numbers normalised: what the compiled kernels depend on."""
+        return dataclasses.replace(self, input_blocks=2 if self.split else 1, block_size=0, graph=False)
+
+    def for_rollout(self) -> "StepPlan":
+        """The rollout re-optimises at off-grid states, one thread per start: no per-node tables,
+        mask or runs (a mask becomes the per-node cull), one block."""
+        obstacles = ObstacleTest.CULL if self.obstacles is ObstacleTest.MASK else self.obstacles
+        interpolation = Interpolation.LAYERS if self.interpolation is Interpolation.RUNS else self.interpolation
+        return dataclasses.replace(self, obstacles=obstacles, interpolation=interpolation, table_axes=(),
+                                   input_blocks=1, block_size=0, graph=False)
+
+    def describe(self) -> str:
+        """What a person reads in a summary: 'obstacles hoisted, axis tables, input runs'."""
+        words = {ObstacleTest.NONE: "no obstacles", ObstacleTest.HOIST: "obstacles hoisted",
+                 ObstacleTest.MASK: "feasibility mask", ObstacleTest.CULL: "obstacle cull",
+                 ObstacleTest.EACH: "obstacles tested at every input"}
+        parts = [words[self.obstacles]]
+        if self.free_axes:
+            parts.append("input-free axes " + ",".join(map(str, self.free_axes)))
+        if self.table_axes:
+            parts.append("axis tables")
+        parts.append({Interpolation.BLEND: "corner blend", Interpolation.LAYERS: "layer cache",
+                      Interpolation.RUNS: "input runs"}[self.interpolation])
+        if self.split:
+            parts.append(f"inputs split in {self.input_blocks}")
+        parts.append(f"{self.policy.value} policy")
+        return ", ".join(parts)
+
+    def as_dict(self) -> dict:
+        return {"obstacles": self.obstacles.value, "interpolation": self.interpolation.value,
+                "free_axes": list(self.free_axes), "table_axes": list(self.table_axes),
+                "input_blocks": self.input_blocks, "block_size": self.block_size, "policy": self.policy.value,
+                "graph": self.graph}

@@ -1,0 +1,190 @@
+"""Regions in the kernels: every registered shape kind (gbe_warp/shapes) in one packed table,
+and the region tests composed from the kinds' own `wp.func`s.
+
+`Regions.rows` holds one row per shape, grouped by kind in registry order; the rows of kind j
+are `starts[j] <= r < starts[j + 1]`. Each test below is a chain of one link per kind, built
+once per dimension, so a new kind needs no edit here."""
+
+import functools
+
+import warp as wp
+
+from ..shapes import SHAPES
+from .types import state_type
+
+#: How many nearby shapes a node's candidate list holds; more, and every shape is tested.
+CANDIDATES = 8
+
+
+@functools.cache
+def starts_type():
+    """The first row of each kind, and the end."""
+    return wp.types.vector(length=len(SHAPES) + 1, dtype=wp.int32)
+
+
+@functools.cache
+def regions_struct():
+    Starts = starts_type()
+
+    @wp.struct
+    class Regions:
+        rows: wp.array2d(dtype=wp.float32)
+        starts: Starts
+
+    return Regions
+
+
+@functools.cache
+def candidate_type():
+    """[blocked flag (hoisted test) or mask base, shape count (-1: too many, test all), rows...]."""
+    return wp.types.vector(length=CANDIDATES + 2, dtype=wp.int32)
+
+
+@functools.cache
+def region_funcs(n: int):
+    """`RegionFuncs` for states with n coordinates."""
+    vec = state_type(n)
+    Regions = regions_struct()
+    kinds = [shape.kernel_funcs(n) for shape in SHAPES]
+
+    @wp.func
+    def nothing(region: Regions, y: vec, t: float) -> int:
+        return 0
+
+    @wp.func
+    def no_level(region: Regions, y: vec, t: float) -> float:
+        return -wp.inf
+
+    @wp.func
+    def far(region: Regions, y: vec, t: float) -> float:
+        return wp.inf
+
+    @wp.func
+    def no_row(region: Regions, r: int, y: vec, t: float) -> int:
+        return 0
+
+    contains, keep_in_value, signed_distance, inside_row = nothing, no_level, far, no_row
+    for j in reversed(range(len(kinds))):
+        contains = _contains_link(n, contains, kinds[j].inside, j)
+        keep_in_value = _level_link(n, keep_in_value, kinds[j].level, j)
+        signed_distance = _distance_link(n, signed_distance, kinds[j].signed_distance, j)
+        inside_row = _row_link(n, inside_row, kinds[j].inside, j)
+    return RegionFuncs(contains, keep_in_value, signed_distance, *_cull_funcs(n, kinds, contains, inside_row))
+
+
+class RegionFuncs:
+    """contains(region, y, t) -> int; keep_in_value(region, y, t) -> float (max of the shapes'
+    levels: g_t, negative inside every shape); signed_distance(region, y, t) -> float (min);
+    candidates(region, lo, hi, t) -> cvec and in_candidates(region, cand, y, t) -> int: a cull
+    that answers as `contains` does for any y in the box [lo, hi]."""
+
+    def __init__(self, contains, keep_in_value, signed_distance, candidates, in_candidates):
+        self.contains = contains
+        self.keep_in_value = keep_in_value
+        self.signed_distance = signed_distance
+        self.candidates = candidates
+        self.in_candidates = in_candidates
+
+
+def _contains_link(n, rest, inside, J):
+    vec = state_type(n)
+    Regions = regions_struct()
+
+    @wp.func
+    def contains(region: Regions, y: vec, t: float) -> int:
+        for r in range(region.starts[J], region.starts[J + 1]):
+            if inside(region.rows, r, y, t) != 0:
+                return 1
+        return rest(region, y, t)
+
+    return contains
+
+
+def _level_link(n, rest, level, J):
+    vec = state_type(n)
+    Regions = regions_struct()
+
+    @wp.func
+    def keep_in_value(region: Regions, y: vec, t: float) -> float:
+        g = rest(region, y, t)
+        for r in range(region.starts[J], region.starts[J + 1]):
+            g = wp.max(g, level(region.rows, r, y, t))
+        return g
+
+    return keep_in_value
+
+
+def _distance_link(n, rest, distance, J):
+    vec = state_type(n)
+    Regions = regions_struct()
+
+    @wp.func
+    def signed_distance(region: Regions, y: vec, t: float) -> float:
+        d = rest(region, y, t)
+        for r in range(region.starts[J], region.starts[J + 1]):
+            d = wp.min(d, distance(region.rows, r, y, t))
+        return d
+
+    return signed_distance
+
+
+def _row_link(n, rest, inside, J):
+    """inside_row(region, r, y, t): row r's own test, dispatched on the kind ranges."""
+    vec = state_type(n)
+    Regions = regions_struct()
+
+    @wp.func
+    def inside_row(region: Regions, r: int, y: vec, t: float) -> int:
+        if r < region.starts[J + 1]:
+            return inside(region.rows, r, y, t)
+        return rest(region, r, y, t)
+
+    return inside_row
+
+
+def _cull_funcs(n, kinds, contains, inside_row):
+    vec = state_type(n)
+    cvec = candidate_type()
+    Regions = regions_struct()
+
+    @wp.func
+    def list_none(region: Regions, lo: vec, hi: vec, t: float, cand: cvec) -> cvec:
+        return cand
+
+    candidates = list_none
+    for j in reversed(range(len(kinds))):
+        candidates = _candidates_link(n, candidates, kinds[j].meets, j)
+
+    @wp.func
+    def in_candidates(region: Regions, cand: cvec, y: vec, t: float) -> int:
+        count = cand[1]
+        if count < 0:
+            return contains(region, y, t)
+        for c in range(count):
+            if inside_row(region, cand[2 + c], y, t) != 0:
+                return 1
+        return 0
+
+    return candidates, in_candidates
+
+
+def _candidates_link(n, rest, meets, J):
+    vec = state_type(n)
+    cvec = candidate_type()
+    Regions = regions_struct()
+
+    @wp.func
+    def candidates(region: Regions, lo: vec, hi: vec, t: float, cand: cvec) -> cvec:
+        """Appends the rows of kind J that meet the box [lo, hi]; count -1 once the list is full."""
+        out = cand
+        for r in range(region.starts[J], region.starts[J + 1]):
+            if meets(region.rows, r, lo, hi, t) != 0:
+                count = out[1]
+                if count >= 0 and count < CANDIDATES:
+                    out[2 + count] = r
+                    out[1] = count + 1
+                else:
+                    out[1] = -1
+        return rest(region, lo, hi, t, out)
+
+    return candidates

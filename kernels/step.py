@@ -1,0 +1,217 @@
+"""One step of the Generalized Bellman Equation (paper eqn. generalize Bellman):
+
+    V(x, t) = min over u in Γ(x, t) of φ_t(x, u, V(f(x, u, t), t + 1))
+
+as kernels built from a `StepPlan`: `gbe_step` (one thread per node, all inputs), or for small
+grids `gbe_step_partial` (one thread per (input block, node)) then `gbe_step_combine` (the
+minimum over the blocks, ties to the lowest input index); `gbe_terminal` for V(·, T) and
+`region_mask` for viewers. Γ is tested at the exact next state (input_search.py)."""
+
+import functools
+
+import warp as wp
+
+from .geometry import node_index_func, node_state_func
+from .input_search import minimise_func
+from .options import KERNEL_OPTIONS, module_options
+from .plan import ObstacleTest, PolicyType, StepPlan
+from .regions import region_funcs, regions_struct
+from .scene import scene_struct
+from .types import AxisTables, grid_struct, input_type, state_type
+
+_POLICY_DTYPES = {PolicyType.UINT8: wp.uint8, PolicyType.UINT16: wp.uint16}
+
+
+def policy_dtype(policy: PolicyType):
+    return _POLICY_DTYPES[policy]
+
+
+@functools.cache
+def _node_funcs(n: int, empty, policy: PolicyType, obstacles: ObstacleTest):
+    """What every step kernel does at a node before and after the minimisation."""
+    vec = state_type(n)
+    Scene = scene_struct(n)
+    contains = region_funcs(n).contains
+    dtype = policy_dtype(policy)
+    MASK = obstacles is ObstacleTest.MASK
+    NONE = obstacles is ObstacleTest.NONE
+
+    @wp.func
+    def blocked(i: int, x: vec, t: int, scene: Scene, tables: AxisTables) -> int:
+        """1 when node i is inside an obstacle at t: from the solve's mask when there is one."""
+        if wp.static(MASK):
+            return int(tables.blocked[i])
+        if wp.static(NONE):
+            return 0
+        return contains(scene.obstacles, x, float(t))
+
+    @wp.func
+    def store(value_out: wp.array(dtype=wp.float32), policy_out: wp.array(dtype=dtype), i: int, x: vec, t: int,
+              in_target: int, g: float, best: wp.vec2, scene: Scene):
+        """V(x, t) and the argmin; where Γ(x, t) is empty, the objective's empty value."""
+        if best[1] < 0.0:
+            value_out[i] = empty(x, t, in_target, g, scene.objective_params)
+            policy_out[i] = dtype(scene.no_input)
+        else:
+            value_out[i] = best[0]
+            policy_out[i] = dtype(int(best[1]))
+
+    @wp.func
+    def store_infeasible(value_out: wp.array(dtype=wp.float32), policy_out: wp.array(dtype=dtype), i: int,
+                         scene: Scene):
+        """A node outside X_t: the infeasible value and no input."""
+        value_out[i] = scene.infeasible_value
+        policy_out[i] = dtype(scene.no_input)
+
+    return blocked, store, store_infeasible
+
+
+@functools.cache
+def build_step_kernels(n: int, m: int, dynamics, stage, empty, plan: StepPlan) -> tuple:
+    """The step's kernels for `plan.kernel_key`: (`gbe_step`,) or (`gbe_step_partial`, `gbe_step_combine`)."""
+    plan = plan.kernel_key
+    if plan.split:
+        return _split_step_kernels(n, m, dynamics, stage, empty, plan)
+    return (_step_kernel(n, m, dynamics, stage, empty, plan),)
+
+
+@functools.cache
+def _step_kernel(n: int, m: int, dynamics, stage, empty, plan: StepPlan):
+    uvec = input_type(m)
+    Scene = scene_struct(n)
+    node_state = node_state_func(n)
+    node_index = node_index_func(n)
+    regions = region_funcs(n)
+    contains, keep_in_value = regions.contains, regions.keep_in_value
+    minimise = minimise_func(n, m, dynamics, stage, plan)
+    blocked, store, store_infeasible = _node_funcs(n, empty, plan.policy, plan.obstacles)
+    dtype = policy_dtype(plan.policy)
+
+    @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
+    def gbe_step(
+        value_in: wp.array(dtype=wp.float32),
+        value_out: wp.array(dtype=wp.float32),
+        policy_out: wp.array(dtype=dtype),
+        inputs: wp.array(dtype=uvec),
+        t: int,
+        scene: Scene,
+        tables: AxisTables,
+    ):
+        i = wp.tid()
+        x = node_state(scene.grid, i)
+        now = float(t)
+        if blocked(i, x, t, scene, tables) != 0:
+            store_infeasible(value_out, policy_out, i, scene)
+            return
+        in_target = contains(scene.target, x, now)
+        g = keep_in_value(scene.keep_in, x, now)
+        best = minimise(value_in, 0, inputs, 0, inputs.shape[0], x, node_index(scene.grid, i), t, in_target, g,
+                        scene, tables)
+        store(value_out, policy_out, i, x, t, in_target, g, best, scene)
+
+    return gbe_step
+
+
+@functools.cache
+def _split_step_kernels(n: int, m: int, dynamics, stage, empty, plan: StepPlan):
+    """The inputs in contiguous blocks, one thread per (block, node), so small grids fill the GPU.
+    The combine pass takes the first block holding the minimum (ties still go to the lowest
+    index), and it alone tests whether the node itself is inside an obstacle."""
+    uvec = input_type(m)
+    Scene = scene_struct(n)
+    node_state = node_state_func(n)
+    node_index = node_index_func(n)
+    regions = region_funcs(n)
+    contains, keep_in_value = regions.contains, regions.keep_in_value
+    minimise = minimise_func(n, m, dynamics, stage, plan)
+    blocked, store, store_infeasible = _node_funcs(n, empty, plan.policy, plan.obstacles)
+    dtype = policy_dtype(plan.policy)
+
+    @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
+    def gbe_step_partial(
+        value_in: wp.array(dtype=wp.float32),
+        partial_out: wp.array(dtype=wp.vec2),
+        inputs: wp.array(dtype=uvec),
+        block: int,
+        t: int,
+        scene: Scene,
+        tables: AxisTables,
+    ):
+        tid = wp.tid()
+        nodes = scene.grid.nodes
+        s = tid / nodes
+        i = tid - s * nodes
+        x = node_state(scene.grid, i)
+        now = float(t)
+        # No obstacle test at the node here: the combine pass makes it once per node, not once
+        # per block (with 35 spheres and 8 inputs a block, it cost as much as the inputs).
+        k_begin = s * block
+        k_end = wp.min(k_begin + block, inputs.shape[0])
+        partial_out[tid] = minimise(value_in, 0, inputs, k_begin, k_end, x, node_index(scene.grid, i), t,
+                                    contains(scene.target, x, now), keep_in_value(scene.keep_in, x, now), scene,
+                                    tables)
+
+    @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
+    def gbe_step_combine(
+        partial_in: wp.array(dtype=wp.vec2),
+        value_out: wp.array(dtype=wp.float32),
+        policy_out: wp.array(dtype=dtype),
+        blocks: int,
+        t: int,
+        scene: Scene,
+        tables: AxisTables,
+    ):
+        i = wp.tid()
+        x = node_state(scene.grid, i)
+        now = float(t)
+        if blocked(i, x, t, scene, tables) != 0:
+            store_infeasible(value_out, policy_out, i, scene)
+            return
+        best = wp.vec2(wp.inf, -1.0)
+        for s in range(blocks):
+            r = partial_in[s * scene.grid.nodes + i]
+            if r[1] >= 0.0 and (best[1] < 0.0 or r[0] < best[0] or (r[0] == best[0] and r[1] < best[1])):
+                best = r
+        store(value_out, policy_out, i, x, t, contains(scene.target, x, now), keep_in_value(scene.keep_in, x, now),
+              best, scene)
+
+    return gbe_step_partial, gbe_step_combine
+
+
+@functools.cache
+def build_terminal_kernel(n: int, terminal):
+    """Kernel `gbe_terminal`: V(x, T) = φ_T(x), infeasible inside obstacles at T."""
+    Scene = scene_struct(n)
+    node_state = node_state_func(n)
+    regions = region_funcs(n)
+    contains, keep_in_value = regions.contains, regions.keep_in_value
+
+    @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
+    def gbe_terminal(value_out: wp.array(dtype=wp.float32), horizon: int, scene: Scene):
+        i = wp.tid()
+        x = node_state(scene.grid, i)
+        now = float(horizon)
+        if contains(scene.obstacles, x, now) != 0:
+            value_out[i] = scene.infeasible_value
+            return
+        value_out[i] = terminal(
+            x, horizon, contains(scene.target, x, now), keep_in_value(scene.keep_in, x, now), scene.objective_params
+        )
+
+    return gbe_terminal
+
+
+@functools.cache
+def build_node_mask_kernel(n: int):
+    """Kernel `region_mask`: 1 on grid nodes inside a region at time t (for masks and viewers)."""
+    Grid = grid_struct(n)
+    Regions = regions_struct()
+    node_state = node_state_func(n)
+    contains = region_funcs(n).contains
+
+    @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
+    def region_mask(mask_out: wp.array(dtype=wp.uint8), t: int, grid: Grid, region: Regions):
+        i = wp.tid()
+        mask_out[i] = wp.uint8(contains(region, node_state(grid, i), float(t)))
+
+    return region_mask

@@ -1,0 +1,122 @@
+"""What the solver tabulates once per step or once per solve, ahead of the step kernel
+(the `AxisTables` struct, kernels/types.py): axis tables of the separable axes, the
+feasibility mask of static obstacles, and the input runs of the moving axis."""
+
+import functools
+
+import warp as wp
+
+from .geometry import node_state_func, wrap_func
+from .interpolation import locate_func
+from .options import KERNEL_OPTIONS as _OPTIONS, module_options as _module_options
+from .regions import region_funcs
+from .scene import scene_struct
+from .types import AxisTables, input_type
+
+
+@functools.cache
+def build_axis_table_kernel(n: int, m: int, dynamics):
+    """Kernel `gbe_axis_table`: for each tabulated axis a, node index j on it and input k, the next
+    coordinate y_a = f(x, u_k, t)_a at x_a = node j (other coordinates at `lower`: a separable
+    axis does not read them) and its grid cell, laid out [(a · K + k) · points + j] so that
+    neighbouring threads (neighbouring nodes) read neighbouring entries."""
+    uvec = input_type(m)
+    Scene = scene_struct(n)
+    wrap = wrap_func(n)
+    locate = locate_func(n)
+
+    @wp.kernel(module_options=_module_options(n), **_OPTIONS)
+    def gbe_axis_table(table_axes: int, inputs: wp.array(dtype=uvec), t: int, scene: Scene, tables: AxisTables):
+        tid = wp.tid()
+        grid = scene.grid
+        count = inputs.shape[0]
+        a = tid / (tables.points * count)
+        rest = tid - a * tables.points * count
+        k = rest / tables.points
+        j = rest - k * tables.points
+        if (table_axes >> a) & 1 == 0 or j >= grid.points[a]:
+            return
+        x = grid.lower
+        x[a] = grid.lower[a] + float(j) * grid.spacing[a]
+        y = wrap(grid, dynamics(x, inputs[k], t, scene.dynamics_params))
+        tables.cells[tid] = locate(grid, a, y[a])
+        tables.states[tid] = y[a]
+
+    return gbe_axis_table
+
+
+@functools.cache
+def build_input_runs_kernel():
+    """Kernel `gbe_input_runs`, one thread per node index j of the moving axis: splits the inputs
+    (in index order) into runs that share that axis's cell, with non-decreasing weights, from the
+    axis tables. An input outside the grid ends a run and joins none; one at weight 1 (the last
+    cell of a bounded axis) is a run of its own whose low and high layers are both its node."""
+
+    @wp.kernel(**_OPTIONS)
+    def gbe_input_runs(axis: int, count: int, tables: AxisTables):
+        j = wp.tid()
+        r = int(0)
+        open_run = int(0)
+        first = int(0)
+        low = int(0)
+        high = int(0)
+        last_f = float(0.0)
+        for k in range(count):
+            cell = tables.cells[(axis * count + k) * tables.points + j]
+            lo = int(cell[1])
+            hi = int(cell[2])
+            f = cell[3]
+            if open_run != 0 and (cell[0] == 0.0 or f >= 1.0 or lo != low or hi != high or f < last_f):
+                tables.runs[r * tables.points + j] = wp.vec4i(first, k - 1, low, high)
+                r = r + 1
+                open_run = 0
+            if cell[0] == 0.0:
+                continue
+            if f >= 1.0:
+                tables.runs[r * tables.points + j] = wp.vec4i(k, k, hi, hi)
+                r = r + 1
+                continue
+            if open_run == 0:
+                open_run = 1
+                first = k
+                low = lo
+                high = hi
+            last_f = f
+        if open_run != 0:
+            tables.runs[r * tables.points + j] = wp.vec4i(first, count - 1, low, high)
+            r = r + 1
+        tables.run_counts[j] = r
+
+    return gbe_input_runs
+
+
+@functools.cache
+def build_feasible_mask_kernel(n: int, m: int, dynamics):
+    """Kernel `gbe_feasible_mask`, one thread per (node, 32 inputs): bit k of the node's mask is 1
+    when f(x, u_k) lies outside every obstacle, and the node's `blocked` flag is 1 when it lies
+    inside one. Valid for every step when the obstacles are static and f ignores t (the solver
+    checks both)."""
+    uvec = input_type(m)
+    Scene = scene_struct(n)
+    node_state = node_state_func(n)
+    wrap = wrap_func(n)
+    contains = region_funcs(n).contains
+
+    @wp.kernel(module_options=_module_options(n), **_OPTIONS)
+    def gbe_feasible_mask(inputs: wp.array(dtype=uvec), scene: Scene, tables: AxisTables):
+        tid = wp.tid()
+        word = tid / scene.grid.nodes
+        i = tid - word * scene.grid.nodes
+        x = node_state(scene.grid, i)
+        bits = int(0)
+        for b in range(32):
+            k = word * 32 + b
+            if k < inputs.shape[0]:
+                y = wrap(scene.grid, dynamics(x, inputs[k], 0, scene.dynamics_params))
+                if contains(scene.obstacles, y, 1.0) == 0:
+                    bits = bits | (1 << b)
+        tables.feasible[tid] = bits
+        if word == 0:
+            tables.blocked[i] = wp.uint8(contains(scene.obstacles, x, 0.0))
+
+    return gbe_feasible_mask

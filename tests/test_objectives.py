@@ -1,0 +1,165 @@
+"""kernels/objectives.py: the (stage, terminal, empty) `wp.func`s of every built-in objective
+kind, run by a small kernel (tests/_unit_kernels.py) on arrays of (x, u, t, z, in_target,
+keep_in) with the parameters of real `Objective`s (`Objective.kernel_params`), against float64
+NumPy formulas written from gbe_warp/objectives.py's table:
+
+    additive           φ_t = ℓ(x,u) + z                 φ_T = ℓ_T(x)
+    max                φ_t = max(g_t(x), z)             φ_T = g_T(x)
+    min_time           φ_t = t if x ∈ S else z          φ_T = T
+    stopped_additive   φ_t = ℓ(x,u) + (1 − p(x)) z      φ_T = ℓ_T(x) p_T
+    expectation        φ_t = Σ_w p(w) e^{ℓ(1+w)} z      φ_T = Σ_w p(w) e^{ℓ_T(1+w)}
+    sqrt               φ_t = sqrt(Σx + Σu + z)          φ_T = sqrt(Σx)     (clamped at 0)
+
+with ℓ(x,u) = step + Σ q_i (x_i − r_i)² + Σ ρ_j u_j², ℓ_T(x) = Σ qf_i (x_i − r_i)², p(x) the stop
+probability in / outside the target; where Γ(x, t) is empty V is +inf, for min_time t on the
+target and the cap T elsewhere (GUIDE §1, §4). And each φ_t is non-decreasing in z, as the GBE
+requires."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from gbe_warp import objectives as obj
+from gbe_warp.kernels.objectives import objective_funcs
+from gbe_warp.kernels.types import input_type, state_type
+
+import _unit_kernels as uk
+
+HORIZON = 17
+
+
+def quadratic(rng, n: int, m: int) -> dict:
+    """ℓ's numbers, all different, so that a slot read from the wrong place shows."""
+    return dict(step_cost=float(rng.uniform(0.1, 1.0)), state_weight=rng.uniform(0.1, 1.0, n).tolist(),
+                input_weight=rng.uniform(0.1, 1.0, m).tolist(), terminal_weight=rng.uniform(0.1, 2.0, n).tolist(),
+                reference=rng.uniform(-0.5, 0.5, n).tolist())
+
+
+def make_objective(kind: str, n: int, m: int) -> obj.Objective:
+    rng = np.random.default_rng([n, m, obj.KINDS.index(kind)])
+    if kind == "additive":
+        return obj.additive(**quadratic(rng, n, m))
+    if kind == "max":
+        return obj.max_invariant()
+    if kind == "min_time":
+        return obj.min_time()
+    if kind == "stopped_additive":
+        return obj.stopped_additive(stop_in_target=0.7, stop_elsewhere=0.15, terminal_probability=0.4,
+                                    **quadratic(rng, n, m))
+    if kind == "expectation":
+        return obj.expectation([-0.5, 0.1, 0.6], [0.2, 0.5, 0.3], **quadratic(rng, n, m))
+    if kind == "sqrt":
+        return obj.sqrt()
+    raise KeyError(kind)
+
+
+def _vector(value, size: int) -> np.ndarray:
+    return np.broadcast_to(np.asarray(value, np.float64), (size,))
+
+
+def reference(objective: obj.Objective, x, u, t, z, in_target, keep_in):
+    """float64 (stage, terminal, empty) per sample, from the table above and the options."""
+    kind, o = objective.kind, objective.options
+    n, m = x.shape[1], u.shape[1]
+    x, u, z, keep_in = (a.astype(np.float64) for a in (x, u, z, keep_in))
+    target = in_target != 0
+    inf = np.full(len(z), np.inf)
+    if kind in ("additive", "stopped_additive", "expectation"):
+        r = _vector(o["reference"], n)
+        ell = o["step_cost"] + ((x - r) ** 2) @ _vector(o["state_weight"], n) + (u**2) @ _vector(o["input_weight"], m)
+        ell_T = ((x - r) ** 2) @ _vector(o["terminal_weight"], n)
+    if kind == "additive":
+        return ell + z, ell_T, inf
+    if kind == "max":
+        return np.maximum(keep_in, z), keep_in, inf
+    if kind == "min_time":
+        return np.where(target, t, z), np.full(len(z), float(HORIZON)), np.where(target, t, float(HORIZON))
+    if kind == "stopped_additive":
+        p = np.where(target, o["stop_in_target"], o["stop_elsewhere"])
+        return ell + (1.0 - p) * z, ell_T * o["terminal_probability"], inf
+    if kind == "expectation":
+        w, p = np.asarray(o["disturbances"]), np.asarray(o["probabilities"])
+        stage = (p * np.exp(ell[:, None] * (1.0 + w))).sum(axis=1) * z
+        return stage, (p * np.exp(ell_T[:, None] * (1.0 + w))).sum(axis=1), inf
+    if kind == "sqrt":
+        return (np.sqrt(np.maximum(x.sum(axis=1) + u.sum(axis=1) + z, 0.0)), np.sqrt(np.maximum(x.sum(axis=1), 0.0)),
+                inf)
+    raise KeyError(kind)
+
+
+#: float32 against float64: exact for max and min_time (a choice, no arithmetic), else relative.
+TOLERANCE = {"additive": 1e-5, "max": 0.0, "min_time": 0.0, "stopped_additive": 1e-5, "expectation": 3e-5,
+             "sqrt": 1e-5}
+
+
+def samples(rng, n: int, m: int, count: int):
+    x = rng.uniform(-1.5, 1.5, (count, n)).astype(np.float32)
+    u = rng.uniform(-1.0, 1.0, (count, m)).astype(np.float32)
+    t = rng.integers(0, HORIZON, count).astype(np.int32)
+    z = rng.uniform(-3.0, 3.0, count).astype(np.float32)
+    in_target = rng.integers(0, 2, count).astype(np.int32)
+    keep_in = rng.standard_normal(count).astype(np.float32)
+    return x, u, t, z, in_target, keep_in
+
+
+def run(device, objective, n, m, x, u, t, z, in_target, keep_in) -> np.ndarray:
+    """(stage, terminal, empty) per sample, shape (count, 3); terminal evaluated at t = HORIZON."""
+    kernel = uk.objective_kernels()[(n, m)]
+    params = objective.kernel_params(n, m, HORIZON)
+    (values,) = uk.launch(kernel, device, [obj.KINDS.index(objective.kind), (params, wp.float32), HORIZON,
+                                           (x, state_type(n)), (u, input_type(m)), (t, wp.int32), (z, wp.float32),
+                                           (in_target, wp.int32), (keep_in, wp.float32)],
+                          [(wp.vec3, len(z))])
+    return values
+
+
+@pytest.mark.parametrize("n, m", uk.OBJECTIVE_DIMS)
+@pytest.mark.parametrize("kind", obj.KINDS)
+def test_maps_match_the_formulas(device, kind, n, m):
+    objective = make_objective(kind, n, m)
+    rng = np.random.default_rng([n, m, 7])
+    data = samples(rng, n, m, 256)
+    got = run(device, objective, n, m, *data)
+    want = reference(objective, *data)
+    tol = TOLERANCE[kind]
+    for name, column, expected in zip(("stage", "terminal", "empty"), got.T, want):
+        if tol == 0.0 or name == "empty":
+            np.testing.assert_array_equal(column, expected, err_msg=name)
+        else:
+            np.testing.assert_allclose(column, expected, rtol=tol, atol=tol, err_msg=name)
+
+
+@pytest.mark.parametrize("n, m", uk.OBJECTIVE_DIMS)
+def test_every_stage_map_is_non_decreasing_in_z(device, n, m):
+    """For random (x, u, t, in_target, g), φ_t(x, u, z) over sorted z in [-5, 5]: no step down,
+    and a step up somewhere (z is read)."""
+    rng = np.random.default_rng([n, m, 8])
+    contexts, steps = 32, 41
+    x, u, t, _, in_target, keep_in = (np.repeat(a, steps, axis=0) for a in samples(rng, n, m, contexts))
+    z = np.tile(np.sort(np.concatenate([[-5.0, 0.0, 5.0], rng.uniform(-5, 5, steps - 3)])), contexts).astype(np.float32)
+    for kind in obj.KINDS:
+        stage = run(device, make_objective(kind, n, m), n, m, x, u, t, z, in_target, keep_in)[:, 0]
+        step = np.diff(stage.reshape(contexts, steps).astype(np.float64), axis=1)
+        assert np.all(step >= 0.0), kind
+        assert np.any(step > 0.0), kind
+
+
+@pytest.mark.parametrize("kind", obj.KINDS)
+def test_parameter_layout_sizes(kind):
+    """The kernel reads params = [step, q(n), ρ(m), qf(n), r(n), extra...]: the Objective writes
+    as many numbers as the funcs' layout has slots (kernels/objectives.py docstring)."""
+    n, m = 3, 2
+    params = make_objective(kind, n, m).kernel_params(n, m, HORIZON)
+    quadratic_slots = 1 + 3 * n + m
+    expected = {"additive": quadratic_slots, "stopped_additive": quadratic_slots + 3,
+                "expectation": quadratic_slots + 1 + 2 * 3, "min_time": 1, "max": 1, "sqrt": 1}[kind]
+    assert params.dtype == np.float32 and params.shape == (expected,)
+    if kind == "min_time":
+        assert params[0] == HORIZON
+
+
+def test_objective_funcs_are_cached_and_reject_unknown_kinds():
+    assert objective_funcs("additive", 2, 1) is objective_funcs("additive", 2, 1)
+    assert obj.additive().funcs(2, 1) is objective_funcs("additive", 2, 1)
+    with pytest.raises(KeyError):
+        objective_funcs("no_such_kind", 2, 1)
