@@ -22,6 +22,10 @@ def _tuple(values, kind, key: str) -> tuple:
         raise ProblemError(key, f"expected a list of numbers ({exc})") from None
 
 
+def _entries(k: int) -> str:
+    return f"{k} entry" if k == 1 else f"{k} entries"
+
+
 @dataclass(frozen=True)
 class Grid:
     """Per axis: `lower`, `upper`, number of `points`, and whether the axis is `periodic`."""
@@ -35,35 +39,36 @@ class Grid:
     def __post_init__(self) -> None:
         lower = _tuple(self.lower, float, "states.lower")
         upper = _tuple(self.upper, float, "states.upper")
-        raw_points = np.atleast_1d(np.asarray(self.points))
-        if raw_points.dtype.kind not in "iu" and not np.all(np.mod(raw_points, 1) == 0):
-            raise ProblemError("states.points", "grid points must be whole numbers")
-        points = _tuple(raw_points, int, "states.points")
+        raw_points = _tuple(self.points, float, "states.points")
         periodic = self.periodic if len(self.periodic) else (False,) * len(lower)
         periodic = tuple(bool(p) for p in np.atleast_1d(np.asarray(periodic)).tolist())
         clamped = self.clamped if len(self.clamped) else (False,) * len(lower)
         clamped = tuple(bool(c) for c in np.atleast_1d(np.asarray(clamped)).tolist())
         n = len(lower)
-        if not 1 <= n <= MAX_STATE_DIM:
-            raise ProblemError("states.lower", f"state dimension must be 1 to {MAX_STATE_DIM}, got {n}")
-        for key, values in (("states.upper", upper), ("states.points", points), ("states.periodic", periodic),
+        if n == 0:
+            raise ProblemError("states.lower", f"must not be empty (1 to {MAX_STATE_DIM} axes)")
+        if n > MAX_STATE_DIM:
+            raise ProblemError("states.lower", f"has {n} axes; at most {MAX_STATE_DIM} are supported")
+        for key, values in (("states.upper", upper), ("states.points", raw_points), ("states.periodic", periodic),
                             ("states.clamp", clamped)):
             if len(values) != n:
-                raise ProblemError(key, f"has {len(values)} entries but states.lower has {n}")
+                raise ProblemError(key, f"has {_entries(len(values))} but states.lower has {n} (one per axis)")
         for k in range(n):
-            if not (np.isfinite(lower[k]) and np.isfinite(upper[k])):
-                raise ProblemError("states.lower", f"axis {k} bounds must be finite")
+            for key, value in (("states.lower", lower[k]), ("states.upper", upper[k])):
+                if not np.isfinite(value):
+                    raise ProblemError(f"{key}[{k}]", f"must be a finite number, got {value}")
             if lower[k] >= upper[k]:
-                raise ProblemError("states.upper", f"axis {k}: lower {lower[k]} must be below upper {upper[k]}")
-            if points[k] < 2:
-                raise ProblemError("states.points", f"axis {k} needs at least 2 points, got {points[k]}")
+                raise ProblemError("states.upper", f"axis {k}: lower {lower[k]:g} must be below upper {upper[k]:g}")
+            if not raw_points[k].is_integer():
+                raise ProblemError(f"states.points[{k}]", f"must be a whole number, got {raw_points[k]:g}")
+            if raw_points[k] < 2:
+                raise ProblemError(f"states.points[{k}]", f"must be at least 2, got {raw_points[k]:g}")
+            if periodic[k] and clamped[k]:
+                raise ProblemError("states.clamp", f"axis {k} is periodic; a periodic axis cannot also be clamped")
         object.__setattr__(self, "lower", lower)
         object.__setattr__(self, "upper", upper)
-        object.__setattr__(self, "points", points)
+        object.__setattr__(self, "points", tuple(int(p) for p in raw_points))
         object.__setattr__(self, "periodic", periodic)
-        for k in range(n):
-            if periodic[k] and clamped[k]:
-                raise ProblemError("states.clamp", f"axis {k} is periodic and cannot also be clamped")
         object.__setattr__(self, "clamped", clamped)
 
     @property

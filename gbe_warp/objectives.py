@@ -8,10 +8,14 @@
 | expectation      | Σ_w p(w) e^{ℓ(1+w)} z   | Σ_w p(w) e^{ℓ_T(1+w)} |
 | sqrt             | sqrt(Σx + Σu + z)       | sqrt(Σx)      |
 
-ℓ(x,u) = step + Σ q_i (x_i − r_i)² + Σ ρ_j u_j²;  ℓ_T(x) = Σ qf_i (x_i − r_i)²."""
+ℓ(x,u) = step + Σ q_i (x_i − r_i)² + Σ ρ_j u_j²;  ℓ_T(x) = Σ qf_i (x_i − r_i)².
+
+`OPTIONS` lists the built-in kinds and the options each takes (the keys beside `kind` in a
+scene's `[objective]`)."""
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
@@ -19,7 +23,26 @@ import numpy as np
 
 from .errors import ProblemError
 
-KINDS = ("additive", "max", "min_time", "stopped_additive", "expectation", "sqrt")
+_QUADRATIC = ("step_cost", "state_weight", "input_weight", "terminal_weight", "reference")
+_STOPPING = ("stop_in_target", "stop_elsewhere", "terminal_probability")
+OPTIONS: dict[str, tuple[str, ...]] = {
+    "additive": _QUADRATIC,
+    "max": (),
+    "min_time": (),
+    "stopped_additive": _QUADRATIC + _STOPPING,
+    "expectation": _QUADRATIC + ("disturbances", "probabilities"),
+    "sqrt": (),
+}
+KINDS = tuple(OPTIONS)
+
+
+def kind_options(kind: str) -> tuple[str, ...]:
+    """The options the built-in objective `kind` takes."""
+    if kind not in OPTIONS:
+        close = difflib.get_close_matches(kind, list(OPTIONS), n=1, cutoff=0.6)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise ProblemError("objective.kind", f"unknown objective {kind!r}; {hint}expected one of {', '.join(KINDS)}")
+    return OPTIONS[kind]
 
 
 @dataclass(frozen=True)
@@ -38,10 +61,15 @@ class Objective:
     params: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
-        if self.kind != "custom" and self.kind not in KINDS:
-            raise ProblemError("objective.kind", f"unknown objective {self.kind!r}; expected one of {', '.join(KINDS)}")
-        if self.kind == "custom" and (self.stage is None or self.terminal is None):
-            raise ProblemError("objective", "a custom objective needs both stage and terminal wp.funcs")
+        if self.kind == "custom":
+            if self.stage is None or self.terminal is None:
+                raise ProblemError("objective", "a custom objective needs both stage and terminal wp.funcs")
+        else:
+            takes = kind_options(self.kind)
+            for key in self.options:
+                if key not in takes:
+                    raise ProblemError(f"objective.{key}", f"not an option of objective {self.kind!r} "
+                                                           f"(its options: {', '.join(takes) or 'none'})")
         object.__setattr__(self, "params", tuple(float(p) for p in self.params))
 
     @property
@@ -91,35 +119,63 @@ class Objective:
         if self.kind == "additive":
             return quad
         if self.kind == "stopped_additive":
-            extra = [o.get("stop_in_target", 1.0), o.get("stop_elsewhere", 0.0), o.get("terminal_probability", 1.0)]
-            for key, p in zip(("stop_in_target", "stop_elsewhere", "terminal_probability"), extra):
-                if not 0.0 <= float(p) <= 1.0:
-                    raise ProblemError(f"objective.{key}", f"must be a probability in [0, 1], got {p}")
+            extra = [_number(o.get(key, default), key) for key, default in zip(_STOPPING, (1.0, 0.0, 1.0))]
+            for key, p in zip(_STOPPING, extra):
+                if not 0.0 <= p <= 1.0:
+                    raise ProblemError(f"objective.{key}", f"must be a probability in [0, 1], got {p:g}")
             return np.concatenate([quad, np.asarray(extra, dtype=np.float32)])
         if self.kind == "expectation":
-            w = np.atleast_1d(np.asarray(o.get("disturbances", [0.0]), dtype=np.float64))
-            p = np.atleast_1d(np.asarray(o.get("probabilities", np.full(w.size, 1.0 / w.size)), dtype=np.float64))
-            if w.ndim != 1 or p.shape != w.shape:
-                raise ProblemError("objective.probabilities", f"needs one probability per disturbance ({w.size})")
+            w = _numbers(o.get("disturbances", [0.0]), "disturbances")
+            p = _numbers(o.get("probabilities", np.full(w.size, 1.0 / w.size)), "probabilities")
+            if p.size != w.size:
+                there = "there is 1 disturbance" if w.size == 1 else f"there are {w.size} disturbances"
+                raise ProblemError("objective.probabilities", f"has {_entries(p.size)} but {there}")
             if np.any(p < 0) or abs(p.sum() - 1.0) > 1e-6:
-                raise ProblemError("objective.probabilities", f"must be non-negative and sum to 1, got {p.sum():g}")
+                raise ProblemError("objective.probabilities", f"must be non-negative and sum to 1, got sum {p.sum():g}")
             return np.concatenate([quad, np.asarray([w.size], np.float32), w.astype(np.float32), p.astype(np.float32)])
         raise ProblemError("objective.kind", f"unknown objective {self.kind!r}")
 
 
+def _entries(k: int) -> str:
+    return f"{k} entry" if k == 1 else f"{k} entries"
+
+
+def _number(value, key: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ProblemError(f"objective.{key}", f"expected a number, got {value!r}") from None
+    if not np.isfinite(x):
+        raise ProblemError(f"objective.{key}", f"must be a finite number, got {x}")
+    return x
+
+
+def _numbers(value, key: str) -> np.ndarray:
+    """A non-empty 1-D array of finite numbers (one number is a list of one)."""
+    try:
+        arr = np.atleast_1d(np.asarray(value, dtype=np.float64))
+    except (TypeError, ValueError):
+        raise ProblemError(f"objective.{key}", "expected a number or a list of numbers") from None
+    if arr.ndim != 1 or arr.size == 0:
+        raise ProblemError(f"objective.{key}", "expected a number or a non-empty list of numbers")
+    if not np.all(np.isfinite(arr)):
+        raise ProblemError(f"objective.{key}", f"must be finite numbers, got {arr.tolist()}")
+    return arr
+
+
 def _vector(value, size: int, key: str) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(value, dtype=np.float64))
+    """One number for every axis, or `size` of them."""
+    arr = _numbers(value, key)
     if arr.size == 1:
         arr = np.full(size, float(arr[0]))
     if arr.shape != (size,):
-        raise ProblemError(f"objective.{key}", f"needs 1 or {size} numbers, got {arr.size}")
-    if not np.all(np.isfinite(arr)):
-        raise ProblemError(f"objective.{key}", "must be finite")
+        raise ProblemError(f"objective.{key}",
+                           f"has {_entries(arr.size)}; expected one number or {size} (one per axis)")
     return arr
 
 
 def _quadratic_params(o: dict, n: int, m: int) -> np.ndarray:
-    step = float(o.get("step_cost", 1.0))
+    step = _number(o.get("step_cost", 1.0), "step_cost")
     q = _vector(o.get("state_weight", 0.0), n, "state_weight")
     rho = _vector(o.get("input_weight", 0.0), m, "input_weight")
     qf = _vector(o.get("terminal_weight", 0.0), n, "terminal_weight")

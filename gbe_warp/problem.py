@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import numbers
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -20,23 +21,57 @@ MAX_INPUTS = 65535
 def input_grid(lower: Sequence[float], upper: Sequence[float], points: Sequence[int]) -> np.ndarray:
     """All inputs of a Cartesian grid over a box, shape (count, m), last axis fastest.
     An axis with one point takes the middle of its interval."""
-    lower = np.atleast_1d(np.asarray(lower, dtype=np.float64))
-    upper = np.atleast_1d(np.asarray(upper, dtype=np.float64))
-    points = np.atleast_1d(np.asarray(points))
+    try:
+        lower, upper, points = (np.atleast_1d(np.asarray(v, dtype=np.float64)) for v in (lower, upper, points))
+    except (TypeError, ValueError):
+        raise ProblemError("inputs", "lower, upper and points must be lists of numbers") from None
     if not (lower.shape == upper.shape == points.shape) or lower.ndim != 1:
         raise ProblemError("inputs", "lower, upper and points need one entry per input axis")
+    for k in range(lower.size):
+        for key, value in (("inputs.lower", lower[k]), ("inputs.upper", upper[k])):
+            if not np.isfinite(value):
+                raise ProblemError(f"{key}[{k}]", f"must be a finite number, got {value}")
+        if not points[k].is_integer():
+            raise ProblemError(f"inputs.points[{k}]", f"must be a whole number, got {points[k]:g}")
+        if points[k] < 1:
+            raise ProblemError(f"inputs.points[{k}]", f"must be at least 1, got {points[k]:g}")
+        if points[k] > 1 and lower[k] >= upper[k]:
+            raise ProblemError("inputs.upper", f"axis {k}: lower {lower[k]:g} must be below upper {upper[k]:g}")
+        if lower[k] > upper[k]:
+            raise ProblemError("inputs.upper", f"axis {k}: lower {lower[k]:g} is above upper {upper[k]:g}")
+    count = 1
+    for p in points:
+        count *= int(p)
+    if count > MAX_INPUTS:
+        raise ProblemError("inputs.points", f"makes {count} inputs; at most {MAX_INPUTS} are supported")
     axes = []
     for k in range(lower.size):
-        if int(points[k]) < 1:
-            raise ProblemError("inputs.points", f"axis {k} needs at least 1 point, got {points[k]}")
-        if lower[k] > upper[k]:
-            raise ProblemError("inputs.upper", f"axis {k}: lower {lower[k]} is above upper {upper[k]}")
         if int(points[k]) == 1:
             axes.append(np.array([(lower[k] + upper[k]) / 2]))
         else:
             axes.append(np.linspace(lower[k], upper[k], int(points[k])))
     mesh = np.meshgrid(*axes, indexing="ij")
     return np.stack([a.reshape(-1) for a in mesh], axis=1)
+
+
+def _input_rows(inputs) -> np.ndarray:
+    """The inputs as a float64 array; ragged rows name the first row whose length differs."""
+    try:
+        return np.array(inputs, dtype=np.float64)
+    except (TypeError, ValueError):
+        pass
+    try:
+        widths = [len(row) for row in inputs]
+    except TypeError:
+        widths = []
+    bad = next((i for i, w in enumerate(widths) if w != widths[0]), None)
+    if bad is None:
+        raise ProblemError("inputs", "expected a list of inputs, each a list of numbers")
+    raise ProblemError(f"inputs[{bad}]", f"has {_entries(widths[bad])} but the first input has {widths[0]}")
+
+
+def _entries(k: int, one: str = "entry", many: str = "entries") -> str:
+    return f"{k} {one if k == 1 else many}"
 
 
 @dataclass(frozen=True)
@@ -59,29 +94,28 @@ class Problem:
 
     def __post_init__(self) -> None:
         n = self.grid.ndim
-        inputs = np.array(self.inputs, dtype=np.float64)
+        inputs = _input_rows(self.inputs)
         if inputs.ndim == 1:
             inputs = inputs[:, None]
         if inputs.ndim != 2 or inputs.shape[0] == 0:
             raise ProblemError("inputs", "need a non-empty list of inputs")
-        if not np.all(np.isfinite(inputs)):
-            raise ProblemError("inputs", "inputs must be finite numbers")
+        finite = np.all(np.isfinite(inputs), axis=1)
+        if not np.all(finite):
+            raise ProblemError(f"inputs[{int(np.argmin(finite))}]", "must be finite numbers")
         if inputs.shape[0] > MAX_INPUTS:
-            raise ProblemError("inputs", f"at most {MAX_INPUTS} inputs are supported, got {inputs.shape[0]}")
+            raise ProblemError("inputs", f"has {inputs.shape[0]} inputs; at most {MAX_INPUTS} are supported")
         inputs.setflags(write=False)
         object.__setattr__(self, "inputs", inputs)
         if self.dynamics.state_dim != n:
             raise ProblemError(
                 "dynamics", f"model {self.dynamics.name!r} has {self.dynamics.state_dim} state axes but the grid has {n}"
             )
-        if self.dynamics.input_dim != inputs.shape[1]:
-            raise ProblemError(
-                "inputs",
-                f"model {self.dynamics.name!r} takes {self.dynamics.input_dim}-D inputs but inputs are {inputs.shape[1]}-D",
-            )
-        if isinstance(self.horizon, bool) or int(self.horizon) != self.horizon or int(self.horizon) < 1:
-            raise ProblemError("horizon", f"must be a whole number of steps >= 1, got {self.horizon}")
-        object.__setattr__(self, "horizon", int(self.horizon))
+        self.dynamics.check_input_dim(inputs.shape[1], "inputs[0]")
+        horizon = self.horizon
+        if isinstance(horizon, bool) or not isinstance(horizon, numbers.Real) or not float(horizon).is_integer() \
+                or horizon < 1:
+            raise ProblemError("horizon", f"must be a whole number of steps, at least 1, got {horizon!r}")
+        object.__setattr__(self, "horizon", int(horizon))
         self.obstacles.check_dim(n, "obstacles")
         self.target.check_dim(n, "target")
         self.keep_in.check_dim(n, "constraints")
@@ -91,11 +125,15 @@ class Problem:
             raise ProblemError("constraints.spheres", f"objective {self.objective.kind!r} needs keep-in spheres")
         starts = []
         for i, s in enumerate(self.starts):
-            s = tuple(float(v) for v in np.atleast_1d(np.asarray(s, dtype=np.float64)))
+            key = f"rollouts[{i}].start"
+            try:
+                s = tuple(float(v) for v in np.atleast_1d(np.asarray(s, dtype=np.float64)))
+            except (TypeError, ValueError):
+                raise ProblemError(key, "expected a list of numbers") from None
             if len(s) != n:
-                raise ProblemError(f"rollouts[{i}].start", f"has {len(s)} coordinates but the state has {n}")
+                raise ProblemError(key, f"has {_entries(len(s), 'coordinate', 'coordinates')} but the state has {n}")
             if not all(np.isfinite(s)):
-                raise ProblemError(f"rollouts[{i}].start", "must be finite")
+                raise ProblemError(key, "must be finite numbers")
             starts.append(s)
         object.__setattr__(self, "starts", tuple(starts))
         # Built-in objectives check their numbers now rather than at solve time.

@@ -9,6 +9,7 @@ from __future__ import annotations
 import difflib
 import math
 import re
+from contextlib import contextmanager
 try:
     import tomllib
 except ImportError:  # Python 3.10
@@ -21,23 +22,12 @@ import numpy as np
 from . import dynamics as _dynamics
 from . import objectives as _objectives
 from .errors import ProblemError, SceneError
-from .grid import MAX_STATE_DIM, Grid
-from .problem import MAX_INPUTS, Problem, input_grid
+from .grid import Grid
+from .problem import Problem, input_grid
 from .regions import Box, Region, Sphere
 
 TOP_KEYS = ("name", "description", "horizon", "dynamics", "states", "inputs", "objective", "target",
             "obstacles", "constraints", "rollouts")
-MODEL_PARAMS = {"dubins": ("speed", "wheelbase"), "integrator": (), "switched": (), "linear": ("A", "B")}
-MODEL_STATE_DIM = {"dubins": 3, "switched": 2}
-_QUADRATIC = ("step_cost", "state_weight", "input_weight", "terminal_weight", "reference")
-OBJECTIVE_OPTIONS = {
-    "min_time": (),
-    "max": (),
-    "sqrt": (),
-    "additive": _QUADRATIC,
-    "stopped_additive": _QUADRATIC + ("stop_in_target", "stop_elsewhere", "terminal_probability"),
-    "expectation": _QUADRATIC + ("disturbances", "probabilities"),
-}
 _PI_NUMBER = re.compile(
     r"^\s*(?P<sign>[+-])?\s*(?P<coef>(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?)?\s*\*?\s*pi\s*(/\s*(?P<div>\d+(\.\d*)?))?\s*$"
 )
@@ -92,13 +82,11 @@ def _describe(value: Any) -> str:
     return f"{type(value).__name__} {value!r}"
 
 
-def _axes_text(k: int, word: str = "axis") -> str:
-    """'1 axis', '3 axes', '1 input axis', '2 input axes'."""
-    return f"{k} {word}" if k == 1 else f"{k} {word[:-2]}es"
-
-
 class _SceneReader:
-    """Checks one scene's data key by key; `fail` raises the one-line SceneError."""
+    """Reads one scene's data key by key. What only a file reader knows is checked here: TOML
+    types, unknown keys, "pi" numbers, and which dotted key a value sits at. What the values mean
+    is checked by the domain (Grid, input_grid, the dynamics registry, Objective, the shapes,
+    Problem): `checked` turns their ProblemError(key, reason) into this file's SceneError."""
 
     def __init__(self, path: Path):
         self.path = path
@@ -106,7 +94,23 @@ class _SceneReader:
     def fail(self, key: str, reason: str):
         raise SceneError(self.path, key, reason)
 
-    # ---- generic checks ------------------------------------------------------------------
+    @contextmanager
+    def checked(self, prefix: str = "", rename: dict[str, str] | None = None, scalars=()):
+        """Re-raise the domain's ProblemError at the full scene key: `prefix` + its key (a shape's
+        `radius` is `obstacles.spheres[2].radius`), its first part renamed by `rename`, and no axis
+        index where the file gave one value for every axis (`scalars`)."""
+        try:
+            yield
+        except ProblemError as exc:
+            key = prefix + exc.key
+            head = re.match(r"[^.\[]*", key).group()
+            if rename and head in rename:
+                key = rename[head] + key[len(head):]
+            if re.sub(r"\[\d+\]$", "", key) in scalars:
+                key = re.sub(r"\[\d+\]$", "", key)
+            raise SceneError(self.path, key, exc.reason) from None
+
+    # ---- TOML values -----------------------------------------------------------------------
 
     def table(self, value: Any, key: str, allowed, required=()) -> dict:
         if not isinstance(value, dict):
@@ -134,16 +138,11 @@ class _SceneReader:
             self.fail(key, f"expected an array of tables ([[{key}]]), got {_describe(value)}")
         return value
 
-    def number(self, value: Any, key: str, minimum: float | None = None, positive: bool = False) -> float:
+    def number(self, value: Any, key: str) -> float:
+        """A TOML number, or a multiple of pi written as a string ("3pi/4")."""
         x = self._to_float(value)
         if x is None:
             self.fail(key, f"expected a number, got {_describe(value)}")
-        if not math.isfinite(x):
-            self.fail(key, f"must be a finite number, got {value}")
-        if positive and not x > 0:
-            self.fail(key, f"must be positive, got {_fmt(x)}")
-        if minimum is not None and x < minimum:
-            self.fail(key, f"must be at least {_fmt(minimum)}, got {_fmt(x)}")
         return x
 
     @staticmethod
@@ -163,81 +162,58 @@ class _SceneReader:
                 return sign * coef * math.pi / div
         return None
 
-    def integer(self, value: Any, key: str, minimum: int | None = None) -> int:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or (
-            isinstance(value, float) and not value.is_integer()
-        ):
+    def finite(self, value: Any, key: str) -> float:
+        x = self.number(value, key)
+        if not math.isfinite(x):
+            self.fail(key, f"must be a finite number, got {x}")
+        return x
+
+    def numbers(self, value: Any, key: str, read=None) -> list[float]:
+        if not isinstance(value, list):
+            self.fail(key, f"expected a list of numbers, got {_describe(value)}")
+        return [(read or self.number)(v, f"{key}[{i}]") for i, v in enumerate(value)]
+
+    def array(self, value: Any, key: str):
+        """A number or a (nested) list of numbers, in the shape written: a model parameter or an
+        objective option, whose shape its domain checks."""
+        if isinstance(value, list):
+            return [self.array(v, f"{key}[{i}]") for i, v in enumerate(value)]
+        return self.number(value, key)
+
+    def whole(self, value: Any, key: str) -> int | float:
+        """A TOML integer (or float: whether it is whole, and large enough, the domain checks)."""
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.fail(key, f"expected a whole number, got {_describe(value)}")
-        k = int(value)
-        if minimum is not None and k < minimum:
-            self.fail(key, f"must be at least {minimum}, got {k}")
-        return k
+        return value
 
-    def numbers(self, value: Any, key: str, length: int | None = None, what: str = "numbers",
-                allow_scalar: bool = False) -> list[float]:
-        if allow_scalar and not isinstance(value, list) and length is not None:
-            return [self.number(value, key)] * length
-        if not isinstance(value, list):
-            expect = f"a list of {length} {what}" if length else f"a list of {what}"
-            self.fail(key, f"expected {expect}, got {_describe(value)}")
-        if len(value) == 0:
-            self.fail(key, "must not be empty")
-        out = [self.number(v, f"{key}[{i}]") for i, v in enumerate(value)]
-        if length is not None and len(out) != length:
-            self.fail(key, f"has {_many(len(out), 'entry', 'entries')}; expected {length} {what}")
-        return out
+    def integer(self, value: Any, key: str, minimum: int) -> int:
+        k = self.whole(value, key)
+        if isinstance(k, float) and not k.is_integer():
+            self.fail(key, f"expected a whole number, got {_describe(value)}")
+        if k < minimum:
+            self.fail(key, f"must be at least {minimum}, got {int(k)}")
+        return int(k)
 
-    def flags(self, value: Any, key: str, length: int) -> list[bool]:
-        if isinstance(value, bool):
-            return [value] * length
-        if not isinstance(value, list) or not all(isinstance(v, bool) for v in value):
-            self.fail(key, f"expected true/false or a list of {length} of them, got {_describe(value)}")
-        if len(value) != length:
-            self.fail(key, f"has {_many(len(value), 'entry', 'entries')} but states.lower has {length}")
-        return list(value)
+    def flag(self, value: Any, key: str) -> bool:
+        if not isinstance(value, bool):
+            self.fail(key, f"expected true/false, got {_describe(value)}")
+        return value
 
-    def counts(self, value: Any, key: str, length: int, minimum: int) -> list[int]:
-        if not isinstance(value, list):
-            return [self.integer(value, key, minimum)] * length
-        if len(value) != length:
-            self.fail(key, f"has {_many(len(value), 'entry', 'entries')}; expected {length} (one per axis)")
-        return [self.integer(v, f"{key}[{i}]", minimum) for i, v in enumerate(value)]
+    def per_axis(self, value: Any, key: str, length: int, read) -> list:
+        """A list, or one value for every one of `length` axes."""
+        if isinstance(value, list):
+            return [read(v, f"{key}[{i}]") for i, v in enumerate(value)]
+        return [read(value, key)] * length
+
+    @staticmethod
+    def scalars(section: dict, key: str, names) -> set[str]:
+        """The keys of `section` written as one value for every axis."""
+        return {f"{key}.{k}" for k in names if k in section and not isinstance(section[k], list)}
 
     def string(self, value: Any, key: str) -> str:
         if not isinstance(value, str):
             self.fail(key, f"expected a string, got {_describe(value)}")
         return value
-
-    def choice(self, value: Any, key: str, options) -> str:
-        name = self.string(value, key)
-        if name not in options:
-            close = difflib.get_close_matches(name, list(options), n=1, cutoff=0.6)
-            hint = f"did you mean {close[0]!r}? " if close else ""
-            self.fail(key, f"unknown {key.rsplit('.', 1)[-1]} {name!r}; {hint}expected one of {', '.join(options)}")
-        return name
-
-    def matrix(self, value: Any, key: str, rows: int, cols: int | None, column_ok: bool = False) -> np.ndarray:
-        if column_ok and isinstance(value, list) and value and not any(isinstance(v, list) for v in value):
-            flat = self.numbers(value, key)
-            if len(flat) != rows:
-                self.fail(key, f"has {_many(len(flat), 'entry', 'entries')}; expected {rows} (one per state axis)")
-            return np.asarray(flat, dtype=np.float64)[:, None]
-        if not isinstance(value, list) or not value or not all(isinstance(r, list) for r in value):
-            self.fail(key, f"expected a matrix as a list of rows, e.g. [[1, 0], [0, 1]], got {_describe(value)}")
-        if len(value) != rows:
-            self.fail(key, f"has {_many(len(value), 'row', 'rows')}; expected {rows} (one per state axis)")
-        out = [self.numbers(r, f"{key}[{i}]") for i, r in enumerate(value)]
-        width = cols if cols is not None else len(out[0])
-        for i, r in enumerate(out):
-            if len(r) != width:
-                self.fail(f"{key}[{i}]", f"has {_many(len(r), 'entry', 'entries')}; expected {width}")
-        return np.asarray(out, dtype=np.float64)
-
-    def bounds(self, lower: list[float], upper: list[float], key: str, strict: bool = True) -> None:
-        for k, (lo, hi) in enumerate(zip(lower, upper)):
-            if (lo >= hi) if strict else (lo > hi):
-                rel = "below" if strict else "at most"
-                self.fail(f"{key}.upper", f"axis {k}: lower {_fmt(lo)} must be {rel} upper {_fmt(hi)}")
 
     # ---- sections --------------------------------------------------------------------------
 
@@ -249,284 +225,174 @@ class _SceneReader:
         name = self.string(data.get("name", self.path.stem), "name")
         description = self.string(data.get("description", ""), "description")
         if horizon_override is not None:
-            horizon = self.integer(horizon_override, "horizon (override)", 1)
+            horizon = horizon_override
         elif "horizon" not in data:
             self.fail("horizon", "missing; expected a whole number of time steps, e.g. horizon = 50")
         else:
-            horizon = self.integer(data["horizon"], "horizon", 1)
+            horizon = self.whole(data["horizon"], "horizon")
 
-        model = self.model_name(data["dynamics"])
-        grid = self.states(data["states"], model)
+        model, spec = self.model(data["dynamics"])
+        grid = self.states(data["states"])
         n = grid.ndim
-        dynamics = self.dynamics(data["dynamics"], model, n)
-        inputs = self.inputs(data["inputs"], dynamics.input_dim, model)
-        objective = self.objective(data["objective"], n, dynamics.input_dim)
-
+        dynamics = self.dynamics(data["dynamics"], model, spec, n)
+        inputs, inputs_key = self.inputs(data["inputs"], dynamics)
+        objective = self.objective(data["objective"])
         target = self.region(data.get("target", {}), "target", n, ("boxes", "spheres"))
         obstacles = self.region(data.get("obstacles", {}), "obstacles", n, ("boxes", "spheres", "random_spheres"))
         keep_in = self.region(data.get("constraints", {}), "constraints", n, ("spheres",))
-        if objective.kind == "min_time" and not target:
-            self.fail("target", "objective 'min_time' needs a target: add [[target.boxes]] or [[target.spheres]]")
-        if objective.kind == "max" and not keep_in.spheres:
-            self.fail("constraints.spheres", "objective 'max' needs keep-in sets: add [[constraints.spheres]]")
-        starts = self.rollouts(data.get("rollouts", []), n)
-        try:
+        starts = self.rollouts(data.get("rollouts", []))
+        rename = {"inputs": inputs_key}
+        if horizon_override is not None:
+            rename["horizon"] = "horizon (override)"
+        with self.checked(rename=rename):
             return Problem(grid=grid, inputs=inputs, dynamics=dynamics, objective=objective, horizon=horizon,
                            obstacles=obstacles, target=target, keep_in=keep_in, starts=starts,
                            name=name, description=description)
-        except ProblemError as exc:
-            self.fail(exc.key, exc.reason)
 
-    def model_name(self, section: Any) -> str:
+    def model(self, section: Any) -> tuple[str, _dynamics.BuiltinModel]:
         if not isinstance(section, dict):
             self.fail("dynamics", f"expected a table ([dynamics]), got {_describe(section)}")
         if "model" not in section:
-            self.fail("dynamics.model", f"missing; expected one of {', '.join(MODEL_PARAMS)}")
-        return self.choice(section["model"], "dynamics.model", tuple(MODEL_PARAMS))
+            self.fail("dynamics.model", f"missing; expected one of {', '.join(_dynamics.MODELS)}")
+        name = self.string(section["model"], "dynamics.model")
+        with self.checked():
+            return name, _dynamics.builtin_model(name)
 
-    def states(self, section: Any, model: str) -> Grid:
+    def states(self, section: Any) -> Grid:
         s = self.table(section, "states", ("lower", "upper", "points", "periodic", "clamp"),
                        ("lower", "upper", "points"))
         lower = self.numbers(s["lower"], "states.lower")
-        n = len(lower)
-        if n > MAX_STATE_DIM:
-            self.fail("states.lower", f"has {n} axes; at most {MAX_STATE_DIM} are supported")
-        want = MODEL_STATE_DIM.get(model)
-        if want is not None and n != want:
-            self.fail("states.lower", f"has {_axes_text(n)} but model {model!r} "
-                                      f"has {want} state axes")
         upper = self.numbers(s["upper"], "states.upper")
-        if len(upper) != n:
-            self.fail("states.upper", f"has {_many(len(upper), 'entry', 'entries')} but states.lower has {n}")
-        self.bounds(lower, upper, "states")
-        points = self.counts(s["points"], "states.points", n, 2)
-        periodic = self.flags(s.get("periodic", False), "states.periodic", n)
-        clamp = self.flags(s.get("clamp", False), "states.clamp", n)
-        for k in range(n):
-            if periodic[k] and clamp[k]:
-                self.fail("states.clamp", f"axis {k} is periodic; a periodic axis cannot also be clamped")
-        try:
+        n = len(lower)
+        points = self.per_axis(s["points"], "states.points", n, self.whole)
+        periodic = self.per_axis(s.get("periodic", False), "states.periodic", n, self.flag)
+        clamp = self.per_axis(s.get("clamp", False), "states.clamp", n, self.flag)
+        with self.checked(scalars=self.scalars(s, "states", ("points",))):
             return Grid(tuple(lower), tuple(upper), tuple(points), tuple(periodic), tuple(clamp))
-        except ProblemError as exc:
-            self.fail(exc.key, exc.reason)
 
-    def dynamics(self, section: dict, model: str, n: int):
-        self.table(section, "dynamics", ("model",) + MODEL_PARAMS[model])
-        try:
-            if model == "dubins":
-                speed = self.number(section.get("speed", 0.1), "dynamics.speed")
-                wheelbase = self.number(section.get("wheelbase", 1.0 / 6.0), "dynamics.wheelbase", positive=True)
-                return _dynamics.dubins(speed, wheelbase)
-            if model == "switched":
-                return _dynamics.switched()
-            if model == "integrator":
-                if n > 3:
-                    self.fail("states.lower", f"model 'integrator' takes one input per state axis and inputs "
-                                              f"have at most 3 axes; the state has {n} (use model 'linear')")
-                return _dynamics.integrator(n)
-            for key in ("A", "B"):
-                if key not in section:
-                    self.fail(f"dynamics.{key}", "missing; model 'linear' needs A (n×n) and B (n×m): x' = A x + B u")
-            A = self.matrix(section["A"], "dynamics.A", n, n)
-            B = self.matrix(section["B"], "dynamics.B", n, None, column_ok=True)
-            if not 1 <= B.shape[1] <= 3:
-                self.fail("dynamics.B", f"has {_many(B.shape[1], 'column', 'columns')}; inputs have 1 to 3 axes")
-            return _dynamics.linear(A, B)
-        except ProblemError as exc:
-            self.fail(exc.key, exc.reason)
+    def dynamics(self, section: dict, model: str, spec: _dynamics.BuiltinModel, n: int) -> _dynamics.Dynamics:
+        self.table(section, "dynamics", ("model",) + spec.params)
+        params = {k: self.array(section[k], f"dynamics.{k}") for k in spec.params if k in section}
+        with self.checked():
+            return _dynamics.builtin(model, n, **params)
 
-    def inputs(self, section: Any, m: int, model: str) -> np.ndarray:
+    def inputs(self, section: Any, dynamics: _dynamics.Dynamics) -> tuple[Any, str]:
+        """The inputs (a grid, or the rows Problem checks) and the key Problem's errors name."""
         s = self.table(section, "inputs", ("lower", "upper", "points", "values"))
-        what = f"model {model!r} takes {_axes_text(m, 'input axis')}"
         if "values" in s:
             for k in ("lower", "upper", "points"):
                 if k in s:
                     self.fail(f"inputs.{k}", "give either values or lower/upper/points, not both")
             rows = s["values"]
-            if not isinstance(rows, list) or not rows:
-                self.fail("inputs.values", f"expected a non-empty list of inputs, got {_describe(rows)}")
-            if all(not isinstance(r, list) for r in rows):
-                if m != 1:
-                    self.fail("inputs.values", f"{what}; write each input as a list of {m} numbers")
-                values = [[v] for v in self.numbers(rows, "inputs.values")]
-            else:
-                values = []
-                for i, r in enumerate(rows):
-                    if not isinstance(r, list):
-                        self.fail(f"inputs.values[{i}]", f"expected a list of {m} numbers, got {_describe(r)}")
-                    row = self.numbers(r, f"inputs.values[{i}]")
-                    if len(row) != m:
-                        self.fail(f"inputs.values[{i}]", f"has {_many(len(row), 'entry', 'entries')} but {what}")
-                    values.append(row)
-            if len(values) > MAX_INPUTS:
-                self.fail("inputs.values", f"has {len(values)} inputs; at most {MAX_INPUTS} are supported")
-            return np.asarray(values, dtype=np.float64)
+            if not isinstance(rows, list):
+                self.fail("inputs.values", f"expected a list of inputs, got {_describe(rows)}")
+            if all(not isinstance(r, list) for r in rows):  # one number per input: one input axis
+                return self.numbers(rows, "inputs.values"), "inputs.values"
+            return [self.numbers(r, f"inputs.values[{i}]") for i, r in enumerate(rows)], "inputs.values"
         for k in ("lower", "upper", "points"):
             if k not in s:
                 self.fail(f"inputs.{k}", "missing; give lower, upper and points (a grid) or values (a list)")
-        bounds = {}
-        for k in ("lower", "upper"):
-            value = s[k]
-            if m == 1 and not isinstance(value, list):
-                value = [value]
-            bounds[k] = self.numbers(value, f"inputs.{k}")
-            if len(bounds[k]) != m:
-                self.fail(f"inputs.{k}", f"has {_many(len(bounds[k]), 'entry', 'entries')} but {what}")
-        lower, upper = bounds["lower"], bounds["upper"]
-        points = self.counts(s["points"], "inputs.points", m, 1)
-        for k in range(m):
-            if points[k] > 1 and lower[k] >= upper[k]:
-                self.fail("inputs.upper", f"axis {k}: lower {_fmt(lower[k])} must be below upper {_fmt(upper[k])}")
-            if points[k] == 1 and lower[k] > upper[k]:
-                self.fail("inputs.upper", f"axis {k}: lower {_fmt(lower[k])} is above upper {_fmt(upper[k])}")
-        total = int(np.prod(points))
-        if total > MAX_INPUTS:
-            self.fail("inputs.points", f"makes {total} inputs; at most {MAX_INPUTS} are supported")
-        try:
-            return input_grid(lower, upper, points)
-        except ProblemError as exc:
-            self.fail(exc.key, exc.reason)
+        lower = self.per_axis(s["lower"], "inputs.lower", 1, self.number)
+        upper = self.per_axis(s["upper"], "inputs.upper", 1, self.number)
+        points = self.per_axis(s["points"], "inputs.points", dynamics.input_dim, self.whole)
+        with self.checked(scalars=self.scalars(s, "inputs", ("lower", "upper", "points"))):
+            for key, values in (("inputs.lower", lower), ("inputs.upper", upper), ("inputs.points", points)):
+                dynamics.check_input_dim(len(values), key)
+            return input_grid(lower, upper, points), "inputs.lower"
 
-    def objective(self, section: Any, n: int, m: int):
+    def objective(self, section: Any) -> _objectives.Objective:
         if not isinstance(section, dict):
             self.fail("objective", f"expected a table ([objective]), got {_describe(section)}")
         if "kind" not in section:
-            self.fail("objective.kind", f"missing; expected one of {', '.join(OBJECTIVE_OPTIONS)}")
-        kind = self.choice(section["kind"], "objective.kind", tuple(OBJECTIVE_OPTIONS))
-        allowed = OBJECTIVE_OPTIONS[kind]
-        self.table(section, "objective", ("kind",) + allowed)
-        options: dict[str, Any] = {}
-        sizes = {"state_weight": n, "terminal_weight": n, "reference": n, "input_weight": m}
-        for key in allowed:
-            if key not in section:
-                continue
-            full = f"objective.{key}"
-            value = section[key]
-            if key in sizes:
-                size = sizes[key]
-                if isinstance(value, list):
-                    vals = self.numbers(value, full)
-                    if len(vals) not in (1, size):
-                        self.fail(full, f"has {_many(len(vals), 'entry', 'entries')}; "
-                                        f"expected one number or {size} (one per axis)")
-                    options[key] = vals
-                else:
-                    options[key] = self.number(value, full)
-            elif key in ("disturbances", "probabilities"):
-                options[key] = self.numbers(value, full, allow_scalar=True, length=1) if not isinstance(
-                    value, list) else self.numbers(value, full)
-            elif key in ("stop_in_target", "stop_elsewhere", "terminal_probability"):
-                p = self.number(value, full)
-                if not 0.0 <= p <= 1.0:
-                    self.fail(full, f"must be a probability in [0, 1], got {_fmt(p)}")
-                options[key] = p
-            else:
-                options[key] = self.number(value, full)
-        if kind == "expectation":
-            w = options.get("disturbances", [0.0])
-            if "probabilities" in options:
-                p = options["probabilities"]
-                if len(p) != len(w):
-                    self.fail("objective.probabilities",
-                              f"has {_many(len(p), 'entry', 'entries')} but there are {len(w)} disturbances")
-                if any(v < 0 for v in p) or abs(sum(p) - 1.0) > 1e-6:
-                    self.fail("objective.probabilities", f"must be non-negative and sum to 1, got sum {sum(p):g}")
-        try:
+            self.fail("objective.kind", f"missing; expected one of {', '.join(_objectives.KINDS)}")
+        kind = self.string(section["kind"], "objective.kind")
+        with self.checked():
+            takes = _objectives.kind_options(kind)
+        self.table(section, "objective", ("kind",) + takes)
+        options = {k: self.array(section[k], f"objective.{k}") for k in takes if k in section}
+        with self.checked():
             return _objectives.Objective(kind, options)
-        except ProblemError as exc:
-            self.fail(exc.key, exc.reason)
 
     def region(self, section: Any, key: str, n: int, kinds) -> Region:
         s = self.table(section, key, kinds)
         spheres: list[Sphere] = []
         boxes: list[Box] = []
         for i, item in enumerate(self.table_list(s.get("spheres", []), f"{key}.spheres")):
-            spheres.append(self.sphere(item, f"{key}.spheres[{i}]", n))
+            spheres.append(self.sphere(item, f"{key}.spheres[{i}]"))
         for i, item in enumerate(self.table_list(s.get("random_spheres", []), f"{key}.random_spheres")):
             spheres.extend(self.random_spheres(item, f"{key}.random_spheres[{i}]", n))
         for i, item in enumerate(self.table_list(s.get("boxes", []), f"{key}.boxes")):
-            boxes.append(self.box(item, f"{key}.boxes[{i}]", n))
-        return Region(tuple(spheres), tuple(boxes))
+            boxes.append(self.box(item, f"{key}.boxes[{i}]"))
+        return Region(spheres=tuple(spheres), boxes=tuple(boxes))
 
-    def _axes(self, values: list[float], key: str, n: int) -> None:
-        if len(values) > n:
-            self.fail(key, f"has {_many(len(values), 'coordinate', 'coordinates')} but the state has {n} axes")
+    def velocity(self, item: dict, key: str) -> tuple[float, ...] | None:
+        return tuple(self.numbers(item["velocity"], f"{key}.velocity")) if "velocity" in item else None
 
-    def _velocity(self, item: dict, key: str, k: int, ref: str) -> list[float] | None:
-        if "velocity" not in item:
-            return None
-        v = self.numbers(item["velocity"], f"{key}.velocity")
-        if len(v) != k:
-            self.fail(f"{key}.velocity",
-                      f"has {_many(len(v), 'entry', 'entries')} but {ref} has {k} (one velocity per coordinate)")
-        return v
-
-    def sphere(self, item: dict, key: str, n: int) -> Sphere:
+    def sphere(self, item: dict, key: str) -> Sphere:
         self.table(item, key, ("center", "radius", "velocity"), ("center", "radius"))
         center = self.numbers(item["center"], f"{key}.center")
-        self._axes(center, f"{key}.center", n)
-        radius = self.number(item["radius"], f"{key}.radius", minimum=0.0)
-        velocity = self._velocity(item, key, len(center), "center")
-        return Sphere(tuple(center), radius, None if velocity is None else tuple(velocity))
+        radius = self.number(item["radius"], f"{key}.radius")
+        velocity = self.velocity(item, key)
+        with self.checked(prefix=f"{key}."):
+            return Sphere(tuple(center), radius, velocity)
 
-    def box(self, item: dict, key: str, n: int) -> Box:
+    def box(self, item: dict, key: str) -> Box:
         self.table(item, key, ("lower", "upper", "velocity"), ("lower", "upper"))
         lower = self.numbers(item["lower"], f"{key}.lower")
-        self._axes(lower, f"{key}.lower", n)
         upper = self.numbers(item["upper"], f"{key}.upper")
-        if len(upper) != len(lower):
-            self.fail(f"{key}.upper", f"has {_many(len(upper), 'entry', 'entries')} but lower has {len(lower)}")
-        self.bounds(lower, upper, key)
-        velocity = self._velocity(item, key, len(lower), "lower")
-        return Box(tuple(lower), tuple(upper), None if velocity is None else tuple(velocity))
+        velocity = self.velocity(item, key)
+        with self.checked(prefix=f"{key}."):
+            return Box(tuple(lower), tuple(upper), velocity)
 
     def random_spheres(self, item: dict, key: str, n: int) -> list[Sphere]:
         """`count` spheres drawn with numpy's default_rng(seed): centres uniform in [lower, upper]
         (one row per sphere), then radii uniform in [radius[0], radius[1]], then (if given) each
-        velocity coordinate uniform in [velocity[0], velocity[1]]."""
+        velocity coordinate uniform in [velocity[0], velocity[1]]. The draw happens here, so the
+        ranges it needs are checked here too."""
         self.table(item, key, ("count", "seed", "radius", "lower", "upper", "velocity"),
                    ("count", "seed", "radius", "lower", "upper"))
         count = self.integer(item["count"], f"{key}.count", 0)
         seed = self.integer(item["seed"], f"{key}.seed", 0)
-        radius = self.numbers(item["radius"], f"{key}.radius", length=2, what="numbers [min, max]",
-                              allow_scalar=True)
+        radius = self.range(item["radius"], f"{key}.radius")
         if radius[0] < 0:
             self.fail(f"{key}.radius", f"radii must be non-negative, got minimum {_fmt(radius[0])}")
-        if radius[0] > radius[1]:
-            self.fail(f"{key}.radius",
-                      f"expected [min, max] with min <= max, got [{_fmt(radius[0])}, {_fmt(radius[1])}]")
-        lower = self.numbers(item["lower"], f"{key}.lower")
-        self._axes(lower, f"{key}.lower", n)
-        upper = self.numbers(item["upper"], f"{key}.upper")
+        lower = self.numbers(item["lower"], f"{key}.lower", self.finite)
+        if len(lower) > n:
+            self.fail(f"{key}.lower", f"has {_many(len(lower), 'coordinate', 'coordinates')} but the state has "
+                                      f"{n} axes")
+        upper = self.numbers(item["upper"], f"{key}.upper", self.finite)
         if len(upper) != len(lower):
             self.fail(f"{key}.upper", f"has {_many(len(upper), 'entry', 'entries')} but lower has {len(lower)}")
-        self.bounds(lower, upper, key, strict=False)
-        velocity = None
-        if "velocity" in item:
-            velocity = self.numbers(item["velocity"], f"{key}.velocity", length=2, what="numbers [min, max]",
-                                    allow_scalar=True)
-            if velocity[0] > velocity[1]:
-                self.fail(f"{key}.velocity", f"expected [min, max] with min <= max, got "
-                                             f"[{_fmt(velocity[0])}, {_fmt(velocity[1])}]")
+        for k, (lo, hi) in enumerate(zip(lower, upper)):
+            if lo > hi:
+                self.fail(f"{key}.upper", f"axis {k}: lower {_fmt(lo)} must be at most upper {_fmt(hi)}")
+        velocity = self.range(item["velocity"], f"{key}.velocity") if "velocity" in item else None
         rng = np.random.default_rng(seed)
         k = len(lower)
         centers = rng.uniform(lower, upper, size=(count, k))
         radii = rng.uniform(radius[0], radius[1], size=count)
         velocities = rng.uniform(velocity[0], velocity[1], size=(count, k)) if velocity is not None else None
-        return [
-            Sphere(tuple(centers[j]), float(radii[j]), None if velocities is None else tuple(velocities[j]))
-            for j in range(count)
-        ]
+        with self.checked(prefix=f"{key}."):
+            return [
+                Sphere(tuple(centers[j]), float(radii[j]), None if velocities is None else tuple(velocities[j]))
+                for j in range(count)
+            ]
 
-    def rollouts(self, value: Any, n: int) -> tuple[tuple[float, ...], ...]:
+    def range(self, value: Any, key: str) -> list[float]:
+        """[min, max] (one number: both), finite, with min <= max."""
+        pair = self.per_axis(value, key, 2, self.finite)
+        if len(pair) != 2:
+            self.fail(key, f"has {_many(len(pair), 'entry', 'entries')}; expected 2 numbers [min, max]")
+        if pair[0] > pair[1]:
+            self.fail(key, f"expected [min, max] with min <= max, got [{_fmt(pair[0])}, {_fmt(pair[1])}]")
+        return pair
+
+    def rollouts(self, value: Any) -> tuple[tuple[float, ...], ...]:
         starts = []
         for i, item in enumerate(self.table_list(value, "rollouts")):
             key = f"rollouts[{i}]"
             self.table(item, key, ("start",), ("start",))
-            start = self.numbers(item["start"], f"{key}.start")
-            if len(start) != n:
-                self.fail(f"{key}.start", f"has {_many(len(start), 'coordinate', 'coordinates')} but the state has {n}")
-            starts.append(tuple(start))
+            starts.append(tuple(self.numbers(item["start"], f"{key}.start")))
         return tuple(starts)
 
 

@@ -14,7 +14,7 @@ from gbe_warp._scene_catalog import bundled_scenes, describe_bundled, resolve_sc
 from gbe_warp.scene import load_scene, scene_from_dict
 
 sys.path.insert(0, str(Path(__file__).parent / "data"))
-from scene_cases import BAD_SCENES, BASE, RANDOM  # noqa: E402
+from scene_cases import BAD_SCENES, BASE, RANDOM, edit  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 REQUIRED_SCENES = {"dubins", "point_mass", "point_mass_moving", "invariant_set", "invariant_set_fine",
@@ -60,6 +60,99 @@ def test_bad_scene(tmp_path, case):
     assert words in err.reason, str(err)
     message = str(err)
     assert "\n" not in message and message.startswith(str(path))
+
+
+_GRID_INPUTS = "[inputs]\nlower = [-0.25, -0.25]\nupper = [0.25, 0.25]\npoints = [3, 3]"
+_STATES = "lower = [-1.0, -1.0]\nupper = [1.0, 1.0]\npoints = [9, 9]"
+_LINEAR = 'model = "linear"\nA = [[1, 0], [0, 1]]\nB = [[1, 0], [0, 1]]'
+
+# Values the domain (Grid, input_grid, Problem, the models, Objective, the shapes) rejects: the scene
+# reader only reads them, and the error still names the file and the full dotted key.
+DOMAIN_CHECKED = [
+    ("states-lower-inf", edit("lower = [-1.0, -1.0]", "lower = [-inf, -1.0]"), "states.lower[0]", "finite"),
+    ("states-upper-nan", edit("upper = [1.0, 1.0]", "upper = [1.0, nan]"), "states.upper[1]", "finite"),
+    ("states-points-one-for-all", edit("points = [9, 9]", "points = 1"), "states.points", "at least 2"),
+    ("horizon-inf", edit("horizon = 5", "horizon = inf"), "horizon", "whole number"),
+    ("horizon-negative", edit("horizon = 5", "horizon = -2"), "horizon", "at least 1"),
+    ("inputs-lower-inf", edit("lower = [-0.25, -0.25]", "lower = [-inf, -0.25]"), "inputs.lower[0]", "finite"),
+    ("inputs-points-fraction", edit("points = [3, 3]", "points = [3, 2.5]"), "inputs.points[1]", "whole number"),
+    ("inputs-points-one-for-all", edit("points = [3, 3]", "points = 0"), "inputs.points", "at least 1"),
+    ("inputs-lower-scalar", edit(_GRID_INPUTS, "[inputs]\nlower = -0.25\nupper = 0.25\npoints = 3"),
+     "inputs.lower", "takes 2 input axes"),
+    ("inputs-values-inf", edit(_GRID_INPUTS, "[inputs]\nvalues = [[0, 0], [inf, 0]]"), "inputs.values[1]", "finite"),
+    ("inputs-values-empty", edit(_GRID_INPUTS, "[inputs]\nvalues = []"), "inputs.values", "non-empty"),
+    ("inputs-values-wide", edit(_GRID_INPUTS, "[inputs]\nvalues = [[0, 0, 0]]"), "inputs.values[0]",
+     "takes 2 input axes"),
+    ("radius-inf", edit("radius = 0.3", "radius = inf"), "obstacles.spheres[0].radius", "non-negative number"),
+    ("center-nan", edit("center = [0.0, 0.0]", "center = [nan, 0.0]"), "obstacles.spheres[0].center", "finite"),
+    ("center-empty", edit("center = [0.0, 0.0]", "center = []"), "obstacles.spheres[0].center", "non-empty"),
+    ("box-upper-inf", edit("upper = [1.0, 1.0]\n\n[[obs", "upper = [1.0, inf]\n\n[[obs"), "target.boxes[0].upper",
+     "finite"),
+    ("box-3d", edit("lower = [0.5, 0.5]\nupper = [1.0, 1.0]", "lower = [0.5, 0.5, 0]\nupper = [1.0, 1.0, 1]"),
+     "target.boxes[0].lower", "the state has 2"),
+    ("start-inf", edit("start = [-0.25, 0.75]", "start = [-0.25, inf]"), "rollouts[0].start", "finite"),
+    ("start-empty", edit("start = [-0.25, 0.75]", "start = []"), "rollouts[0].start", "the state has 2"),
+    ("step-cost-inf", edit('kind = "min_time"', 'kind = "additive"\nstep_cost = inf'), "objective.step_cost",
+     "finite"),
+    ("step-cost-list", edit('kind = "min_time"', 'kind = "additive"\nstep_cost = [1, 2]'), "objective.step_cost",
+     "expected a number"),
+    ("state-weight-nan", edit('kind = "min_time"', 'kind = "additive"\nstate_weight = [1, nan]'),
+     "objective.state_weight", "finite"),
+    ("disturbances-empty", edit('kind = "min_time"', 'kind = "expectation"\ndisturbances = []'),
+     "objective.disturbances", "non-empty"),
+    ("probabilities-nan", edit('kind = "min_time"', 'kind = "expectation"\ndisturbances = [0, 1]\n'
+                                                     "probabilities = [nan, 0.5]"),
+     "objective.probabilities", "finite"),
+    ("stop-nan", edit('kind = "min_time"', 'kind = "stopped_additive"\nstop_elsewhere = nan'),
+     "objective.stop_elsewhere", "finite"),
+    ("switched-1d", edit('model = "integrator"', 'model = "switched"').replace(
+        _STATES, "lower = [-1]\nupper = [1]\npoints = 9"), "states.lower", "2 state axes"),
+    ("dubins-speed-inf", edit('model = "integrator"', 'model = "dubins"\nspeed = inf').replace(
+        _STATES, "lower = [-1, -1, 0]\nupper = [1, 1, 6]\npoints = 5"), "dynamics.speed", "finite"),
+    ("linear-A-inf", edit('model = "integrator"', _LINEAR.replace("[1, 0], [0, 1]]\nB", "[1, inf], [0, 1]]\nB")),
+     "dynamics.A[0][1]", "finite"),
+    ("linear-A-ragged", edit('model = "integrator"', _LINEAR.replace("[1, 0], [0, 1]]\nB", "[1, 0], [1]]\nB")),
+     "dynamics.A[1]", "has 1 entry"),
+    ("linear-B-4-columns", edit('model = "integrator"', _LINEAR.replace("B = [[1, 0], [0, 1]]",
+                                                                        "B = [[1, 0, 0, 0], [0, 1, 0, 0]]")),
+     "dynamics.B", "4 columns"),
+    ("random-upper-inf", BASE + RANDOM.replace("upper = [1.0, 1.0]", "upper = [inf, 1.0]"),
+     "obstacles.random_spheres[0].upper[0]", "finite"),
+    ("random-radius-nan", BASE + RANDOM.replace("radius = [0.1, 0.2]", "radius = [nan, 0.2]"),
+     "obstacles.random_spheres[0].radius[0]", "finite"),
+]
+
+
+@pytest.mark.parametrize("case", DOMAIN_CHECKED, ids=[c[0] for c in DOMAIN_CHECKED])
+def test_domain_checks_name_the_scene_key(tmp_path, case):
+    _, text, key, words = case
+    path = write(tmp_path, text)
+    with pytest.raises(SceneError) as info:
+        load_scene(path)
+    err = info.value
+    assert err.key == key and words in err.reason, str(err)
+    assert "\n" not in str(err) and str(err).startswith(str(path))
+
+
+def test_horizon_override_is_checked_by_the_problem(tmp_path):
+    with pytest.raises(SceneError) as info:
+        load_scene(write(tmp_path, BASE), horizon=0)
+    assert info.value.key == "horizon (override)" and "at least 1" in info.value.reason
+
+
+def test_model_parameters_and_objective_options_come_from_the_registries(tmp_path):
+    for name, model in gbe.dynamics.MODELS.items():
+        text = edit('model = "integrator"', f'model = "{name}"\nbogus = 1')
+        with pytest.raises(SceneError) as info:
+            load_scene(write(tmp_path, text))
+        assert info.value.key == "dynamics.bogus"
+        assert info.value.reason.endswith(", ".join(("model",) + model.params)), str(info.value)
+    for kind, options in gbe.objectives.OPTIONS.items():
+        text = edit('kind = "min_time"', f'kind = "{kind}"\nbogus = 1')
+        with pytest.raises(SceneError) as info:
+            load_scene(write(tmp_path, text))
+        assert info.value.key == "objective.bogus"
+        assert info.value.reason.endswith(", ".join(("kind",) + options)), str(info.value)
 
 
 def test_missing_file_and_folder(tmp_path):
