@@ -18,6 +18,7 @@ from pathlib import Path
 
 from ._version import __version__
 from .errors import GbeError, ProblemError
+from .kernels.status import RAN_HORIZON
 
 PROG = "gbe-warp"
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -356,9 +357,9 @@ def summary(problem, solution, trajectories, scene_path: Path, out: Path, timing
         where = "(" + ", ".join(_num(x) for x in start) + ")"
         if tr.reached_target:
             what = f"reached the target in {tr.steps} steps"
-        elif tr.status == 0 and problem.objective.kind == "min_time":
+        elif tr.status == RAN_HORIZON and problem.objective.kind == "min_time":
             what = f"ran the horizon ({tr.steps} steps) without reaching the target"
-        elif tr.status == 0:
+        elif tr.status == RAN_HORIZON:
             end = "(" + ", ".join(_num(x) for x in tr.states[-1]) + ")"
             what = f"ran the horizon ({tr.steps} steps), ends at {end}"
             if problem.objective.kind == "max" and problem.keep_in:

@@ -9,8 +9,6 @@ from .problem import Problem
 from .shapes import SHAPES
 
 VALUE_BYTES = 4
-#: Warp arrays are indexed with int32: a history longer than this cannot be one array.
-MAX_ELEMENTS = MAX_INDEX
 
 
 def policy_bytes_per_entry(input_count: int) -> int:
@@ -88,8 +86,8 @@ def plan_memory(
     # Keeping values replaces the two value slices by the (T+1)-slice history.
     values_extra = value_history_bytes(problem) - 2 * problem.grid.size * VALUE_BYTES
     policy_extra = policy_history_bytes(problem)
-    values_indexable = (problem.horizon + 1) * problem.grid.size <= MAX_ELEMENTS
-    policy_indexable = problem.horizon * problem.grid.size <= MAX_ELEMENTS
+    values_indexable = (problem.horizon + 1) * problem.grid.size <= MAX_INDEX
+    policy_indexable = problem.horizon * problem.grid.size <= MAX_INDEX
     if keep == "auto":
         if values_indexable and values_extra <= budget and base + values_extra <= available:
             keep = "values"
@@ -99,7 +97,7 @@ def plan_memory(
             keep = "final"
     if (keep == "values" and not values_indexable) or (keep == "policy" and not policy_indexable):
         raise ProblemError("keep", f"a {keep} history of {problem.horizon} steps × {problem.grid.size:,} nodes "
-                                   f"exceeds {MAX_ELEMENTS:,} entries; use keep='final' (or 'auto')")
+                                   f"exceeds {MAX_INDEX:,} entries; use keep='final' (or 'auto')")
     if keep == "values":
         need = base + values_extra
         if need > available:

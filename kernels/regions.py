@@ -66,8 +66,8 @@ def region_funcs(n: int):
     contains, keep_in_value, signed_distance, inside_row = nothing, no_level, far, no_row
     for j in reversed(range(len(kinds))):
         contains = _contains_link(n, contains, kinds[j].inside, j)
-        keep_in_value = _level_link(n, keep_in_value, kinds[j].level, j)
-        signed_distance = _distance_link(n, signed_distance, kinds[j].signed_distance, j)
+        keep_in_value = _fold_link(n, keep_in_value, kinds[j].level, j, largest=True)
+        signed_distance = _fold_link(n, signed_distance, kinds[j].signed_distance, j, largest=False)
         inside_row = _row_link(n, inside_row, kinds[j].inside, j)
     return RegionFuncs(contains, keep_in_value, signed_distance, *_cull_funcs(n, kinds, contains, inside_row))
 
@@ -100,32 +100,23 @@ def _contains_link(n, rest, inside, J):
     return contains
 
 
-def _level_link(n, rest, level, J):
+def _fold_link(n, rest, per_row, J, largest: bool):
+    """The max (`largest`) or min of `per_row` over the rows of kind J and the `rest` of the kinds."""
     vec = state_type(n)
     Regions = regions_struct()
+    LARGEST = bool(largest)
 
     @wp.func
-    def keep_in_value(region: Regions, y: vec, t: float) -> float:
-        g = rest(region, y, t)
-        for r in range(region.starts[J], region.starts[J + 1]):
-            g = wp.max(g, level(region.rows, r, y, t))
-        return g
-
-    return keep_in_value
-
-
-def _distance_link(n, rest, distance, J):
-    vec = state_type(n)
-    Regions = regions_struct()
-
-    @wp.func
-    def signed_distance(region: Regions, y: vec, t: float) -> float:
+    def fold(region: Regions, y: vec, t: float) -> float:
         d = rest(region, y, t)
         for r in range(region.starts[J], region.starts[J + 1]):
-            d = wp.min(d, distance(region.rows, r, y, t))
+            if wp.static(LARGEST):
+                d = wp.max(d, per_row(region.rows, r, y, t))
+            else:
+                d = wp.min(d, per_row(region.rows, r, y, t))
         return d
 
-    return signed_distance
+    return fold
 
 
 def _row_link(n, rest, inside, J):

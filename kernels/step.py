@@ -75,17 +75,27 @@ def build_step_kernels(n: int, m: int, dynamics, stage, empty, plan: StepPlan) -
     return (_step_kernel(n, m, dynamics, stage, empty, plan),)
 
 
+class _Pieces:
+    """The `wp.func`s and types every step kernel of a plan is built from."""
+
+    def __init__(self, n: int, m: int, dynamics, stage, empty, plan: StepPlan):
+        self.uvec = input_type(m)
+        self.Scene = scene_struct(n)
+        self.node_state = node_state_func(n)
+        self.node_index = node_index_func(n)
+        regions = region_funcs(n)
+        self.contains, self.keep_in_value = regions.contains, regions.keep_in_value
+        self.minimise = minimise_func(n, m, dynamics, stage, plan)
+        self.blocked, self.store, self.store_infeasible = _node_funcs(n, empty, plan.policy, plan.obstacles)
+        self.dtype = policy_dtype(plan.policy)
+
+
 @functools.cache
 def _step_kernel(n: int, m: int, dynamics, stage, empty, plan: StepPlan):
-    uvec = input_type(m)
-    Scene = scene_struct(n)
-    node_state = node_state_func(n)
-    node_index = node_index_func(n)
-    regions = region_funcs(n)
-    contains, keep_in_value = regions.contains, regions.keep_in_value
-    minimise = minimise_func(n, m, dynamics, stage, plan)
-    blocked, store, store_infeasible = _node_funcs(n, empty, plan.policy, plan.obstacles)
-    dtype = policy_dtype(plan.policy)
+    p = _Pieces(n, m, dynamics, stage, empty, plan)
+    uvec, Scene, dtype, node_state, node_index = p.uvec, p.Scene, p.dtype, p.node_state, p.node_index
+    contains, keep_in_value, minimise = p.contains, p.keep_in_value, p.minimise
+    blocked, store, store_infeasible = p.blocked, p.store, p.store_infeasible
 
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
     def gbe_step(
@@ -117,15 +127,10 @@ def _split_step_kernels(n: int, m: int, dynamics, stage, empty, plan: StepPlan):
     """The inputs in contiguous blocks, one thread per (block, node), so small grids fill the GPU.
     The combine pass takes the first block holding the minimum (ties still go to the lowest
     index), and it alone tests whether the node itself is inside an obstacle."""
-    uvec = input_type(m)
-    Scene = scene_struct(n)
-    node_state = node_state_func(n)
-    node_index = node_index_func(n)
-    regions = region_funcs(n)
-    contains, keep_in_value = regions.contains, regions.keep_in_value
-    minimise = minimise_func(n, m, dynamics, stage, plan)
-    blocked, store, store_infeasible = _node_funcs(n, empty, plan.policy, plan.obstacles)
-    dtype = policy_dtype(plan.policy)
+    p = _Pieces(n, m, dynamics, stage, empty, plan)
+    uvec, Scene, dtype, node_state, node_index = p.uvec, p.Scene, p.dtype, p.node_state, p.node_index
+    contains, keep_in_value, minimise = p.contains, p.keep_in_value, p.minimise
+    blocked, store, store_infeasible = p.blocked, p.store, p.store_infeasible
 
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
     def gbe_step_partial(

@@ -1,0 +1,65 @@
+"""CUDA-only paths: graph capture and replay, and the automatic input split of small grids.
+
+Skipped without a GPU (CI); run on the device machine with `python3 -m pytest tests/test_cuda.py`
+(tools/gpu_arch.sh). Each case is checked against the CPU backend's solve of the same plan, which
+tests/test_plans.py checks against the float64 reference."""
+
+import numpy as np
+import pytest
+
+import gbe_warp as gbe
+from gbe_warp import _warp
+
+from test_plans import PROBLEMS
+
+_warp.init()
+pytestmark = pytest.mark.skipif(not __import__("warp").is_cuda_available(), reason="needs a CUDA device")
+
+
+def _close(a, b):
+    assert np.array_equal(np.isinf(a), np.isinf(b))
+    fin = np.isfinite(a)
+    assert np.all(np.abs(a[fin] - b[fin]) <= 2e-5 * np.maximum(1.0, np.abs(b[fin])))
+
+
+@pytest.mark.parametrize("name", list(PROBLEMS))
+def test_graphs_and_the_automatic_split_match_the_cpu(name):
+    problem = PROBLEMS[name]()[0]
+    automatic = gbe.plan_step(problem, "cuda:0")
+    assert automatic.split  # these grids are small: the GPU plan splits the inputs
+    cpu = gbe.solve(problem, device="cpu", keep="values", plan=gbe.plan_step(problem, "cpu",
+                                                                             input_blocks=automatic.input_blocks))
+    for graph in (True, False):
+        gpu = gbe.solve(problem, device="cuda:0", keep="values", plan=gbe.plan_step(problem, "cuda:0", graph=graph))
+        assert gpu.plan == automatic if graph else gpu.plan.graph is False
+        for t in range(problem.horizon + 1):
+            _close(gpu.value(t), cpu.value(t))
+
+
+def test_graph_replay_with_progress_chunks():
+    """Progress reporting captures the sweep in chunks of graphs: the same values."""
+    problem = PROBLEMS["dubins"]()[0]
+    done = []
+    chunked = gbe.solve(problem, device="cuda:0", progress=done.append)
+    whole = gbe.solve(problem, device="cuda:0")
+    assert sum(done) == problem.horizon
+    assert np.array_equal(chunked.value(0), whole.value(0))
+
+
+def test_every_plan_on_cuda_matches_the_cpu():
+    """A sample of plans (one per obstacle test × interpolation) on the GPU against the CPU."""
+    seen = set()
+    for name, build in PROBLEMS.items():
+        problem = build()[0]
+        for plan in gbe.all_plans(problem):
+            key = (plan.obstacles, plan.interpolation)
+            if key in seen:
+                continue
+            seen.add(key)
+            options = dict(obstacles=plan.obstacles, interpolation=plan.interpolation, tables=bool(plan.table_axes),
+                           input_blocks=2 if plan.split else 1)
+            gpu = gbe.solve(problem, device="cuda:0", keep="values", plan=gbe.plan_step(problem, "cuda:0", **options))
+            cpu = gbe.solve(problem, device="cpu", keep="values", plan=gbe.plan_step(problem, "cpu", **options))
+            for t in range(problem.horizon + 1):
+                _close(gpu.value(t), cpu.value(t))
+    assert len(seen) >= 8
