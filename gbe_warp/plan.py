@@ -88,8 +88,9 @@ def check_plan(problem: Problem, plan: StepPlan) -> StepPlan:
     if plan.interpolation not in interpolations(problem, plan.obstacles, plan.table_axes):
         raise ProblemError("plan.interpolation",
                            _unfit(plan.interpolation, interpolations(problem, plan.obstacles, plan.table_axes)))
-    if plan.policy is PolicyType.UINT8 and problem.input_count >= 255:
-        raise ProblemError("plan.policy", f"uint8 holds at most 254 inputs; the problem has {problem.input_count}")
+    if plan.policy is not PolicyType.for_inputs(problem.input_count):
+        raise ProblemError("plan.policy", f"{problem.input_count} inputs take a "
+                                          f"{PolicyType.for_inputs(problem.input_count).value} policy")
     if plan.input_blocks < 1 or (plan.split and plan.block_size * plan.input_blocks < problem.input_count):
         raise ProblemError("plan.input_blocks", f"{plan.input_blocks} blocks of {plan.block_size} do not cover "
                                                 f"{problem.input_count} inputs")

@@ -66,8 +66,10 @@ class Box(Shape):
 
     def pack(self, n: int) -> np.ndarray:
         """lower(n) | upper(n) | velocity(n); untested axes are -inf | +inf | 0."""
-        row = np.zeros(3 * n, dtype=np.float32)
         k = self.ndim
+        if k > n:
+            raise ProblemError("lower", f"has {k} coordinates but the state has {n}")
+        row = np.zeros(3 * n, dtype=np.float32)
         row[:n] = -np.inf
         row[n : 2 * n] = np.inf
         row[:k] = self.lower
@@ -82,6 +84,9 @@ class Box(Shape):
         k = int(np.sum(tested))
         if not 1 <= k <= n or not tested[:k].all():
             raise ProblemError("lower", "must be finite on the first k axes and ±inf after")
+        if not (np.all(row[k:n] == -np.inf) and np.all(row[n + k : 2 * n] == np.inf)
+                and np.all(row[2 * n + k :] == 0.0)):
+            raise ProblemError("lower", "must be -inf (upper +inf, velocity 0) on the axes the box does not test")
         return cls(tuple(row[:k]), tuple(row[n : n + k]), tuple(row[2 * n : 2 * n + k]))
 
     @staticmethod

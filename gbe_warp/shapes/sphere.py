@@ -70,8 +70,10 @@ class Sphere(Shape):
 
     def pack(self, n: int) -> np.ndarray:
         """center(n) | velocity(n) | axis mask(n) | radius; untested axes have mask 0."""
-        row = np.zeros(3 * n + 1, dtype=np.float32)
         k = self.ndim
+        if k > n:
+            raise ProblemError("center", f"has {k} coordinates but the state has {n}")
+        row = np.zeros(3 * n + 1, dtype=np.float32)
         row[:k] = self.center
         row[n : n + k] = self.velocity
         row[2 * n : 2 * n + k] = 1.0
@@ -81,9 +83,12 @@ class Sphere(Shape):
     @classmethod
     def from_row(cls, row: np.ndarray, n: int) -> "Sphere":
         row = np.asarray(row, dtype=np.float64)
-        k = int(round(float(np.sum(row[2 * n : 3 * n]))))
-        if not 1 <= k <= n or not np.array_equal(row[2 * n : 2 * n + k], np.ones(k)):
+        mask = row[2 * n : 3 * n]
+        k = int(np.sum(mask == 1.0))
+        if not 1 <= k <= n or not (np.all(mask[:k] == 1.0) and np.all(mask[k:] == 0.0)):
             raise ProblemError("axis mask", "must be 1 on the first k axes and 0 after")
+        if np.any(row[k:n] != 0.0) or np.any(row[n + k : 2 * n] != 0.0):
+            raise ProblemError("center", "must be 0 on the axes the sphere does not test")
         return cls(tuple(row[:k]), float(row[3 * n]), tuple(row[n : n + k]))
 
     @staticmethod
