@@ -51,7 +51,7 @@ def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes:
                 for a in range(n):
                     lo[a] = wp.min(lo[a], y[a])
                     hi[a] = wp.max(hi[a], y[a])
-            cand = candidates(scene.obstacles, lo, hi, float(t + 1), cand)
+            cand = candidates(scene.obstacles, lo, hi, float(t + 1))
         return cand
 
     @wp.func

@@ -137,14 +137,30 @@ def _cull_funcs(n, kinds, contains, inside_row):
     vec = state_type(n)
     cvec = candidate_type()
     Regions = regions_struct()
+    K = len(kinds)
 
     @wp.func
-    def list_none(region: Regions, lo: vec, hi: vec, t: float, cand: cvec) -> cvec:
-        return cand
+    def meets_none(region: Regions, r: int, lo: vec, hi: vec, t: float) -> int:
+        return 0
 
-    candidates = list_none
-    for j in reversed(range(len(kinds))):
-        candidates = _candidates_link(n, candidates, kinds[j].meets, j)
+    meets_row = meets_none
+    for j in reversed(range(K)):
+        meets_row = _meets_link(n, meets_row, kinds[j].meets, j)
+
+    @wp.func
+    def candidates(region: Regions, lo: vec, hi: vec, t: float) -> cvec:
+        """The rows that meet the box [lo, hi], in one list (count -1 once it overflows)."""
+        cand = cvec()
+        count = int(0)
+        for r in range(region.starts[K]):
+            if meets_row(region, r, lo, hi, t) != 0:
+                if count >= 0 and count < CANDIDATES:
+                    cand[2 + count] = r
+                    count = count + 1
+                else:
+                    count = -1
+        cand[1] = count
+        return cand
 
     @wp.func
     def in_candidates(region: Regions, cand: cvec, y: vec, t: float) -> int:
@@ -159,23 +175,15 @@ def _cull_funcs(n, kinds, contains, inside_row):
     return candidates, in_candidates
 
 
-def _candidates_link(n, rest, meets, J):
+def _meets_link(n, rest, meets, J):
+    """meets_row(region, r, lo, hi, t): row r's cull test, dispatched on the kind ranges."""
     vec = state_type(n)
-    cvec = candidate_type()
     Regions = regions_struct()
 
     @wp.func
-    def candidates(region: Regions, lo: vec, hi: vec, t: float, cand: cvec) -> cvec:
-        """Appends the rows of kind J that meet the box [lo, hi]; count -1 once the list is full."""
-        out = cand
-        for r in range(region.starts[J], region.starts[J + 1]):
-            if meets(region.rows, r, lo, hi, t) != 0:
-                count = out[1]
-                if count >= 0 and count < CANDIDATES:
-                    out[2 + count] = r
-                    out[1] = count + 1
-                else:
-                    out[1] = -1
-        return rest(region, lo, hi, t, out)
+    def meets_row(region: Regions, r: int, lo: vec, hi: vec, t: float) -> int:
+        if r < region.starts[J + 1]:
+            return meets(region.rows, r, lo, hi, t)
+        return rest(region, r, lo, hi, t)
 
-    return candidates
+    return meets_row

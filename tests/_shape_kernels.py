@@ -49,12 +49,12 @@ def _region_kernel(n: int):
         candidates_out: wp.array(dtype=cvec),
     ):
         """Thread i: the region's tests at (y[i], t[i]), and the cull of the box [lo[i], hi[i]]
-        at t[i] (from a zero candidate vector) asked about y[i]."""
+        at t[i] asked about y[i]."""
         i = wp.tid()
         contains_out[i] = contains(region, y[i], t[i])
         keep_in_out[i] = keep_in_value(region, y[i], t[i])
         distance_out[i] = signed_distance(region, y[i], t[i])
-        cand = candidates(region, lo[i], hi[i], t[i], cvec())
+        cand = candidates(region, lo[i], hi[i], t[i])
         candidates_out[i] = cand
         culled_out[i] = in_candidates(region, cand, y[i], t[i])
 
