@@ -2,8 +2,11 @@
 # Issue 11 on the GPU, one call of the `device` tool: the step-plan refactor against the kernel
 # before it (a checkout of the previous commit in _baseline/, untracked), on identical problems,
 # then the CUDA-only tests (graphs, the automatic split) and the ablation of the new plan.
-# Run from the repository root after unpacking Warp (../shared/device/README.md).
+# Before the call, here: mkdir _baseline && git archive 3996ba8 | tar -x -C _baseline (untracked,
+# not ignored, so it travels with the working tree; never commit it). Then, on the GPU machine,
+# from the repository root after unpacking Warp (../shared/device/README.md): bash tools/gpu_arch.sh
 set -u
+test -d _baseline/gbe_warp || { echo "gpu_arch: no _baseline/ checkout (see the header)" >&2; exit 2; }
 OUT=${OUT:-gpu-out}
 mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv | tee "$OUT/gpu.txt"
