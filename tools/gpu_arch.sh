@@ -11,15 +11,15 @@ OUT=${OUT:-gpu-out}
 mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv | tee "$OUT/gpu.txt"
 SITE=${SITE:-/tmp/site}
-# 1. before / after / before again (drift check), same problems, same process layout
-for label in before after before2; do
+# 1. before / after (LABELS="before after before2" adds a drift check), same problems and processes
+for label in ${LABELS:-before after}; do
   root=$PWD; [[ $label == before* ]] && root=$PWD/_baseline
-  PYTHONPATH=$SITE:$root timeout 150 python3 tools/gpu_compare.py --label "$label" --repeats 5 \
+  PYTHONPATH=$SITE:$root timeout ${COMPARE_S:-120} python3 tools/gpu_compare.py --label "$label" --repeats 5 \
       --variants axis_passes 2>&1 | grep '^{' | tee -a "$OUT/compare.jsonl"
 done
 # 2. the CUDA-only tests
-(cd tests && PYTHONPATH=$SITE:$PWD/.. timeout 120 python3 -m pytest -q -p no:cacheprovider test_cuda.py 2>&1 | tail -15) \
+(cd tests && PYTHONPATH=$SITE:$PWD/.. timeout ${TESTS_S:-100} python3 -m pytest -q -p no:cacheprovider test_cuda.py 2>&1 | tail -15) \
     | tee "$OUT/tests.log"
 # 3. each optimisation of the new plan off alone
-PYTHONPATH=$SITE:$PWD timeout 120 python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --skip-cpu \
+PYTHONPATH=$SITE:$PWD timeout ${ABLATION_S:-90} python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --skip-cpu \
     --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/ablation.jsonl"
