@@ -57,14 +57,19 @@ def available_bytes(device: str) -> int:
     dev = wp.get_device(device)
     if dev.is_cuda:
         return int(dev.free_memory)
+    return host_available_bytes(int(getattr(dev, "total_memory", 0) or 8 << 30))
+
+
+def host_available_bytes(fallback: int = 8 << 30) -> int:
+    """The host's available RAM (Linux: MemAvailable), else `fallback`."""
     try:
         with open("/proc/meminfo") as f:
             for line in f:
                 if line.startswith("MemAvailable:"):
                     return int(line.split()[1]) * 1024
-    except OSError:
+    except (OSError, ValueError, IndexError):
         pass
-    return int(getattr(dev, "total_memory", 0) or 8 << 30)
+    return fallback
 
 
 def plan_memory(

@@ -78,25 +78,93 @@ def write_npz_atomic(path, arrays: dict) -> Path:
     return write_atomic(path, lambda f: np.savez_compressed(f, **arrays))
 
 
-def read_result(path) -> dict:
-    """Load a result file into plain NumPy arrays, with `meta` parsed and `rollouts` gathered."""
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError) as exc:
-        raise ResultError(f"{path}: not a readable result file ({exc})") from None
+#: dtype kinds each key of a result file may have ('*': a prefix).
+_KINDS = {"value": ("f", "i", "u"), "lower": ("f", "i"), "upper": ("f", "i"), "points": ("i", "u"),
+          "periodic": ("b",), "horizon": ("i", "u"), "inputs": ("f", "i"), "meta": ("U",),
+          "rollout_*": ("f", "i", "u"), "obstacle_*": ("f",), "target_*": ("f",), "keep_in_*": ("f",)}
+#: The most state axes a result file may have, and the deepest `meta` JSON it may hold.
+MAX_AXES = 6
+MAX_META_DEPTH = 64
+
+
+def read_result(path, budget_bytes: int | None = None) -> dict:
+    """Load and check a result file into plain NumPy arrays, with `meta` parsed and `rollouts`
+    gathered. Every header is checked before anything is allocated (`_npz.read_npz`; `budget_bytes`
+    defaults to half the available memory), then dtypes and shapes against each other: anything
+    wrong is one `ResultError` line naming the file and the key."""
+    from ._npz import read_npz
+    from .memory import host_available_bytes
+
+    budget = host_available_bytes() // 2 if budget_bytes is None else int(budget_bytes)
+    arrays = read_npz(path, budget, _KINDS)
     for key in ("value", "lower", "upper", "points", "periodic", "meta"):
         if key not in arrays:
             raise ResultError(f"{path}: missing key {key!r}; is this a gbe-warp result file?")
-    arrays["meta"] = json.loads(str(arrays["meta"]))
+    points = arrays["points"]
+    n = points.size
+    if points.ndim != 1 or not 1 <= n <= MAX_AXES:
+        raise ResultError(f"{path}: points must list 1 to {MAX_AXES} axes, got shape {points.shape}")
+    for key in ("lower", "upper", "periodic"):
+        if arrays[key].shape != (n,):
+            raise ResultError(f"{path}: {key} has shape {arrays[key].shape}; the grid has {n} axes")
+    lower, upper = arrays["lower"].astype(np.float64), arrays["upper"].astype(np.float64)
+    if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper)) and np.all(lower < upper)):
+        raise ResultError(f"{path}: lower and upper must be finite with lower < upper on every axis")
+    if np.any(points < 2) or np.any(points > 2**31 - 1):
+        raise ResultError(f"{path}: points must be at least 2 per axis")
+    if arrays["value"].shape != tuple(int(p) for p in points):
+        raise ResultError(f"{path}: value has shape {arrays['value'].shape} but the grid has points "
+                          f"{tuple(int(p) for p in points)}")
+    meta = arrays["meta"]
+    if meta.shape != ():
+        raise ResultError(f"{path}: meta must be one JSON string, got shape {meta.shape}")
+    arrays["meta"] = _parse_meta(str(meta), path)
+    if "horizon" in arrays and (arrays["horizon"].shape != () or int(arrays["horizon"]) < 0):
+        raise ResultError(f"{path}: horizon must be one whole number >= 0")
     rollouts = []
     i = 0
     while f"rollout_{i}_states" in arrays:
-        rollouts.append({
-            "states": arrays[f"rollout_{i}_states"],
-            "inputs": arrays[f"rollout_{i}_inputs"],
-            "status": int(arrays.get(f"rollout_{i}_status", -1)),
-        })
+        states = arrays[f"rollout_{i}_states"]
+        if states.ndim != 2 or states.shape[1] != n or states.shape[0] < 1:
+            raise ResultError(f"{path}: rollout_{i}_states has shape {states.shape}, expected (L+1, {n})")
+        inputs = arrays.get(f"rollout_{i}_inputs", np.zeros((states.shape[0] - 1, 0)))
+        if inputs.ndim != 2 or inputs.shape[0] != states.shape[0] - 1:
+            raise ResultError(f"{path}: rollout_{i}_inputs has shape {inputs.shape}, expected "
+                              f"({states.shape[0] - 1}, m)")
+        status = arrays.get(f"rollout_{i}_status", np.asarray(-1))
+        if status.shape != () or status.dtype.kind not in "iu":
+            raise ResultError(f"{path}: rollout_{i}_status must be one whole number")
+        rollouts.append({"states": states, "inputs": inputs, "status": int(status)})
         i += 1
     arrays["rollouts"] = rollouts
     return arrays
+
+
+def _parse_meta(text: str, path) -> dict:
+    """`meta` as a dict: JSON of bounded nesting (deeper is refused before the parser recurses)."""
+    depth = deepest = 0
+    in_string = escaped = False
+    for ch in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+            if deepest > MAX_META_DEPTH:
+                raise ResultError(f"{path}: meta nests deeper than {MAX_META_DEPTH} levels")
+        elif ch in "]}":
+            depth -= 1
+    try:
+        meta = json.loads(text)
+    except (ValueError, RecursionError) as exc:
+        raise ResultError(f"{path}: meta is not valid JSON ({str(exc)[:120]})") from None
+    if not isinstance(meta, dict):
+        raise ResultError(f"{path}: meta must be a JSON object, got {type(meta).__name__}")
+    return meta

@@ -11,8 +11,14 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ProblemError, ResultError
+from ..memory import host_available_bytes
 from ..results import REGION_KEYS, read_result
 from ..shapes import SHAPES, Shape
+
+#: The largest grid the viewer draws (level sets are marched on the host, in float64), and the
+#: most bytes of arrays it reads from a result file.
+MAX_VIEW_NODES = 1 << 26
+VIEW_BUDGET_BYTES = 1 << 30
 
 
 @dataclass(frozen=True)
@@ -81,34 +87,23 @@ def load(path) -> ViewData:
     path = str(path)
     if not Path(path).is_file():
         raise ResultError(f"{path}: no such result file")
-    try:
-        arrays = read_result(path)
-    except ResultError:
-        raise
-    except (ValueError, KeyError, TypeError) as exc:
-        raise ResultError(f"{path}: not a readable result file ({exc})") from None
+    # Keys, dtypes and shapes are checked before anything is allocated, within the viewer's budget.
+    arrays = read_result(path, budget_bytes=min(host_available_bytes() // 2, VIEW_BUDGET_BYTES))
     points = np.asarray(arrays["points"], dtype=np.int64).reshape(-1)
     n = int(points.size)
-    lower = np.asarray(arrays["lower"], dtype=np.float64).reshape(-1)
-    upper = np.asarray(arrays["upper"], dtype=np.float64).reshape(-1)
-    periodic = np.asarray(arrays["periodic"], dtype=bool).reshape(-1)
-    if not 1 <= n <= 6 or lower.size != n or upper.size != n or periodic.size != n:
-        raise ResultError(f"{path}: lower, upper, points and periodic must have one entry per state axis (1 to 6)")
-    if np.any(points < 2) or not np.all(lower < upper):
-        raise ResultError(f"{path}: the grid needs lower < upper and at least 2 points per axis")
+    lower = np.asarray(arrays["lower"], dtype=np.float64)
+    upper = np.asarray(arrays["upper"], dtype=np.float64)
+    periodic = np.asarray(arrays["periodic"], dtype=bool)
+    if int(np.prod(points)) > MAX_VIEW_NODES:
+        raise ResultError(f"{path}: a grid of {int(np.prod(points)):,} nodes is more than the viewer draws "
+                          f"({MAX_VIEW_NODES:,}); view a coarser solve")
     value = np.asarray(arrays["value"], dtype=np.float64)
-    if value.shape != tuple(points):
-        raise ResultError(f"{path}: value has shape {value.shape} but the grid has points {tuple(points)}")
     meta = arrays["meta"] if isinstance(arrays["meta"], dict) else {}
     horizon = int(arrays["horizon"]) if "horizon" in arrays else int(meta.get("horizon", 0) or 0)
     objective = str(meta.get("objective", ""))
     model = str(meta.get("model", ""))
-    rollouts = []
-    for i, r in enumerate(arrays["rollouts"]):
-        states = np.asarray(r["states"], dtype=np.float64)
-        if states.ndim != 2 or states.shape[1] != n or states.shape[0] < 1:
-            raise ResultError(f"{path}: rollout_{i}_states has shape {states.shape}, expected (L+1, {n})")
-        rollouts.append(Rollout(states, np.asarray(r["inputs"], dtype=np.float64), int(r["status"])))
+    rollouts = [Rollout(np.asarray(r["states"], dtype=np.float64), np.asarray(r["inputs"], dtype=np.float64),
+                        int(r["status"])) for r in arrays["rollouts"]]
 
     def region(prefix: str) -> tuple[Shape, ...]:
         return tuple(shape for kind in SHAPES if f"{prefix}_{kind.plural}" in arrays
