@@ -12,6 +12,8 @@ import numpy as np
 
 from .errors import ProblemError
 
+#: Coordinates beyond this are refused: the kernels square differences in float32 (max ≈ 3.4e38).
+MAX_COORDINATE = 1.0e18
 MAX_STATE_DIM = 6
 
 
@@ -57,6 +59,9 @@ class Grid:
             for key, value in (("states.lower", lower[k]), ("states.upper", upper[k])):
                 if not np.isfinite(value):
                     raise ProblemError(f"{key}[{k}]", f"must be a finite number, got {value}")
+            if abs(value := lower[k]) > MAX_COORDINATE or abs(value := upper[k]) > MAX_COORDINATE:
+                raise ProblemError("states.lower" if abs(lower[k]) > MAX_COORDINATE else "states.upper",
+                                   f"axis {k}: {value:g} is beyond ±{MAX_COORDINATE:g}; the kernels compute in float32")
             if lower[k] >= upper[k]:
                 raise ProblemError("states.upper", f"axis {k}: lower {lower[k]:g} must be below upper {upper[k]:g}")
             if not raw_points[k].is_integer():
@@ -65,6 +70,12 @@ class Grid:
                 raise ProblemError(f"states.points[{k}]", f"must be at least 2, got {raw_points[k]:g}")
             if periodic[k] and clamped[k]:
                 raise ProblemError("states.clamp", f"axis {k} is periodic; a periodic axis cannot also be clamped")
+        for k in range(n):
+            spacing = (upper[k] - lower[k]) / (raw_points[k] if periodic[k] else raw_points[k] - 1)
+            if not np.float32(spacing) > 0 or not np.isfinite(np.float32(1.0) / np.float32(spacing)) \
+                    or np.float32(lower[k]) + np.float32(spacing) == np.float32(lower[k]):
+                raise ProblemError("states.points", f"axis {k}: a spacing of {spacing:g} between nodes is not "
+                                                    f"resolvable in float32 at {lower[k]:g}")
         object.__setattr__(self, "lower", lower)
         object.__setattr__(self, "upper", upper)
         object.__setattr__(self, "points", tuple(int(p) for p in raw_points))

@@ -16,6 +16,8 @@ from .objectives import Objective
 from .regions import Region
 
 MAX_INPUTS = 65535
+#: Steps of one sweep: far beyond any convergence (a step is at least one launch).
+MAX_HORIZON = 10**7
 
 
 def input_grid(lower: Sequence[float], upper: Sequence[float], points: Sequence[int]) -> np.ndarray:
@@ -112,6 +114,9 @@ class Problem:
             )
         self.dynamics.check_input_dim(inputs.shape[1], "inputs[0]")
         horizon = self.horizon
+        if (isinstance(horizon, numbers.Integral) and not isinstance(horizon, bool) and horizon > MAX_HORIZON) or (
+                isinstance(horizon, float) and np.isfinite(horizon) and horizon > MAX_HORIZON):
+            raise ProblemError("horizon", f"must be at most {MAX_HORIZON:,} steps, got {horizon:.4g}")
         if isinstance(horizon, bool) or not isinstance(horizon, numbers.Real) or not float(horizon).is_integer() \
                 or horizon < 1:
             raise ProblemError("horizon", f"must be a whole number of steps, at least 1, got {horizon!r}")

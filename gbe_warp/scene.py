@@ -26,6 +26,8 @@ from .grid import Grid
 from .problem import Problem, input_grid
 from .regions import Box, Region, Sphere
 
+#: Random spheres one table may draw (each is tested at every next state it may meet).
+MAX_RANDOM_SPHERES = 100_000
 TOP_KEYS = ("name", "description", "horizon", "dynamics", "states", "inputs", "objective", "target",
             "obstacles", "constraints", "rollouts")
 _PI_NUMBER = re.compile(
@@ -49,6 +51,8 @@ def load_scene(path, horizon: int | None = None) -> Problem:
         raise SceneError(path, "", f"is not UTF-8 text ({exc.reason})") from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(path, "", f"invalid TOML: {_toml_message(exc)}") from None
+    except RecursionError:
+        raise SceneError(path, "", "nests arrays or tables too deeply to be a scene") from None
     return scene_from_dict(data, path, horizon=horizon)
 
 
@@ -352,6 +356,8 @@ class _SceneReader:
         self.table(item, key, ("count", "seed", "radius", "lower", "upper", "velocity"),
                    ("count", "seed", "radius", "lower", "upper"))
         count = self.integer(item["count"], f"{key}.count", 0)
+        if count > MAX_RANDOM_SPHERES:
+            self.fail(f"{key}.count", f"must be at most {MAX_RANDOM_SPHERES:,}, got {count:,}")
         seed = self.integer(item["seed"], f"{key}.seed", 0)
         radius = self.range(item["radius"], f"{key}.radius")
         if radius[0] < 0:

@@ -18,6 +18,9 @@ import numpy as np
 
 from ..errors import ProblemError
 
+#: The largest coordinate, radius or velocity of a shape: squared in float32 (max ≈ 3.4e38).
+MAX_COORDINATE = 1.0e18
+
 
 def floats(values, key: str) -> tuple[float, ...]:
     """A non-empty tuple of finite floats, or a ProblemError naming `key`."""
@@ -29,6 +32,8 @@ def floats(values, key: str) -> tuple[float, ...]:
         raise ProblemError(key, "expected a non-empty list of numbers")
     if not np.all(np.isfinite(arr)):
         raise ProblemError(key, "must be finite numbers")
+    if np.any(np.abs(arr) > MAX_COORDINATE):
+        raise ProblemError(key, f"must lie within ±{MAX_COORDINATE:g} (the kernels compute in float32)")
     return tuple(float(v) for v in arr)
 
 

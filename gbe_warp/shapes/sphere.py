@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ProblemError
-from .base import KernelFuncs, Shape, floats
+from .base import MAX_COORDINATE, KernelFuncs, Shape, floats
 
 
 @dataclass(frozen=True)
@@ -32,6 +32,8 @@ class Sphere(Shape):
             raise ProblemError("radius", f"must be a non-negative number, got {self.radius!r}") from None
         if not np.isfinite(radius) or radius < 0:
             raise ProblemError("radius", f"must be a non-negative number, got {self.radius}")
+        if radius > MAX_COORDINATE:
+            raise ProblemError("radius", f"must be at most {MAX_COORDINATE:g} (it is squared in float32), got {radius:g}")
         object.__setattr__(self, "radius", radius)
         velocity = (0.0,) * len(center) if self.velocity is None else floats(self.velocity, "velocity")
         if len(velocity) != len(center):
