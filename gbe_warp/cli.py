@@ -159,9 +159,45 @@ def _command_of(argv: list[str]) -> str | None:
     return None
 
 
+class Stopped(BaseException):
+    """SIGTERM or SIGHUP, raised where the process is, so that every `finally` and every
+    temporary-file cleanup runs (a BaseException, like KeyboardInterrupt for SIGINT)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_stopped(signum, frame):
+    raise Stopped(signum)
+
+
+@contextlib.contextmanager
+def _signals_raise():
+    """SIGTERM and SIGHUP raise `Stopped` while the command runs (main thread only)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    names = [s for s in ("SIGTERM", "SIGHUP") if hasattr(signal, s)]
+    saved = {name: signal.signal(getattr(signal, name), _raise_stopped) for name in names}
+    try:
+        yield
+    finally:
+        for name, handler in saved.items():
+            signal.signal(getattr(signal, name), handler)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (the console script exits with it)."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    with _signals_raise():
+        return _main(argv)
+
+
+def _main(argv: list[str]) -> int:
     try:
         command = _command_of(argv)
         if command == "reproduce":
@@ -185,6 +221,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         _error("interrupted; no result written")
         return 130
+    except Stopped as exc:
+        import signal
+
+        _error(f"stopped by {signal.Signals(exc.signum).name}; nothing half-written is left")
+        return 128 + exc.signum
     except BrokenPipeError:
         return 0
     except Exception as exc:  # noqa: BLE001 - the one place that turns bugs into exit code 1
@@ -226,7 +267,11 @@ def _cmd_solve(args) -> int:
             print(f"{PROG}: warning: rollouts skipped: {exc.reason}", file=sys.stderr)
     rolled = time.perf_counter()
     timings = {"solve_s": solved - started, "rollout_s": rolled - solved}
-    solution.save(out, trajectories, meta={"scene": str(scene_path), "wall": timings})
+    try:
+        solution.save(out, trajectories, meta={"scene": str(scene_path), "wall": timings})
+    except OSError as exc:
+        raise UsageError(f"-o {out}: cannot be written ({exc.strerror or exc}); any previous file there is "
+                         f"untouched") from None
     if show:
         print(summary(problem, solution, trajectories, scene_path, out, timings))
     if args.view:

@@ -57,10 +57,11 @@ def available_bytes(device: str) -> int:
     dev = wp.get_device(device)
     if dev.is_cuda:
         return int(dev.free_memory)
-    return host_available_bytes(int(getattr(dev, "total_memory", 0) or 8 << 30))
+    available = host_available_bytes(None)
+    return available if available is not None else int(getattr(dev, "total_memory", 0) or 8 << 30)
 
 
-def host_available_bytes(fallback: int = 8 << 30) -> int:
+def host_available_bytes(fallback: int | None = 8 << 30) -> int | None:
     """The host's available RAM (Linux: MemAvailable), else `fallback`."""
     try:
         with open("/proc/meminfo") as f:

@@ -26,6 +26,18 @@ START_TIMEOUT_S = 30.0
 _SERVER_SCRIPT = Path(__file__).with_name("_server_main.py")
 
 
+def _die_with_parent() -> None:
+    """In the server child, before exec: Linux sends it SIGKILL when this process dies, however it
+    dies (even by SIGKILL), so the server never outlives the viewer that started it."""
+    try:
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, 9, 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: the atexit and signal handlers still stop it
+        pass
+
+
 class ViewerError(GbeError):
     """The live viewer could not start (meshcat's server failed or is missing)."""
 
@@ -39,7 +51,7 @@ class LiveViewer:
         env.pop("PYTHONSTARTUP", None)
         self.process = subprocess.Popen(
             [sys.executable, "-u", str(_SERVER_SCRIPT)], stdout=subprocess.PIPE, stderr=self._log,
-            stdin=subprocess.DEVNULL, env=env, start_new_session=True,
+            stdin=subprocess.DEVNULL, env=env, start_new_session=True, preexec_fn=_die_with_parent,
         )
         _RUNNING.append(self)
         try:
