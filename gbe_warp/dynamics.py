@@ -134,8 +134,12 @@ def custom(
     only on that coordinate, u and t) and `time_invariant` (f ignores t) to let the kernel move
     work out of the input loop; `axis_inputs` (per state axis, the one input component it reads,
     or -1) with every axis separable lets it interpolate one axis at a time."""
-    return Dynamics(name, int(state_dim), int(input_dim), func, tuple(params), tuple(input_free_axes),
-                    tuple(separable_axes), bool(time_invariant), tuple(axis_inputs))
+    dynamics = Dynamics(name, int(state_dim), int(input_dim), func, tuple(params), tuple(input_free_axes),
+                        tuple(separable_axes), bool(time_invariant), tuple(axis_inputs))
+    from ._user_funcs import check_wp_func, dynamics_signature
+
+    check_wp_func(func, "dynamics.func", *dynamics_signature(dynamics.state_dim, dynamics.input_dim))
+    return dynamics
 
 
 @dataclass(frozen=True)

@@ -141,6 +141,14 @@ class Problem:
                 raise ProblemError(key, "must be finite numbers")
             starts.append(s)
         object.__setattr__(self, "starts", tuple(starts))
+        if self.objective.kind == "custom":
+            from ._user_funcs import check_wp_func, objective_signatures
+
+            stage, terminal, returns = objective_signatures(n, inputs.shape[1])
+            check_wp_func(self.objective.stage, "objective.stage", stage, returns)
+            check_wp_func(self.objective.terminal, "objective.terminal", terminal, returns)
+            if self.objective.empty is not None:
+                check_wp_func(self.objective.empty, "objective.empty", terminal, returns)
         # Built-in objectives check their numbers now rather than at solve time.
         self.objective.kernel_params(n, inputs.shape[1], self.horizon)
 

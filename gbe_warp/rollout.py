@@ -24,13 +24,18 @@ def rollout(problem: Problem, plan: StepPlan, args: DeviceArgs, device: str, sta
     from .kernels.types import state_type
 
     n, m, T = problem.state_dim, problem.input_dim, problem.horizon
-    starts = np.asarray(starts, dtype=np.float64)
+    try:
+        starts = np.asarray(starts, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ProblemError("rollouts.start", "each start must be a list of numbers") from None
     if starts.size == 0:
         return []
     if starts.ndim == 1:
         starts = starts[None, :]
     if starts.ndim != 2 or starts.shape[1] != n:
         raise ProblemError("rollouts.start", f"each start needs {n} coordinates, got shape {starts.shape}")
+    if not np.all(np.isfinite(starts)):
+        raise ProblemError("rollouts.start", f"start {int(np.argmin(np.isfinite(starts).all(axis=1)))} is not finite")
     if values is None and policy is None:
         raise ProblemError("rollouts", "rollouts need V(·, t) or the policy for every t; neither fitted the memory budget")
     count = starts.shape[0]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
@@ -50,8 +51,8 @@ class Solution:
     def value(self, t: int = 0) -> np.ndarray:
         """V(·, t) as float32 shaped like the grid's points."""
         T = self.problem.horizon
-        if not 0 <= t <= T:
-            raise ProblemError("t", f"must be in 0..{T}, got {t}")
+        if isinstance(t, bool) or not isinstance(t, numbers.Integral) or not 0 <= t <= T:
+            raise ProblemError("t", f"must be a whole number in 0..{T}, got {t!r}")
         if self.keeps_values:
             return self._slice(self.values, t)
         if t == 0:
@@ -64,8 +65,8 @@ class Solution:
         """Indices into `problem.inputs` of the minimising input at each node at time t
         (the policy type's maximum where no input is admissible)."""
         T = self.problem.horizon
-        if not 0 <= t < T:
-            raise ProblemError("t", f"must be in 0..{T - 1}, got {t}")
+        if isinstance(t, bool) or not isinstance(t, numbers.Integral) or not 0 <= t < T:
+            raise ProblemError("t", f"must be a whole number in 0..{T - 1}, got {t!r}")
         if self.keeps_policy:
             return self._slice(self.policy_indices, t)
         if t == 0:

@@ -6,7 +6,7 @@ import functools
 
 import warp as wp
 
-from .types import grid_struct, index_type, state_type
+from .types import SNAP, grid_struct, index_type, state_type
 
 
 @functools.cache
@@ -68,3 +68,22 @@ def wrap_func(n: int):
         return out
 
     return wrap
+
+
+@functools.cache
+def inside_bounds_func(n: int):
+    """1 when x is inside the grid's bounds on every non-periodic axis (to the locate rule's
+    snap of 1e-4 cells): a state outside them is not in X_t."""
+    vec = state_type(n)
+    Grid = grid_struct(n)
+
+    @wp.func
+    def inside_bounds(grid: Grid, x: vec) -> int:
+        for k in range(n):
+            if grid.periodic[k] == 0:
+                s = (x[k] - grid.lower[k]) * grid.inv_spacing[k]
+                if s < -SNAP or s > float(grid.points[k] - 1) + SNAP:
+                    return 0
+        return 1
+
+    return inside_bounds

@@ -6,7 +6,7 @@ import functools
 
 import warp as wp
 
-from .geometry import wrap_func
+from .geometry import inside_bounds_func, wrap_func
 from .input_search import minimise_func
 from .options import KERNEL_OPTIONS, module_options
 from .plan import StepPlan
@@ -25,6 +25,7 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
     uvec = input_type(m)
     Scene = scene_struct(n)
     wrap = wrap_func(n)
+    inside_bounds = inside_bounds_func(n)
     regions = region_funcs(n)
     contains, keep_in_value = regions.contains, regions.keep_in_value
     minimise = minimise_func(n, m, dynamics, stage, plan.for_rollout().kernel_key)
@@ -48,7 +49,7 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
         states_out[s, 0] = x
         length_out[s] = 0
         status_out[s] = RAN_HORIZON
-        if contains(scene.obstacles, x, 0.0) != 0:
+        if contains(scene.obstacles, x, 0.0) != 0 or inside_bounds(scene.grid, x) == 0:
             status_out[s] = START_INFEASIBLE
             return
         off_grid = ivec()
@@ -82,6 +83,7 @@ def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype):
     uvec = input_type(m)
     Scene = scene_struct(n)
     wrap = wrap_func(n)
+    inside_bounds = inside_bounds_func(n)
     contains = region_funcs(n).contains
 
     @wp.kernel(**KERNEL_OPTIONS)
@@ -103,7 +105,7 @@ def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype):
         states_out[s, 0] = x
         length_out[s] = 0
         status_out[s] = RAN_HORIZON
-        if contains(scene.obstacles, x, 0.0) != 0:
+        if contains(scene.obstacles, x, 0.0) != 0 or inside_bounds(scene.grid, x) == 0:
             status_out[s] = START_INFEASIBLE
             return
         for t in range(horizon):

@@ -1,0 +1,83 @@
+"""Python API misuse (issue 12, class 6): a gbe_warp error naming the argument, raised where the
+mistake is made — not a failure deep inside Warp's code generator or NumPy."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import gbe_warp as gbe
+from gbe_warp import dynamics as dyn
+from gbe_warp import objectives as obj
+
+from _funcs import abs_cost_stage, abs_cost_terminal, damped_pendulum
+
+SCENES = Path(__file__).resolve().parent.parent / "scenes"
+
+
+@pytest.fixture(scope="module")
+def pendulum_problem():
+    grid = gbe.Grid(lower=[-np.pi, -2], upper=[np.pi, 2], points=[9, 7], periodic=[True, False])
+    return gbe.Problem(grid=grid, inputs=gbe.input_grid([-1], [1], [3]),
+                       dynamics=dyn.custom(damped_pendulum, 2, 1, params=[0.2]),
+                       objective=obj.custom(abs_cost_stage, abs_cost_terminal, params=[0.3]), horizon=3)
+
+
+@pytest.mark.parametrize("func, words", [
+    (lambda x, u, t, p: x, "expected a @wp.func"),
+    (abs_cost_stage, "takes 7 arguments"),
+    (abs_cost_terminal, "takes 5 arguments"),
+])
+def test_custom_dynamics_of_the_wrong_kind(func, words):
+    with pytest.raises(gbe.ProblemError, match=words) as info:
+        dyn.custom(func, 2, 1)
+    assert info.value.key == "dynamics.func"
+
+
+def test_custom_dynamics_of_the_wrong_dimension():
+    with pytest.raises(gbe.ProblemError, match="argument 'x'") as info:
+        dyn.custom(damped_pendulum, 3, 1)  # a 2-D f for a 3-D state
+    assert info.value.key == "dynamics.func"
+
+
+def test_custom_objective_maps_are_checked(pendulum_problem):
+    for stage, terminal, key in ((abs_cost_terminal, abs_cost_terminal, "objective.stage"),
+                                 (abs_cost_stage, abs_cost_stage, "objective.terminal"),
+                                 (abs_cost_stage, "not a func", "objective.terminal")):
+        with pytest.raises(gbe.ProblemError) as info:
+            pendulum_problem.replace(objective=obj.custom(stage, terminal))
+        assert info.value.key == key
+
+
+@pytest.mark.parametrize("make, key", [
+    (lambda: obj.additive(step_cost=float("nan")).kernel_params(2, 1, 3), "objective.step_cost"),
+    (lambda: gbe.load_scene(SCENES / "lqr.toml").replace(horizon=float("nan")), "horizon"),
+    (lambda: gbe.load_scene(SCENES / "lqr.toml").replace(horizon=10**30), "horizon"),
+    (lambda: gbe.Grid(lower=[0, 0], upper=[1, 1], points=["x", 3]), "states.points"),
+])
+def test_bad_numbers_are_refused_on_construction(make, key):
+    with pytest.raises(gbe.ProblemError) as info:
+        make()
+    assert info.value.key == key
+
+
+def test_times_and_starts_are_checked(pendulum_problem):
+    solution = gbe.solve(pendulum_problem, keep="values")
+    for t in (1.5, "1", True, -1, 4):
+        with pytest.raises(gbe.ProblemError, match="whole number"):
+            solution.value(t)
+    with pytest.raises(gbe.ProblemError, match="whole number"):
+        gbe.solve(pendulum_problem, keep="policy").policy(0.5)
+    with pytest.raises(gbe.ProblemError, match="not finite"):
+        solution.rollout([(float("nan"), 0.0)])
+    with pytest.raises(gbe.ProblemError, match="list of numbers"):
+        solution.rollout([("a", 0.0)])
+
+
+def test_a_start_outside_the_grid_is_an_infeasible_start(pendulum_problem):
+    solution = gbe.solve(pendulum_problem, keep="values")
+    far, inside = solution.rollout([(0.0, 100.0), (0.0, 0.5)])
+    assert far.status_text == "start is infeasible" and far.steps == 0
+    assert inside.status_text != "start is infeasible"
+    by_policy = gbe.solve(pendulum_problem, keep="policy").rollout([(0.0, -100.0)])[0]
+    assert by_policy.status_text == "start is infeasible"
