@@ -5,12 +5,19 @@ a byte budget) before any array is allocated or decompressed."""
 from __future__ import annotations
 
 import math
+import struct
 import zipfile
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import ResultError
+
+
+#: What a damaged archive raises while it is read (a bad CRC, a broken deflate stream, …).
+_UNREADABLE = (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, struct.error, NotImplementedError,
+               RuntimeError)
 
 
 @dataclass(frozen=True)
@@ -34,9 +41,8 @@ def _header(archive: zipfile.ZipFile, info: zipfile.ZipInfo, path: str) -> Membe
                 shape, fortran, dtype = np.lib.format.read_array_header_2_0(f, max_header_size=10000)
             else:
                 raise ValueError(f"unsupported .npy version {version}")
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, SyntaxError, KeyError, TypeError,
-            RecursionError, MemoryError) as exc:
-        raise ResultError(f"{path}: {name}: not a readable array ({str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__})") from None
+    except Exception as exc:  # noqa: BLE001 - numpy parses the header with ast/tokenize: anything may come
+        raise ResultError(f"{path}: {name}: not a readable array ({_reason(exc)})") from None
     if dtype.hasobject or dtype.fields is not None or dtype.subdtype is not None:
         raise ResultError(f"{path}: {name}: dtype {dtype} is not a plain number, bool or string type")
     if any(not isinstance(s, int) or s < 0 for s in shape) or len(shape) > 8:
@@ -57,7 +63,7 @@ def read_npz(path, budget_bytes: int, allowed: dict[str, tuple[str, ...]] | None
     path = str(path)
     try:
         archive = zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+    except _UNREADABLE as exc:
         raise ResultError(f"{path}: not a readable result file ({_reason(exc)})") from None
     with archive:
         infos = archive.infolist()
@@ -77,7 +83,7 @@ def read_npz(path, budget_bytes: int, allowed: dict[str, tuple[str, ...]] | None
             try:
                 with archive.open(info) as f:
                     arrays[m.name] = np.lib.format.read_array(f, allow_pickle=False)
-            except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
+            except _UNREADABLE as exc:
                 raise ResultError(f"{path}: {m.name}: cannot be read ({_reason(exc)})") from None
     return arrays
 

@@ -211,7 +211,8 @@ def _matrix(value: Any, key: str, column_ok: bool = False) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
-        widths = [np.size(row) for row in value] if isinstance(value, (list, tuple)) else []
+        rows = value if isinstance(value, (list, tuple)) else []
+        widths = [len(row) if isinstance(row, (list, tuple)) else 1 for row in rows]
         bad = next((i for i, w in enumerate(widths) if w != widths[0]), None)
         if bad is None:
             raise ProblemError(key, _MATRIX) from None

@@ -7,13 +7,23 @@ class GbeError(Exception):
     """Base class of every error gbe-warp raises on purpose (bad input, not a bug)."""
 
 
+def one_line(text: object) -> str:
+    """`text` with line breaks and other control characters escaped: an error stays one line even
+    when it quotes a key or a value a user wrote with a newline in it."""
+    text = str(text)
+    if text.isprintable():
+        return text
+    return "".join(ch if ch.isprintable() or ch == " " else ch.encode("unicode_escape").decode("ascii")
+                   for ch in text)
+
+
 class ProblemError(GbeError, ValueError):
     """A `Problem` that cannot be solved as stated: the `key` names the offending field."""
 
     def __init__(self, key: str, reason: str):
-        self.key = key
-        self.reason = reason
-        super().__init__(f"{key}: {reason}")
+        self.key = one_line(key)
+        self.reason = one_line(reason)
+        super().__init__(f"{self.key}: {self.reason}")
 
 
 class MemoryBudgetError(ProblemError):
@@ -34,15 +44,18 @@ class SceneError(GbeError, ValueError):
     """A scene file that is malformed: `path`, `key` (dotted, e.g. `obstacles.spheres[2].radius`) and why."""
 
     def __init__(self, path: str, key: str, reason: str):
-        self.path = str(path)
-        self.key = key
-        self.reason = reason
-        where = f"{self.path}: {key}" if key else self.path
-        super().__init__(f"{where}: {reason}")
+        self.path = one_line(path)
+        self.key = one_line(key)
+        self.reason = one_line(reason)
+        where = f"{self.path}: {self.key}" if self.key else self.path
+        super().__init__(f"{where}: {self.reason}")
 
 
 class ResultError(GbeError, ValueError):
     """A result file that cannot be read back (missing keys, wrong shapes)."""
+
+    def __init__(self, message: str):
+        super().__init__(one_line(message))
 
 
 def format_bytes(n: float) -> str:

@@ -70,7 +70,10 @@ def _shape_rows(kind: type[Shape], table: np.ndarray, n: int, key: str, path: st
     """The shapes of one kind from its result-file table (rows: the kind's `pack`)."""
     width = kind.row_width(n)
     table = np.asarray(table, dtype=np.float64)
-    table = table.reshape(-1, table.shape[-1]) if table.size else np.zeros((0, width))
+    if table.size == 0:
+        table = np.zeros((0, width))
+    if table.ndim != 2:
+        raise ResultError(f"{path}: {key} has shape {table.shape}, expected (shapes, {width})")
     if table.shape[1] != width:
         raise ResultError(f"{path}: {key} has {table.shape[1]} columns, expected {width}")
     shapes = []
