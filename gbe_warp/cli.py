@@ -17,7 +17,7 @@ import traceback
 from pathlib import Path
 
 from ._version import __version__
-from .errors import GbeError, ProblemError
+from .errors import GbeError, ProblemError, format_bytes
 from .kernels.status import RAN_HORIZON
 
 PROG = "gbe-warp"
@@ -373,6 +373,9 @@ def summary(problem, solution, trajectories, scene_path: Path, out: Path, timing
     lines.append(f"  inputs   {problem.input_count:,} ({problem.input_dim}-D)")
     lines.append(f"  device   {solution.device}")
     lines.append(f"  plan     {solution.plan.describe()}")
+    memory = solution.memory
+    kept = "V for every t" if memory.keep_values else ("the policy for every t" if memory.keep_policy else "V(.,0)")
+    lines.append(f"  memory   {format_bytes(memory.device_bytes)} planned on {solution.device}, keeping {kept}")
     t = solution.timings
     lines.append(f"  time     {timings['solve_s']:.2f} s (compile {t.get('compile_s', 0):.2f} s, sweep "
                  f"{t.get('sweep_s', 0):.2f} s = {1000 * t.get('step_s', 0):.1f} ms/step), rollouts "

@@ -14,7 +14,7 @@ import warp as wp
 
 from . import _warp
 from .args import DeviceArgs, axis_tables_args, mask_words
-from .errors import ProblemError
+from .errors import MemoryBudgetError, ProblemError
 from .kernels.plan import Interpolation, ObstacleTest, StepPlan
 from .kernels.status import MAX_INDEX
 from .memory import available_bytes, plan_memory
@@ -48,12 +48,18 @@ def solve(
     free_bytes = available_bytes(device)
     if plan is None:
         plan = plan_step(problem, device)
-        memory = plan_memory(problem, free_bytes, keep, memory_budget, device, _scratch_bytes(problem, plan))
-        # The mask is an optimisation: it takes at most half of what the plan leaves free, and
-        # never changes what the solve keeps.
-        if plan.obstacles is ObstacleTest.MASK and not _mask_fits(problem, free_bytes - memory.device_bytes):
-            plan = plan_step(problem, device, mask_fits=False)
-        memory = dataclasses.replace(memory, device_bytes=memory.device_bytes + _mask_bytes(problem, plan))
+        memory = plan_memory(problem, free_bytes, keep, memory_budget, device,
+                             _scratch_bytes(problem, dataclasses.replace(plan, table_axes=())))
+        # Tables and the mask are optimisations: together they take at most half of what the
+        # memory plan leaves free (tables first), and never change what the solve keeps.
+        spare = (free_bytes - memory.device_bytes) // 2
+        if plan.table_axes and _tables_bytes(problem, plan) > spare:
+            plan = plan_step(problem, device, tables=False)
+        spare -= _tables_bytes(problem, plan)
+        if plan.obstacles is ObstacleTest.MASK and not _mask_fits(problem, spare):
+            plan = plan_step(problem, device, tables=bool(plan.table_axes), mask_fits=False)
+        memory = dataclasses.replace(memory, device_bytes=memory.device_bytes + _tables_bytes(problem, plan)
+                                     + _mask_bytes(problem, plan))
     else:
         plan = check_plan(problem, plan)
         memory = plan_memory(problem, free_bytes, keep, memory_budget, device,
@@ -72,25 +78,31 @@ def solve(
         wp.load_module(kernel.module, device=device)
     compiled = time.perf_counter()
 
-    args = DeviceArgs(problem, device, plan)
-    if memory.keep_values:
-        values = wp.empty((T + 1) * n_nodes, dtype=wp.float32, device=device)
-        value_slice = lambda t: values[t * n_nodes : (t + 1) * n_nodes]  # noqa: E731
-    else:
-        # Two separate slices (t even, t odd): one array of 2·N could pass Warp's int32 shape limit.
-        pair = (wp.empty(n_nodes, dtype=wp.float32, device=device), wp.empty(n_nodes, dtype=wp.float32, device=device))
-        values = pair[0]
-        value_slice = lambda t: pair[t % 2]  # noqa: E731
-    dtype = policy_dtype(plan.policy)
-    if memory.keep_policy:
-        policy = wp.empty(T * n_nodes, dtype=dtype, device=device)
-        policy_slice = lambda t: policy[t * n_nodes : (t + 1) * n_nodes]  # noqa: E731
-    else:
-        policy = wp.empty(n_nodes, dtype=dtype, device=device)
-        policy_slice = lambda t: policy  # noqa: E731
-    words = mask_words(problem) if mask_kernel else 0
-    tables = axis_tables_args(problem, plan, device, words)
-    partial = wp.empty(n_nodes * plan.input_blocks, dtype=wp.vec2, device=device) if plan.split else None
+    try:
+        args = DeviceArgs(problem, device, plan)
+        if memory.keep_values:
+            values = wp.empty((T + 1) * n_nodes, dtype=wp.float32, device=device)
+            value_slice = lambda t: values[t * n_nodes : (t + 1) * n_nodes]  # noqa: E731
+        else:
+            # Two separate slices (t even, t odd): one array of 2·N could pass Warp's int32 shape limit.
+            pair = (wp.empty(n_nodes, dtype=wp.float32, device=device), wp.empty(n_nodes, dtype=wp.float32, device=device))
+            values = pair[0]
+            value_slice = lambda t: pair[t % 2]  # noqa: E731
+        dtype = policy_dtype(plan.policy)
+        if memory.keep_policy:
+            policy = wp.empty(T * n_nodes, dtype=dtype, device=device)
+            policy_slice = lambda t: policy[t * n_nodes : (t + 1) * n_nodes]  # noqa: E731
+        else:
+            policy = wp.empty(n_nodes, dtype=dtype, device=device)
+            policy_slice = lambda t: policy  # noqa: E731
+        words = mask_words(problem) if mask_kernel else 0
+        tables = axis_tables_args(problem, plan, device, words)
+        partial = wp.empty(n_nodes * plan.input_blocks, dtype=wp.vec2, device=device) if plan.split else None
+    except RuntimeError as exc:  # the device refused an allocation the plan thought would fit
+        if "alloc" not in str(exc).lower():
+            raise
+        raise MemoryBudgetError(memory.device_bytes, available_bytes(device), device,
+                                f"allocation ({str(exc).splitlines()[0][:80]})") from None
     table_axes = sum(1 << a for a in plan.table_axes)
     # Tables of a time-invariant f are the same every step: built once, with the sweep's time.
     tables_once = problem.dynamics.time_invariant
@@ -160,8 +172,18 @@ def solve(
 
 
 def _scratch_bytes(problem: Problem, plan: StepPlan) -> int:
-    """The split kernel's partial results: one (value, index) pair per (block, node)."""
-    return 8 * problem.grid.size * plan.input_blocks if plan.split else 0
+    """The split kernel's partial results — one (value, index) pair per (block, node) — and the
+    plan's axis tables."""
+    return (8 * problem.grid.size * plan.input_blocks if plan.split else 0) + _tables_bytes(problem, plan)
+
+
+def _tables_bytes(problem: Problem, plan: StepPlan) -> int:
+    """Axis tables (a vec4 cell and a coordinate per (axis, input, node index)) and input runs."""
+    if not plan.table_axes:
+        return 0
+    points = max(problem.grid.points)
+    runs = (16 * problem.input_count * points + 4 * points) if plan.interpolation is Interpolation.RUNS else 0
+    return 20 * problem.state_dim * problem.input_count * points + runs
 
 
 def _mask_bytes(problem: Problem, plan: StepPlan) -> int:
@@ -170,5 +192,4 @@ def _mask_bytes(problem: Problem, plan: StepPlan) -> int:
 
 def _mask_fits(problem: Problem, spare_bytes: int) -> bool:
     words = mask_words(problem)
-    plan_bytes = (4 * words + 1) * problem.grid.size
-    return plan_bytes <= spare_bytes // 2 and words * problem.grid.size <= MAX_INDEX
+    return (4 * words + 1) * problem.grid.size <= spare_bytes and words * problem.grid.size <= MAX_INDEX
