@@ -97,6 +97,11 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                        help="cpu (default), cuda or cuda:N")
     solve.add_argument("--horizon", type=_positive_int, metavar="T",
                        help="number of time steps, overriding the scene's horizon")
+    solve.add_argument("--checkpoint", metavar="DIR",
+                       help="write V(.,t) to DIR atomically every --every steps (removed when the solve ends)")
+    solve.add_argument("--every", type=_positive_int, default=10, metavar="N",
+                       help="steps between checkpoints (default 10)")
+    solve.add_argument("--resume", action="store_true", help="continue the stopped solve checkpointed in --checkpoint")
     solve.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
     solve.add_argument("--view", action="store_true", help="open the result in the viewer afterwards")
     solve.set_defaults(func=_cmd_solve)
@@ -251,7 +256,10 @@ def _cmd_solve(args) -> int:
     bar = _progress_bar(problem.horizon, problem.name or scene_path.stem) if show else None
     started = time.perf_counter()
     try:
-        solution = solve(problem, device=args.device, progress=bar.update if bar is not None else None)
+        if args.resume and not args.checkpoint:
+            raise UsageError("--resume needs --checkpoint DIR (the folder of the stopped solve's checkpoint)")
+        solution = solve(problem, device=args.device, progress=bar.update if bar is not None else None,
+                         checkpoint=args.checkpoint, every=args.every, resume=args.resume)
     except ProblemError as exc:
         raise _located(exc, scene_path) from None
     finally:
@@ -280,8 +288,8 @@ def _cmd_solve(args) -> int:
 
 
 def _located(exc: ProblemError, scene_path: Path) -> GbeError:
-    if exc.key == "device":
-        return UsageError(f"--device: {exc.reason}")
+    if exc.key in ("device", "checkpoint", "resume", "every"):
+        return UsageError(f"--{exc.key}: {exc.reason}")
     return UsageError(f"{scene_path}: {exc.key}: {exc.reason}")
 
 

@@ -10,6 +10,7 @@ import dataclasses
 import time
 from typing import Callable
 
+import numpy as np
 import warp as wp
 
 from . import _warp
@@ -30,6 +31,9 @@ def solve(
     memory_budget: int | None = None,
     progress: Callable[[int], None] | None = None,
     plan: StepPlan | None = None,
+    checkpoint=None,
+    every: int = 10,
+    resume: bool = False,
 ) -> Solution:
     """Solve the GBE backwards from t = T to 0 on `device` ('cpu', 'cuda', 'cuda:N').
 
@@ -37,7 +41,9 @@ def solve(
     device memory), else the policy as compact input indices, else only V(·,0); 'values',
     'policy' and 'final' force a choice. `progress(k)` is called as k more steps finish.
     `plan`: the step's strategies (default: `plan_step(problem, device)`, the fastest exact
-    ones; pass another `plan_step(...)` for an ablation)."""
+    ones; pass another `plan_step(...)` for an ablation). `checkpoint` (a folder): V(·, t) (and the
+    kept history) is written there atomically every `every` steps; `resume` continues from it,
+    with a result bit-identical to an uninterrupted solve (gbe_warp/checkpoint.py)."""
     from .kernels.step import build_step_kernels, build_terminal_kernel, policy_dtype
     from .kernels.tables import build_axis_table_kernel, build_feasible_mask_kernel, build_input_runs_kernel
 
@@ -126,9 +132,33 @@ def solve(
                   inputs=[partial, value_slice(t), policy_slice(t), plan.input_blocks, t, args.scene, tables],
                   device=device)
 
-    steps = list(range(T - 1, -1, -1))
+    from . import checkpoint as checkpoints
+
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise ProblemError("every", f"must be a whole number of steps >= 1, got {every!r}")
+    digest = checkpoints.fingerprint(problem, plan, memory) if checkpoint is not None else ""
+    start = T
+    if resume:
+        if checkpoint is None:
+            raise ProblemError("resume", "needs a checkpoint folder")
+        start, saved_values, saved_policy = checkpoints.load(checkpoint, digest, 2 * memory.device_bytes + (1 << 26))
+        expect = ((T + 1 - start) if memory.keep_values else 1) * n_nodes
+        if not 0 <= start <= T or saved_values.size != expect or (memory.keep_policy and (
+                saved_policy is None or saved_policy.size != (T - start) * n_nodes)):
+            raise ProblemError("checkpoint", f"{checkpoint}: its arrays do not fit this solve")
+        if memory.keep_values:
+            values[start * n_nodes:].assign(wp.array(saved_values.astype(np.float32), device=device))
+        else:
+            value_slice(start).assign(wp.array(saved_values.astype(np.float32), device=device))
+        if memory.keep_policy and start < T:
+            policy[start * n_nodes:].assign(wp.array(saved_policy, dtype=dtype, device=device))
+
+    steps = list(range(start - 1, -1, -1))
     cuda = wp.get_device(device).is_cuda
     chunk = len(steps) if progress is None else (max(1, len(steps) // 20) if cuda else 1)
+    if checkpoint is not None:
+        chunk = min(max(1, chunk), every)
+    since_saved = 0
     chunks = [steps[i : i + chunk] for i in range(0, len(steps), max(1, chunk))] or [[]]
     graphs = None
     if plan.graph and cuda:
@@ -149,18 +179,29 @@ def solve(
         run_axis = moving_axes(problem)[-1]
         wp.launch(runs_kernel, dim=problem.grid.points[run_axis], inputs=[run_axis, problem.input_count, tables],
                   device=device)
-    wp.launch(terminal_kernel, dim=n_nodes, inputs=[value_slice(T), T, args.scene], device=device)
+    if start == T:
+        wp.launch(terminal_kernel, dim=n_nodes, inputs=[value_slice(T), T, args.scene], device=device)
     for i, steps_of_chunk in enumerate(chunks):
         if graphs is not None:
             wp.capture_launch(graphs[i])
         else:
             for t in steps_of_chunk:
                 launch_step(t)
+        since_saved += len(steps_of_chunk)
+        if checkpoint is not None and steps_of_chunk and since_saved >= every:
+            since_saved = 0
+            low = steps_of_chunk[-1]
+            wp.synchronize_device(device)
+            checkpoints.save(checkpoint, digest, low,
+                             values[low * n_nodes:].numpy() if memory.keep_values else value_slice(low).numpy(),
+                             policy[low * n_nodes:].numpy() if memory.keep_policy else None)
         if progress is not None:
             wp.synchronize_device(device)
             progress(len(steps_of_chunk))
     wp.synchronize_device(device)
     finished = time.perf_counter()
+    if checkpoint is not None:
+        checkpoints.remove(checkpoint)
 
     timings = {
         "compile_s": compiled - started,

@@ -1,0 +1,98 @@
+"""Checkpoint and resume (issue 12): a real solve killed mid-sweep, resumed, gives a result
+bit-identical to an uninterrupted solve; a checkpoint of another problem is refused in one line."""
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import gbe_warp as gbe
+from gbe_warp import checkpoint, cli
+
+SCENES = Path(__file__).resolve().parent.parent / "scenes"
+
+
+def _scene(tmp_path) -> Path:
+    path = tmp_path / "dubins_small.toml"
+    path.write_text((SCENES / "dubins.toml").read_text().replace("points = [60, 60, 60]", "points = [40, 40, 40]"))
+    return path
+
+
+def test_a_killed_solve_resumes_bit_identical(tmp_path):
+    scene = _scene(tmp_path)
+    folder = tmp_path / "ck"
+    folder.mkdir()
+    args = [sys.executable, "-m", "gbe_warp", "solve", str(scene), "--horizon", "150", "--quiet",
+            "--checkpoint", str(folder), "--every", "5"]
+    proc = subprocess.Popen(args + ["-o", str(tmp_path / "killed.npz")], stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not (folder / checkpoint.FILE).exists():
+            assert proc.poll() is None, proc.communicate()
+            time.sleep(0.2)
+        time.sleep(0.5)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert (folder / checkpoint.FILE).exists() and not (tmp_path / "killed.npz").exists()
+    resumed = subprocess.run(args + ["--resume", "-o", str(tmp_path / "resumed.npz")], capture_output=True,
+                             text=True, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr
+    assert not (folder / checkpoint.FILE).exists()  # removed once the sweep finished
+    whole = subprocess.run(args[:-4] + ["-o", str(tmp_path / "whole.npz")], capture_output=True, text=True,
+                           timeout=600)
+    assert whole.returncode == 0, whole.stderr
+    a, b = gbe.read_result(tmp_path / "resumed.npz"), gbe.read_result(tmp_path / "whole.npz")
+    assert np.array_equal(a["value"], b["value"])
+    for ra, rb in zip(a["rollouts"], b["rollouts"]):
+        assert np.array_equal(ra["states"], rb["states"]) and ra["status"] == rb["status"]
+
+
+@pytest.mark.parametrize("keep", ["values", "policy", "final"])
+def test_resume_restores_what_the_solve_keeps(tmp_path, keep):
+    problem = gbe.load_scene(SCENES / "dubins.toml")
+    problem = problem.replace(grid=gbe.Grid(problem.grid.lower, problem.grid.upper, (12, 10, 16), problem.grid.periodic,
+                                            problem.grid.clamped), horizon=17)
+    full = gbe.solve(problem, keep=keep)
+    done = []
+
+    def stop_after_six(k):
+        done.append(k)
+        if len(done) == 6:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        gbe.solve(problem, keep=keep, checkpoint=tmp_path, every=4, progress=stop_after_six)
+    resumed = gbe.solve(problem, keep=keep, checkpoint=tmp_path, every=4, resume=True)
+    assert np.array_equal(resumed.value(0), full.value(0))
+    if keep == "values":
+        assert all(np.array_equal(resumed.value(t), full.value(t)) for t in range(problem.horizon + 1))
+    if keep == "policy":
+        assert all(np.array_equal(resumed.policy(t), full.policy(t)) for t in range(problem.horizon))
+
+
+def test_a_checkpoint_of_another_problem_is_refused(tmp_path, capfd):
+    scene = _scene(tmp_path)
+    problem = gbe.load_scene(scene, horizon=12)
+    done = []
+
+    def stop_after_four(k):
+        done.append(k)
+        if len(done) == 4:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        gbe.solve(problem, keep="final", checkpoint=tmp_path, every=3, progress=stop_after_four)
+    assert (tmp_path / checkpoint.FILE).exists()
+    code = cli.main(["solve", str(scene), "--horizon", "13", "--checkpoint", str(tmp_path), "--resume", "-q",
+                     "-o", str(tmp_path / "x.npz")])
+    err = capfd.readouterr().err
+    assert code == 2 and "--checkpoint" in err and "another problem" in err and len(err.strip().splitlines()) == 1
+    code = cli.main(["solve", str(scene), "--resume", "-q", "-o", str(tmp_path / "x.npz")])
+    assert code == 2 and "--resume needs --checkpoint" in capfd.readouterr().err
