@@ -383,7 +383,10 @@ def summary(problem, solution, trajectories, scene_path: Path, out: Path, timing
     lines.append(f"  plan     {solution.plan.describe()}")
     memory = solution.memory
     kept = "V for every t" if memory.keep_values else ("the policy for every t" if memory.keep_policy else "V(.,0)")
-    lines.append(f"  memory   {format_bytes(memory.device_bytes)} planned on {solution.device}, keeping {kept}")
+    from .memory import host_copy_bytes
+
+    lines.append(f"  memory   {format_bytes(memory.device_bytes)} planned on {solution.device}, keeping {kept}; "
+                 f"{format_bytes(host_copy_bytes(problem))} more on the host for the result")
     t = solution.timings
     lines.append(f"  time     {timings['solve_s']:.2f} s (compile {t.get('compile_s', 0):.2f} s, sweep "
                  f"{t.get('sweep_s', 0):.2f} s = {1000 * t.get('step_s', 0):.1f} ms/step), rollouts "

@@ -38,8 +38,20 @@ def base_bytes(problem: Problem) -> int:
         + n_nodes * policy_bytes_per_entry(problem.input_count)
         + problem.inputs.size * 4
         + shapes * width * 4
+        + rollout_bytes(problem)
         + (1 << 20)
     )
+
+
+def rollout_bytes(problem: Problem, starts: int | None = None) -> int:
+    """The rollout's buffers for the problem's starts: states (T+1, n), input indices, lengths."""
+    count = len(problem.starts) if starts is None else int(starts)
+    return count * ((problem.horizon + 1) * problem.state_dim * 4 + max(problem.horizon, 1) * 4 + 8)
+
+
+def host_copy_bytes(problem: Problem) -> int:
+    """What reading the result back takes on the host: V(·, 0) as float32 and the rollouts in float64."""
+    return problem.grid.size * VALUE_BYTES + 2 * rollout_bytes(problem)
 
 
 def value_history_bytes(problem: Problem) -> int:
