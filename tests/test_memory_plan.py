@@ -28,3 +28,24 @@ def test_measured_peak_is_within_the_plan(points, inputs, static, keep):
     planned, measured = row["plan_bytes"], row["measured_bytes"]
     assert measured <= planned + NOISE, row
     assert planned <= 1.25 * measured, row
+
+
+def test_a_refused_allocation_is_a_memory_budget_error(monkeypatch):
+    """Where the device refuses what the plan thought would fit (another process took it), the
+    solve ends in a MemoryBudgetError with the plan's figure, not Warp's RuntimeError."""
+    import warp as wp
+
+    import gbe_warp as gbe
+    from gbe_warp import solver
+
+    problem = gbe.load_scene(Path(__file__).resolve().parent.parent / "scenes" / "lqr.toml").replace(horizon=2)
+    real = wp.empty
+
+    def refuse(*args, **kwargs):
+        raise RuntimeError("Failed to allocate 123 bytes on device 'cpu'")
+
+    monkeypatch.setattr(solver.wp, "empty", refuse)
+    with pytest.raises(gbe.MemoryBudgetError, match="allocation"):
+        gbe.solve(problem)
+    monkeypatch.setattr(solver.wp, "empty", real)
+    assert gbe.solve(problem).value(0).shape == problem.grid.shape
