@@ -11,6 +11,8 @@ Inside means strictly inside. A shape with k < n coordinates tests the first k a
 
 from __future__ import annotations
 
+import abc
+
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -53,7 +55,7 @@ class KernelFuncs:
     meets: Any
 
 
-class Shape:
+class Shape(abc.ABC):
     """Base of the shape kinds; subclasses are frozen dataclasses registered in shapes/__init__."""
 
     #: Registry name (result-file keys use `plural`: `obstacle_spheres`).
@@ -63,43 +65,45 @@ class Shape:
     position_key: ClassVar[str] = ""
 
     @property
+    @abc.abstractmethod
     def ndim(self) -> int:
-        raise NotImplementedError
-
-    @property
-    def velocity_vector(self) -> np.ndarray:
-        return np.asarray(self.velocity, dtype=np.float64)  # type: ignore[attr-defined]
+        """How many leading state axes the shape tests."""
 
     @property
     def moving(self) -> bool:
-        return bool(np.any(self.velocity_vector != 0.0))
+        return bool(np.any(np.asarray(self.velocity, dtype=np.float64) != 0.0))  # type: ignore[attr-defined]
 
     # NumPy side ------------------------------------------------------------------------------
+    @abc.abstractmethod
     def contains(self, states: np.ndarray, t: float = 0) -> np.ndarray:
-        raise NotImplementedError
+        """True where states (..., n) are strictly inside at time t."""
 
+    @abc.abstractmethod
     def signed_distance(self, states: np.ndarray, t: float = 0) -> np.ndarray:
-        raise NotImplementedError
+        """Euclidean distance to the surface, negative inside."""
 
     def level(self, states: np.ndarray, t: float = 0) -> np.ndarray:
         """The keep-in function of this shape: negative inside (the kernel's `level`)."""
         return self.signed_distance(states, t)
 
+    @abc.abstractmethod
     def bounds(self, t: float = 0) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper corners of a box holding the shape at t (its ndim axes)."""
-        raise NotImplementedError
 
     # Kernel data -------------------------------------------------------------------------------
     @staticmethod
+    @abc.abstractmethod
     def row_width(n: int) -> int:
-        raise NotImplementedError
+        """Floats in one packed row for states with n coordinates."""
 
+    @abc.abstractmethod
     def pack(self, n: int) -> np.ndarray:
-        raise NotImplementedError
+        """The shape as one float32 row (the kernels' data, and the result file's)."""
 
     @classmethod
+    @abc.abstractmethod
     def from_row(cls, row: np.ndarray, n: int) -> "Shape":
-        raise NotImplementedError
+        """The shape a packed row holds; ProblemError unless the row is exactly a `pack`."""
 
     @classmethod
     def check_row(cls, row: np.ndarray, n: int) -> str | None:
@@ -111,11 +115,12 @@ class Shape:
         return None
 
     @staticmethod
+    @abc.abstractmethod
     def kernel_funcs(n: int) -> KernelFuncs:
-        raise NotImplementedError
+        """The kind's `wp.func`s for states with n coordinates."""
 
     # Viewer ------------------------------------------------------------------------------------
+    @abc.abstractmethod
     def view_geometry(self, frame) -> tuple[Any, np.ndarray]:
         """meshcat geometry at t = 0 and its transform, in the viewer's `frame`
         (gbe_warp/viewer/scene_objects.py: to_view, bounds, thickness, mode, shown)."""
-        raise NotImplementedError
