@@ -25,7 +25,7 @@ from .grid import Grid  # noqa: E402
 from .masks import region_mask  # noqa: E402
 from .plan import StepPlan, all_plans, plan_step  # noqa: E402
 from .objectives import Objective  # noqa: E402
-from .problem import Problem, input_grid  # noqa: E402
+from .problem import Convergence, Problem, input_grid  # noqa: E402
 from .regions import Box, Region, Sphere  # noqa: E402
 from .results import read_result  # noqa: E402
 from .solution import Solution  # noqa: E402
@@ -42,6 +42,7 @@ def load_scene(path, **overrides) -> Problem:
 
 __all__ = [
     "Box",
+    "Convergence",
     "Dynamics",
     "GbeError",
     "Grid",

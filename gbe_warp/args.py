@@ -30,7 +30,6 @@ class DeviceArgs:
         scene.keep_in = region_args(problem.keep_in, n, device)
         scene.dynamics_params = _warp.float_array(problem.dynamics.params, device)
         scene.objective_params = _warp.float_array(problem.objective.kernel_params(n, m, problem.horizon), device)
-        scene.infeasible_value = problem.objective.infeasible_value(problem.horizon)
         scene.no_input = plan.policy.no_input
         self.scene = scene
         self.no_input = plan.policy.no_input

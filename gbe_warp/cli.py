@@ -253,7 +253,8 @@ def _cmd_solve(args) -> int:
     from .solver import solve
 
     show = not args.quiet
-    bar = _progress_bar(problem.horizon, problem.name or scene_path.stem) if show else None
+    # A converging solve has no known number of steps: no bar, the summary says how many it took.
+    bar = _progress_bar(problem.horizon, problem.name or scene_path.stem) if show and not problem.convergence else None
     started = time.perf_counter()
     try:
         if args.resume and not args.checkpoint:
@@ -375,8 +376,11 @@ def summary(problem, solution, trajectories, scene_path: Path, out: Path, timing
         tag = " periodic" if g.periodic[k] else (" clamped" if g.clamped[k] else "")
         axes.append(f"[{_num(g.lower[k])}, {_num(g.upper[k])}{close}{tag}")
     shape = "x".join(str(p) for p in g.points)
+    converged = solution.converged
+    steps = (f"converged in {converged['steps']:,} steps (max {converged['max_steps']:,})" if converged
+             else f"horizon {problem.horizon}")
     lines = [f"{problem.name or scene_path.stem}: {problem.objective.kind}, model {problem.dynamics.name}, "
-             f"horizon {problem.horizon}  ({scene_path})"]
+             f"{steps}  ({scene_path})"]
     lines.append(f"  grid     {shape} = {g.size:,} nodes on " + " x ".join(axes))
     lines.append(f"  inputs   {problem.input_count:,} ({problem.input_dim}-D)")
     lines.append(f"  device   {solution.device}")
@@ -392,7 +396,12 @@ def summary(problem, solution, trajectories, scene_path: Path, out: Path, timing
                  f"{t.get('sweep_s', 0):.2f} s = {1000 * t.get('step_s', 0):.1f} ms/step), rollouts "
                  f"{timings['rollout_s']:.2f} s")
     v = np.asarray(solution.value(0), dtype=np.float64)
-    if problem.objective.kind == "min_time":
+    if problem.objective.kind == "min_time" and converged:
+        reach = np.isfinite(v)
+        lines.append(f"  V(.,0)   {_num(v[reach].min()) if reach.any() else '-'} .. "
+                     f"{_num(v[reach].max()) if reach.any() else '-'} steps to the target on {int(reach.sum()):,} "
+                     f"nodes; {int(v.size - reach.sum()):,} unreachable or infeasible (+inf)")
+    elif problem.objective.kind == "min_time":
         T = problem.horizon
         reach = v < T
         capped = int(v.size - np.count_nonzero(reach))

@@ -16,6 +16,10 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .errors import ProblemError
+from .grid import MAX_STATE_DIM
+
+#: The most input axes a model may take.
+MAX_INPUT_DIM = 4
 
 @dataclass(frozen=True)
 class Dynamics:
@@ -49,10 +53,10 @@ class Dynamics:
         if any(not 0 <= a < self.state_dim for a in separable):
             raise ProblemError("dynamics", f"separable_axes {separable} must be axes 0..{self.state_dim - 1}")
         object.__setattr__(self, "separable_axes", separable)
-        if not 1 <= self.state_dim <= 6:
-            raise ProblemError("dynamics", f"state dimension must be 1 to 6, got {self.state_dim}")
-        if not 1 <= self.input_dim <= 3:
-            raise ProblemError("dynamics", f"input dimension must be 1 to 3, got {self.input_dim}")
+        if not 1 <= self.state_dim <= MAX_STATE_DIM:
+            raise ProblemError("dynamics", f"state dimension must be 1 to {MAX_STATE_DIM}, got {self.state_dim}")
+        if not 1 <= self.input_dim <= MAX_INPUT_DIM:
+            raise ProblemError("dynamics", f"input dimension must be 1 to {MAX_INPUT_DIM}, got {self.input_dim}")
         drive = tuple(int(c) for c in self.axis_inputs)
         if drive and (len(drive) != self.state_dim or any(not -1 <= c < self.input_dim for c in drive)):
             raise ProblemError("dynamics", f"axis_inputs {drive} needs one entry per state axis, each -1 or an input "
@@ -71,9 +75,10 @@ def integrator(n: int) -> Dynamics:
     """x + u in n dimensions (the paper's 3-D point mass when n = 3)."""
     from .kernels.dynamics import integrator_func
 
-    if not 1 <= n <= 3:
-        raise ProblemError("states.lower", f"model 'integrator' takes one input per state axis and inputs have 1 to 3 "
-                                           f"axes; the state has {n}" + (" (use model 'linear')" if n > 3 else ""))
+    if not 1 <= n <= MAX_INPUT_DIM:
+        raise ProblemError("states.lower", f"model 'integrator' takes one input per state axis and inputs have 1 to "
+                                           f"{MAX_INPUT_DIM} axes; the state has {n}"
+                           + (" (use model 'linear')" if n > MAX_INPUT_DIM else ""))
     return Dynamics("integrator", n, n, integrator_func(n), separable_axes=tuple(range(n)),
                     time_invariant=True, axis_inputs=tuple(range(n)))
 
@@ -109,8 +114,8 @@ def linear(A: Sequence[Sequence[float]], B: Sequence[Sequence[float]]) -> Dynami
     if B.shape[0] != A.shape[0]:
         raise ProblemError("dynamics.B", f"has {_many(B.shape[0], 'row')}; expected {A.shape[0]} (one per state axis)")
     n, m = B.shape
-    if not 1 <= m <= 3:
-        raise ProblemError("dynamics.B", f"has {_many(m, 'column')}; inputs have 1 to 3 axes")
+    if not 1 <= m <= MAX_INPUT_DIM:
+        raise ProblemError("dynamics.B", f"has {_many(m, 'column')}; inputs have 1 to {MAX_INPUT_DIM} axes")
     free = tuple(i for i in range(n) if not np.any(B[i]))
     separable = tuple(i for i in range(n) if not np.any(np.delete(A[i], i)))
     drive = tuple(int(np.flatnonzero(B[i])[0]) if np.count_nonzero(B[i]) == 1 else -1 for i in range(n))

@@ -14,7 +14,7 @@ from .errors import ProblemError
 
 #: Coordinates beyond this are refused: the kernels square differences in float32 (max ≈ 3.4e38).
 MAX_COORDINATE = 1.0e18
-MAX_STATE_DIM = 6
+MAX_STATE_DIM = 8
 
 
 def _tuple(values, kind, key: str) -> tuple:

@@ -1,14 +1,15 @@
 """Objectives: which representation maps φ_t the GBE composes (paper §3.3, GUIDE §1).
 
 | kind             | φ_t(x,u,z)              | φ_T(x)        |
-| additive         | ℓ(x,u) + z              | ℓ_T(x)        |
+| additive         | ℓ(x,u) + γ z            | ℓ_T(x)        |
 | max              | max(g_t(x), z)          | g_T(x)        |
 | min_time         | t if x ∈ S else z       | T             |
 | stopped_additive | ℓ(x,u) + (1 − p(x)) z   | ℓ_T(x) p_T    |
 | expectation      | Σ_w p(w) e^{ℓ(1+w)} z   | Σ_w p(w) e^{ℓ_T(1+w)} |
 | sqrt             | sqrt(Σx + Σu + z)       | sqrt(Σx)      |
 
-ℓ(x,u) = step + Σ q_i (x_i − r_i)² + Σ ρ_j u_j²;  ℓ_T(x) = Σ qf_i (x_i − r_i)².
+ℓ(x,u) = step + Σ q_i (x_i − r_i)² + Σ ρ_j u_j²;  ℓ_T(x) = Σ qf_i (x_i − r_i)²; γ the additive
+cost's `discount` (1 by default; below 1 for a cost that converges, convergence.py).
 
 `OPTIONS` lists the built-in kinds and the options each takes (the keys beside `kind` in a
 scene's `[objective]`)."""
@@ -26,7 +27,7 @@ from .errors import ProblemError
 _QUADRATIC = ("step_cost", "state_weight", "input_weight", "terminal_weight", "reference")
 _STOPPING = ("stop_in_target", "stop_elsewhere", "terminal_probability")
 OPTIONS: dict[str, tuple[str, ...]] = {
-    "additive": _QUADRATIC,
+    "additive": _QUADRATIC + ("discount",),
     "max": (),
     "min_time": (),
     "stopped_additive": _QUADRATIC + _STOPPING,
@@ -95,8 +96,17 @@ class Objective:
         return False
 
     def infeasible_value(self, horizon: int) -> float:
-        """The value held by nodes outside X_t: the cap T for min_time, +inf otherwise."""
+        """What nodes *report* inside an obstacle or where no input is admissible: the cap T for
+        min_time, +inf otherwise. The kernels hold +inf at obstacle nodes (and, but for min_time,
+        at dead ends), which the interpolation leaves out (docs/semantics.md)."""
         return float(horizon) if self.kind == "min_time" else float("inf")
+
+    def reported(self, values: np.ndarray, horizon: int) -> np.ndarray:
+        """V as a user sees it: for min_time, every arrival time past the horizon (obstacle nodes,
+        dead ends, moves read partly from one) is the cap T."""
+        if self.kind != "min_time":
+            return values
+        return np.minimum(values, np.float32(horizon)).astype(values.dtype, copy=False)
 
     def funcs(self, n: int, m: int):
         """(stage, terminal, empty) `wp.func`s for state dim n and input dim m."""
@@ -111,13 +121,14 @@ class Objective:
         o = self.options
         if self.kind == "custom":
             return np.asarray(self.params, dtype=np.float32)
-        if self.kind == "min_time":
-            return np.asarray([horizon], dtype=np.float32)
-        if self.kind in ("max", "sqrt"):
+        if self.kind in ("min_time", "max", "sqrt"):
             return np.zeros(1, dtype=np.float32)
         quad = _quadratic_params(o, n, m)
         if self.kind == "additive":
-            return quad
+            gamma = _number(o.get("discount", 1.0), "discount")
+            if not 0.0 < gamma <= 1.0:
+                raise ProblemError("objective.discount", f"must be in (0, 1], got {gamma:g}")
+            return np.concatenate([quad, np.asarray([gamma], np.float32)])
         if self.kind == "stopped_additive":
             extra = [_number(o.get(key, default), key) for key, default in zip(_STOPPING, (1.0, 0.0, 1.0))]
             for key, p in zip(_STOPPING, extra):
@@ -183,10 +194,11 @@ def _quadratic_params(o: dict, n: int, m: int) -> np.ndarray:
     return np.concatenate([[step], q, rho, qf, ref]).astype(np.float32)
 
 
-def additive(step_cost=1.0, state_weight=0.0, input_weight=0.0, terminal_weight=0.0, reference=0.0) -> Objective:
-    """Σ ℓ(x,u) + ℓ_T(x): classic Bellman."""
+def additive(step_cost=1.0, state_weight=0.0, input_weight=0.0, terminal_weight=0.0, reference=0.0,
+             discount=1.0) -> Objective:
+    """Σ γ^t ℓ(x,u) + γ^T ℓ_T(x): classic Bellman, discounted by γ = `discount` in (0, 1]."""
     return Objective("additive", dict(step_cost=step_cost, state_weight=state_weight, input_weight=input_weight,
-                                      terminal_weight=terminal_weight, reference=reference))
+                                      terminal_weight=terminal_weight, reference=reference, discount=discount))
 
 
 def max_invariant() -> Objective:

@@ -77,10 +77,31 @@ def _entries(k: int, one: str = "entry", many: str = "entries") -> str:
 
 
 @dataclass(frozen=True)
+class Convergence:
+    """Solve for the fixed point instead of a horizon (`horizon = "converge"`): iterate the step
+    until V stops changing — exactly for min_time, ‖ΔV‖∞ ≤ `tol` otherwise — within `max_steps`
+    (convergence.py; docs/semantics.md "Converged values")."""
+
+    tol: float = 1e-6
+    max_steps: int = 10_000
+
+    def __post_init__(self) -> None:
+        tol, steps = self.tol, self.max_steps
+        if isinstance(tol, bool) or not isinstance(tol, numbers.Real) or not np.isfinite(tol) or tol < 0:
+            raise ProblemError("convergence.tolerance", f"must be a finite number >= 0, got {tol!r}")
+        if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or not 1 <= steps <= MAX_HORIZON:
+            raise ProblemError("convergence.max_steps", f"must be a whole number of steps in 1..{MAX_HORIZON:,}, "
+                                                       f"got {steps!r}")
+        object.__setattr__(self, "tol", float(tol))
+        object.__setattr__(self, "max_steps", int(steps))
+
+
+@dataclass(frozen=True)
 class Problem:
     """Grid, finite input set U (rows of `inputs`), dynamics, objective and horizon T, with the
     obstacles that carve X_t, the `target` S of min_time, the `keep_in` spheres of max, and the
-    `starts` of the rollouts a user wants."""
+    `starts` of the rollouts a user wants. With `convergence`, `solve` iterates to the fixed
+    point instead (at most `convergence.max_steps` steps; `horizon` is then not used)."""
 
     grid: Grid
     inputs: np.ndarray
@@ -93,6 +114,7 @@ class Problem:
     starts: tuple[tuple[float, ...], ...] = ()
     name: str = ""
     description: str = ""
+    convergence: Convergence | None = None
 
     def __post_init__(self) -> None:
         n = self.grid.ndim
@@ -121,6 +143,8 @@ class Problem:
                 or horizon < 1:
             raise ProblemError("horizon", f"must be a whole number of steps, at least 1, got {horizon!r}")
         object.__setattr__(self, "horizon", int(horizon))
+        if self.convergence is not None and not isinstance(self.convergence, Convergence):
+            raise ProblemError("convergence", f"expected a gbe.Convergence, got {type(self.convergence).__name__}")
         self.obstacles.check_dim(n, "obstacles")
         self.target.check_dim(n, "target")
         self.keep_in.check_dim(n, "constraints")

@@ -20,10 +20,10 @@ import numpy as np
 from ._files import write_atomic
 from ._version import __version__
 from .errors import ResultError
+from .grid import MAX_STATE_DIM
 from .problem import Problem
 from .shapes import SHAPES
 from .trajectory import Trajectory
-
 
 #: Result-file prefix of each region of a Problem.
 REGION_KEYS = {"obstacles": "obstacle", "target": "target", "keep_in": "keep_in"}
@@ -83,7 +83,7 @@ _KINDS = {"value": ("f", "i", "u"), "lower": ("f", "i"), "upper": ("f", "i"), "p
           "periodic": ("b",), "horizon": ("i", "u"), "inputs": ("f", "i"), "meta": ("U",),
           "rollout_*": ("f", "i", "u"), "obstacle_*": ("f",), "target_*": ("f",), "keep_in_*": ("f",)}
 #: The most state axes a result file may have, and the deepest `meta` JSON it may hold.
-MAX_AXES = 6
+MAX_AXES = MAX_STATE_DIM
 MAX_META_DEPTH = 64
 
 

@@ -16,10 +16,11 @@ from .trajectory import Trajectory
 
 
 def rollout(problem: Problem, plan: StepPlan, args: DeviceArgs, device: str, starts: Sequence[Sequence[float]],
-            values=None, policy=None) -> list[Trajectory]:
+            values=None, policy=None, stationary: bool = False) -> list[Trajectory]:
     """Roll out from `starts`, re-optimising at the true state with the kept V(·, t) for every t
     (`values`, the rollout's plan derived from the solve's `plan`), else following the nearest
-    node's input of the kept `policy`."""
+    node's input of the kept `policy`; `stationary`: one V and one policy serve every t (a
+    converged solve), for `problem.horizon` steps."""
     from .kernels.rollout import build_policy_rollout_kernel, build_rollout_kernel
     from .kernels.types import state_type
 
@@ -46,14 +47,15 @@ def rollout(problem: Problem, plan: StepPlan, args: DeviceArgs, device: str, sta
     status_out = wp.zeros(count, dtype=wp.int32, device=device)
     stop = 1 if problem.objective.stops_at_target else 0
     outputs = [states_out, inputs_out, length_out, status_out]
-    if values is not None and (T + 1) * problem.grid.size <= MAX_INDEX:
+    stride = 0 if stationary else problem.grid.size
+    if values is not None and (T + 1) * stride <= MAX_INDEX:
         stage, _, _ = problem.objective.funcs(n, m)
         kernel = build_rollout_kernel(n, m, problem.dynamics.func, stage, plan.for_rollout().kernel_key)
-        inputs = [values, starts_arg, args.inputs, T, stop, args.scene, axis_tables_args(problem, None, device),
-                  *outputs]
-    elif policy is not None and T * problem.grid.size <= MAX_INDEX:
+        inputs = [values, starts_arg, args.inputs, T, stride, stop, args.scene,
+                  axis_tables_args(problem, None, device), *outputs]
+    elif policy is not None and T * stride <= MAX_INDEX:
         kernel = build_policy_rollout_kernel(n, m, problem.dynamics.func, policy.dtype)
-        inputs = [policy, starts_arg, args.inputs, T, stop, args.scene, *outputs]
+        inputs = [policy, starts_arg, args.inputs, T, stride, stop, args.scene, *outputs]
     else:
         raise ProblemError("rollouts", "the kept history is too large to index for rollouts")
     wp.launch(kernel, dim=count, inputs=inputs, device=device)

@@ -23,12 +23,12 @@ from . import dynamics as _dynamics
 from . import objectives as _objectives
 from .errors import ProblemError, SceneError
 from .grid import Grid
-from .problem import Problem, input_grid
+from .problem import Convergence, Problem, input_grid
 from .regions import Box, Region, Sphere
 
 #: Random spheres one table may draw (each is tested at every next state it may meet).
 MAX_RANDOM_SPHERES = 100_000
-TOP_KEYS = ("name", "description", "horizon", "dynamics", "states", "inputs", "objective", "target",
+TOP_KEYS = ("name", "description", "horizon", "convergence", "dynamics", "states", "inputs", "objective", "target",
             "obstacles", "constraints", "rollouts")
 _PI_NUMBER = re.compile(
     r"^\s*(?P<sign>[+-])?\s*(?P<coef>(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?)?\s*\*?\s*pi\s*(/\s*(?P<div>\d+(\.\d*)?))?\s*$"
@@ -228,12 +228,18 @@ class _SceneReader:
                 self.fail(key, f"missing; add a [{key}] table (see docs/scenes.md)")
         name = self.string(data.get("name", self.path.stem), "name")
         description = self.string(data.get("description", ""), "description")
+        convergence = None
         if horizon_override is not None:
             horizon = horizon_override
         elif "horizon" not in data:
-            self.fail("horizon", "missing; expected a whole number of time steps, e.g. horizon = 50")
+            self.fail("horizon", 'missing; expected a whole number of time steps, e.g. horizon = 50, or "converge"')
+        elif data["horizon"] == "converge":
+            convergence = self.convergence(data.get("convergence", {}))
+            horizon = convergence.max_steps
         else:
             horizon = self.whole(data["horizon"], "horizon")
+        if "convergence" in data and convergence is None and horizon_override is None:
+            self.fail("convergence", 'only with horizon = "converge"')
 
         model, spec = self.model(data["dynamics"])
         grid = self.states(data["states"])
@@ -251,7 +257,15 @@ class _SceneReader:
         with self.checked(rename=rename):
             return Problem(grid=grid, inputs=inputs, dynamics=dynamics, objective=objective, horizon=horizon,
                            obstacles=obstacles, target=target, keep_in=keep_in, starts=starts,
-                           name=name, description=description)
+                           name=name, description=description, convergence=convergence)
+
+    def convergence(self, section: Any) -> Convergence:
+        """`[convergence]`: tolerance (‖ΔV‖∞ at which V has converged; min_time: exact) and max_steps."""
+        self.table(section, "convergence", ("tolerance", "max_steps"))
+        tol = self.number(section.get("tolerance", Convergence.tol), "convergence.tolerance")
+        steps = self.integer(section.get("max_steps", Convergence.max_steps), "convergence.max_steps", 1)
+        with self.checked():
+            return Convergence(tol, steps)
 
     def model(self, section: Any) -> tuple[str, _dynamics.BuiltinModel]:
         if not isinstance(section, dict):

@@ -22,7 +22,8 @@ __all__ = ["Solution", "Trajectory"]
 @dataclass
 class Solution:
     """The arrays of a solve on `device`: `values` (V for every t when `memory.keep_values`,
-    else the last slice written, V(·, 0)), `policy_indices` (input indices for every t when
+    else the last slice written, V(·, 0); +inf where a node holds no value, which `value(t)`
+    reports as the objective's `infeasible_value`, +inf for a converged solve), `policy_indices` (input indices for every t when
     `memory.keep_policy`, else those of t = 0), with the `plan` and `memory` plan that made
     them, the device `args` the rollout reuses, and `timings` in seconds."""
 
@@ -34,6 +35,9 @@ class Solution:
     policy_indices: Any
     args: DeviceArgs
     timings: dict = field(default_factory=dict)
+    #: A converged solve (convergence.py): {"steps", "largest_change", ...}; V and the policy
+    #: are stationary and `problem.horizon` is the steps taken.
+    converged: dict | None = None
     _value0: np.ndarray | None = field(default=None, repr=False)
 
     @property
@@ -49,15 +53,21 @@ class Solution:
         return array[t * nodes : (t + 1) * nodes].numpy().reshape(self.problem.grid.shape)
 
     def value(self, t: int = 0) -> np.ndarray:
-        """V(·, t) as float32 shaped like the grid's points."""
+        """V(·, t) as float32 shaped like the grid's points, as reported (docs/semantics.md: a node
+        with no value — inside an obstacle, or no admissible input — reports the cap T for
+        min_time, +inf otherwise)."""
         T = self.problem.horizon
         if isinstance(t, bool) or not isinstance(t, numbers.Integral) or not 0 <= t <= T:
             raise ProblemError("t", f"must be a whole number in 0..{T}, got {t!r}")
         if self.keeps_values:
-            return self._slice(self.values, t)
+            return self.problem.objective.reported(self._slice(self.values, t), T)
+        if t == 0 and self.converged is not None:
+            if self._value0 is None:
+                self._value0 = self._slice(self.values, 0)  # no horizon, no cap: +inf stays
+            return self._value0
         if t == 0:
             if self._value0 is None:
-                self._value0 = self._slice(self.values, 0)
+                self._value0 = self.problem.objective.reported(self._slice(self.values, 0), T)
             return self._value0
         raise ProblemError("t", "only V(·, 0) was kept (the history did not fit the memory budget)")
 
@@ -77,6 +87,9 @@ class Solution:
         """Closed-loop trajectories from continuous start states (default: the problem's starts),
         all in one kernel launch; min_time rollouts stop on entering the target."""
         starts = self.problem.starts if starts is None else starts
+        if self.converged is not None:
+            return rollout(self.problem, self.plan, self.args, self.device, starts, values=self.values,
+                           stationary=True)
         return rollout(self.problem, self.plan, self.args, self.device, starts,
                        values=self.values if self.keeps_values else None,
                        policy=self.policy_indices if self.keeps_policy else None)
@@ -88,4 +101,6 @@ class Solution:
         if trajectories is None:
             trajectories = self.rollout() if self.problem.starts else []
         info = {"device": self.device, "timings": self.timings, "plan": self.plan.as_dict(), **(meta or {})}
+        if self.converged is not None:
+            info["converged"] = self.converged
         write_result(path, self.problem, self.value(0), trajectories, info)

@@ -8,20 +8,21 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import warp as wp
 
 from . import _warp
-from .args import DeviceArgs, axis_tables_args, mask_words
-from .errors import MemoryBudgetError, ProblemError
+from .args import mask_words
+from .errors import ProblemError
 from .kernels.plan import Interpolation, ObstacleTest, StepPlan
 from .kernels.status import MAX_INDEX
 from .memory import available_bytes, plan_memory
-from .plan import check_plan, moving_axes, plan_step
+from .plan import check_plan, plan_step
 from .problem import Problem
 from .solution import Solution
+from .sweep import Sweep, allocation_error
 
 
 def solve(
@@ -34,6 +35,9 @@ def solve(
     checkpoint=None,
     every: int = 10,
     resume: bool = False,
+    until_converged: bool | None = None,
+    tol: float | None = None,
+    max_steps: int | None = None,
 ) -> Solution:
     """Solve the GBE backwards from t = T to 0 on `device` ('cpu', 'cuda', 'cuda:N').
 
@@ -43,11 +47,24 @@ def solve(
     `plan`: the step's strategies (default: `plan_step(problem, device)`, the fastest exact
     ones; pass another `plan_step(...)` for an ablation). `checkpoint` (a folder): V(·, t) (and the
     kept history) is written there atomically every `every` steps; `resume` continues from it,
-    with a result bit-identical to an uninterrupted solve (gbe_warp/checkpoint.py)."""
-    from .kernels.step import build_step_kernels, build_terminal_kernel, policy_dtype
-    from .kernels.tables import build_axis_table_kernel, build_feasible_mask_kernel, build_input_runs_kernel
+    with a result bit-identical to an uninterrupted solve (gbe_warp/checkpoint.py).
+    `until_converged` (default: whether the problem has `convergence`): iterate to V's fixed point
+    instead of T steps, until no node changes (min_time) or ‖ΔV‖∞ <= `tol`, within `max_steps`
+    (convergence.py)."""
+    from .kernels.step import policy_dtype
 
     device = _warp.resolve_device(device)
+    if until_converged is None:
+        until_converged = problem.convergence is not None
+    if until_converged:
+        from .convergence import convergence_of, solve_until_converged
+
+        if checkpoint is not None or resume:
+            raise ProblemError("checkpoint", "a converging solve keeps no checkpoints (it holds one V)")
+        return solve_until_converged(problem, device, convergence_of(problem, tol, max_steps), memory_budget, plan,
+                                     progress)
+    if tol is not None or max_steps is not None:
+        raise ProblemError("tol" if tol is not None else "max_steps", "only with until_converged=True")
     n_nodes = problem.grid.size
     if n_nodes > MAX_INDEX:
         raise ProblemError("states.points", f"the grid has {n_nodes} nodes; at most {MAX_INDEX} are supported")
@@ -70,67 +87,32 @@ def solve(
         plan = check_plan(problem, plan)
         memory = plan_memory(problem, free_bytes, keep, memory_budget, device,
                              _scratch_bytes(problem, plan) + _mask_bytes(problem, plan))
-    n, m, T = problem.state_dim, problem.input_dim, problem.horizon
-    stage, terminal, empty = problem.objective.funcs(n, m)
-    dynamics = problem.dynamics.func
-
+    T = problem.horizon
     started = time.perf_counter()
-    step_kernels = build_step_kernels(n, m, dynamics, stage, empty, plan)
-    terminal_kernel = build_terminal_kernel(n, terminal)
-    table_kernel = build_axis_table_kernel(n, m, dynamics) if plan.table_axes else None
-    mask_kernel = build_feasible_mask_kernel(n, m, dynamics) if plan.obstacles is ObstacleTest.MASK else None
-    runs_kernel = build_input_runs_kernel() if plan.interpolation is Interpolation.RUNS else None
-    for kernel in (*step_kernels, terminal_kernel, *(k for k in (table_kernel, mask_kernel, runs_kernel) if k)):
-        wp.load_module(kernel.module, device=device)
-    compiled = time.perf_counter()
+    sweep = Sweep(problem, device, plan, memory)
+    compiled = started + sweep.compile_s
 
     try:
-        args = DeviceArgs(problem, device, plan)
         if memory.keep_values:
             values = wp.empty((T + 1) * n_nodes, dtype=wp.float32, device=device)
-            value_slice = lambda t: values[t * n_nodes : (t + 1) * n_nodes]  # noqa: E731
+            value_slice = lambda t: values[t * n_nodes : (t + 1) * n_nodes]
         else:
             # Two separate slices (t even, t odd): one array of 2·N could pass Warp's int32 shape limit.
             pair = (wp.empty(n_nodes, dtype=wp.float32, device=device), wp.empty(n_nodes, dtype=wp.float32, device=device))
             values = pair[0]
-            value_slice = lambda t: pair[t % 2]  # noqa: E731
+            value_slice = lambda t: pair[t % 2]
         dtype = policy_dtype(plan.policy)
         if memory.keep_policy:
             policy = wp.empty(T * n_nodes, dtype=dtype, device=device)
-            policy_slice = lambda t: policy[t * n_nodes : (t + 1) * n_nodes]  # noqa: E731
+            policy_slice = lambda t: policy[t * n_nodes : (t + 1) * n_nodes]
         else:
             policy = wp.empty(n_nodes, dtype=dtype, device=device)
-            policy_slice = lambda t: policy  # noqa: E731
-        words = mask_words(problem) if mask_kernel else 0
-        tables = axis_tables_args(problem, plan, device, words)
-        partial = wp.empty(n_nodes * plan.input_blocks, dtype=wp.vec2, device=device) if plan.split else None
-    except RuntimeError as exc:  # the device refused an allocation the plan thought would fit
-        if "alloc" not in str(exc).lower():
-            raise
-        raise MemoryBudgetError(memory.device_bytes, available_bytes(device), device,
-                                f"allocation ({str(exc).splitlines()[0][:80]})") from None
-    table_axes = sum(1 << a for a in plan.table_axes)
-    # Tables of a time-invariant f are the same every step: built once, with the sweep's time.
-    tables_once = problem.dynamics.time_invariant
-
-    def launch_tables(t: int):
-        wp.launch(table_kernel, dim=tables.cells.shape[0], inputs=[table_axes, args.inputs, t, args.scene, tables],
-                  device=device)
+            policy_slice = lambda t: policy
+    except RuntimeError as exc:
+        raise allocation_error(exc, memory, device) from None
 
     def launch_step(t: int):
-        if table_kernel is not None and not tables_once:
-            launch_tables(t)
-        if not plan.split:
-            wp.launch(step_kernels[0], dim=n_nodes,
-                      inputs=[value_slice(t + 1), value_slice(t), policy_slice(t), args.inputs, t, args.scene, tables],
-                      device=device)
-            return
-        wp.launch(step_kernels[0], dim=n_nodes * plan.input_blocks,
-                  inputs=[value_slice(t + 1), partial, args.inputs, plan.block_size, t, args.scene, tables],
-                  device=device)
-        wp.launch(step_kernels[1], dim=n_nodes,
-                  inputs=[partial, value_slice(t), policy_slice(t), plan.input_blocks, t, args.scene, tables],
-                  device=device)
+        sweep.step(t, value_slice(t + 1), value_slice(t), policy_slice(t))
 
     from . import checkpoint as checkpoints
 
@@ -171,16 +153,9 @@ def solve(
     wp.synchronize_device(device)
     prepared = time.perf_counter()
 
-    if mask_kernel is not None:  # part of the sweep's time: it replaces every step's obstacle tests
-        wp.launch(mask_kernel, dim=words * n_nodes, inputs=[args.inputs, args.scene, tables], device=device)
-    if table_kernel is not None and tables_once:
-        launch_tables(0)
-    if runs_kernel is not None:
-        run_axis = moving_axes(problem)[-1]
-        wp.launch(runs_kernel, dim=problem.grid.points[run_axis], inputs=[run_axis, problem.input_count, tables],
-                  device=device)
+    sweep.prepare()  # part of the sweep's time: the mask replaces every step's obstacle tests
     if start == T:
-        wp.launch(terminal_kernel, dim=n_nodes, inputs=[value_slice(T), T, args.scene], device=device)
+        sweep.terminal(value_slice(T), T)
     for i, steps_of_chunk in enumerate(chunks):
         if graphs is not None:
             wp.capture_launch(graphs[i])
@@ -209,7 +184,7 @@ def solve(
         "sweep_s": finished - prepared,
         "step_s": (finished - prepared) / max(T, 1),
     }
-    return Solution(problem, device, plan, memory, values, policy, args, timings)
+    return Solution(problem, device, plan, memory, values, policy, sweep.args, timings)
 
 
 def _scratch_bytes(problem: Problem, plan: StepPlan) -> int:

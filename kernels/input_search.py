@@ -12,7 +12,7 @@ import functools
 
 import warp as wp
 
-from .interpolation import between_layers, blend_func, layer_cache_func, locate_func
+from .interpolation import blend_func, combine_layers, layer_cache_func, locate_func, reads_a_value
 from .moves import axis_mask, move_funcs
 from .obstacle_tests import obstacle_test_funcs
 from .plan import Interpolation, ObstacleTest, StepPlan
@@ -55,7 +55,8 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
                    k_end: int, x: vec, node: ivec, t: int, in_target: int, g: float, scene: Scene,
                    tables: AxisTables, low: ivec, high: ivec, frac: vec) -> wp.vec2:
         """The inputs of a node fall into runs sharing the moving axis's cell with non-decreasing
-        weights (`gbe_input_runs`); φ over a run is smallest at its first or its last input."""
+        weights (`gbe_input_runs`); V along a run is monotone in the weight, so φ over a run is
+        smallest at its first or its last input."""
         grid = scene.grid
         best = float(wp.inf)
         best_input = int(-1)
@@ -69,38 +70,44 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
             k1 = wp.min(run[1], k_end - 1)
             if k0 > k1:
                 continue
-            f0 = tables.cells[cells_at + k0 * tables.points][3]
             f1 = tables.cells[cells_at + k1 * tables.points][3]
-            z_low = cached_layer(value_next, base, grid, low, high, frac, run[2], cache.index_a, cache.value_a,
-                                 cache.index_b, cache.value_b)
+            low_layer = cached_layer(value_next, base, grid, low, high, frac, run[2], cache.index_a, cache.value_a,
+                                     cache.index_b, cache.value_b)
             cache.index_a = run[2]
-            cache.value_a = z_low
-            if wp.isinf(z_low):
-                continue
-            z_high = float(0.0)
+            cache.value_a = low_layer
+            high_layer = wp.vec2(0.0, 0.0)
             if f1 > 0.0:
-                z_high = cached_layer(value_next, base, grid, low, high, frac, run[3], cache.index_b, cache.value_b,
-                                      cache.index_a, cache.value_a)
+                high_layer = cached_layer(value_next, base, grid, low, high, frac, run[3], cache.index_b,
+                                          cache.value_b, cache.index_a, cache.value_a)
                 cache.index_b = run[3]
-                cache.value_b = z_high
+                cache.value_b = high_layer
+            # The inputs of the run that read a value form one stretch of it (the weights are
+            # monotone); V is monotone in the weight over it, so the best is at one of its ends.
             k = k0
-            c = float(0.0)
-            if f1 > 0.0 and wp.isinf(z_high):
-                if f0 > 0.0:
-                    continue  # only inputs with f = 0 (at the run's start) avoid the +inf layer
-                c = stage(x, inputs[k0], t, z_low, in_target, g, scene.objective_params)
-            elif f1 <= 0.0 or z_high >= z_low:
-                c = stage(x, inputs[k0], t, between_layers(z_low, z_high, f0), in_target, g, scene.objective_params)
-            else:
-                k = k1
-                c = stage(x, inputs[k1], t, between_layers(z_low, z_high, f1), in_target, g, scene.objective_params)
-                while k > k0:
-                    f_prev = tables.cells[cells_at + (k - 1) * tables.points][3]
-                    c_prev = stage(x, inputs[k - 1], t, between_layers(z_low, z_high, f_prev), in_target, g,
-                                   scene.objective_params)
-                    if c_prev != c:
-                        break
-                    k = k - 1
+            while k <= k1 and reads_a_value(low_layer, high_layer, tables.cells[cells_at + k * tables.points][3]) == 0:
+                k = k + 1
+            if k > k1:
+                continue
+            last = k1
+            while reads_a_value(low_layer, high_layer, tables.cells[cells_at + last * tables.points][3]) == 0:
+                last = last - 1
+            c = stage(x, inputs[k], t, combine_layers(low_layer, high_layer, tables.cells[cells_at + k * tables.points][3]),
+                      in_target, g, scene.objective_params)
+            if last > k:
+                c_last = stage(x, inputs[last], t, combine_layers(low_layer, high_layer,
+                                                                  tables.cells[cells_at + last * tables.points][3]),
+                               in_target, g, scene.objective_params)
+                if c_last < c:
+                    first = k
+                    k = last
+                    c = c_last
+                    while k > first:
+                        f_prev = tables.cells[cells_at + (k - 1) * tables.points][3]
+                        c_prev = stage(x, inputs[k - 1], t, combine_layers(low_layer, high_layer, f_prev), in_target,
+                                       g, scene.objective_params)
+                        if c_prev != c:
+                            break
+                        k = k - 1
             if c < best:
                 best = c
                 best_input = k

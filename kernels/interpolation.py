@@ -1,8 +1,11 @@
 """Multilinear interpolation of V(·, t+1) at an off-grid state y (GUIDE §1).
 
 The value is read from the 2^n surrounding nodes; periodic axes wrap; y outside a
-non-periodic axis is infeasible (returns +inf). A corner with zero weight is skipped and an
-infinite corner with nonzero weight makes the result +inf, so no NaN can appear.
+non-periodic axis is infeasible (returns +inf). A corner with zero weight is skipped. A corner
+that holds no value (+inf: an obstacle node, or no admissible input there; docs/semantics.md)
+is left out and the other corners' weights renormalised, so what such a node reports never
+leaks into a value; +inf when every weighted corner is left out. Where none is, the sum is not
+divided, so values away from nodes without a value are bit-identical to a plain blend.
 
 `locate` (one axis) and `blend` (the corners) are separate so the step can locate
 input-independent axes once per node instead of once per input; `layer_cache_func` is the
@@ -24,6 +27,47 @@ def between_layers(z_low: float, z_high: float, f: float) -> float:
     if f >= 1.0:
         return z_high
     return z_low + f * (z_high - z_low)
+
+
+@wp.func
+def renormalised(total: float, weight: float) -> float:
+    """Σ w·v over the corners read, divided by their weight Σ w (exactly 1 when no corner was left
+    out, and then not divided); +inf when every weighted corner was left out."""
+    if weight == 1.0:
+        return total
+    if weight <= 0.0:
+        return wp.inf
+    return total / weight
+
+
+@wp.func
+def combine_layers(low: wp.vec2, high: wp.vec2, f: float) -> float:
+    """V between two layers at weight f, from each layer's (Σ w·v, Σ w) (`layer`): `between_layers`
+    when neither left a corner out, else between the two layers' renormalised values at the
+    share λ = f·W_high / ((1 − f)·W_low + f·W_high) of the high one, written 1 / (1 + (1 − f)·W_low /
+    (f·W_high)) so that every float operation is monotone: V stays monotone in f (the input runs
+    rely on it), from low's value at f = 0 to high's at f = 1."""
+    if f <= 0.0:
+        return renormalised(low[0], low[1])
+    if f >= 1.0:
+        return renormalised(high[0], high[1])
+    if low[1] == 1.0 and high[1] == 1.0:
+        return between_layers(low[0], high[0], f)
+    if low[1] <= 0.0:
+        return renormalised(high[0], high[1])
+    if high[1] <= 0.0:
+        return renormalised(low[0], low[1])
+    share = 1.0 / (1.0 + ((1.0 - f) * low[1]) / (f * high[1]))
+    return between_layers(renormalised(low[0], low[1]), renormalised(high[0], high[1]), share)
+
+
+@wp.func
+def reads_a_value(low: wp.vec2, high: wp.vec2, f: float) -> int:
+    """Whether V at weight f between the two layers is a value: a layer read with weight has a
+    corner that holds one."""
+    if (f < 1.0 and low[1] > 0.0) or (f > 0.0 and high[1] > 0.0):
+        return 1
+    return 0
 
 
 @functools.cache
@@ -72,14 +116,26 @@ def locate_func(n: int):
 
 @functools.cache
 def blend_func(n: int):
-    """Σ over the 2^n corners of weight · value, skipping zero weights, +inf if a weighted corner is."""
-    return _corner_sum_func(n, -1)
+    """V at the cell (low, high, frac): Σ over the 2^n corners of weight · value, skipping zero
+    weights, renormalised over those that are not obstacle nodes (module docstring)."""
+    corner_sum = _corner_sum_func(n, -1)
+    ivec = index_type(n)
+    vec = state_type(n)
+    Grid = grid_struct(n)
+
+    @wp.func
+    def blend(value: wp.array(dtype=wp.float32), base: int, grid: Grid, low: ivec, high: ivec, frac: vec) -> float:
+        s = corner_sum(value, base, grid, low, high, frac)
+        return renormalised(s[0], s[1])
+
+    return blend
 
 
 @functools.cache
 def layer_func(n: int, axis: int):
-    """`layer(value, offset, grid, low, high, frac)`: the interpolated value on one grid layer of
-    `axis` (its index already in `offset`), blending the 2^(n-1) corners of the other axes.
+    """`layer(value, offset, grid, low, high, frac) -> vec2(Σ w·v, Σ w)` over the 2^(n-1) corners
+    of the other axes on one grid layer of `axis` (its index already in `offset`), as
+    `_corner_sum_func` reads them; `combine_layers` mixes two layers.
 
     The sweep's layer cache uses it when only `axis` moves between consecutive inputs: the other
     axes' corners and weights stay the same, so a layer read for one input serves every
@@ -89,7 +145,8 @@ def layer_func(n: int, axis: int):
 
 @functools.cache
 def _corner_sum_func(n: int, axis: int):
-    """The weighted corner sum over every axis but `axis` (-1: over all axes)."""
+    """vec2(Σ w·v, Σ w) over the corners (every axis but `axis`; -1: all axes) with nonzero weight
+    that hold a value (not +inf); Σ w is exactly 1.0 when none was left out."""
     vec = state_type(n)
     ivec = index_type(n)
     Grid = grid_struct(n)
@@ -98,8 +155,11 @@ def _corner_sum_func(n: int, axis: int):
     SKIP = 0 if AXIS < 0 else 1 << AXIS
 
     @wp.func
-    def corner_sum(value: wp.array(dtype=wp.float32), base: int, grid: Grid, low: ivec, high: ivec, frac: vec) -> float:
+    def corner_sum(value: wp.array(dtype=wp.float32), base: int, grid: Grid, low: ivec, high: ivec,
+                   frac: vec) -> wp.vec2:
         total = float(0.0)
+        weight = float(0.0)
+        left_out = int(0)
         for c in range(corners):
             if c & SKIP == 0:
                 w = float(1.0)
@@ -115,27 +175,31 @@ def _corner_sum_func(n: int, axis: int):
                 if w > 0.0:
                     v = value[idx]
                     if wp.isinf(v):
-                        return wp.inf
-                    total = total + w * v
-        return total
+                        left_out = 1
+                    else:
+                        total = total + w * v
+                        weight = weight + w
+        if left_out == 0:
+            weight = 1.0
+        return wp.vec2(total, weight)
 
     return corner_sum
 
 
 @functools.cache
 def layer_cache_type(n: int):
-    """The layer cache of one node's input loop: grid index and value of the last two layers of
-    the cached axis read (-1: none), the other axes' cell they are valid for, and `z`, the value
-    of the last lookup (+inf when a layer with weight is +inf)."""
+    """The layer cache of one node's input loop: grid index and (Σ w·v, Σ w) of the last two layers
+    of the cached axis read (-1: none), the other axes' cell they are valid for, and `z`, the
+    value of the last lookup (+inf when it is not a value)."""
     vec = state_type(n)
     ivec = index_type(n)
 
     @wp.struct
     class LayerCache:
         index_a: int
-        value_a: float
+        value_a: wp.vec2
         index_b: int
-        value_b: float
+        value_b: wp.vec2
         low: ivec
         frac: vec
         z: float
@@ -166,8 +230,8 @@ def layer_cache_func(n: int, axis: int, others: int):
 
     @wp.func
     def cached_layer(value_next: wp.array(dtype=wp.float32), base: int, grid: Grid, low: ivec, high: ivec, frac: vec,
-                     j: int, index_a: int, value_a: float, index_b: int, value_b: float) -> float:
-        """V blended over the other axes on layer j of the axis: from the cache when one of its
+                     j: int, index_a: int, value_a: wp.vec2, index_b: int, value_b: wp.vec2) -> wp.vec2:
+        """(Σ w·v, Σ w) over the other axes on layer j of the axis: from the cache when one of its
         layers is j, else read from V."""
         if j == index_a:
             return value_a
@@ -191,8 +255,8 @@ def layer_cache_func(n: int, axis: int, others: int):
                 out.low = low
                 out.frac = frac
         f = frac[AXIS]
-        z_low = float(0.0)
-        z_high = float(0.0)
+        z_low = wp.vec2(0.0, 0.0)
+        z_high = wp.vec2(0.0, 0.0)
         if f < 1.0:
             z_low = cached_layer(value_next, base, grid, low, high, frac, low[AXIS], out.index_a, out.value_a,
                                  out.index_b, out.value_b)
@@ -205,10 +269,7 @@ def layer_cache_func(n: int, axis: int, others: int):
         if f > 0.0:
             out.index_b = high[AXIS]
             out.value_b = z_high
-        if (f < 1.0 and wp.isinf(z_low)) or (f > 0.0 and wp.isinf(z_high)):
-            out.z = wp.inf
-        else:
-            out.z = between_layers(z_low, z_high, f)
+        out.z = combine_layers(z_low, z_high, f)
         return out
 
     return empty_cache, cached_layer, lookup

@@ -17,6 +17,13 @@ import warp as wp
 from .types import input_type, state_type
 
 
+#: What a min_time dead end (off the target, no admissible input) holds: "arrives after 2^30
+#: steps", more than any horizon (MAX_HORIZON = 10^7), so a next state read partly from one costs
+#: that share of it, and reports as the cap. Not +inf: being read partly from a dead end is a bad
+#: move, not an impossible one (docs/semantics.md: +inf would cascade over coarse grids).
+DEAD_END_STEPS = float(2**30)
+
+
 def quadratic_param_count(n: int, m: int) -> int:
     return 1 + 3 * n + m
 
@@ -64,8 +71,8 @@ def objective_funcs(kind: str, n: int, m: int):
 
         @wp.func
         def stage(x: vec, u: uvec, t: int, z: float, in_target: int, keep_in: float, params: P) -> float:
-            """Classic Bellman: φ_t = c_t(x, u) + z."""
-            return running_cost(x, u, params) + z
+            """Classic Bellman with a discount γ (params[extra], 1 by default): φ_t = c_t(x, u) + γ z."""
+            return running_cost(x, u, params) + params[extra] * z
 
         @wp.func
         def terminal(x: vec, t: int, in_target: int, keep_in: float, params: P) -> float:
@@ -101,8 +108,32 @@ def objective_funcs(kind: str, n: int, m: int):
 
         @wp.func
         def empty(x: vec, t: int, in_target: int, keep_in: float, params: P) -> float:
+            """No admissible input: arrived if in S, else a dead end (reported as the cap T)."""
             if in_target != 0:
                 return float(t)
+            return wp.static(DEAD_END_STEPS)
+
+        return stage, terminal, empty
+
+    if kind == "min_time_to_go":
+
+        @wp.func
+        def stage(x: vec, u: uvec, t: int, z: float, in_target: int, keep_in: float, params: P) -> float:
+            """Steps to the target, for the fixed point of min_time (convergence.py): 0 in S, else
+            one more than at the next state, capped at params[0] ("not reached")."""
+            if in_target != 0:
+                return 0.0
+            return wp.min(params[0], 1.0 + z)
+
+        @wp.func
+        def terminal(x: vec, t: int, in_target: int, keep_in: float, params: P) -> float:
+            return params[0]
+
+        @wp.func
+        def empty(x: vec, t: int, in_target: int, keep_in: float, params: P) -> float:
+            """A dead end never arrives: the cap, like every node not reached."""
+            if in_target != 0:
+                return 0.0
             return params[0]
 
         return stage, terminal, empty

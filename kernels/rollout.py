@@ -19,7 +19,8 @@ from .types import AxisTables, index_type, input_type, state_type
 @functools.cache
 def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
     """Kernel `gbe_rollout`: the sweep's own `minimise` at the true state, step after step, with
-    the rollout's plan (`StepPlan.for_rollout`: off the grid, so without per-node tables)."""
+    the rollout's plan (`StepPlan.for_rollout`: off the grid, so without per-node tables).
+    V(·, t) starts at t · stride in `values` (stride 0: one stationary V, a converged solve)."""
     vec = state_type(n)
     ivec = index_type(n)
     uvec = input_type(m)
@@ -36,6 +37,7 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
         starts: wp.array(dtype=vec),
         inputs: wp.array(dtype=uvec),
         horizon: int,
+        stride: int,
         stop_at_target: int,
         scene: Scene,
         tables: AxisTables,
@@ -59,7 +61,7 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
             if stop_at_target != 0 and in_target != 0:
                 status_out[s] = REACHED_TARGET
                 return
-            best = minimise(values, (t + 1) * scene.grid.nodes, inputs, 0, inputs.shape[0], x, off_grid, t, in_target,
+            best = minimise(values, (t + 1) * stride, inputs, 0, inputs.shape[0], x, off_grid, t, in_target,
                             keep_in_value(scene.keep_in, x, now), scene, tables)
             if best[1] < 0.0:
                 status_out[s] = NO_ADMISSIBLE_INPUT
@@ -92,6 +94,7 @@ def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype):
         starts: wp.array(dtype=vec),
         inputs: wp.array(dtype=uvec),
         horizon: int,
+        stride: int,
         stop_at_target: int,
         scene: Scene,
         states_out: wp.array2d(dtype=vec),
@@ -120,7 +123,7 @@ def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype):
                 else:
                     j = wp.clamp(j, 0, grid.points[k] - 1)
                 idx += j * grid.strides[k]
-            k_best = int(policy[t * grid.nodes + idx])
+            k_best = int(policy[t * stride + idx])
             if k_best == scene.no_input:
                 status_out[s] = NO_ADMISSIBLE_INPUT
                 return

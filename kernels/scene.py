@@ -23,7 +23,6 @@ def scene_struct(n: int):
         keep_in: Regions
         dynamics_params: wp.array(dtype=wp.float32)
         objective_params: wp.array(dtype=wp.float32)
-        infeasible_value: wp.float32
         no_input: wp.int32
 
     return Scene

@@ -59,8 +59,8 @@ def _node_funcs(n: int, empty, policy: PolicyType, obstacles: ObstacleTest):
     @wp.func
     def store_infeasible(value_out: wp.array(dtype=wp.float32), policy_out: wp.array(dtype=dtype), i: int,
                          scene: Scene):
-        """A node outside X_t: the infeasible value and no input."""
-        value_out[i] = scene.infeasible_value
+        """A node outside X_t: no value (+inf, which the interpolation leaves out) and no input."""
+        value_out[i] = wp.inf
         policy_out[i] = dtype(scene.no_input)
 
     return blocked, store, store_infeasible
@@ -197,7 +197,7 @@ def build_terminal_kernel(n: int, terminal):
         x = node_state(scene.grid, i)
         now = float(horizon)
         if contains(scene.obstacles, x, now) != 0:
-            value_out[i] = scene.infeasible_value
+            value_out[i] = wp.inf
             return
         value_out[i] = terminal(
             x, horizon, contains(scene.target, x, now), keep_in_value(scene.keep_in, x, now), scene.objective_params

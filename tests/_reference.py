@@ -5,10 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 SNAP = 1.0e-4
+DEAD_END_STEPS = float(2**30)  # what a min_time dead end holds (kernels/objectives.py)
 
 
 def interpolate(grid, value: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Multilinear interpolation of grid-shaped `value` at states y (N, n); +inf when outside."""
+    """Multilinear interpolation of grid-shaped `value` at states y (N, n); +inf when outside.
+    Corners with no value (+inf: obstacle nodes, no admissible input) are left out and the other
+    weights renormalised; +inf when every weighted corner is left out."""
     n = grid.ndim
     N = y.shape[0]
     low = np.zeros((N, n), dtype=np.int64)
@@ -44,7 +47,7 @@ def interpolate(grid, value: np.ndarray, y: np.ndarray) -> np.ndarray:
     flat = value.reshape(-1)
     strides = np.asarray(grid.strides)
     total = np.zeros(N)
-    infinite = np.zeros(N, dtype=bool)
+    weight = np.zeros(N)
     for c in range(2**n):
         w = np.ones(N)
         idx = np.zeros(N, dtype=np.int64)
@@ -56,11 +59,12 @@ def interpolate(grid, value: np.ndarray, y: np.ndarray) -> np.ndarray:
                 w *= 1.0 - frac[:, k]
                 idx += np.clip(low[:, k], 0, grid.points[k] - 1) * strides[k]
         v = flat[idx]
-        use = w > 0
-        infinite |= use & np.isinf(v)
-        total += np.where(use & ~np.isinf(v), w * np.where(np.isinf(v), 0.0, v), 0.0)
-    total[infinite | out_of_bounds] = np.inf
-    return total
+        use = (w > 0) & np.isfinite(v)
+        total += np.where(use, w * np.where(use, v, 0.0), 0.0)
+        weight += np.where(use, w, 0.0)
+    out = np.where(weight > 0, total / np.where(weight > 0, weight, 1.0), np.inf)
+    out[out_of_bounds] = np.inf
+    return out
 
 
 def quadratic(o: dict, n: int, m: int):
@@ -77,13 +81,18 @@ def quadratic(o: dict, n: int, m: int):
 
 
 def objective_maps(objective, n: int, m: int, horizon: int):
-    """(stage(x,u,t,z,in_target,g), terminal(x,t,in_target,g), empty(x,t,in_target,g)) in float64."""
+    """(stage(x,u,t,z,in_target,g), terminal(x,t,in_target,g), empty(x,t,in_target,g)) in float64;
+    `empty` gives min_time's dead-end value off the target (2^30 steps: reported as the cap)."""
     kind, o = objective.kind, objective.options
     inf = lambda x, t, tgt, g: np.full(x.shape[0], np.inf)  # noqa: E731
+    if kind == "min_time_to_go":  # convergence.py's steps to the target, capped at `horizon`
+        return (lambda x, u, t, z, tgt, g: np.where(tgt, 0.0, np.minimum(float(horizon), 1.0 + z)),
+                lambda x, t, tgt, g: np.full(x.shape[0], float(horizon)),
+                lambda x, t, tgt, g: np.where(tgt, 0.0, float(horizon)))
     if kind == "min_time":
         return (lambda x, u, t, z, tgt, g: np.where(tgt, float(t), z),
                 lambda x, t, tgt, g: np.full(x.shape[0], float(t)),
-                lambda x, t, tgt, g: np.where(tgt, float(t), float(horizon)))
+                lambda x, t, tgt, g: np.where(tgt, float(t), DEAD_END_STEPS))
     if kind == "max":
         return (lambda x, u, t, z, tgt, g: np.maximum(g, z), lambda x, t, tgt, g: g.copy(), inf)
     if kind == "sqrt":
@@ -91,7 +100,8 @@ def objective_maps(objective, n: int, m: int, horizon: int):
                 lambda x, t, tgt, g: np.sqrt(np.maximum(x.sum(-1), 0.0)), inf)
     running, terminal = quadratic(o, n, m)
     if kind == "additive":
-        return (lambda x, u, t, z, tgt, g: running(x, u) + z, lambda x, t, tgt, g: terminal(x), inf)
+        gamma = float(o.get("discount", 1.0))
+        return (lambda x, u, t, z, tgt, g: running(x, u) + gamma * z, lambda x, t, tgt, g: terminal(x), inf)
     if kind == "stopped_additive":
         pin, pout, pT = o.get("stop_in_target", 1.0), o.get("stop_elsewhere", 0.0), o.get("terminal_probability", 1.0)
         return (lambda x, u, t, z, tgt, g: running(x, u) + (1.0 - np.where(tgt, pin, pout)) * z,
@@ -114,7 +124,7 @@ def solve_reference(problem, dynamics, stage=None, terminal=None, empty=None, ga
     n, m = problem.state_dim, problem.input_dim
     if stage is None:
         stage, terminal, empty = objective_maps(problem.objective, n, m, T)
-    infeasible = problem.objective.infeasible_value(T)
+    infeasible = np.inf  # no value (left out when read); reported as the objective's infeasible value
     x = grid.nodes()
     N = x.shape[0]
     inputs = problem.inputs.astype(np.float32).astype(np.float64)
@@ -150,6 +160,8 @@ def solve_reference(problem, dynamics, stage=None, terminal=None, empty=None, ga
         policy[t] = arg
         with np.errstate(invalid="ignore"):
             gap[t] = second - best
+    if problem.objective.kind == "min_time":  # arrival past the horizon reports as the cap
+        values = np.minimum(values, float(T))
     shaped = values.reshape((T + 1, *grid.points)), policy.reshape((T, *grid.points))
     return (*shaped, gap.reshape((T, *grid.points))) if gaps else shaped
 

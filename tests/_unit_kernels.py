@@ -18,10 +18,7 @@ from gbe_warp.kernels.objectives import objective_funcs
 from gbe_warp.kernels.types import grid_struct, index_type, input_type, state_type
 from gbe_warp.objectives import KINDS
 
-try:
-    from gbe_warp.kernels.interpolation import between_layers
-except ImportError:  # before it moved out of the sweep
-    from gbe_warp.kernels.sweep import between_layers
+from gbe_warp.kernels.interpolation import between_layers, combine_layers, renormalised
 
 INTERPOLATION = "gbe_unit_interpolation"
 OBJECTIVES = "gbe_unit_objectives"
@@ -120,7 +117,8 @@ def _layer_on_axis_func(n: int, axis: int):
 
         @wp.func
         def layer_on_axis(axis: int, value: F32, base: int, grid: Grid, low: ivec, high: ivec, frac: vec) -> float:
-            return layer(value, base, grid, low, high, frac)
+            s = layer(value, base, grid, low, high, frac)
+            return renormalised(s[0], s[1])
 
         return layer_on_axis
     below = _layer_on_axis_func(n, axis - 1)
@@ -128,7 +126,8 @@ def _layer_on_axis_func(n: int, axis: int):
     @wp.func
     def layer_on_axis(axis: int, value: F32, base: int, grid: Grid, low: ivec, high: ivec, frac: vec) -> float:
         if axis == AXIS:
-            return layer(value, base, grid, low, high, frac)
+            s = layer(value, base, grid, low, high, frac)
+            return renormalised(s[0], s[1])
         return below(axis, value, base, grid, low, high, frac)
 
     return layer_on_axis
@@ -136,7 +135,7 @@ def _layer_on_axis_func(n: int, axis: int):
 
 @functools.cache
 def interpolation_kernels() -> dict:
-    """{n: kernels of dimension n for n in DIMS, "between_layers": its kernel}."""
+    """{n: kernels of dimension n for n in DIMS, "between_layers", "combine_layers": theirs}."""
     # Warp's default max_unroll (16) unrolls the corner loop up to 4-D, as the sweep does; the
     # 6-D one runs as a loop here (unrolled, its build alone costs seconds), the same source.
     wp.set_module_options({"enable_backward": False}, module=INTERPOLATION)
@@ -146,8 +145,14 @@ def interpolation_kernels() -> dict:
         i = wp.tid()
         value_out[i] = between_layers(z_low[i], z_high[i], f[i])
 
+    @wp.kernel(name="unit_combine_layers", module=INTERPOLATION)
+    def combine_kernel(low: wp.array(dtype=wp.vec2), high: wp.array(dtype=wp.vec2), f: F32, value_out: F32):
+        i = wp.tid()
+        value_out[i] = combine_layers(low[i], high[i], f[i])
+
     kernels = {n: _interpolation_kernels(n) for n in DIMS}
     kernels["between_layers"] = between_kernel
+    kernels["combine_layers"] = combine_kernel
     return kernels
 
 

@@ -169,7 +169,13 @@ def check_result(path: Path, problem, scene: Path):
         np.testing.assert_allclose(data["upper"], problem.grid.upper)
         assert tuple(data["periodic"]) == problem.grid.periodic
         meta = json.loads(str(data["meta"]))
-        assert meta["scene"] == str(scene) and meta["horizon"] == problem.horizon
+        assert meta["scene"] == str(scene)
+        if problem.convergence is None:
+            assert meta["horizon"] == problem.horizon
+        else:  # the steps the iteration took, at most max_steps
+            converged = meta["converged"]
+            assert meta["horizon"] == converged["steps"] <= problem.convergence.max_steps
+            assert converged["changed"] == 0 and converged["max_steps"] == problem.convergence.max_steps
         assert meta["version"] == gbe_warp.__version__
         rollouts = []
         for i in range(len(problem.starts)):

@@ -2,8 +2,9 @@
 each run by a small kernel (tests/_unit_kernels.py) on arrays of inputs and compared with
 float64 NumPy formulas written from the definitions (GUIDE §1: multilinear interpolation of the
 2^n surrounding nodes, periodic axes wrap, outside a bounded axis is infeasible, a corner of
-zero weight is skipped and a weighted +inf corner makes the value +inf). Exact where the maths
-is: at nodes, at weights 0 and 1; affine data to float32 rounding."""
+zero weight is skipped, a weighted +inf corner — no value: an obstacle node, or no admissible
+input there — is left out and the other weights renormalised, +inf when all are left out). Exact where the maths is: at nodes, at
+weights 0 and 1; affine data to float32 rounding."""
 
 import itertools
 import math
@@ -56,23 +57,25 @@ def locate_reference(s: np.ndarray, points: int, periodic: bool):
 
 
 def blend_reference(value: np.ndarray, strides, base, low, high, frac):
-    """Σ over the 2^n corners of Π_k (frac_k or 1 − frac_k) · V[corner], zero-weight corners
-    skipped, +inf where a corner of nonzero weight is +inf. Also returns, per sample, whether a
-    +inf corner was skipped for its zero weight."""
+    """Σ over the 2^n corners of Π_k (frac_k or 1 − frac_k) · V[corner] / Σ of those weights, over
+    the corners of nonzero weight that are finite; +inf where none is. Also returns, per sample,
+    whether a +inf corner of nonzero weight was left out (the renormalised case)."""
     n = low.shape[1]
     frac = frac.astype(np.float64)
     total = np.zeros(len(base))
-    infinite = np.zeros(len(base), bool)
-    skipped_inf = np.zeros(len(base), bool)
+    kept = np.zeros(len(base))
+    left_out = np.zeros(len(base), bool)
     for bits in itertools.product((0, 1), repeat=n):
         bits = np.array(bits, bool)
         weight = np.prod(np.where(bits, frac, 1.0 - frac), axis=1)
         v = value[base + np.where(bits, high, low) @ np.asarray(strides)].astype(np.float64)
-        used = weight > 0
-        infinite |= used & np.isinf(v)
-        skipped_inf |= ~used & np.isinf(v)
-        total += np.where(used & np.isfinite(v), weight * np.where(np.isfinite(v), v, 0.0), 0.0)
-    return np.where(infinite, np.inf, total), skipped_inf
+        used = (weight > 0) & np.isfinite(v)
+        left_out |= (weight > 0) & np.isinf(v)
+        total += np.where(used, weight * np.where(used, v, 0.0), 0.0)
+        kept += np.where(used, weight, 0.0)
+    with np.errstate(invalid="ignore"):
+        out = np.where(kept > 0, total / np.where(kept > 0, kept, 1.0), np.inf)
+    return np.where(left_out, out, total), left_out
 
 
 def cell_samples(grid: Grid, count: int, rng):
@@ -199,12 +202,14 @@ def test_locate_edge_cases_of_one_axis(device, case):
 
 @pytest.mark.parametrize("n", uk.DIMS)
 def test_blend_matches_the_multilinear_formula_with_infinite_corners(device, n):
-    """Random data in several slices of V (the sweep's `base` offset), some with +inf nodes."""
+    """Random data in several slices of V (the sweep's `base` offset), some with +inf nodes: the
+    renormalised blend where a weighted corner is +inf, the plain sum (undivided) where none is,
+    +inf where all are."""
     rng = np.random.default_rng(20 + n)
     count = 300
     for grid in grids(n):
         size = grid.size
-        inf_share = [0.0, 0.0, 0.5 / 2**n, 1.0 / 2**n, 3.0 / 2**n, 0.3]
+        inf_share = [0.0, 0.0, 0.5 / 2**n, 1.0 / 2**n, 3.0 / 2**n, 0.3, 0.9, 1.0]
         value = rng.standard_normal((len(inf_share), size))
         for s, share in enumerate(inf_share):
             value[s, rng.random(size) < share] = np.inf
@@ -212,13 +217,13 @@ def test_blend_matches_the_multilinear_formula_with_infinite_corners(device, n):
         base = rng.integers(0, len(inf_share), count) * size
         low, high, frac = cell_samples(grid, count, rng)
         got = run_blend(device, grid, value, base, low, high, frac)
-        want, skipped_inf = blend_reference(value, grid.strides, base, low, high, frac)
+        want, left_out = blend_reference(value, grid.strides, base, low, high, frac)
         assert not np.isnan(got).any()
         np.testing.assert_array_equal(np.isposinf(got), np.isinf(want))
         finite = np.isfinite(want)
         np.testing.assert_allclose(got[finite], want[finite], rtol=TOL, atol=TOL)
-        # both sides of the rule were exercised
-        assert np.isinf(want).sum() >= 5 and (finite & skipped_inf).sum() >= 5 and (finite & ~skipped_inf).sum() >= 5
+        # every side of the rule was exercised: +inf, renormalised, plain
+        assert np.isinf(want).sum() >= 5 and (finite & left_out).sum() >= 5 and (finite & ~left_out).sum() >= 5
 
 
 @pytest.mark.parametrize("n", uk.DIMS)
@@ -238,14 +243,18 @@ def test_blend_is_exact_on_affine_data_and_at_nodes(device, n):
 
 
 def test_blend_infinity_rule_by_hand(device):
-    """2-D cell between nodes 0, 1 (axis 1) and 3, 4 (axis 0) of a 3 × 3 grid, node 4 = +inf."""
+    """2-D cell between nodes 0, 1 (axis 1) and 3, 4 (axis 0) of a 3 × 3 grid, node 4 with no value
+    (+inf): left out, the other three corners' weights renormalised; +inf only where node 4 has
+    all the weight."""
     grid = Grid([0.0, 0.0], [1.0, 1.0], [3, 3])
     value = np.arange(9, dtype=np.float32)
     value[4] = np.inf
     frac = np.array([[0.5, 0.5], [0.0, 0.5], [0.5, 0.0], [0.0, 0.0], [1e-3, 1e-3], [1.0, 1.0]], np.float32)
     low = np.zeros((len(frac), 2), np.int32)
     got = run_blend(device, grid, value, np.zeros(len(frac), np.int64), low, low + 1, frac)
-    np.testing.assert_array_equal(got, [np.inf, 0.5, 1.5, 0.0, np.inf, np.inf])
+    w = 1e-3
+    tiny = (1.0 * (1 - w) * w + 3.0 * w * (1 - w)) / (1.0 - w * w)
+    np.testing.assert_allclose(got, [4.0 / 3.0, 0.5, 1.5, 0.0, tiny, np.inf], rtol=1e-6, atol=0)
 
 
 # -- layer ----------------------------------------------------------------------------------------
@@ -259,7 +268,7 @@ def test_layer_blends_the_other_axes_on_one_layer(device, n):
     count = 400
     for grid in grids(n):
         size = grid.size
-        inf_share = [0.0, 0.5 / 2**n, 2.0 / 2**n]
+        inf_share = [0.0, 0.5 / 2**n, 2.0 / 2**n, 1.0]
         value = rng.standard_normal((len(inf_share), size))
         for s, share in enumerate(inf_share):
             value[s, rng.random(size) < share] = np.inf
@@ -373,3 +382,67 @@ def test_between_layers_is_monotone_in_f(device):
     np.testing.assert_array_equal(got[:, -1], z_high)
     step = np.diff(got, axis=1) * np.sign(z_high - z_low)[:, None].astype(np.float64)
     assert np.all(step >= 0.0)
+
+
+# -- combine_layers -------------------------------------------------------------------------------
+
+
+def run_combine(device, low, high, f):
+    (out,) = uk.launch(uk.interpolation_kernels()["combine_layers"], device,
+                       [(np.asarray(low, np.float32), wp.vec2), (np.asarray(high, np.float32), wp.vec2),
+                        (np.asarray(f, np.float32), wp.float32)], [(wp.float32, len(f))])
+    return out
+
+
+def test_combine_layers_is_the_renormalised_blend_of_two_layers(device):
+    """Each layer as (Σ w·v, Σ w) over its corners that hold a value: the mix is Σ over both
+    layers / Σ of their weights, between_layers itself where neither left a corner out, +inf
+    where no weighted layer holds a value."""
+    inf = np.inf
+    cases = [  # low, high, f, expected
+        ((1.5, 1.0), (0.0, 0.0), 0.0, 1.5),  # the high layer holds no value and has no weight
+        ((1.5, 1.0), (0.0, 0.0), 0.4, 1.5),  # ... or has weight: left out
+        ((0.0, 0.0), (0.0, 0.0), 0.4, inf),
+        ((0.0, 0.0), (1.0, 0.5), 0.0, inf),  # f = 0: only the low layer is read, and holds nothing
+        ((0.0, 0.0), (1.0, 0.5), 0.5, 2.0),
+        ((0.5, 0.5), (3.0, 1.0), 0.5, 3.5 / 1.5),
+        ((2.0, 1.0), (4.0, 1.0), 0.25, 2.5),
+    ]
+    rng = np.random.default_rng(62)
+    count = 300
+    weights = np.where(rng.random((count, 2)) < 0.3, 1.0, rng.uniform(0.05, 1.0, (count, 2)))
+    values = rng.uniform(-4, 4, (count, 2))
+    f = rng.uniform(0, 1, count).astype(np.float32).astype(np.float64)
+    low = np.concatenate([[c[0] for c in cases], np.stack([values[:, 0] * weights[:, 0], weights[:, 0]], 1)])
+    high = np.concatenate([[c[1] for c in cases], np.stack([values[:, 1] * weights[:, 1], weights[:, 1]], 1)])
+    low, high = low.astype(np.float32), high.astype(np.float32)
+    fs = np.concatenate([[c[2] for c in cases], f]).astype(np.float32)
+    got = run_combine(device, low, high, fs)
+    np.testing.assert_allclose(got[:len(cases)], [c[3] for c in cases], rtol=1e-6, atol=0)
+    lo, hi, w = low[len(cases):].astype(np.float64), high[len(cases):].astype(np.float64), f
+    want = ((1 - w) * lo[:, 0] + w * hi[:, 0]) / ((1 - w) * lo[:, 1] + w * hi[:, 1])
+    np.testing.assert_allclose(got[len(cases):], want, rtol=1e-5, atol=1e-5)
+    plain = (lo[:, 1] == 1.0) & (hi[:, 1] == 1.0)
+    assert plain.sum() >= 10 and (~plain).sum() >= 100
+    np.testing.assert_array_equal(got[len(cases):][plain], run_between(device, lo[plain, 0], hi[plain, 0], w[plain]))
+
+
+def test_combine_layers_is_monotone_in_f(device):
+    """The input runs rely on it with renormalised layers too: from low's value to high's without
+    stepping back by a single rounding (closest float32 steps to both ends included)."""
+    rng = np.random.default_rng(63)
+    pairs = 64
+    z = rng.uniform(-1, 1, (pairs, 2)) * 10.0 ** rng.uniform(-3, 3, (pairs, 1))
+    weights = rng.uniform(0.01, 1.0, (pairs, 2))
+    low = np.stack([z[:, 0] * weights[:, 0], weights[:, 0]], 1).astype(np.float32)
+    high = np.stack([z[:, 1] * weights[:, 1], weights[:, 1]], 1).astype(np.float32)
+    ulp = 2.0**-24
+    f = np.unique(np.concatenate([[0.0, 1.0], np.arange(1, 9) * ulp, 1.0 - np.arange(1, 9) * ulp,
+                                  rng.uniform(0, 1, 100)]).astype(np.float32))
+    got = run_combine(device, np.repeat(low, len(f), 0), np.repeat(high, len(f), 0), np.tile(f, pairs))
+    got = got.reshape(pairs, len(f)).astype(np.float64)
+    direction = np.sign(high[:, 0] / high[:, 1] - low[:, 0] / low[:, 1]).astype(np.float64)
+    step = np.diff(got, axis=1) * direction[:, None]
+    assert np.all(step >= 0.0)
+    np.testing.assert_allclose(got[:, 0], low[:, 0] / low[:, 1], rtol=1e-6)
+    np.testing.assert_allclose(got[:, -1], high[:, 0] / high[:, 1], rtol=1e-6)

@@ -11,8 +11,8 @@ NumPy formulas written from gbe_warp/objectives.py's table:
     sqrt               φ_t = sqrt(Σx + Σu + z)          φ_T = sqrt(Σx)     (clamped at 0)
 
 with ℓ(x,u) = step + Σ q_i (x_i − r_i)² + Σ ρ_j u_j², ℓ_T(x) = Σ qf_i (x_i − r_i)², p(x) the stop
-probability in / outside the target; where Γ(x, t) is empty V is +inf, for min_time t on the
-target and the cap T elsewhere (GUIDE §1, §4). And each φ_t is non-decreasing in z, as the GBE
+probability in / outside the target; where Γ(x, t) is empty V is +inf (no value), for min_time t
+on the target and 2^30 steps elsewhere (a dead end, reported as the cap T: Objective.reported). And each φ_t is non-decreasing in z, as the GBE
 requires."""
 
 import numpy as np
@@ -38,7 +38,7 @@ def quadratic(rng, n: int, m: int) -> dict:
 def make_objective(kind: str, n: int, m: int) -> obj.Objective:
     rng = np.random.default_rng([n, m, obj.KINDS.index(kind)])
     if kind == "additive":
-        return obj.additive(**quadratic(rng, n, m))
+        return obj.additive(discount=0.9, **quadratic(rng, n, m))
     if kind == "max":
         return obj.max_invariant()
     if kind == "min_time":
@@ -69,11 +69,11 @@ def reference(objective: obj.Objective, x, u, t, z, in_target, keep_in):
         ell = o["step_cost"] + ((x - r) ** 2) @ _vector(o["state_weight"], n) + (u**2) @ _vector(o["input_weight"], m)
         ell_T = ((x - r) ** 2) @ _vector(o["terminal_weight"], n)
     if kind == "additive":
-        return ell + z, ell_T, inf
+        return ell + o.get("discount", 1.0) * z, ell_T, inf
     if kind == "max":
         return np.maximum(keep_in, z), keep_in, inf
     if kind == "min_time":
-        return np.where(target, t, z), np.full(len(z), float(HORIZON)), np.where(target, t, float(HORIZON))
+        return np.where(target, t, z), np.full(len(z), float(HORIZON)), np.where(target, t, 2.0**30)
     if kind == "stopped_additive":
         p = np.where(target, o["stop_in_target"], o["stop_elsewhere"])
         return ell + (1.0 - p) * z, ell_T * o["terminal_probability"], inf
@@ -151,11 +151,9 @@ def test_parameter_layout_sizes(kind):
     n, m = 3, 2
     params = make_objective(kind, n, m).kernel_params(n, m, HORIZON)
     quadratic_slots = 1 + 3 * n + m
-    expected = {"additive": quadratic_slots, "stopped_additive": quadratic_slots + 3,
+    expected = {"additive": quadratic_slots + 1, "stopped_additive": quadratic_slots + 3,
                 "expectation": quadratic_slots + 1 + 2 * 3, "min_time": 1, "max": 1, "sqrt": 1}[kind]
     assert params.dtype == np.float32 and params.shape == (expected,)
-    if kind == "min_time":
-        assert params[0] == HORIZON
 
 
 def test_objective_funcs_are_cached_and_reject_unknown_kinds():

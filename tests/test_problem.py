@@ -63,7 +63,7 @@ def test_invalid_problems_name_the_key(changes, key):
     (dict(lower=[0, -np.inf], upper=[1, 1], points=[3, 3]), "states.lower[1]"),
     (dict(lower=[0, 0], upper=[np.nan, 1], points=[3, 3]), "states.upper[0]"),
     (dict(lower=[], upper=[], points=[]), "states.lower"),
-    (dict(lower=[0] * 7, upper=[1] * 7, points=[2] * 7), "states.lower"),
+    (dict(lower=[0] * 9, upper=[1] * 9, points=[2] * 9), "states.lower"),
     (dict(lower=[0, 0], upper=[1, 1], points=[3, 3], periodic=[True, False], clamped=[True, False]), "states.clamp"),
 ])
 def test_invalid_grids(kwargs, key):
@@ -75,8 +75,8 @@ def test_invalid_grids(kwargs, key):
 def test_grid_messages_name_the_axis():
     with pytest.raises(gbe.ProblemError, match="must be at least 2, got 1"):
         gbe.Grid([0, 0], [1, 1], [3, 1])
-    with pytest.raises(gbe.ProblemError, match="has 7 axes; at most 6"):
-        gbe.Grid([0] * 7, [1] * 7, [2] * 7)
+    with pytest.raises(gbe.ProblemError, match="has 9 axes; at most 8"):
+        gbe.Grid([0] * 9, [1] * 9, [2] * 9)
     with pytest.raises(gbe.ProblemError, match="axis 1: lower 1 must be below upper 1"):
         gbe.Grid([0, 1], [1, 1], [3, 3])
     assert gbe.Grid([0], [1], [3.0]).points == (3,)
@@ -122,7 +122,7 @@ def test_builtin_models_registry():
     (lambda: dyn.builtin("dubins", 3, sped=1.0), "dynamics.sped", "speed, wheelbase"),
     (lambda: dyn.builtin("linear", 2, B=[[1], [0]]), "dynamics.A", "missing"),
     (lambda: dyn.builtin("linear", 2, A=np.eye(3), B=np.ones((3, 1))), "dynamics.A", "expected 2"),
-    (lambda: dyn.integrator(4), "states.lower", "model 'linear'"),
+    (lambda: dyn.integrator(5), "states.lower", "model 'linear'"),
     (lambda: dyn.dubins(speed=[0.1]), "dynamics.speed", "expected a number"),
     (lambda: dyn.dubins(speed=np.inf), "dynamics.speed", "finite"),
     (lambda: dyn.dubins(wheelbase=0.0), "dynamics.wheelbase", "positive"),
@@ -131,7 +131,7 @@ def test_builtin_models_registry():
     (lambda: dyn.linear([[1, 0, 0], [0, 1, 0]], [[1], [0]]), "dynamics.A", "square"),
     (lambda: dyn.linear([1, 0], [[1], [0]]), "dynamics.A", "list of rows"),
     (lambda: dyn.linear(np.eye(2), [[1, 0]]), "dynamics.B", "has 1 row;"),
-    (lambda: dyn.linear(np.eye(2), np.ones((2, 4))), "dynamics.B", "4 columns"),
+    (lambda: dyn.linear(np.eye(2), np.ones((2, 5))), "dynamics.B", "5 columns"),
     (lambda: dyn.dubins().check_input_dim(2, "inputs.lower"), "inputs.lower", "takes 1 input axis"),
 ])
 def test_invalid_models_name_the_key(call, key, words):

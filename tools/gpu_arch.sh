@@ -3,7 +3,8 @@
 # before it (a checkout of the previous commit in _baseline/, untracked), on identical problems,
 # then the CUDA-only tests (graphs, the automatic split) and the ablation of the new plan.
 # Before the call, here: mkdir _baseline && git archive 3996ba8 | tar -x -C _baseline (untracked,
-# not ignored, so it travels with the working tree; never commit it). Then, on the GPU machine,
+# not ignored, so it travels with the working tree; never commit it). AFTER_ROOT=_issue11 times
+# another checkout as "after" (e.g. git archive bcd2627, issue 11's last commit, before issue 13). Then, on the GPU machine,
 # from the repository root after unpacking Warp (../shared/device/README.md): bash tools/gpu_arch.sh
 set -u
 test -d _baseline/gbe_warp || { echo "gpu_arch: no _baseline/ checkout (see the header)" >&2; exit 2; }
@@ -13,7 +14,7 @@ nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv | tee "$OUT/
 SITE=${SITE:-/tmp/site}
 # 1. before / after (LABELS="before after before2" adds a drift check), same problems and processes
 for label in ${LABELS:-before after}; do
-  root=$PWD; [[ $label == before* ]] && root=$PWD/_baseline
+  root=${AFTER_ROOT:-$PWD}; [[ $label == before* ]] && root=$PWD/_baseline
   PYTHONPATH=$SITE:$root timeout ${COMPARE_S:-120} python3 tools/gpu_compare.py --label "$label" --repeats 5 \
       --variants axis_passes 2>&1 | grep '^{' | tee -a "$OUT/compare.jsonl"
 done
@@ -23,3 +24,5 @@ done
 # 3. each optimisation of the new plan off alone
 PYTHONPATH=$SITE:$PWD timeout ${ABLATION_S:-90} python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --skip-cpu \
     --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/ablation.jsonl"
+# 4. issue 13: a 7-D problem with 1.28e9 states, wall (fresh process) and sweep
+PYTHONPATH=$SITE:$PWD timeout ${HIGHDIM_S:-150} python3 tools/gpu_highdim.py --device cuda:0 2>&1 | tee "$OUT/highdim.log"

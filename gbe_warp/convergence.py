@@ -1,0 +1,137 @@
+"""The fixed point of the GBE (`horizon = "converge"`): the step applied to V until V stops
+changing, with the same step plan and kernels as a finite horizon (sweep.py), launched at t = 0.
+
+Only a time-invariant problem has one: static regions, dynamics that do not read t, and a
+built-in objective. min_time iterates steps-to-target, φ = 0 in S else min(C, 1 + z), down from the
+cap C = max_steps, to the exact fixed point (the step is monotone, so V only falls and stops in
+finitely many float steps); then once more with the cap doubled (nodes at the cap start there):
+a node whose value moves with the cap is not a step count but a blend with "never arrives",
+and is reported unreachable (+inf).
+Other objectives stop when ‖ΔV‖∞ ≤ tol; additive costs need a discount below 1 to converge.
+The why, and what is measured: docs/semantics.md "Converged values"."""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import warp as wp
+
+from .errors import ProblemError
+from .kernels.plan import StepPlan
+from .memory import available_bytes, plan_memory
+from .plan import check_plan, plan_step
+from .problem import Convergence, Problem
+from .solution import Solution
+from .sweep import Sweep, allocation_error
+
+#: How many steps run between two reads of the change (each read synchronises the device).
+CHECK_EVERY = 1
+
+
+def convergence_of(problem: Problem, tol: float | None, max_steps: int | None) -> Convergence:
+    """The problem's convergence settings with `tol` / `max_steps` overriding them."""
+    base = problem.convergence or Convergence()
+    return Convergence(base.tol if tol is None else tol, base.max_steps if max_steps is None else max_steps)
+
+
+def check_convergent(problem: Problem) -> None:
+    """A one-line ProblemError where V(·, t) would depend on t, so no fixed point exists."""
+    why = "give a whole number of steps instead"
+    for key, region in (("obstacles", problem.obstacles), ("target", problem.target),
+                        ("constraints", problem.keep_in)):
+        if region.moving:
+            raise ProblemError("horizon", f"cannot converge: the {key} move, so V depends on t; {why}")
+    if not problem.dynamics.time_invariant:
+        raise ProblemError("horizon", f"cannot converge: dynamics {problem.dynamics.name!r} depend on t; {why}")
+    kind = problem.objective.kind
+    if kind == "custom":
+        raise ProblemError("horizon", f"cannot converge a custom objective (its maps may read t); {why}")
+    if kind == "additive" and float(problem.objective.options.get("discount", 1.0)) >= 1.0:
+        raise ProblemError("objective.discount", "an additive cost converges only with a discount below 1, "
+                                                 "e.g. discount = 0.95")
+
+
+def solve_until_converged(problem: Problem, device: str, convergence: Convergence, memory_budget: int | None = None,
+                          plan: StepPlan | None = None, progress: Callable[[int], None] | None = None) -> Solution:
+    """Iterate the step to V's fixed point (module docstring). The Solution holds that V and its
+    policy, `converged` = {"steps", "largest_change", "changed", "tol", "max_steps"}, and a problem
+    whose horizon is the steps taken (what its rollouts run)."""
+    from .kernels.convergence import (
+        build_change_kernel,
+        build_raise_cap_kernel,
+        build_unreachable_kernel,
+    )
+    from .kernels.objectives import objective_funcs
+    from .kernels.step import policy_dtype
+
+    check_convergent(problem)
+    n, m, nodes = problem.state_dim, problem.input_dim, problem.grid.size
+    min_time = problem.objective.kind == "min_time"
+    cap = float(convergence.max_steps)
+    plan = plan_step(problem, device, graph=False) if plan is None else check_plan(problem, plan)
+    one_step = problem.with_horizon(1)
+    memory = plan_memory(one_step, available_bytes(device), "final", memory_budget, device,
+                         (4 * nodes if min_time else 0) + 8)
+    funcs = objective_funcs("min_time_to_go", n, m) if min_time else None
+    started = time.perf_counter()
+    sweep = Sweep(problem, device, plan, memory, funcs)
+    compiled = started + sweep.compile_s
+    if min_time:
+        sweep.args.scene.objective_params = wp.array([cap], dtype=wp.float32, device=device)
+    try:
+        values = [wp.empty(nodes, dtype=wp.float32, device=device) for _ in range(2)]
+        policy = wp.empty(nodes, dtype=policy_dtype(plan.policy), device=device)
+        first_cap = wp.empty(nodes, dtype=wp.float32, device=device) if min_time else None
+        changed = wp.zeros(1, dtype=wp.int32, device=device)
+        largest = wp.zeros(1, dtype=wp.float32, device=device)
+    except RuntimeError as exc:
+        raise allocation_error(exc, memory, device) from None
+    change_kernel = build_change_kernel()
+    wp.load_module(change_kernel.module, device=device)
+    prepared = time.perf_counter()
+
+    sweep.prepare()
+    sweep.terminal(values[0], int(cap))  # min_time: the cap everywhere; else φ_T
+
+    def iterate(current: int, steps: int, exact: bool) -> tuple[int, int, float, int]:
+        """Steps from values[current] until no node changes (`exact`) or ‖ΔV‖∞ <= tol; returns
+        (the slice holding V, steps taken in all, the last largest change, nodes changed)."""
+        count, big = nodes, float("inf")
+        while steps < convergence.max_steps:
+            changed.zero_()
+            largest.zero_()
+            sweep.step(0, values[current], values[1 - current], policy)
+            wp.launch(change_kernel, dim=nodes, inputs=[values[current], values[1 - current], changed, largest],
+                      device=device)
+            current, steps = 1 - current, steps + 1
+            if progress is not None:
+                progress(1)
+            if steps % CHECK_EVERY == 0 or steps == convergence.max_steps:
+                count, big = int(changed.numpy()[0]), float(largest.numpy()[0])
+                if count == 0 or (not exact and big <= convergence.tol):
+                    return current, steps, big, count
+        raise ProblemError("convergence.max_steps",
+                           f"V did not converge within {convergence.max_steps:,} steps ({count:,} nodes still "
+                           f"changed, by up to {big:.3g}"
+                           + ("" if exact else f"; tolerance {convergence.tol:g}") + "); raise max_steps"
+                           + ("" if exact else " or the tolerance"))
+
+    current, steps, big, count = iterate(0, 0, exact=min_time)
+    total = steps
+    if min_time:
+        first_cap.assign(values[current])
+        wp.copy(sweep.args.scene.objective_params, wp.array([2.0 * cap], dtype=wp.float32, device=device))
+        wp.launch(build_raise_cap_kernel(), dim=nodes, inputs=[values[current], cap, 2.0 * cap], device=device)
+        current, total, _, _ = iterate(current, steps, exact=True) if steps < convergence.max_steps else \
+            (current, steps, 0.0, 0)
+        wp.launch(build_unreachable_kernel(), dim=nodes, inputs=[first_cap, values[current]], device=device)
+    wp.synchronize_device(device)
+    finished = time.perf_counter()
+    timings = {"compile_s": compiled - started, "prepare_s": prepared - compiled, "sweep_s": finished - prepared,
+               "step_s": (finished - prepared) / max(total, 1)}
+    converged = {"steps": steps, "steps_checked": total, "largest_change": big, "changed": count,
+                 "tol": convergence.tol, "max_steps": convergence.max_steps}
+    solved = problem.replace(horizon=max(steps, 1))
+    return Solution(solved, device, plan, memory, values[current], policy, sweep.args, timings, converged=converged)
+

@@ -1,0 +1,109 @@
+"""`Sweep`: the step kernels of one plan, compiled and ready to launch on one device — the piece
+the finite-horizon solve (solver.py) and the fixed-point iteration (convergence.py) share.
+
+Building one compiles the kernels (`compile_s`), packs the problem for the device (args.py) and
+allocates what the plan's pieces need (axis tables, the obstacle mask, the split's partial
+results); `prepare()` fills them (part of the sweep's time); `step(t, value_next, value_out,
+policy_out)` launches one step: V(·, t) from V(·, t+1)."""
+
+from __future__ import annotations
+
+import time
+
+import warp as wp
+
+from .args import DeviceArgs, axis_tables_args, mask_words
+from .errors import MemoryBudgetError
+from .kernels.plan import Interpolation, ObstacleTest, StepPlan
+from .memory import MemoryPlan, available_bytes
+from .plan import moving_axes
+from .problem import Problem
+
+
+class Sweep:
+    """The compiled step of `plan` for `problem` on `device`, with the objective maps `stage`,
+    `terminal`, `empty` (default: the problem's own)."""
+
+    def __init__(self, problem: Problem, device: str, plan: StepPlan, memory: MemoryPlan, funcs=None):
+        from .kernels.step import build_step_kernels, build_terminal_kernel
+        from .kernels.tables import (
+            build_axis_table_kernel,
+            build_feasible_mask_kernel,
+            build_input_runs_kernel,
+        )
+
+        n, m = problem.state_dim, problem.input_dim
+        stage, terminal, empty = funcs or problem.objective.funcs(n, m)
+        dynamics = problem.dynamics.func
+        self.problem, self.device, self.plan = problem, device, plan
+        started = time.perf_counter()
+        self.step_kernels = build_step_kernels(n, m, dynamics, stage, empty, plan)
+        self.terminal_kernel = build_terminal_kernel(n, terminal)
+        self.table_kernel = build_axis_table_kernel(n, m, dynamics) if plan.table_axes else None
+        self.mask_kernel = build_feasible_mask_kernel(n, m, dynamics) if plan.obstacles is ObstacleTest.MASK else None
+        self.runs_kernel = build_input_runs_kernel() if plan.interpolation is Interpolation.RUNS else None
+        for kernel in (*self.step_kernels, self.terminal_kernel, *self._setup_kernels()):
+            wp.load_module(kernel.module, device=device)
+        self.compile_s = time.perf_counter() - started
+        try:
+            self.args = DeviceArgs(problem, device, plan)
+            self.words = mask_words(problem) if self.mask_kernel else 0
+            self.tables = axis_tables_args(problem, plan, device, self.words)
+            nodes = problem.grid.size
+            self.partial = wp.empty(nodes * plan.input_blocks, dtype=wp.vec2, device=device) if plan.split else None
+        except RuntimeError as exc:  # the device refused an allocation the plan thought would fit
+            raise allocation_error(exc, memory, device) from None
+        self.table_axes = sum(1 << a for a in plan.table_axes)
+        # Tables of a time-invariant f are the same every step: built once, in prepare().
+        self.tables_once = problem.dynamics.time_invariant
+
+    def _setup_kernels(self):
+        return [k for k in (self.table_kernel, self.mask_kernel, self.runs_kernel) if k is not None]
+
+    def _launch_tables(self, t: int) -> None:
+        wp.launch(self.table_kernel, dim=self.tables.cells.shape[0],
+                  inputs=[self.table_axes, self.args.inputs, t, self.args.scene, self.tables], device=self.device)
+
+    def prepare(self) -> None:
+        """What the plan computes once before the first step: the obstacle mask (it replaces every
+        step's obstacle tests), the tables of a time-invariant f, the input runs."""
+        problem, device = self.problem, self.device
+        if self.mask_kernel is not None:
+            wp.launch(self.mask_kernel, dim=self.words * problem.grid.size,
+                      inputs=[self.args.inputs, self.args.scene, self.tables], device=device)
+        if self.table_kernel is not None and self.tables_once:
+            self._launch_tables(0)
+        if self.runs_kernel is not None:
+            run_axis = moving_axes(problem)[-1]
+            wp.launch(self.runs_kernel, dim=problem.grid.points[run_axis],
+                      inputs=[run_axis, problem.input_count, self.tables], device=device)
+
+    def terminal(self, value_out, horizon: int) -> None:
+        """V(·, T) = φ_T, obstacle nodes at T."""
+        wp.launch(self.terminal_kernel, dim=self.problem.grid.size, inputs=[value_out, horizon, self.args.scene],
+                  device=self.device)
+
+    def step(self, t: int, value_next, value_out, policy_out) -> None:
+        """V(·, t) and the policy at t from V(·, t+1): one fused launch, or the split's two."""
+        if self.table_kernel is not None and not self.tables_once:
+            self._launch_tables(t)
+        nodes, plan, args = self.problem.grid.size, self.plan, self.args
+        if not plan.split:
+            wp.launch(self.step_kernels[0], dim=nodes,
+                      inputs=[value_next, value_out, policy_out, args.inputs, t, args.scene, self.tables],
+                      device=self.device)
+            return
+        wp.launch(self.step_kernels[0], dim=nodes * plan.input_blocks,
+                  inputs=[value_next, self.partial, args.inputs, plan.block_size, t, args.scene, self.tables],
+                  device=self.device)
+        wp.launch(self.step_kernels[1], dim=nodes,
+                  inputs=[self.partial, value_out, policy_out, plan.input_blocks, t, args.scene, self.tables],
+                  device=self.device)
+
+
+def allocation_error(exc: RuntimeError, memory: MemoryPlan, device: str) -> Exception:
+    """A refused device allocation as a MemoryBudgetError (anything else is re-raised as is)."""
+    if "alloc" not in str(exc).lower():
+        return exc
+    return MemoryBudgetError(memory.device_bytes, available_bytes(device), device,
+                             f"allocation ({str(exc).splitlines()[0][:80]})")
