@@ -78,3 +78,20 @@ def test_values_next_to_the_discs_are_within_a_step_and_a_half_of_exact_counts(v
     for T in (12, 30):
         error = np.array([values[T].reshape(-1)[i] - n for i, n in counted])
         assert np.abs(error).max() <= 1.5 and np.abs(error).mean() <= 0.5, (T, error)
+
+
+@pytest.mark.parametrize("kind", ["additive", "max"])
+def test_an_obstacle_node_does_not_poison_a_free_neighbour(device, kind):
+    """1-D, one move of 0.3 cells to the right: from node 2, y = 2.3 is free (the obstacle is the
+    interval (2.9, 3.1) around node 3) but its cell's upper corner is the obstacle node. Its
+    value is read from node 2 alone — before, the +inf there made node 2 infeasible."""
+    grid = gbe.Grid([0.0], [6.0], [7])
+    objective = obj.additive(step_cost=1.0, state_weight=0.0) if kind == "additive" else obj.max_invariant()
+    keep_in = gbe.Region(spheres=(gbe.Sphere([3.0], 10.0),)) if kind == "max" else gbe.Region()
+    problem = gbe.Problem(grid=grid, inputs=[[0.3]], dynamics=dyn.integrator(1), objective=objective, horizon=3,
+                          obstacles=gbe.Region(spheres=(gbe.Sphere([3.0], 0.1),)), keep_in=keep_in)
+    v = gbe.solve(problem, device=device, keep="values")
+    assert np.isinf(v.value(0)[3])  # the obstacle node reports +inf
+    assert np.isfinite(v.value(0)[2])  # its free neighbour, read only from free nodes, does not
+    if kind == "additive":
+        np.testing.assert_allclose(v.value(0)[2], 3.0)  # three steps of cost 1, terminal 0
