@@ -97,6 +97,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                        help="cpu (default), cuda or cuda:N")
     solve.add_argument("--horizon", type=_positive_int, metavar="T",
                        help="number of time steps, overriding the scene's horizon")
+    solve.add_argument("--threads", type=_positive_int, metavar="N",
+                       help="threads a CPU step is split over (default: $GBE_THREADS, else every core)")
     solve.add_argument("--checkpoint", metavar="DIR",
                        help="write V(.,t) to DIR atomically every --every steps (removed when the solve ends)")
     solve.add_argument("--every", type=_positive_int, default=10, metavar="N",
@@ -260,7 +262,7 @@ def _cmd_solve(args) -> int:
         if args.resume and not args.checkpoint:
             raise UsageError("--resume needs --checkpoint DIR (the folder of the stopped solve's checkpoint)")
         solution = solve(problem, device=args.device, progress=bar.update if bar is not None else None,
-                         checkpoint=args.checkpoint, every=args.every, resume=args.resume)
+                         checkpoint=args.checkpoint, every=args.every, resume=args.resume, threads=args.threads)
     except ProblemError as exc:
         raise _located(exc, scene_path) from None
     finally:
@@ -383,7 +385,8 @@ def summary(problem, solution, trajectories, scene_path: Path, out: Path, timing
              f"{steps}  ({scene_path})"]
     lines.append(f"  grid     {shape} = {g.size:,} nodes on " + " x ".join(axes))
     lines.append(f"  inputs   {problem.input_count:,} ({problem.input_dim}-D)")
-    lines.append(f"  device   {solution.device}")
+    threads = solution.timings.get("threads", 1)
+    lines.append(f"  device   {solution.device}" + (f" ({threads} threads)" if threads > 1 else ""))
     lines.append(f"  plan     {solution.plan.describe()}")
     memory = solution.memory
     kept = "V for every t" if memory.keep_values else ("the policy for every t" if memory.keep_policy else "V(.,0)")

@@ -53,29 +53,38 @@ def check_convergent(problem: Problem) -> None:
 
 
 def solve_until_converged(problem: Problem, device: str, convergence: Convergence, memory_budget: int | None = None,
-                          plan: StepPlan | None = None, progress: Callable[[int], None] | None = None) -> Solution:
+                          plan: StepPlan | None = None, progress: Callable[[int], None] | None = None,
+                          threads: int | None = None) -> Solution:
     """Iterate the step to V's fixed point (module docstring). The Solution holds that V and its
     policy, `converged` = {"steps", "largest_change", "changed", "tol", "max_steps"}, and a problem
     whose horizon is the steps taken (what its rollouts run)."""
-    from .kernels.convergence import (
-        build_change_kernel,
-        build_raise_cap_kernel,
-        build_unreachable_kernel,
-    )
     from .kernels.objectives import objective_funcs
-    from .kernels.step import policy_dtype
 
     check_convergent(problem)
     n, m, nodes = problem.state_dim, problem.input_dim, problem.grid.size
     min_time = problem.objective.kind == "min_time"
-    cap = float(convergence.max_steps)
     plan = plan_step(problem, device, graph=False) if plan is None else check_plan(problem, plan)
     one_step = problem.with_horizon(1)
     memory = plan_memory(one_step, available_bytes(device), "final", memory_budget, device,
                          (4 * nodes if min_time else 0) + 8)
     funcs = objective_funcs("min_time_to_go", n, m) if min_time else None
     started = time.perf_counter()
-    sweep = Sweep(problem, device, plan, memory, funcs)
+    sweep = Sweep(problem, device, plan, memory, funcs, threads)
+    try:
+        return _iterate(problem, device, convergence, plan, memory, sweep, started, progress)
+    finally:
+        sweep.close()
+
+
+def _iterate(problem: Problem, device: str, convergence: Convergence, plan: StepPlan, memory, sweep: Sweep,
+             started: float, progress) -> Solution:
+    """The fixed-point iteration of `solve_until_converged` on a built Sweep."""
+    from .kernels.convergence import build_change_kernel, build_raise_cap_kernel, build_unreachable_kernel
+    from .kernels.step import policy_dtype
+
+    nodes = problem.grid.size
+    min_time = problem.objective.kind == "min_time"
+    cap = float(convergence.max_steps)
     compiled = started + sweep.compile_s
     if min_time:
         sweep.args.scene.objective_params = wp.array([cap], dtype=wp.float32, device=device)
@@ -129,7 +138,7 @@ def solve_until_converged(problem: Problem, device: str, convergence: Convergenc
     wp.synchronize_device(device)
     finished = time.perf_counter()
     timings = {"compile_s": compiled - started, "prepare_s": prepared - compiled, "sweep_s": finished - prepared,
-               "step_s": (finished - prepared) / max(total, 1)}
+               "step_s": (finished - prepared) / max(total, 1), "threads": sweep.threads}
     converged = {"steps": steps, "steps_checked": total, "largest_change": big, "changed": count,
                  "tol": convergence.tol, "max_steps": convergence.max_steps}
     solved = problem.replace(horizon=max(steps, 1))

@@ -38,6 +38,7 @@ def solve(
     until_converged: bool | None = None,
     tol: float | None = None,
     max_steps: int | None = None,
+    threads: int | None = None,
 ) -> Solution:
     """Solve the GBE backwards from t = T to 0 on `device` ('cpu', 'cuda', 'cuda:N').
 
@@ -50,9 +51,8 @@ def solve(
     with a result bit-identical to an uninterrupted solve (gbe_warp/checkpoint.py).
     `until_converged` (default: whether the problem has `convergence`): iterate to V's fixed point
     instead of T steps, until no node changes (min_time) or ‖ΔV‖∞ <= `tol`, within `max_steps`
-    (convergence.py)."""
-    from .kernels.step import policy_dtype
-
+    (convergence.py). `threads`: how many threads a CPU step is split over (default
+    $GBE_THREADS, else every core this process may use; results are bit-identical)."""
     device = _warp.resolve_device(device)
     if until_converged is None:
         until_converged = problem.convergence is not None
@@ -62,7 +62,7 @@ def solve(
         if checkpoint is not None or resume:
             raise ProblemError("checkpoint", "a converging solve keeps no checkpoints (it holds one V)")
         return solve_until_converged(problem, device, convergence_of(problem, tol, max_steps), memory_budget, plan,
-                                     progress)
+                                     progress, threads)
     if tol is not None or max_steps is not None:
         raise ProblemError("tol" if tol is not None else "max_steps", "only with until_converged=True")
     n_nodes = problem.grid.size
@@ -87,9 +87,20 @@ def solve(
         plan = check_plan(problem, plan)
         memory = plan_memory(problem, free_bytes, keep, memory_budget, device,
                              _scratch_bytes(problem, plan) + _mask_bytes(problem, plan))
-    T = problem.horizon
     started = time.perf_counter()
-    sweep = Sweep(problem, device, plan, memory)
+    sweep = Sweep(problem, device, plan, memory, threads=threads)
+    try:
+        return _sweep(problem, device, plan, memory, sweep, started, progress, checkpoint, every, resume)
+    finally:
+        sweep.close()
+
+
+def _sweep(problem: Problem, device: str, plan: StepPlan, memory, sweep: Sweep, started: float, progress,
+           checkpoint, every: int, resume: bool) -> Solution:
+    """The T steps of `solve` on a built Sweep: allocate, (resume,) launch, checkpoint, time."""
+    from .kernels.step import policy_dtype
+
+    T, n_nodes = problem.horizon, problem.grid.size
     compiled = started + sweep.compile_s
 
     try:
@@ -183,6 +194,7 @@ def solve(
         "prepare_s": prepared - compiled,
         "sweep_s": finished - prepared,
         "step_s": (finished - prepared) / max(T, 1),
+        "threads": sweep.threads,
     }
     return Solution(problem, device, plan, memory, values, policy, sweep.args, timings)
 

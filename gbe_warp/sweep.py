@@ -4,27 +4,54 @@ the finite-horizon solve (solver.py) and the fixed-point iteration (convergence.
 Building one compiles the kernels (`compile_s`), packs the problem for the device (args.py) and
 allocates what the plan's pieces need (axis tables, the obstacle mask, the split's partial
 results); `prepare()` fills them (part of the sweep's time); `step(t, value_next, value_out,
-policy_out)` launches one step: V(·, t) from V(·, t+1)."""
+policy_out)` launches one step: V(·, t) from V(·, t+1). On the CPU a step is split into slabs of
+nodes launched from a pool of threads (Warp runs one CPU launch on one thread, and ctypes
+releases the GIL while it runs); every node is computed as in one launch, so the result is
+bit-identical for any number of threads."""
 
 from __future__ import annotations
 
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import warp as wp
 
 from .args import DeviceArgs, axis_tables_args, mask_words
-from .errors import MemoryBudgetError
+from .errors import MemoryBudgetError, ProblemError
 from .kernels.plan import Interpolation, ObstacleTest, StepPlan
 from .memory import MemoryPlan, available_bytes
 from .plan import moving_axes
 from .problem import Problem
 
 
+#: Slabs per thread of a CPU step: more than one, so that a thread whose slab is mostly obstacle
+#: nodes (cheap) takes another instead of idling.
+SLABS_PER_THREAD = 4
+
+
+def cpu_threads(threads: int | None = None) -> int:
+    """Threads for a CPU step: `threads`, else $GBE_THREADS, else the cores this process may use."""
+    if threads is None:
+        env = os.environ.get("GBE_THREADS", "").strip()
+        if env:
+            try:
+                threads = int(env)
+            except ValueError:
+                raise ProblemError("GBE_THREADS", f"expected a whole number of threads, got {env!r}") from None
+        else:
+            threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise ProblemError("threads", f"must be a whole number >= 1, got {threads!r}")
+    return threads
+
+
 class Sweep:
     """The compiled step of `plan` for `problem` on `device`, with the objective maps `stage`,
-    `terminal`, `empty` (default: the problem's own)."""
+    `terminal`, `empty` (default: the problem's own); `threads` for a CPU step (`cpu_threads`)."""
 
-    def __init__(self, problem: Problem, device: str, plan: StepPlan, memory: MemoryPlan, funcs=None):
+    def __init__(self, problem: Problem, device: str, plan: StepPlan, memory: MemoryPlan, funcs=None,
+                 threads: int | None = None):
         from .kernels.step import build_step_kernels, build_terminal_kernel
         from .kernels.tables import (
             build_axis_table_kernel,
@@ -56,6 +83,17 @@ class Sweep:
         self.table_axes = sum(1 << a for a in plan.table_axes)
         # Tables of a time-invariant f are the same every step: built once, in prepare().
         self.tables_once = problem.dynamics.time_invariant
+        nodes = problem.grid.size
+        self.threads = 1 if wp.get_device(device).is_cuda or plan.split else min(cpu_threads(threads), nodes)
+        self.pool = ThreadPoolExecutor(self.threads, thread_name_prefix="gbe-step") if self.threads > 1 else None
+        count = min(nodes, self.threads * SLABS_PER_THREAD)
+        self.slabs = [(nodes * k // count, nodes * (k + 1) // count) for k in range(count)]
+
+    def close(self) -> None:
+        """Stop the CPU step's threads (a Sweep is not used after its solve)."""
+        if self.pool is not None:
+            self.pool.shutdown(wait=True)
+            self.pool = None
 
     def _setup_kernels(self):
         return [k for k in (self.table_kernel, self.mask_kernel, self.runs_kernel) if k is not None]
@@ -89,9 +127,15 @@ class Sweep:
             self._launch_tables(t)
         nodes, plan, args = self.problem.grid.size, self.plan, self.args
         if not plan.split:
-            wp.launch(self.step_kernels[0], dim=nodes,
-                      inputs=[value_next, value_out, policy_out, args.inputs, t, args.scene, self.tables],
-                      device=self.device)
+            step_inputs = [value_next, value_out, policy_out, args.inputs, t, args.scene, self.tables]
+            if self.pool is None:
+                wp.launch(self.step_kernels[0], dim=nodes, inputs=[*step_inputs, 0], device=self.device)
+                return
+            launches = [self.pool.submit(wp.launch, self.step_kernels[0], dim=end - begin,
+                                         inputs=[*step_inputs, begin], device=self.device)
+                        for begin, end in self.slabs]
+            for launch in launches:
+                launch.result()
             return
         wp.launch(self.step_kernels[0], dim=nodes * plan.input_blocks,
                   inputs=[value_next, self.partial, args.inputs, plan.block_size, t, args.scene, self.tables],

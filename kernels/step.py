@@ -106,8 +106,9 @@ def _step_kernel(n: int, m: int, dynamics, stage, empty, plan: StepPlan):
         t: int,
         scene: Scene,
         tables: AxisTables,
+        first: int,
     ):
-        i = wp.tid()
+        i = first + wp.tid()  # nodes first.. (a slab of the grid: the CPU splits a step over threads)
         x = node_state(scene.grid, i)
         now = float(t)
         if blocked(i, x, t, scene, tables) != 0:

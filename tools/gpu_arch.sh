@@ -26,3 +26,5 @@ PYTHONPATH=$SITE:$PWD timeout ${ABLATION_S:-90} python3 tools/gpu_check.py --dev
     --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/ablation.jsonl"
 # 4. issue 13: a 7-D problem with 1.28e9 states, wall (fresh process) and sweep
 PYTHONPATH=$SITE:$PWD timeout ${HIGHDIM_S:-150} python3 tools/gpu_highdim.py --device cuda:0 2>&1 | tee "$OUT/highdim.log"
+# 5. issue 16, item 4: CPU step threads on this machine's cores (Dubins, point mass; T = 5)
+PYTHONPATH=$SITE:$PWD timeout ${THREADS_S:-120} python3 tools/cpu_threads.py --horizon 5 --repeats 3 2>&1 | tee "$OUT/threads.jsonl"

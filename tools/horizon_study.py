@@ -1,7 +1,8 @@
 """How much a min_time value below the horizon depends on the horizon, for four ways of reading
 obstacle nodes and dead ends in the interpolation (issue 13; the table in docs/semantics.md).
 
-A float64 NumPy solve of a 41×41×31 Dubins grid with two discs at T = 12 and T = 30 for each
+A float64 NumPy solve of a 41×41×31 Dubins grid with two discs (radii chosen so that no node lies
+on a circle, where float32 and float64 could disagree on "inside") at T = 12 and T = 30 for each
 rule, then the engine's own solve (the rule it implements) at both horizons; near the discs,
 values against exact step counts (every input sequence of the same map, no grid).
 
@@ -35,7 +36,7 @@ def problem(horizon: int, inputs: int = 21) -> gbe.Problem:
                     clamped=[True, True, False])
     return gbe.Problem(grid=grid, inputs=gbe.input_grid([-1], [1], [inputs]), dynamics=dyn.dubins(0.1, 1 / 6),
                        objective=obj.min_time(), horizon=horizon,
-                       obstacles=gbe.Region(spheres=(gbe.Sphere([0.0, 0.0], 0.35), gbe.Sphere([0.45, -0.3], 0.2))),
+                       obstacles=gbe.Region(spheres=(gbe.Sphere([0.0, 0.0], 0.36), gbe.Sphere([0.45, -0.3], 0.21))),
                        target=gbe.Region(boxes=(gbe.Box([0.5, -1], [1, -0.5]),)))
 
 
