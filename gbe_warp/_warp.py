@@ -40,14 +40,18 @@ def init() -> None:
 
 
 def resolve_device(device: str) -> str:
-    """'cpu', 'cuda' or 'cuda:N' checked against what this machine has."""
+    """'auto' (the first CUDA device if there is one, else the CPU), 'cpu', 'cuda' or 'cuda:N',
+    checked against what this machine has."""
     init()
     name = str(device)
+    if name == "auto":
+        return str(wp.get_cuda_device()) if wp.is_cuda_available() else "cpu"
     if name == "cpu":
         return name
     if name == "cuda" or name.startswith("cuda:"):
         if not wp.is_cuda_available():
-            raise ProblemError("device", f"{name!r} asked for but no CUDA device is available here; use --device cpu")
+            raise ProblemError("device", f"{name!r} asked for but no CUDA device is available here; "
+                                         "'cpu' (or 'auto') runs on this machine's CPU")
         if name == "cuda":
             return str(wp.get_cuda_device())
         try:
@@ -57,7 +61,7 @@ def resolve_device(device: str) -> str:
         if not 0 <= index < wp.get_cuda_device_count():
             raise ProblemError("device", f"{name!r} does not exist; this machine has {wp.get_cuda_device_count()} CUDA devices")
         return name
-    raise ProblemError("device", f"expected 'cpu', 'cuda' or 'cuda:N', got {name!r}")
+    raise ProblemError("device", f"expected 'auto', 'cpu', 'cuda' or 'cuda:N', got {name!r}")
 
 
 def float_array(values, device: str):

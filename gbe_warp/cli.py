@@ -93,8 +93,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                                                       "(see `gbe-warp scenes`)")
     solve.add_argument("-o", "--output", metavar="OUT.npz",
                        help="where to write the result (default: <scene name>.npz in the current folder)")
-    solve.add_argument("--device", default="cpu", metavar="DEVICE",
-                       help="cpu (default), cuda or cuda:N")
+    solve.add_argument("--device", default="auto", metavar="DEVICE",
+                       help="auto (default: the first GPU if there is one, else the CPU), cpu, cuda or cuda:N")
     solve.add_argument("--horizon", type=_positive_int, metavar="T",
                        help="number of time steps, overriding the scene's horizon")
     solve.add_argument("--threads", type=_positive_int, metavar="N",
@@ -218,8 +218,10 @@ def _main(argv: list[str]) -> int:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # --help, --version
             return int(exc.code or 0) if not isinstance(exc.code, str) else 2
-        if args.command is None:
-            parser.print_help()
+        if args.command is None:  # no verb: the short usage on stderr, as for any other misuse
+            parser.print_usage(sys.stderr)
+            print(f"{PROG}: choose a command (solve, scenes, view, bench, reproduce); {PROG} -h explains them",
+                  file=sys.stderr)
             return 2
         return int(args.func(args) or 0)
     except GbeError as exc:
@@ -491,7 +493,13 @@ def _cmd_reproduce(argv: list[str]) -> int:
     module = _load_tool("_gbe_reproduce_paper", script)
     if not hasattr(module, "main"):
         return _unavailable("reproduce", f"{script} has no main(argv)")
-    return int(module.main(argv) or 0)
+    import inspect
+
+    named = "prog" in inspect.signature(module.main).parameters
+    try:
+        return int((module.main(argv, prog=f"{PROG} reproduce") if named else module.main(argv)) or 0)
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0) if not isinstance(exc.code, str) else 2
 
 
 def _cmd_bench(argv: list[str]) -> int:

@@ -15,7 +15,7 @@ from .problem import Problem
 REGIONS = ("obstacles", "target", "keep_in")
 
 
-def region_mask(problem: Problem, region: str = "obstacles", t: int = 0, device: str = "cpu") -> np.ndarray:
+def region_mask(problem: Problem, region: str = "obstacles", t: int = 0, device: str = "auto") -> np.ndarray:
     """Boolean array shaped like the grid: True on nodes strictly inside `region` at time t."""
     from .kernels.step import build_node_mask_kernel
 

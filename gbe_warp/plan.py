@@ -26,7 +26,7 @@ SPLIT_BELOW = 1 << 17
 
 def plan_step(
     problem: Problem,
-    device: str = "cpu",
+    device: str = "auto",
     *,
     obstacles: str | ObstacleTest | None = None,
     interpolation: str | Interpolation | None = None,
@@ -176,6 +176,10 @@ def input_run(inputs: np.ndarray) -> int:
 
 
 def _is_cuda(device: str) -> bool:
+    if str(device) == "auto":
+        from . import _warp
+
+        device = _warp.resolve_device("auto")
     return str(device).startswith("cuda")
 
 

@@ -27,7 +27,7 @@ from .sweep import Sweep, allocation_error
 
 def solve(
     problem: Problem,
-    device: str = "cpu",
+    device: str = "auto",
     keep: str = "auto",
     memory_budget: int | None = None,
     progress: Callable[[int], None] | None = None,
@@ -40,7 +40,8 @@ def solve(
     max_steps: int | None = None,
     threads: int | None = None,
 ) -> Solution:
-    """Solve the GBE backwards from t = T to 0 on `device` ('cpu', 'cuda', 'cuda:N').
+    """Solve the GBE backwards from t = T to 0 on `device`: 'auto' (the first GPU if there is one,
+    else the CPU; `solution.device` says which), 'cpu', 'cuda' or 'cuda:N'.
 
     keep: 'auto' keeps V for every t when it fits `memory_budget` bytes (default half the free
     device memory), else the policy as compact input indices, else only V(·,0); 'values',

@@ -81,3 +81,20 @@ def test_a_start_outside_the_grid_is_an_infeasible_start(pendulum_problem):
     assert inside.status_text != "start is infeasible"
     by_policy = gbe.solve(pendulum_problem, keep="policy").rollout([(0.0, -100.0)])[0]
     assert by_policy.status_text == "start is infeasible"
+
+
+def test_device_auto_is_the_first_gpu_else_the_cpu():
+    """The default device: the README's snippets run as written on a machine without a GPU."""
+    import warp as wp
+
+    from gbe_warp import _warp
+
+    expected = str(wp.get_cuda_device()) if wp.is_cuda_available() else "cpu"
+    assert _warp.resolve_device("auto") == expected
+    with pytest.raises(gbe.ProblemError) as err:
+        _warp.resolve_device("gpu")
+    assert err.value.key == "device" and "'auto'" in str(err.value)
+    if not wp.is_cuda_available():
+        with pytest.raises(gbe.ProblemError) as err:
+            _warp.resolve_device("cuda")
+        assert "--" not in str(err.value)  # an API error names no CLI flag

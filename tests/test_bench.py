@@ -335,3 +335,22 @@ def test_kernel_report_reads_registers_from_the_cubin(tmp_path):
     assert rows and all(16 <= row["registers"] <= 255 and row["frame_bytes"] >= 0 for row in rows)
     assert rows[0]["kernel"].startswith("gbe_step")  # the smoke grid is small: the split kernels
     assert len(kernels) == 2
+
+
+def test_the_smoke_check_cannot_pass_having_compared_nothing():
+    """A peer that could not run fails the smoke check (one line naming it) unless missing peers
+    are allowed; a peer with nothing to compare against fails it too."""
+    from benchmarks.suite import failures
+
+    def record(solver, status, dv=None, message=""):
+        return {"workload": "dubins", "solver": solver, "status": status, "message": message, "max_abs_dv": dv,
+                "mask_mismatch": 0}
+
+    engine = record("engine", "ok", 0.0)
+    missing = record("jax_scan", "unavailable", message="jax is not installed")
+    assert failures([engine, record("torch_eager", "ok", 1e-6)]) == []
+    (line,) = failures([engine, missing])
+    assert "jax_scan" in line and "jax is not installed" in line and "--allow-missing" in line
+    assert failures([engine, missing], allow_missing=True) == []
+    assert failures([engine, record("torch_eager", "ok", None)]) != []
+    assert failures([engine, record("torch_eager", "ok", 3e-3)], tolerance=1e-4) != []

@@ -67,7 +67,7 @@ def test_bad_scene_is_one_line_and_exit_2(tmp_path, capfd, monkeypatch, case):
         (["solv", "{scene}"], ["invalid choice"]),
         (["solve", "{scene}", "-o", "{tmp}/missing/out.npz"], ["does not exist"]),
         (["solve", "{scene}", "-o", "{tmp}"], ["is a folder"]),
-        (["solve", "{scene}", "--device", "gpu"], ["--device", "expected 'cpu', 'cuda' or 'cuda:N'"]),
+        (["solve", "{scene}", "--device", "gpu"], ["--device", "expected 'auto', 'cpu', 'cuda' or 'cuda:N'"]),
         (["solve", "{scene}", "--device", "cuda:x"], ["--device"]),
     ],
 )
@@ -320,9 +320,10 @@ def test_version_and_help(capfd):
     assert code == 0 and "--horizon" in out and "--device" in out and "examples:" in out
 
 
-def test_no_command_prints_help(capfd):
+def test_no_command_prints_short_usage_on_stderr(capfd):
     code, out, err = run_cli([], capfd)
-    assert code == 2 and "solve" in out
+    assert code == 2 and out == "" and err.startswith("usage: gbe-warp") and "choose a command" in err
+    assert len(err.strip().splitlines()) <= 3
 
 
 def test_optional_command_missing(capfd, monkeypatch):

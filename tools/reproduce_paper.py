@@ -40,18 +40,20 @@ def _clean(obj):
     return obj
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="reproduce_paper", description=__doc__.split("\n")[0])
+def _parser(prog: str = "tools/reproduce_paper.py") -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0])
     p.add_argument("--quick", action="store_true", help="CI-sized grids, inputs and timing ranges")
-    p.add_argument("--out", default="docs/paper", help="output folder for REPORT.md, figures, results.json")
-    p.add_argument("--device", default="cpu", help="cpu | cuda | cuda:N")
+    p.add_argument("--out", default="paper-report",
+                   help="output folder for REPORT.md, figures, results.json (default ./paper-report; the "
+                        "checkout's copy is docs/paper)")
+    p.add_argument("--device", default="auto", help="auto (default) | cpu | cuda | cuda:N")
     p.add_argument("--only", nargs="+", choices=PARTS, help="run only these parts")
     p.add_argument("--no-figures", action="store_true", help="skip the matplotlib figures")
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+def main(argv: list[str] | None = None, prog: str = "tools/reproduce_paper.py") -> int:
+    args = _parser(prog).parse_args(argv)
     os.environ.setdefault("WARP_CACHE_PATH", os.path.join(os.path.expanduser("~"), ".cache", "warp"))
     import warp as wp
 

@@ -13,18 +13,22 @@ from .report import environment, format_json, format_markdown
 from .suite import failures, run_benchmarks
 from .workloads import WORKLOADS
 
-DESCRIPTION = "Time the engine against the peers of tools/peers on the workloads of issue 5."
+DESCRIPTION = "Time the engine against the peers of tools/peers (JAX, PyTorch) on the bundled workloads."
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default cpu)")
+    parser.add_argument("--device", default="auto",
+                        help="auto (default: the first GPU if there is one, else the CPU), cpu, cuda or cuda:N")
     parser.add_argument("--workloads", default=None,
                         help="comma-separated: " + ", ".join(WORKLOADS) + "; or 'paper' (the first three) or "
                              "'all' (default)")
     parser.add_argument("--solvers", default=None, help="comma-separated: " + ", ".join(SOLVERS) + " (default all)")
     parser.add_argument("--repeats", type=int, default=5, help="timed runs per case; the median is reported (default 5)")
     parser.add_argument("--smoke", action="store_true",
-                        help="tiny sizes for a CPU smoke test; exits 1 if a peer disagrees with the engine")
+                        help="tiny sizes for a CPU smoke test; exits 1 if a peer disagrees with the engine or "
+                             "could not run")
+    parser.add_argument("--allow-missing", action="store_true",
+                        help="--smoke: a peer that is not installed is skipped, not a failure")
     parser.add_argument("--horizon", type=int, default=None, help="override every workload's horizon T")
     parser.add_argument("--format", choices=("markdown", "json"), default="markdown", help="output format")
     parser.add_argument("--output", "-o", default=None,
@@ -51,6 +55,14 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(line, file=sys.stderr, flush=True)
 
+    from gbe_warp import _warp
+    from gbe_warp.errors import ProblemError
+
+    try:
+        args.device = _warp.resolve_device(args.device)
+    except ProblemError as exc:
+        print(f"gbe-warp bench: --device: {exc.reason}", file=sys.stderr)
+        return 2
     try:
         records = run_benchmarks(args.workloads, args.solvers, args.device, args.repeats, args.smoke, args.horizon,
                                  args.isolate, args.case_timeout, args.budget_s, args.deadline_s, args.peers_dir,
@@ -66,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
         as_json = str(args.output).endswith(".json")
         Path(args.output).write_text(format_json(records, meta) if as_json else format_markdown(records, meta))
     if args.smoke:
-        bad = failures(records, args.tolerance)
+        bad = failures(records, args.tolerance, args.allow_missing)
         for line in bad:
             print(f"gbe-warp bench: {line}", file=sys.stderr)
         return 1 if bad else 0

@@ -103,17 +103,27 @@ def fill_speedups(records: list[dict]) -> None:
             r["speedup"] = r["sweep_s"] / engine[r["workload"]]
 
 
-def failures(records: Sequence[dict], tolerance: float = 1e-4) -> list[str]:
-    """Cases that errored or whose V(·, 0) disagrees with the engine (the smoke check)."""
+def failures(records: Sequence[dict], tolerance: float = 1e-4, allow_missing: bool = False) -> list[str]:
+    """Why the smoke check fails: cases that errored, peers whose V(·, 0) disagrees with the
+    engine or was compared with nothing, and — unless `allow_missing` — peers that could not run
+    (a check that compares nothing must not pass)."""
     out = []
+    compared = 0
     for r in records:
         name = f"{r['workload']} · {r['solver']}"
         if r["status"] in ("error", "timeout"):
             out.append(f"{name}: {r['status']}: {r['message']}")
+        elif r["status"] == "unavailable" and not allow_missing:
+            out.append(f"{name}: not compared, the peer is unavailable ({r['message']}); install it, or pass "
+                       "--allow-missing")
         elif r["status"] == "ok" and r["solver"] != ENGINE:
             if r["max_abs_dv"] is None:
+                out.append(f"{name}: ran, but there was no engine result to compare it with")
                 continue
+            compared += 1
             if r["max_abs_dv"] > tolerance or r["mask_mismatch"]:
                 out.append(f"{name}: disagrees with the engine: max |ΔV| = {r['max_abs_dv']:.3g}, "
                            f"{r['mask_mismatch']} infeasible-mask mismatches")
+    if not compared and not out and any(r["solver"] != ENGINE for r in records) and not allow_missing:
+        out.append("no peer was compared with the engine")
     return out
