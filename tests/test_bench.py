@@ -64,8 +64,11 @@ def check_agrees(record: dict, value: np.ndarray, reference: np.ndarray) -> None
 def test_peer_agrees_with_engine(peer, workload):
     reference = engine_value(workload)
     T = bench.WORKLOADS[workload].problem(True).horizon
-    assert np.count_nonzero(reference < T) > 0.3 * reference.size, "the smoke case must be non-trivial"
-    assert np.count_nonzero(reference != np.round(reference)) > 0.2 * reference.size
+    # The 6-D smoke grid has 4 points per velocity axis: most cells there touch a state whose every
+    # move leaves the grid (a dead end, docs/semantics.md), so few nodes arrive within T = 4.
+    share = 0.03 if workload == "double_integrator_6d" else 0.3
+    assert np.count_nonzero(reference < T) > share * reference.size, "the smoke case must be non-trivial"
+    assert np.count_nonzero(reference != np.round(reference)) > (share * 2 / 3) * reference.size
     record, value = bench.run_case(workload, peer, repeats=1, smoke=True, reference=reference)
     check_agrees(record, value, reference)
     assert record["runs"] == 1 and record["sweep_s"] > 0 and record["pairs_per_s"] > 0

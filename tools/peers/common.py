@@ -16,6 +16,10 @@ import numpy as np
 #: Fractional grid coordinates within this many cells of a node count as on the node (kernels/types.py).
 SNAP = 1.0e-4
 
+#: What a min_time dead end (no admissible input, off the target) holds: it never arrives, later
+#: than any horizon (kernels/objectives.py; exact in float32).
+DEAD_END_STEPS = float(2**30)
+
 DYNAMICS = ("dubins", "integrator", "linear")
 
 f32 = np.float32
@@ -35,10 +39,10 @@ class PeerRegion:
     box_velocity: np.ndarray
 
     @classmethod
-    def from_region(cls, region, n: int) -> "PeerRegion":
+    def from_region(cls, region, n: int) -> PeerRegion:
         spheres = region.sphere_table(n)  # center(n) | velocity(n) | mask(n) | radius
         boxes = region.box_table(n)       # lower(n) | upper(n) | velocity(n)
-        axes = tuple(int(round(float(row[2 * n : 3 * n].sum()))) for row in spheres)
+        axes = tuple(round(float(row[2 * n : 3 * n].sum())) for row in spheres)
         for row, k in zip(spheres, axes):
             if not np.all(row[2 * n : 2 * n + k] == 1.0):
                 raise NotImplementedError("sphere axis masks must cover leading axes")
@@ -106,7 +110,7 @@ class PeerProblem:
     name: str = ""
 
     @classmethod
-    def from_problem(cls, problem) -> "PeerProblem":
+    def from_problem(cls, problem) -> PeerProblem:
         kind = problem.objective.kind
         if kind != "min_time":
             raise NotImplementedError(f"peers implement the min_time objective only, not {kind!r}")
@@ -165,7 +169,15 @@ class PeerProblem:
 
     @property
     def infeasible_value(self) -> float:
+        """The cap T: what V reports past the horizon. Inside a sweep obstacle nodes hold +inf and
+        dead ends `dead_end_value` (docs/semantics.md); the peers cap only the V(·, 0) they
+        return, at min(V, T)."""
         return float(self.horizon)
+
+    @property
+    def dead_end_value(self) -> float:
+        """What a node with no admissible input holds off the target: 2^30 steps."""
+        return DEAD_END_STEPS
 
     # --- float32 constants of the interpolation, as the kernel evaluates them -------------------
     @property

@@ -1,10 +1,14 @@
 """JAX peer: `jax.jit` of the whole backward sweep, `lax.scan` over t.
 
 The step is the torch_eager step written in `jax.numpy` (per-axis broadcasting arrays, the
-2^n-corner gather, a min over inputs); XLA fuses it. The scan carries V(·, t+1); the time and
-the obstacle and target tables at t and t+1 are the scanned inputs, so moving obstacles cost
-nothing extra to trace. Inputs are processed in equal blocks (an inner `lax.scan` with a
-running minimum) when all of them at once would not fit. Run in its own process on a GPU:
+2^n-corner gather, a min over inputs); XLA fuses it. Corners that hold no value (+inf: obstacle
+nodes) are left out of the blend and the others' weights renormalised (docs/semantics.md): the
+corner loop accumulates the weighted sum and the weight sum of the corners that hold a value
+with `jnp.where`, in the same fused expression. The scan carries V(·, t+1) (+inf at obstacle
+nodes, 2^30 steps at dead ends; only the returned V(·, 0) is capped at T); the time and the
+obstacle and target tables at t and t+1 are the scanned inputs, so moving obstacles cost nothing extra to
+trace. Inputs are processed in equal blocks (an inner `lax.scan` with a running minimum) when
+all of them at once would not fit. Run in its own process on a GPU:
 JAX's allocator is told not to preallocate (XLA_PYTHON_CLIENT_PREALLOCATE=false) so that it
 can share the card, and its peak counter (`memory_stats()['peak_bytes_in_use']`) cannot be
 reset, so it covers the whole process."""
@@ -103,6 +107,7 @@ class JaxMinTime:
             "obstacle_centers": put(oc[ts]), "obstacle_boxes": put(ob[ts]),
             "target_centers": put(tc[ts]), "target_boxes": put(tb[ts]),
         }
+        self.terminal = {"obstacle_centers": put(oc[T]), "obstacle_boxes": put(ob[T])}
         self.index_dtype = jnp.int32 if p.nodes < 2**31 else jnp.int64
         self._sweep = jax.jit(self._sweep_impl)
 
@@ -206,12 +211,15 @@ class JaxMinTime:
         return j * stride, high * stride, f, out
 
     def block_minimum(self, value_flat, x, block, centers_next, boxes_next):
+        """min over the block's admissible inputs of V(y, t+1): Σ w·V / Σ w over the weighted
+        corners that hold a value (the plain sum where none was left out), +inf where none does
+        or the input is inadmissible."""
         jnp, p = self.jnp, self.problem
         n = p.ndim
         y = self.next_state(x, block)
         cells = [self.axis_cells(k, y[k]) for k in range(n)]
         one_minus = [1.0 - f for _, _, f, _ in cells]
-        total = None
+        total = weight = left_out = None
         for c in range(2**n):
             idx = w = None
             for k in range(n):
@@ -219,8 +227,16 @@ class JaxMinTime:
                 off, wk = (high, f) if (c >> k) & 1 else (low, one_minus[k])
                 idx = off if idx is None else idx + off
                 w = wk if w is None else w * wk
-            term = w * value_flat.at[idx].get(mode="promise_in_bounds")
-            total = term if total is None else total + term
+            v = value_flat.at[idx].get(mode="promise_in_bounds")
+            held = ~jnp.isinf(v)
+            term = jnp.where(held, w * v, 0.0)
+            kept = jnp.where(held, w, 0.0)
+            lost = (w > 0.0) & ~held
+            if total is None:
+                total, weight, left_out = term, kept, lost
+            else:
+                total, weight, left_out = total + term, weight + kept, left_out | lost
+        z = jnp.where(left_out, jnp.where(weight > 0.0, total / weight, jnp.inf), total)
         bad = None
         for *_, out in cells:
             if out is not None:
@@ -229,14 +245,13 @@ class JaxMinTime:
         if blocked is not None:
             bad = blocked if bad is None else bad | blocked
         if bad is not None:
-            total = jnp.where(bad, jnp.inf, total)
+            z = jnp.where(bad, jnp.inf, z)
         full = (*p.shape, block.shape[0])
-        return jnp.broadcast_to(total, full).min(axis=-1)
+        return jnp.broadcast_to(z, full).min(axis=-1)
 
-    def _sweep_impl(self, axes, blocks, scanned):
+    def _sweep_impl(self, axes, blocks, scanned, terminal):
         jax, jnp, p = self.jax, self.jnp, self.problem
         x = self.node_coordinates(axes)
-        cap = float(p.horizon)
         static_obstacle = None if p.obstacles.moving else \
             self.node_mask(p.obstacles, x, scanned["obstacle_centers"][0], scanned["obstacle_boxes"][0])
         static_target = None if p.target.moving else \
@@ -256,16 +271,21 @@ class JaxMinTime:
                 self.node_mask(p.obstacles, x, s["obstacle_centers"], s["obstacle_boxes"])
             node_target = static_target if static_target is not None else \
                 self.node_mask(p.target, x, s["target_centers"], s["target_boxes"])
-            value = jnp.where(jnp.isinf(best), cap, best)
+            # min_time: target nodes t, else the best input (2^30 steps, a dead end, where none
+            # is admissible); obstacle nodes hold no value.
+            value = jnp.where(jnp.isinf(best), p.dead_end_value, best)
             value = jnp.where(node_target, s["t"], value)
-            return jnp.where(node_obstacle, cap, value), None
+            return jnp.where(node_obstacle, jnp.inf, value), None
 
-        terminal = jnp.full(p.shape, cap, dtype=jnp.float32)
-        value, _ = jax.lax.scan(step, terminal, scanned)
-        return value
+        # V(x, T) = T ("not yet arrived"), no value inside obstacles at T.
+        obstacle_at_T = static_obstacle if static_obstacle is not None else \
+            self.node_mask(p.obstacles, x, terminal["obstacle_centers"], terminal["obstacle_boxes"])
+        value = jnp.where(obstacle_at_T, jnp.inf, jnp.full(p.shape, float(p.horizon), dtype=jnp.float32))
+        value, _ = jax.lax.scan(step, value, scanned)
+        return jnp.minimum(value, p.infeasible_value)  # reported: past the horizon is the cap T
 
     def sweep(self):
-        return self._sweep(self.axes, self.blocks, self.scanned)
+        return self._sweep(self.axes, self.blocks, self.scanned, self.terminal)
 
 
 class Peer:

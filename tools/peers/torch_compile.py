@@ -1,10 +1,11 @@
 """`torch.compile` peer: the torch_eager step (tools/peers/torch_eager.py), compiled.
 
-The whole step — next states, obstacle tests, the 2^n-corner gather, the weighted sum, the
-minimum over inputs and the min_time rules — is one function handed to `torch.compile`
-(Inductor, default mode, static shapes). Per-step data (time, obstacle tables at t+1, node
-masks) are tensor arguments of equal shapes, so the T calls of a sweep share one compiled
-graph. The first sweep compiles (reported as the warm-up time, not in the timed runs)."""
+The whole step — next states, obstacle tests, the 2^n-corner gather, the weighted sums
+renormalised over the corners that hold a value, the minimum over inputs and the min_time
+rules — is one function handed to `torch.compile` (Inductor, default mode, static shapes).
+Per-step data (time, obstacle tables at t+1, node masks) are tensor arguments of equal shapes,
+so the T calls of a sweep share one compiled graph. The first sweep compiles (reported as the
+warm-up time, not in the timed runs)."""
 
 from __future__ import annotations
 
@@ -36,7 +37,6 @@ def memory_check(problem: PeerProblem, device: str) -> str | None:
 class Peer(TorchPeer):
     def __init__(self, problem: PeerProblem, device: str, chunk: int | None = None, mode: str | None = None):
         super().__init__(device)
-        torch = self.torch
         started = time.perf_counter()
         message = None
         if chunk is None:

@@ -4,9 +4,13 @@ Written as a strong PyTorch user would: float32 on the device; the grid is an n-
 every per-axis quantity (node coordinate, next state, cell index, weight) is a broadcasting
 tensor that is only as large as what it depends on (for the Dubins car the position update and
 the circle tests do not depend on the steering input; for the point mass each axis of y depends
-on one state axis and the input). The 2^n corner values are gathered with `index_select`
-(int32 indices) and the minimum over inputs is one reduction. Inputs are processed all at
-once when memory allows, else in equal blocks with a running minimum.
+on one state axis and the input). Inside the sweep an obstacle node holds no value (+inf) and
+a dead end 2^30 steps; the interpolation leaves corners with no value out and renormalises the
+others' weights (docs/semantics.md): the 2^n corners' rows of a (nodes, 3) table — V with +inf
+zeroed, 1 where a node holds a value, 1 where it holds none — are gathered with `index_select`
+(int32 indices) and accumulated with their weights (`addcmul_`) into (Σ w·V, Σ w, Σ w left
+out). The minimum over inputs is one reduction. Inputs are processed all at once when memory
+allows, else in equal blocks with a running minimum. Only the returned V(·, 0) is capped at T.
 
 `TorchMinTime` holds the geometry and the step; `torch_compile` compiles the same step and
 `torch_sparse` reuses the geometry to build its interpolation matrix."""
@@ -21,9 +25,11 @@ from .common import PeerProblem, choose_chunk, host_available_bytes, needs_messa
 
 NAME = "torch_eager"
 
-#: Device bytes per (state, input) pair of a block at the peak of a step (measured order of
-#: magnitude: the running total, one corner's index, weight and gathered value, the masks).
-PAIR_BYTES = 48
+#: Device bytes per (state, input) pair of a block at the peak of a step: about 32 live (the
+#: running (Σ w·V, Σ w, Σ w left out) blend, one corner's gathered rows, index and weight, the
+#: masks), with the margin over the live bytes that the single-column step measured (48 for
+#: about 20 live); not yet re-measured on a GPU.
+PAIR_BYTES = 80
 
 
 def unavailable() -> str | None:
@@ -100,7 +106,8 @@ class TorchMinTime:
         self.target_centers = [tensor(c) for c in p.target.centers_all(T)]
         self.target_boxes = [tensor(b) for b in p.target.boxes_all(T)]
         self.times = [torch.tensor(float(t), dtype=torch.float32, device=self.device) for t in range(T + 1)]
-        self.cap = float(T)
+        self.cap = p.infeasible_value  # the reported V(·, 0) is min(V, T)
+        self.dead_end = p.dead_end_value
         self.static_obstacles = not p.obstacles.moving
         self.static_target = not p.target.moving
         self.node_obstacle = self.node_mask(p.obstacles, self.obstacle_centers[0], self.obstacle_boxes[0]) \
@@ -231,51 +238,85 @@ class TorchMinTime:
         return (*self.shape, block.shape[0])
 
     # --- the step ----------------------------------------------------------------------------
-    def block_minimum(self, value_flat, block, centers_next, boxes_next):
-        """min over the block's admissible inputs of V(y, t+1) (+inf where none is admissible)."""
+    def value_table(self, value_next):
+        """(nodes, 3) float32: V with its +inf entries (no value) zeroed, 1 where a node holds a
+        value, 1 where it holds none. A blend of the table's rows is (Σ w·V, Σ w, Σ w left out)
+        over the corners that hold a value."""
+        torch = self.torch
+        v = value_next.reshape(-1)
+        held = torch.isfinite(v)
+        return torch.stack([torch.where(held, v, 0.0), held.float(), (~held).float()], dim=1)
+
+    def renormalised(self, blend):
+        """z from the (Σ w·V, Σ w, Σ w left out) of a blend: the plain sum where no corner was left
+        out, else Σ w·V / Σ w, and +inf where no weighted corner holds a value."""
+        torch = self.torch
+        total, weight, left_out = blend.unbind(-1)
+        z = torch.where(weight > 0.0, total / weight, float("inf"))
+        return torch.where(left_out > 0.0, z, total)
+
+    def block_minimum(self, table, block, centers_next, boxes_next):
+        """min over the block's admissible inputs of V(y, t+1) (+inf where none is admissible):
+        the corners' rows of the value table, gathered and accumulated with their weights in
+        the kernel's corner order, then renormalised."""
         torch = self.torch
         full = self.full_shape(block)
         y = self.next_state(block)
         blocked = self.inside(self.problem.obstacles, y, centers_next, boxes_next)
         corners, out = self.corners(y)
-        total = None
+        blend = None
         for idx, w in corners:
             idx = idx.expand(full).reshape(-1)
-            z = torch.index_select(value_flat, 0, idx).view(full)
-            term = w * z
-            total = term if total is None else total + term
+            rows = torch.index_select(table, 0, idx).view(*full, 3)
+            w = w.unsqueeze(-1)
+            blend = w * rows if blend is None else blend.addcmul_(w, rows)
+        z = self.renormalised(blend)
         bad = out
         if blocked is not None:
             bad = blocked if bad is None else bad | blocked
         if bad is not None:
-            total = torch.where(bad, float("inf"), total)
-        return total.amin(dim=-1)
+            z = torch.where(bad, float("inf"), z)
+        return z.amin(dim=-1)
 
     def step(self, value_next, t_now, centers_next, boxes_next, node_obstacle, node_target):
-        """V(·, t) from V(·, t+1) (min_time): obstacle nodes T, target nodes t, else the best input."""
+        """V(·, t) from V(·, t+1) (min_time): target nodes t, else the best input (2^30 steps, a
+        dead end, where none is admissible); obstacle nodes no value (+inf)."""
         torch = self.torch
-        value_flat = value_next.reshape(-1)
+        table = self.value_table(value_next)
         best = None
         for block in self.input_blocks:
-            m = self.block_minimum(value_flat, block, centers_next, boxes_next)
+            m = self.block_minimum(table, block, centers_next, boxes_next)
             best = m if best is None else torch.minimum(best, m)
-        value = torch.where(torch.isinf(best), self.cap, best)
+        value = torch.where(torch.isinf(best), self.dead_end, best)
         value = torch.where(node_target, t_now, value)
-        return torch.where(node_obstacle, self.cap, value)
+        return torch.where(node_obstacle, float("inf"), value)
 
-    def sweep(self):
+    def terminal(self):
+        """V(·, T) for min_time: T ("not yet arrived"), +inf (no value) inside obstacles at T."""
         torch, p = self.torch, self.problem
         T = p.horizon
-        # min_time: V(x, T) = T inside obstacles and elsewhere alike.
-        value = torch.full(self.shape, self.cap, dtype=torch.float32, device=self.device)
-        for t in range(T - 1, -1, -1):
+        value = torch.full(self.shape, float(T), dtype=torch.float32, device=self.device)
+        node_obstacle = self.node_obstacle if self.static_obstacles else \
+            self.node_mask(p.obstacles, self.obstacle_centers[T], self.obstacle_boxes[T])
+        return torch.where(node_obstacle, float("inf"), value)
+
+    def reported(self, value):
+        """V as the engine reports it: every arrival past the horizon (obstacle nodes, dead ends,
+        moves read partly from one) is the cap T."""
+        return self.torch.clamp(value, max=self.cap)
+
+    def sweep(self):
+        """V(·, 0), as reported."""
+        p = self.problem
+        value = self.terminal()
+        for t in range(p.horizon - 1, -1, -1):
             node_obstacle = self.node_obstacle if self.static_obstacles else \
                 self.node_mask(p.obstacles, self.obstacle_centers[t], self.obstacle_boxes[t])
             node_target = self.node_target if self.static_target else \
                 self.node_mask(p.target, self.target_centers[t], self.target_boxes[t])
             value = self.step_fn(value, self.times[t], self.obstacle_centers[t + 1], self.obstacle_boxes[t + 1],
                                  node_obstacle, node_target)
-        return value
+        return self.reported(value)
 
 
 class TorchPeer:

@@ -6,9 +6,17 @@ corner order (zero weights dropped, as the engine skips them). It is built on th
 of inputs by block of inputs, as a CSR tensor (int32 indices when they fit); the build time is
 reported separately (set-up) from the sweep. Pairs that leave the grid are empty rows, flagged
 inadmissible; with static obstacles the obstacle test at y is folded into the same flags once,
-with moving obstacles it is redone at every step on the stored next states. A step is then
+with moving obstacles it is redone at every step on the stored next states. Obstacle nodes hold
+no value (+inf) and are left out of the blend (docs/semantics.md), so a step is one SpMM of W
+with three columns: V with its +inf entries zeroed, the mask of the nodes that hold a value, and
+its complement:
 
-    z = W @ V(·, t+1);  V(·, t) = min over k of z (inadmissible rows = +inf), min_time rules."""
+    (Σ w·V, Σ w, Σ w left out) = W @ [V', held, ~held](·, t+1);
+    z = Σ w·V where no corner was left out, else Σ w·V / Σ w (+inf where Σ w = 0);
+    V(·, t) = min over k of z (inadmissible rows = +inf), min_time rules.
+
+Dead ends (no admissible input, off the target) hold 2^30 steps; the returned V(·, 0) is
+capped at T, as the engine reports it."""
 
 from __future__ import annotations
 
@@ -31,12 +39,17 @@ def _index_bytes(problem: PeerProblem) -> int:
     return 4 if rows * problem.corners < 2**31 else 8
 
 
+#: Columns of the per-step product W @ [V', held, ~held].
+COLUMNS = 3
+
+
 def matrix_bytes(problem: PeerProblem) -> int:
-    """W at most (every corner weight nonzero), its row flags and the per-step W·V."""
+    """W at most (every corner weight nonzero), its row flags and the per-step W·V (COLUMNS
+    columns, and z)."""
     rows = problem.nodes * problem.input_count
     nnz = rows * problem.corners
     ib = _index_bytes(problem)
-    return nnz * (4 + ib) + rows * (ib + 1 + 4)
+    return nnz * (4 + ib) + rows * (ib + 1 + 4 * (COLUMNS + 1))
 
 
 def memory_need(problem: PeerProblem) -> int:
@@ -112,7 +125,8 @@ class SparseMinTime:
 
     def step(self, value_next, t: int, node_obstacle, node_target):
         torch, g, p = self.torch, self.geometry, self.problem
-        z = (self.W @ value_next.reshape(-1)).reshape(self.block_shape)
+        blend = self.W @ g.value_table(value_next)
+        z = g.renormalised(blend).view(self.block_shape)
         ok = self.admissible.view(self.block_shape)
         if not g.static_obstacles:
             blocked = [g.inside(p.obstacles, y, g.obstacle_centers[t + 1], g.obstacle_boxes[t + 1])
@@ -121,20 +135,21 @@ class SparseMinTime:
                 ok = ok & ~torch.stack([b.expand(self.block_shape[1:]) for b in blocked])
         z = torch.where(ok, z, float("inf"))
         best = z.amin(dim=-1).amin(dim=0)
-        value = torch.where(torch.isinf(best), g.cap, best)
+        value = torch.where(torch.isinf(best), g.dead_end, best)
         value = torch.where(node_target, g.times[t], value)
-        return torch.where(node_obstacle, g.cap, value)
+        return torch.where(node_obstacle, float("inf"), value)
 
     def sweep(self):
-        torch, g, p = self.torch, self.geometry, self.problem
-        value = torch.full(g.shape, g.cap, dtype=torch.float32, device=self.device)
+        """V(·, 0), as reported (capped at T)."""
+        g, p = self.geometry, self.problem
+        value = g.terminal()
         for t in range(p.horizon - 1, -1, -1):
             node_obstacle = g.node_obstacle if g.static_obstacles else \
                 g.node_mask(p.obstacles, g.obstacle_centers[t], g.obstacle_boxes[t])
             node_target = g.node_target if g.static_target else \
                 g.node_mask(p.target, g.target_centers[t], g.target_boxes[t])
             value = self.step(value, t, node_obstacle, node_target)
-        return value
+        return g.reported(value)
 
 
 class Peer(TorchPeer):
