@@ -367,3 +367,14 @@ def test_python_dash_m_and_version_in_a_real_process():
     proc = subprocess.run([sys.executable, "-m", "gbe_warp", "--version"], capture_output=True, text=True,
                           timeout=60)
     assert proc.returncode == 0 and re.fullmatch(r"gbe-warp \S+\n", proc.stdout)
+
+
+def test_view_without_the_viewer_extra_names_the_install_command(capfd, monkeypatch, tmp_path):
+    """meshcat and trimesh are the `viewer` extra: without them `view` says how to install them."""
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "meshcat" else real(name, *a))
+    code, out, err = run_cli(["view", str(tmp_path / "missing.npz"), "--html", str(tmp_path / "x.html")], capfd)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "meshcat" in err and "gbe-warp[viewer]" in err

@@ -19,10 +19,25 @@ from .draw import ViewOptions
 
 __all__ = ["ViewOptions", "add_arguments", "export_html", "run", "view"]
 
+#: What drawing needs beyond the solver: installed with `pip install "gbe-warp[viewer]"`.
+VIEWER_PACKAGES = ("meshcat", "trimesh")
+
+
+def require_viewer_packages() -> None:
+    """A one-line GbeError naming the install command when meshcat or trimesh is missing (they
+    are an extra: the solver does not need them)."""
+    import importlib.util
+
+    missing = [name for name in VIEWER_PACKAGES if importlib.util.find_spec(name) is None]
+    if missing:
+        raise GbeError(f"the viewer needs {' and '.join(missing)}: python3 -m pip install \"gbe-warp[viewer]\" "
+                       "(or -e \".[viewer]\" in a checkout)")
+
 
 def export_html(result_path, html_path, **options) -> Path:
     """Write the static HTML view of `result_path` to `html_path`; returns the path.
     `options` are `ViewOptions` fields (slices, levels, values, step_seconds)."""
+    require_viewer_packages()
     from .export import export_html as _export
 
     return _export(result_path, html_path, ViewOptions(**options))
@@ -39,6 +54,7 @@ def view(result_path, html: str | None = None, block: bool = True, open_browser:
 
             webbrowser.open(Path(path).resolve().as_uri(), new=2)
         return str(path)
+    require_viewer_packages()
     from .server import view_live
 
     return view_live(result_path, ViewOptions(**options), block=block, open_browser=open_browser)
