@@ -346,3 +346,23 @@ def test_exported_page_renders_in_headless_chromium(dubins_result, tmp_path):
     colours = Counter(map(tuple, image.reshape(-1, 3)))
     assert len(colours) > 200
     assert colours.most_common(1)[0][1] < 0.6 * r.size  # not one flat colour
+
+
+def test_the_page_has_a_legend_for_every_colour(dubins_result, tmp_path):
+    """Level sets (value → colour), each rollout (its own colour and how it ended), the regions."""
+    from gbe_warp.viewer import draw as drawing
+    from gbe_warp.viewer.scene_objects import TRAJECTORY_COLORS
+
+    from gbe_warp.viewer import ViewOptions
+    from gbe_warp.viewer._data import load
+    from gbe_warp.viewer.level_sets import default_levels
+
+    page = export_html(dubins_result, tmp_path / "legend.html").read_text()
+    panel = page.split('<div id="gbe-panel">')[1].split("</div>")[0]
+    data = load(dubins_result)
+    sets = len(default_levels(data))
+    assert sets >= 2 and panel.count("gbe-swatch") == sets + 3 + 2  # the level sets, 3 rollouts, 2 regions
+    assert len(drawing.legend(data, ViewOptions())) == sets + 3 + 2
+    assert "V ≤" in panel and "reached within" in panel and "rollout 2:" in panel and "obstacles" in panel
+    colors = [f"#{c:06x}" for c in TRAJECTORY_COLORS[:3]]
+    assert all(c in panel for c in colors) and len(set(colors)) == 3  # a distinct colour per rollout

@@ -42,6 +42,33 @@ class DrawSummary:
     counts: dict
     slice_labels: tuple[str, ...]
     animated: bool
+    #: (what, colour 0xRRGGBB) for every colour drawn: the level sets, the rollouts, the regions.
+    legend: tuple[tuple[str, int], ...] = ()
+
+
+_STATUS = {0: "ran the horizon", 1: "reached the target", 2: "no admissible input", 3: "infeasible start"}
+
+
+def legend(data: ViewData, options: ViewOptions) -> tuple[tuple[str, int], ...]:
+    """What each colour of the view means, in drawing order."""
+    entries = []
+    if options.values:
+        sets = level_sets.default_levels(data, options.levels)
+        for i, level in enumerate(sets):
+            what = f"{level.label.replace('<=', ' ≤ ').replace('<', ' < ')}"
+            if data.objective == "min_time":
+                what += f" (reached within {level.label.split('<=')[-1]} steps)"
+            entries.append((what, level_sets.level_color(i, len(sets))))
+    for i, rollout in enumerate(data.rollouts):
+        steps = len(rollout.states) - 1
+        entries.append((f"rollout {i}: {_STATUS.get(rollout.status, 'stopped')} after {steps} steps",
+                        scene_objects.TRAJECTORY_COLORS[i % len(scene_objects.TRAJECTORY_COLORS)]))
+    for what, shapes, color in (("obstacles", data.obstacles, scene_objects.OBSTACLE),
+                                ("target", data.target, scene_objects.TARGET),
+                                ("keep-in sets", data.keep_in, scene_objects.KEEP_IN)):
+        if shapes:
+            entries.append((what, color))
+    return tuple(entries)
 
 
 def _camera(vis, data: ViewData) -> None:
@@ -81,4 +108,4 @@ def draw(vis, data: ViewData, options: ViewOptions = ViewOptions(), animate: boo
     if animated:
         # Every clip lasts `steps` steps, so looping keeps agents and obstacles in step.
         vis.set_animation(animation, play=True, repetitions=10000)
-    return DrawSummary(counts, tuple(labels), animated)
+    return DrawSummary(counts, tuple(labels), animated, legend(data, options))

@@ -89,6 +89,8 @@ body {{ margin: 0; }}
 #gbe-panel {{ position: absolute; left: 8px; top: 8px; padding: 6px 10px; font: 13px sans-serif;
   background: rgba(255,255,255,0.85); border-radius: 4px; color: #222; max-width: 40vw; }}
 #gbe-panel input {{ vertical-align: middle; }}
+.gbe-swatch {{ display: inline-block; width: 12px; height: 12px; border: 1px solid #555;
+  vertical-align: -1px; margin-right: 2px; }}
 </style></head>
 <body>
 <div id="meshcat-pane"></div>
@@ -121,7 +123,9 @@ def _panel(data: ViewData, summary: DrawSummary) -> str:
             "viewer.set_property(['meshcat','value',labels[i]],'visible',i==s.value);}"
             "l.textContent=labels[s.value];viewer.set_dirty();};})();</script>"
         )
-    return f'<div id="gbe-panel">{text}{slider}</div>'
+    keys = "".join(f'<br><span class="gbe-swatch" style="background:#{color:06x}"></span> {_html.escape(what)}'
+                   for what, color in summary.legend)
+    return f'<div id="gbe-panel">{text}{slider}{keys}</div>'
 
 
 def render_html(data: ViewData, options: ViewOptions = ViewOptions()) -> tuple[str, DrawSummary]:

@@ -148,9 +148,12 @@ def view_live(result_path, options: ViewOptions = ViewOptions(), block: bool = T
               open_browser: bool = False) -> str:
     """Serve a result file; with `block`, keep serving until Ctrl-C. Returns the URL."""
     data = load(result_path)
-    viewer, _ = serve(data, options, open_browser)
+    viewer, summary = serve(data, options, open_browser)
     if not block:
         return viewer.url
+    # meshcat's page has no legend of its own: say here what each colour means.
+    for what, color in summary.legend:
+        print(f"  #{color:06x}  {what}")
     print("serving on 127.0.0.1 only; press Ctrl-C to stop", flush=True)
     try:
         while viewer.process.poll() is None:

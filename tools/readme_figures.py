@@ -1,0 +1,59 @@
+#!/usr/bin/env python3
+"""The figures the README quotes for a CPU machine, measured here: `gbe-warp solve dubins` end to
+end in a fresh process, cold (an empty Warp kernel cache: the first run compiles) and warm, with
+its compile and sweep seconds (from the result file's meta), on every core and on one thread.
+
+    python3 tools/readme_figures.py [--scene dubins] [--device cpu]
+
+Prints one JSON line per run and a summary to paste into README.md ("The two commands")."""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def solve(scene: str, device: str, cache: str, threads: int | None, out: Path) -> dict:
+    env = dict(os.environ, WARP_CACHE_PATH=cache)
+    if threads is not None:
+        env["GBE_THREADS"] = str(threads)
+    started = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "gbe_warp", "solve", scene, "--device", device, "-o", str(out),
+                           "-q"], env=env, capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - started
+    if proc.returncode != 0:
+        raise SystemExit(f"readme_figures: solve failed: {proc.stderr.strip()[-300:]}")
+    with np.load(out, allow_pickle=False) as data:
+        meta = json.loads(str(data["meta"]))
+    t = meta["timings"]
+    return {"wall_s": round(wall, 2), "compile_s": round(t["compile_s"], 2), "sweep_s": round(t["sweep_s"], 2),
+            "threads": t.get("threads", 1)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", default="dubins")
+    ap.add_argument("--device", default="cpu")
+    args = ap.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        cache = str(Path(tmp) / "warp-cache")
+        for label, threads in (("cold", None), ("warm", None), ("warm, one thread", 1)):
+            row = {"run": label, "scene": args.scene, "device": args.device, "cpus": os.cpu_count(),
+                   **solve(args.scene, args.device, cache, threads, Path(tmp) / "out.npz")}
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    cold, warm, one = rows
+    print(f"\n{args.scene} on {args.device} ({os.cpu_count()} CPUs): first run {cold['wall_s']:.0f} s end to end "
+          f"({cold['compile_s']:.0f} s compiling, {cold['sweep_s']:.0f} s solving); later runs {warm['wall_s']:.0f} s "
+          f"({warm['sweep_s']:.0f} s solving on {warm['threads']} threads, {one['sweep_s']:.0f} s on one)")
+
+
+if __name__ == "__main__":
+    main()
