@@ -1,8 +1,10 @@
-"""Dynamics x(t+1) = f(x, u, t): built-in models and user `@wp.func`s.
+"""Dynamics x(t+1) = f(x, u, t): built-in models and user `@wp.func`s, discrete or continuous.
 
 A user function has the signature
 `f(x: wp.vec(n), u: wp.vec(m), t: int, params: wp.array(dtype=float)) -> wp.vec(n)`;
-numbers live in `params`, so changing them never recompiles a kernel.
+numbers live in `params`, so changing them never recompiles a kernel. A continuous-time model
+ẋ = F(x, u, d, t, params) becomes such an f by integrating F over dt (`continuous`; the
+unicycle, double integrator and pendulum are built in); the kernels never know the difference.
 
 `MODELS` lists the built-in models a scene file can name, with the parameters each takes;
 `builtin(name, state_dim, **params)` builds one for a grid of `state_dim` axes."""
@@ -10,6 +12,7 @@ numbers live in `params`, so changing them never recompiles a kernel.
 from __future__ import annotations
 
 import difflib
+import numbers
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
@@ -147,6 +150,122 @@ def custom(
     return dynamics
 
 
+# ---- continuous time: ẋ = F(x, u, d, t, params) integrated over dt (kernels/continuous.py) -----
+
+#: The most substeps per time step (a larger number means the model wants a smaller dt).
+MAX_SUBSTEPS = 1000
+
+
+def continuous(F: Any, state_dim: int, input_dim: int, dt: float, method: str = "rk4", substeps: int = 1,
+               disturbance_dim: int = 0, params: Sequence[float] = (), name: str = "continuous",
+               input_free_axes: Sequence[int] = (), separable_axes: Sequence[int] = (),
+               time_invariant: bool = False, axis_inputs: Sequence[int] = (), check: bool = True) -> Dynamics:
+    """x(t+1) = x(t) + ∫ F dt: `substeps` steps of `method` ('rk4', 'midpoint', 'euler') of length
+    dt / substeps. F is a `@wp.func` F(x: vec_n, u: vec_m, d: vec_1, t: float, params) -> vec_n (t
+    in model time; `params` are F's own numbers, from index 0). Declared hints are checked by
+    sampling unless `check=False`."""
+    from .kernels.continuous import METHODS, integrated_func
+
+    dt = _positive_number(dt, "dynamics.dt")
+    if isinstance(substeps, float) and substeps.is_integer():  # a scene file's number
+        substeps = int(substeps)
+    if method not in METHODS:
+        raise ProblemError("dynamics.method", f"expected one of {', '.join(METHODS)}, got {method!r}")
+    if isinstance(substeps, bool) or not isinstance(substeps, numbers.Integral) or not 1 <= substeps <= MAX_SUBSTEPS:
+        raise ProblemError("dynamics.substeps", f"must be a whole number in 1..{MAX_SUBSTEPS}, got {substeps!r}")
+    if disturbance_dim != 0:
+        raise ProblemError("dynamics.disturbance_dim", "disturbances in the dynamics are not supported yet; "
+                                                       "use disturbance_dim = 0")
+    _check_field(F, int(state_dim), int(input_dim))
+    own = tuple(float(p) for p in params)
+    func = integrated_func(F, int(state_dim), int(input_dim), method, int(substeps), len(own))
+    dynamics = Dynamics(name, int(state_dim), int(input_dim), func, own + (dt,), tuple(input_free_axes),
+                        tuple(separable_axes), bool(time_invariant), tuple(axis_inputs))
+    if check and (dynamics.input_free_axes or dynamics.separable_axes or dynamics.time_invariant):
+        check_hints(dynamics)
+    return dynamics
+
+
+def check_hints(dynamics: Dynamics, samples: int = 256, seed: int = 0) -> None:
+    """Sample the map on the CPU: every declared input-free axis must not move with u, every
+    separable axis must not move with the other coordinates, a time-invariant map with t."""
+    n, m = dynamics.state_dim, dynamics.input_dim
+    rng = np.random.default_rng(seed)
+    x = rng.normal(0.0, 1.5, (samples, n))
+    u = rng.normal(0.0, 1.5, (samples, m))
+    u2 = rng.normal(0.0, 1.5, (samples, m))
+    base = evaluate(dynamics, x, u)
+    other_input = evaluate(dynamics, x, u2)
+    for a in dynamics.input_free_axes:
+        if not np.array_equal(base[:, a], other_input[:, a]):
+            raise ProblemError("dynamics.input_free_axes", f"axis {a} of {dynamics.name!r} moves with the input "
+                                                           "after integration; remove it from the hint")
+    for a in dynamics.separable_axes:
+        moved = x + rng.normal(0.0, 1.0, x.shape) * (np.arange(n) != a)
+        if not np.allclose(evaluate(dynamics, moved, u)[:, a], base[:, a], rtol=1e-5, atol=1e-6):
+            raise ProblemError("dynamics.separable_axes", f"axis {a} of {dynamics.name!r} reads other coordinates "
+                                                          "after integration; remove it from the hint")
+    if dynamics.time_invariant and not np.array_equal(evaluate(dynamics, x, u, t=7), base):
+        raise ProblemError("dynamics.time_invariant", f"{dynamics.name!r} depends on t")
+
+
+def unicycle(dt: float = 0.1, method: str = "rk4", substeps: int = 1) -> Dynamics:
+    """The unicycle / Dubins car ẋ = v cos θ, ẏ = v sin θ, θ̇ = ω with inputs u = (v, ω): the
+    heading integrates exactly and alone (separable); nothing is input-free (the path bends
+    during the step)."""
+    from .kernels.continuous import unicycle as field
+
+    return continuous(field, 3, 2, dt, method, substeps, name="unicycle", separable_axes=(2,), time_invariant=True)
+
+
+def double_integrator(axes: int = 1, dt: float = 0.1, method: str = "rk4", substeps: int = 1) -> Dynamics:
+    """ṗ = v, v̇ = u in `axes` dimensions (state (p, v), 2·axes axes): the velocities are separable
+    and each driven by its own input. rk4 and midpoint are exact for it."""
+    from .kernels.continuous import double_integrator_field
+
+    if isinstance(axes, bool) or not isinstance(axes, numbers.Integral) or not 1 <= axes <= 3:
+        raise ProblemError("states.lower", f"model 'double_integrator' has 2, 4 or 6 state axes (p, v); got {axes!r}")
+    axes = int(axes)
+    return continuous(double_integrator_field(axes), 2 * axes, axes, dt, method, substeps,
+                      name="double_integrator", separable_axes=tuple(range(axes, 2 * axes)), time_invariant=True,
+                      axis_inputs=tuple([-1] * axes + list(range(axes))))
+
+
+def pendulum(dt: float = 0.05, method: str = "rk4", substeps: int = 1, gravity_over_length: float = 9.81,
+             damping: float = 0.0, gain: float = 1.0) -> Dynamics:
+    """The inverted pendulum (θ = 0 upright, θ periodic): θ̇ = ω, ω̇ = (g/l) sin θ − b ω + gain · u."""
+    from .kernels.continuous import pendulum as field
+
+    numbers_ = [_number(gravity_over_length, "dynamics.gravity_over_length"), _number(damping, "dynamics.damping"),
+                _number(gain, "dynamics.gain")]
+    return continuous(field, 2, 1, dt, method, substeps, params=numbers_, name="pendulum", time_invariant=True)
+
+
+def _check_field(F: Any, n: int, m: int) -> None:
+    import warp as wp
+
+    from ._user_funcs import check_wp_func
+    from .kernels.types import input_type, state_type
+
+    check_wp_func(F, "dynamics.field", [("x", state_type(n)), ("u", input_type(m)),
+                                        ("d", wp.types.vector(length=1, dtype=wp.float32)), ("t", float),
+                                        ("params", wp.array(dtype=wp.float32))], state_type(n))
+
+
+def _axes_of(state_dim: int) -> int:
+    if state_dim not in (2, 4, 6):
+        raise ProblemError("states.lower", f"model 'double_integrator' has 2, 4 or 6 state axes (p, v); the grid "
+                                           f"has {state_dim}")
+    return state_dim // 2
+
+
+def _positive_number(value: Any, key: str) -> float:
+    x = _number(value, key)
+    if x <= 0:
+        raise ProblemError(key, f"must be positive, got {x:g}")
+    return x
+
+
 @dataclass(frozen=True)
 class BuiltinModel:
     """A model a scene file names: `build(state_dim, **params)` makes its `Dynamics` for a grid
@@ -173,7 +292,42 @@ MODELS: dict[str, BuiltinModel] = {
     "dubins": BuiltinModel(lambda n, **params: dubins(**params), ("speed", "wheelbase"), state_dim=3),
     "switched": BuiltinModel(lambda n: switched(), state_dim=2),
     "linear": BuiltinModel(_linear_model, ("A", "B")),
+    "unicycle": BuiltinModel(lambda n, **p: unicycle(**p), ("dt", "method", "substeps"), state_dim=3),
+    "double_integrator": BuiltinModel(lambda n, **p: double_integrator(_axes_of(n), **p), ("dt", "method", "substeps")),
+    "pendulum": BuiltinModel(lambda n, **p: pendulum(**p),
+                             ("dt", "method", "substeps", "gravity_over_length", "damping", "gain"), state_dim=2),
 }
+
+
+def evaluate(dynamics: Dynamics, states, inputs, t: int = 0) -> np.ndarray:
+    """f(x, u, t) for rows of `states` and `inputs` (broadcast), in float32 on the CPU: what the
+    kernels compute, e.g. to check a model or its structure hints."""
+    import warp as wp
+
+    from . import _warp
+    from .kernels.dynamics import evaluate_kernel
+    from .kernels.types import input_type, state_type
+
+    n, m = dynamics.state_dim, dynamics.input_dim
+    x = np.atleast_2d(np.asarray(states, dtype=np.float32))
+    u = np.atleast_2d(np.asarray(inputs, dtype=np.float32))
+    if x.shape[1] != n or u.shape[1] != m:
+        raise ProblemError("states", f"expected rows of {n} state and {m} input coordinates, got {x.shape[1]} and "
+                                     f"{u.shape[1]}")
+    if x.shape[0] == 1 and u.shape[0] > 1:
+        x = np.repeat(x, u.shape[0], 0)
+    if u.shape[0] == 1 and x.shape[0] > 1:
+        u = np.repeat(u, x.shape[0], 0)
+    if x.shape[0] != u.shape[0]:
+        raise ProblemError("inputs", f"{u.shape[0]} inputs for {x.shape[0]} states")
+    _warp.init()
+    count = x.shape[0]
+    y = wp.empty(count, dtype=state_type(n), device="cpu")
+    wp.launch(evaluate_kernel(n, m, dynamics.func), dim=count,
+              inputs=[wp.array(x, dtype=state_type(n), device="cpu"), wp.array(u, dtype=input_type(m), device="cpu"),
+                      wp.full(count, int(t), dtype=wp.int32, device="cpu"), _warp.float_array(dynamics.params, "cpu"),
+                      y], device="cpu")
+    return y.numpy().astype(np.float64)
 
 
 def builtin_model(name: str) -> BuiltinModel:

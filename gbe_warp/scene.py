@@ -26,6 +26,8 @@ from .grid import Grid
 from .problem import Convergence, Problem, input_grid
 from .regions import Box, Region, Sphere
 
+#: Model parameters that are words, not numbers (a continuous model's integration method).
+_TEXT_PARAMS = ("method",)
 #: Random spheres one table may draw (each is tested at every next state it may meet).
 MAX_RANDOM_SPHERES = 100_000
 TOP_KEYS = ("name", "description", "horizon", "convergence", "dynamics", "states", "inputs", "objective", "target",
@@ -290,7 +292,8 @@ class _SceneReader:
 
     def dynamics(self, section: dict, model: str, spec: _dynamics.BuiltinModel, n: int) -> _dynamics.Dynamics:
         self.table(section, "dynamics", ("model",) + spec.params)
-        params = {k: self.array(section[k], f"dynamics.{k}") for k in spec.params if k in section}
+        params = {k: (self.string(section[k], f"dynamics.{k}") if k in _TEXT_PARAMS else
+                      self.array(section[k], f"dynamics.{k}")) for k in spec.params if k in section}
         with self.checked():
             return _dynamics.builtin(model, n, **params)
 

@@ -60,3 +60,18 @@ def linear_func(n: int, m: int):
         return y
 
     return linear
+
+
+@functools.cache
+def evaluate_kernel(n: int, m: int, func):
+    """Kernel `gbe_evaluate`: next states f(x_i, u_i, t_i) of a batch (gbe_warp.dynamics.evaluate)."""
+    vec = state_type(n)
+    uvec = input_type(m)
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def gbe_evaluate(x: wp.array(dtype=vec), u: wp.array(dtype=uvec), t: wp.array(dtype=wp.int32),
+                     params: wp.array(dtype=wp.float32), y_out: wp.array(dtype=vec)):
+        i = wp.tid()
+        y_out[i] = func(x[i], u[i], t[i], params)
+
+    return gbe_evaluate

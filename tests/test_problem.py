@@ -106,7 +106,7 @@ def test_input_grid_single_points_take_the_middle():
 
 
 def test_builtin_models_registry():
-    assert list(dyn.MODELS) == ["integrator", "dubins", "switched", "linear"]
+    assert list(dyn.MODELS) == ["integrator", "dubins", "switched", "linear", "unicycle", "double_integrator", "pendulum"]
     assert dyn.MODELS["dubins"].params == ("speed", "wheelbase") and dyn.MODELS["dubins"].state_dim == 3
     assert dyn.MODELS["linear"].params == ("A", "B") and dyn.MODELS["linear"].state_dim is None
     car = dyn.builtin("dubins", 3, speed=0.2)
