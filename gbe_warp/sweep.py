@@ -28,6 +28,9 @@ from .problem import Problem
 #: Slabs per thread of a CPU step: more than one, so that a thread whose slab is mostly obstacle
 #: nodes (cheap) takes another instead of idling.
 SLABS_PER_THREAD = 4
+#: A thread is worth its hand-off (about 0.1 ms a step) only with this many (node, input) pairs
+#: to evaluate: a tiny grid stepped many times runs on one thread.
+MIN_PAIRS_PER_THREAD = 1 << 16
 
 
 def cpu_threads(threads: int | None = None) -> int:
@@ -48,7 +51,8 @@ def cpu_threads(threads: int | None = None) -> int:
 
 class Sweep:
     """The compiled step of `plan` for `problem` on `device`, with the objective maps `stage`,
-    `terminal`, `empty` (default: the problem's own); `threads` for a CPU step (`cpu_threads`)."""
+    `terminal`, `empty` (default: the problem's own); `threads` for a CPU step (default: every
+    core, fewer when the grid is too small to pay for them)."""
 
     def __init__(self, problem: Problem, device: str, plan: StepPlan, memory: MemoryPlan, funcs=None,
                  threads: int | None = None):
@@ -84,7 +88,12 @@ class Sweep:
         # Tables of a time-invariant f are the same every step: built once, in prepare().
         self.tables_once = problem.dynamics.time_invariant
         nodes = problem.grid.size
-        self.threads = 1 if wp.get_device(device).is_cuda or plan.split else min(cpu_threads(threads), nodes)
+        if wp.get_device(device).is_cuda or plan.split:
+            self.threads = 1
+        elif threads is None:  # as many as the cores and the work pay for
+            self.threads = max(1, min(cpu_threads(), nodes * problem.input_count // MIN_PAIRS_PER_THREAD))
+        else:  # as many as asked for (a slab has at least one node)
+            self.threads = min(cpu_threads(threads), nodes)
         self.pool = ThreadPoolExecutor(self.threads, thread_name_prefix="gbe-step") if self.threads > 1 else None
         count = min(nodes, self.threads * SLABS_PER_THREAD)
         self.slabs = [(nodes * k // count, nodes * (k + 1) // count) for k in range(count)]

@@ -25,6 +25,14 @@ def test_threads_give_the_one_thread_answer_bit_for_bit(device, name):
     assert np.array_equal(one.policy(0), policy.policy(0))
 
 
+def test_a_small_grid_runs_on_one_thread_unless_asked(monkeypatch):
+    """A hand-off to a thread costs about 0.1 ms a step: not worth it for a few thousand pairs."""
+    monkeypatch.setenv("GBE_THREADS", "4")
+    problem = PROBLEMS["dubins"]()[0]
+    assert gbe.solve(problem, device="cpu", keep="final").timings["threads"] == 1
+    assert gbe.solve(problem, device="cpu", keep="final", threads=3).timings["threads"] == 3
+
+
 def test_thread_counts_are_checked(monkeypatch):
     assert cpu_threads(3) == 3
     monkeypatch.setenv("GBE_THREADS", "2")
