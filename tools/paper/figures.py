@@ -41,7 +41,7 @@ def sqrt_timing(result: dict, out: Path) -> list[str]:
         "rollout_naive": ("rollout, naive (re-simulates base policy)", "tab:blue", "^", "-"),
         "rollout_cached": ("rollout, base-policy values cached", "tab:cyan", "v", "--"),
     }
-    fig, ax = plt.subplots(figsize=(7.5, 5))
+    fig, ax = plt.subplots(figsize=(8.5, 5.5))
     for key, (label, color, marker, line) in style.items():
         s = series[key]
         f = fits[key]
@@ -51,9 +51,10 @@ def sqrt_timing(result: dict, out: Path) -> list[str]:
     ax.set_ylabel("wall time to value function + input sequence [s]")
     ax.set_title("Paper §5 sqrt problem: computation time against T")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left")
+    # Below the axes: the timings differ from machine to machine, so no spot inside is reliably free.
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
     fig.tight_layout()
-    fig.savefig(out / "sqrt_timing.png", dpi=110)
+    fig.savefig(out / "sqrt_timing.png", dpi=110, bbox_inches="tight")
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(7.5, 3.8))
@@ -82,7 +83,7 @@ def dubins(result: dict, out: Path) -> list[str]:
     plt = _plt()
     from matplotlib.patches import Circle, Rectangle
 
-    fig, ax = plt.subplots(figsize=(6, 6))
+    fig, ax = plt.subplots(figsize=(6, 7))
     for o in result["obstacles"]:
         ax.add_patch(Circle(o["center"][:2], o["radius"], color="tab:red", alpha=0.6, lw=0))
     for b in result["target"]:
@@ -98,17 +99,20 @@ def dubins(result: dict, out: Path) -> list[str]:
     ax.set_xlabel("x1")
     ax.set_ylabel("x2")
     ax.set_title(f"Dubins car, grid {'×'.join(map(str, result['grid']))}, {result['inputs']} inputs")
-    ax.legend(fontsize=7, loc="upper right")
+    ax.add_patch(Rectangle((0, 0), 0, 0, color="tab:red", alpha=0.6, lw=0, label="obstacles"))
+    ax.add_patch(Rectangle((0, 0), 0, 0, color="tab:blue", alpha=0.5, lw=0, label="target"))
+    # Below the axes, where it cannot cover obstacles or paths.
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=1)
     fig.tight_layout()
-    fig.savefig(out / "dubins.png", dpi=110)
+    fig.savefig(out / "dubins.png", dpi=110, bbox_inches="tight")
     plt.close(fig)
     return ["dubins.png"]
 
 
-def _sphere(ax, center, radius, color="tab:red", alpha=0.35, res=10):
+def _sphere(ax, center, radius, color="tab:red", alpha=0.2, res=10):
     u, v = np.mgrid[0 : 2 * np.pi : complex(res * 2), 0 : np.pi : complex(res)]
     ax.plot_surface(center[0] + radius * np.cos(u) * np.sin(v), center[1] + radius * np.sin(u) * np.sin(v),
-                    center[2] + radius * np.cos(v), color=color, alpha=alpha, linewidth=0, shade=True)
+                    center[2] + radius * np.cos(v), color=color, alpha=alpha, linewidth=0, shade=True, zorder=1)
 
 
 def _box(ax, lo, hi, color="tab:blue", alpha=0.25):
@@ -119,39 +123,82 @@ def _box(ax, lo, hi, color="tab:blue", alpha=0.25):
     c = np.array([[lo[0], lo[1], lo[2]], [hi[0], lo[1], lo[2]], [hi[0], hi[1], lo[2]], [lo[0], hi[1], lo[2]],
                   [lo[0], lo[1], hi[2]], [hi[0], lo[1], hi[2]], [hi[0], hi[1], hi[2]], [lo[0], hi[1], hi[2]]])
     faces = [[0, 1, 2, 3], [4, 5, 6, 7], [0, 1, 5, 4], [2, 3, 7, 6], [1, 2, 6, 5], [0, 3, 7, 4]]
-    ax.add_collection3d(Poly3DCollection([c[f] for f in faces], facecolor=color, alpha=alpha, edgecolor=color))
+    ax.add_collection3d(Poly3DCollection([c[f] for f in faces], facecolor=color, alpha=alpha, edgecolor=color, zorder=1))
+
+
+_PATH_COLORS = ["black", "tab:green", "tab:purple", "darkorange", "tab:brown", "tab:pink"]
+
+
+def _ticks_3d(ax, z=(-1.0, 1.0), fontsize=8):
+    """Five ticks per axis with short labels, so the labels of neighbouring axes do not overlap."""
+    ticks = np.linspace(-1.0, 1.0, 5)
+    ax.set_xticks(ticks)
+    ax.set_yticks(ticks)
+    if z == (-1.0, 1.0):
+        ax.set_zticks(ticks)
+    ax.tick_params(labelsize=fontsize, pad=0)
+    from matplotlib.ticker import FuncFormatter
+
+    def fmt(v, _pos):
+        return f"{v:g}".replace("-", "\u2212")
+
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_formatter(FuncFormatter(fmt))
+
+
+def _path_label(tr) -> str:
+    start = ", ".join(f"{v:g}" for v in np.round(tr["start"], 2))
+    return f"start ({start}): {tr['steps']} steps"
 
 
 def _point_mass_axes(ax, case, t, trajectories_upto=None):
+    # Draw in the order given (paths last, on top) instead of mplot3d's depth sort, which puts
+    # a path behind every sphere whose centre is nearer the viewer.
+    ax.computed_zorder = False
     for o in case["obstacles"]:
         center = np.asarray(o["center"]) + t * np.asarray(o["velocity"])
         _sphere(ax, center, o["radius"])
     for b in case["target"]:
         shift = t * np.asarray(b["velocity"])
         _box(ax, np.asarray(b["lower"]) + shift[: len(b["lower"])], np.asarray(b["upper"]) + shift[: len(b["upper"])])
-    for tr in case["trajectories"]:
+    handles = []
+    for tr, color in zip(case["trajectories"], _PATH_COLORS * 4):
         s = np.asarray(tr["states"])
         if trajectories_upto is not None:
             s = s[: min(len(s), trajectories_upto + 1)]
-        ax.plot(s[:, 0], s[:, 1], s[:, 2], "-", color="tab:green", lw=2)
-        ax.scatter(*s[-1], color="darkgreen", s=12)
+        (line,) = ax.plot(s[:, 0], s[:, 1], s[:, 2], "-", color=color, lw=2.2, zorder=10, label=_path_label(tr))
+        ax.scatter(*s[0], color=color, marker="o", facecolors="white", s=28, linewidths=1.5, zorder=11,
+                   depthshade=False)
+        ax.scatter(*s[-1], color=color, marker="o", s=28, zorder=11, depthshade=False)
+        handles.append(line)
     ax.set_xlim(-1, 1)
     ax.set_ylim(-1, 1)
     ax.set_zlim(-1, 1)
+    _ticks_3d(ax)
     ax.set_xlabel("x1")
     ax.set_ylabel("x2")
     ax.set_zlabel("x3")
+    return handles
+
+
+def _point_mass_legend_extras(end: str = "end"):
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    return [Line2D([], [], ls="", marker="o", color="gray", markerfacecolor="white", label="start"),
+            Line2D([], [], ls="", marker="o", color="gray", label=end),
+            Patch(color="tab:red", alpha=0.35, label="obstacles"), Patch(color="tab:blue", alpha=0.35, label="target")]
 
 
 def point_mass(result: dict, out: Path) -> list[str]:
     plt = _plt()
     case = result["static"]
-    fig = plt.figure(figsize=(7, 6.5))
-    ax = fig.add_subplot(projection="3d")
-    _point_mass_axes(ax, case, 0)
-    steps = ", ".join(str(tr["steps"]) for tr in case["trajectories"])
-    ax.set_title(f"3-D point mass, grid {'×'.join(map(str, case['grid']))}: four trajectories ({steps} steps)")
-    fig.tight_layout()
+    fig = plt.figure(figsize=(7, 7.3))
+    # Explicit placement: tight_layout does not account for 3-D axes' labels and clipped the title.
+    ax = fig.add_axes((0.02, 0.14, 0.94, 0.8), projection="3d")
+    handles = _point_mass_axes(ax, case, 0)
+    fig.suptitle(f"3-D point mass, grid {'×'.join(map(str, case['grid']))}: {len(handles)} trajectories", y=0.97)
+    fig.legend(handles=handles + _point_mass_legend_extras(), loc="lower center", ncol=2, fontsize=8)
     fig.savefig(out / "point_mass.png", dpi=110)
     plt.close(fig)
     return ["point_mass.png"]
@@ -165,31 +212,38 @@ def point_mass_moving(result: dict, out: Path, max_frames: int = 40) -> list[str
     frames = list(range(length))
     if len(frames) > max_frames:
         frames = sorted(set(np.linspace(0, length - 1, max_frames).round().astype(int).tolist()))
-    fig = plt.figure(figsize=(5.5, 5))
-    ax = fig.add_subplot(projection="3d")
+    # 7 × 6.6 in at 100 dpi: a 700-pixel-wide GIF.
+    fig = plt.figure(figsize=(7, 6.6))
+    ax = fig.add_axes((0.0, 0.17, 1.0, 0.78), projection="3d")
+    legend = []
 
     def draw(t):
         ax.cla()
-        _point_mass_axes(ax, case, t, trajectories_upto=t)
+        handles = _point_mass_axes(ax, case, t, trajectories_upto=t)
         ax.set_title(f"moving obstacles, t = {t}")
+        if not legend:
+            legend.append(fig.legend(handles=handles + _point_mass_legend_extras("end (so far)"), loc="lower center",
+                                     ncol=2, fontsize=8))
 
     try:
         from matplotlib.animation import FuncAnimation, PillowWriter
         import PIL  # noqa: F401
 
         anim = FuncAnimation(fig, draw, frames=frames)
-        anim.save(out / "point_mass_moving.gif", writer=PillowWriter(fps=5), dpi=70)
+        anim.save(out / "point_mass_moving.gif", writer=PillowWriter(fps=5), dpi=100)
         names = ["point_mass_moving.gif"]
     except ImportError:
         names = []
     plt.close(fig)
     # A still of three moments for readers of the Markdown report that do not animate GIFs.
-    fig = plt.figure(figsize=(13, 4.5))
+    fig = plt.figure(figsize=(14, 5.6))
     for i, t in enumerate([frames[0], frames[len(frames) // 2], frames[-1]]):
-        ax = fig.add_subplot(1, 3, i + 1, projection="3d")
-        _point_mass_axes(ax, case, t, trajectories_upto=t)
+        ax = fig.add_axes((i / 3, 0.13, 0.31, 0.82), projection="3d")
+        handles = _point_mass_axes(ax, case, t, trajectories_upto=t)
+        ax.set_box_aspect(None, zoom=0.88)  # room for the x3 label inside the panel
+        ax.patch.set_alpha(0)
         ax.set_title(f"t = {t}")
-    fig.tight_layout()
+    fig.legend(handles=handles + _point_mass_legend_extras("end (so far)"), loc="lower center", ncol=4, fontsize=9)
     fig.savefig(out / "point_mass_moving.png", dpi=90)
     plt.close(fig)
     return names + ["point_mass_moving.png"]
@@ -199,7 +253,7 @@ def invariant_set(result: dict, out: Path) -> list[str]:
     plt = _plt()
     from matplotlib.patches import Circle
 
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 5.5))
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 6.8))
     ref = np.asarray(result["reference_value"])
     n = ref.shape[0]
     axis = np.linspace(-1, 1, n)
@@ -237,7 +291,8 @@ def invariant_set(result: dict, out: Path) -> list[str]:
     ax.set_xlabel("x1")
     ax.set_ylabel("x2")
     ax.set_title("FTHMIS {V(·,0) < 0}, T = 4")
-    ax.legend(fontsize=7, loc="lower left")
+    # Below the panel: inside, it covered the 5×5 nodes and the ∂A_t circles.
+    ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3)
 
     pts = [r["points"] for r in result["grids"]]
     ax2.semilogx(pts, [r["area"] for r in result["grids"]], "o-", base=2, label="gbe-warp (node fraction × 4)")
@@ -249,7 +304,7 @@ def invariant_set(result: dict, out: Path) -> list[str]:
     ax2.legend(fontsize=8)
     ax2.set_title("area against grid resolution")
     fig.tight_layout()
-    fig.savefig(out / "invariant_set.png", dpi=110)
+    fig.savefig(out / "invariant_set.png", dpi=110, bbox_inches="tight")
     plt.close(fig)
 
     fig = plt.figure(figsize=(6.5, 6))
@@ -270,6 +325,7 @@ def invariant_set(result: dict, out: Path) -> list[str]:
     ax.set_xlim(-1, 1)
     ax.set_ylim(-1, 1)
     ax.set_zlim(0, 4)
+    _ticks_3d(ax, z=(0, 4))
     ax.set_xlabel("x1")
     ax.set_ylabel("x2")
     ax.set_zlabel("t")
@@ -286,12 +342,18 @@ def lemma(result: dict, out: Path) -> list[str]:
     labels = ["(" + ",".join(f"{u:+g}" if u else "0" for u in r["inputs"]) + ")" for r in rows]
     x = np.arange(len(rows))
     fig, ax = plt.subplots(figsize=(8, 3.8))
-    ax.bar(x - 0.2, [r["cost"] for r in rows], 0.4, label="true J = Σ c_s(u_s) + max_s x_s")
-    ax.bar(x + 0.2, [r["forced"] for r in rows], 0.4, label="forced GBE composition c_t(u) + max(x, z)")
+    ax.axhline(0, color="black", lw=0.5, zorder=0.5)
+    for dx, key, color, label in ((-0.2, "cost", "tab:blue", "true J = Σ c_s(u_s) + max_s x_s"),
+                                  (0.2, "forced", "tab:orange", "forced GBE composition c_t(u) + max(x, z)")):
+        values = [r[key] for r in rows]
+        # The edge keeps a bar of height 0 visible as a thick line at 0; the label gives every value.
+        bars = ax.bar(x + dx, values, 0.4, color=color, edgecolor=color, linewidth=2, label=label)
+        ax.bar_label(bars, labels=[f"{v:g}".replace("-", "\u2212") for v in values], fontsize=7, padding=2)
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo - 0.15, hi + 0.25)
     ax.set_xticks(x, labels, rotation=30, fontsize=8)
     ax.set_ylabel("cost / h")
-    ax.axhline(0, color="black", lw=0.5)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper right")
     ax.set_title("Lemma 4.1: the 8 feasible input sequences (units of h)")
     fig.tight_layout()
     fig.savefig(out / "lemma.png", dpi=110)
