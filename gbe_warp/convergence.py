@@ -25,10 +25,6 @@ from .problem import Convergence, Problem
 from .solution import Solution
 from .sweep import Sweep, allocation_error
 
-#: How many steps run between two reads of the change (each read synchronises the device).
-CHECK_EVERY = 1
-
-
 def convergence_of(problem: Problem, tol: float | None, max_steps: int | None) -> Convergence:
     """The problem's convergence settings with `tol` / `max_steps` overriding them."""
     base = problem.convergence or Convergence()
@@ -116,10 +112,9 @@ def _iterate(problem: Problem, device: str, convergence: Convergence, plan: Step
             current, steps = 1 - current, steps + 1
             if progress is not None:
                 progress(1)
-            if steps % CHECK_EVERY == 0 or steps == convergence.max_steps:
-                count, big = int(changed.numpy()[0]), float(largest.numpy()[0])
-                if count == 0 or (not exact and big <= convergence.tol):
-                    return current, steps, big, count
+            count, big = int(changed.numpy()[0]), float(largest.numpy()[0])
+            if count == 0 or (not exact and big <= convergence.tol):
+                return current, steps, big, count
         raise ProblemError("convergence.max_steps",
                            f"V did not converge within {convergence.max_steps:,} steps ({count:,} nodes still "
                            f"changed, by up to {big:.3g}"

@@ -87,7 +87,6 @@ class Sweep:
         self.table_axes = sum(1 << a for a in plan.table_axes)
         # Tables of a time-invariant f are the same every step: built once, in prepare().
         self.tables_once = problem.dynamics.time_invariant
-        nodes = problem.grid.size
         if wp.get_device(device).is_cuda or plan.split:
             self.threads = 1
         elif threads is None:  # as many as the cores and the work pay for

@@ -8,14 +8,6 @@ import warp as wp
 from .options import KERNEL_OPTIONS
 
 
-@wp.func
-def same_value(a: float, b: float) -> int:
-    """The same value (+inf, no value, included)."""
-    if a == b:
-        return 1
-    return 0
-
-
 @functools.cache
 def build_change_kernel():
     """Kernel `gbe_change`: for V before and after a step, count the nodes that changed
@@ -28,7 +20,7 @@ def build_change_kernel():
         i = wp.tid()
         a = before[i]
         b = after[i]
-        if same_value(a, b) != 0:
+        if a == b:  # +inf (no value) included
             return
         wp.atomic_add(changed_out, 0, 1)
         if wp.isfinite(a) and wp.isfinite(b):
@@ -47,7 +39,7 @@ def build_unreachable_kernel():
     @wp.kernel(**KERNEL_OPTIONS)
     def gbe_unreachable(first_cap: wp.array(dtype=wp.float32), value: wp.array(dtype=wp.float32)):
         i = wp.tid()
-        if same_value(first_cap[i], value[i]) == 0:
+        if first_cap[i] != value[i]:
             value[i] = wp.inf
     return gbe_unreachable
 

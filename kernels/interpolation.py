@@ -117,7 +117,7 @@ def locate_func(n: int):
 @functools.cache
 def blend_func(n: int):
     """V at the cell (low, high, frac): Σ over the 2^n corners of weight · value, skipping zero
-    weights, renormalised over those that are not obstacle nodes (module docstring)."""
+    weights, renormalised over those that hold a value (module docstring)."""
     corner_sum = _corner_sum_func(n, -1)
     ivec = index_type(n)
     vec = state_type(n)
