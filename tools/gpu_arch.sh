@@ -28,3 +28,7 @@ PYTHONPATH=$SITE:$PWD timeout ${ABLATION_S:-90} python3 tools/gpu_check.py --dev
 PYTHONPATH=$SITE:$PWD timeout ${HIGHDIM_S:-150} python3 tools/gpu_highdim.py --device cuda:0 2>&1 | tee "$OUT/highdim.log"
 # 5. issue 16, item 4: CPU step threads on this machine's cores (Dubins, point mass; T = 5)
 PYTHONPATH=$SITE:$PWD timeout ${THREADS_S:-120} python3 tools/cpu_threads.py --horizon 5 --repeats 3 2>&1 | tee "$OUT/threads.jsonl"
+# 6. issue 16, item 4: the engine against JAX on the same CPU cores (Warp CPU backend, XLA CPU)
+PYTHONPATH=$SITE:$PWD JAX_PLATFORMS=cpu timeout ${CPUBENCH_S:-120} python3 tools/bench.py --device cpu --no-isolate \
+    --workloads dubins,point_mass --solvers engine,jax_scan --horizon 5 --repeats 3 --budget-s 20 --format json \
+    -o "$OUT/cpubench.json" 2>&1 | tail -30 | tee "$OUT/cpubench.log"
