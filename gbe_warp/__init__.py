@@ -19,6 +19,7 @@ if not _os.path.isdir(_os.path.join(_here, "kernels")) and _os.path.isfile(
 
 from . import dynamics, objectives  # noqa: E402
 from ._version import __version__  # noqa: E402
+from .disturbance import Disturbance, disturbance_grid  # noqa: E402
 from .dynamics import Dynamics  # noqa: E402
 from .errors import GbeError, MemoryBudgetError, ProblemError, ResultError, SceneError  # noqa: E402
 from .grid import Grid  # noqa: E402
@@ -43,6 +44,7 @@ def load_scene(path, **overrides) -> Problem:
 __all__ = [
     "Box",
     "Convergence",
+    "Disturbance",
     "Dynamics",
     "GbeError",
     "Grid",
@@ -59,6 +61,7 @@ __all__ = [
     "Trajectory",
     "__version__",
     "all_plans",
+    "disturbance_grid",
     "dynamics",
     "input_grid",
     "load_scene",

@@ -58,12 +58,13 @@ def _name(kind) -> str:
     return getattr(kind, "__name__", str(kind))
 
 
-def dynamics_signature(n: int, m: int):
+def dynamics_signature(n: int, m: int, q: int = 0):
     import warp as wp
 
-    from .kernels.types import input_type, state_type
+    from .kernels.types import disturbance_type, input_type, state_type
 
-    return [("x", state_type(n)), ("u", input_type(m)), ("t", int), ("params", wp.array(dtype=wp.float32))], \
+    d = [("d", disturbance_type(q))] if q else []
+    return [("x", state_type(n)), ("u", input_type(m)), *d, ("t", int), ("params", wp.array(dtype=wp.float32))], \
         state_type(n)
 
 

@@ -25,9 +25,15 @@ class DeviceArgs:
         self.inputs = wp.array(problem.inputs.astype(np.float32), dtype=input_type(m), device=device)
         scene = scene_struct(n)()
         scene.grid = grid_args(problem.grid)
-        scene.obstacles = region_args(problem.obstacles, n, device)
+        scene.obstacles = region_args(problem.hard_obstacles, n, device)
         scene.target = region_args(problem.target, n, device)
         scene.keep_in = region_args(problem.keep_in, n, device)
+        levels = problem.objective.obstacles_are_levels
+        scene.avoid = region_args(problem.obstacles if levels else Region(), n, device)
+        D = problem.disturbance
+        scene.disturbances = _warp.float_array(D.values.ravel() if D is not None else (0.0,), device)
+        scene.disturbance_weights = _warp.float_array(D.weights if D is not None else (1.0,), device)
+        scene.disturbance_count = D.count if D is not None else 1
         scene.dynamics_params = _warp.float_array(problem.dynamics.params, device)
         scene.objective_params = _warp.float_array(problem.objective.kernel_params(n, m, problem.horizon), device)
         scene.no_input = plan.policy.no_input

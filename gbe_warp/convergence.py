@@ -63,7 +63,7 @@ def solve_until_converged(problem: Problem, device: str, convergence: Convergenc
     one_step = problem.with_horizon(1)
     memory = plan_memory(one_step, available_bytes(device), "final", memory_budget, device,
                          (4 * nodes if min_time else 0) + 8)
-    funcs = objective_funcs("min_time_to_go", n, m) if min_time else None
+    funcs = objective_funcs("min_time_to_go", n, m, plan.disturbance_dim) if min_time else None
     started = time.perf_counter()
     sweep = Sweep(problem, device, plan, memory, funcs, threads)
     try:

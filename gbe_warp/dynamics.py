@@ -1,8 +1,10 @@
 """Dynamics x(t+1) = f(x, u, t): built-in models and user `@wp.func`s, discrete or continuous.
 
 A user function has the signature
-`f(x: wp.vec(n), u: wp.vec(m), t: int, params: wp.array(dtype=float)) -> wp.vec(n)`;
-numbers live in `params`, so changing them never recompiles a kernel. A continuous-time model
+`f(x: wp.vec(n), u: wp.vec(m), t: int, params: wp.array(dtype=float)) -> wp.vec(n)`, or with a
+disturbance of q coordinates `f(x, u, d: wp.vec(q), t, params)` (`disturbance_dim` = q; the
+problem then takes a disturbance set, disturbance.py); numbers live in `params`, so changing
+them never recompiles a kernel. A continuous-time model
 ẋ = F(x, u, d, t, params) becomes such an f by integrating F over dt (`continuous`; the
 unicycle, double integrator and pendulum are built in); the kernels never know the difference.
 
@@ -45,9 +47,18 @@ class Dynamics:
     #: several). With every axis separable and driven by its own component (the integrator),
     #: the solver interpolates V one axis at a time (kernels/passes.py).
     axis_inputs: tuple[int, ...] = ()
+    #: The coordinates of the disturbance f reads (0: f(x, u, t, params) reads none).
+    disturbance_dim: int = 0
 
     def __post_init__(self) -> None:
+        from .disturbance import MAX_DISTURBANCE_DIM
+
         object.__setattr__(self, "params", tuple(float(p) for p in self.params))
+        q = self.disturbance_dim
+        if isinstance(q, bool) or not isinstance(q, numbers.Integral) or not 0 <= q <= MAX_DISTURBANCE_DIM:
+            raise ProblemError("dynamics.disturbance_dim", f"must be a whole number in 0..{MAX_DISTURBANCE_DIM}, "
+                                                           f"got {q!r}")
+        object.__setattr__(self, "disturbance_dim", int(q))
         axes = tuple(sorted({int(a) for a in self.input_free_axes}))
         if any(not 0 <= a < self.state_dim for a in axes):
             raise ProblemError("dynamics", f"input_free_axes {axes} must be axes 0..{self.state_dim - 1}")
@@ -105,9 +116,10 @@ def switched() -> Dynamics:
     return Dynamics("switched", 2, 1, func, input_free_axes=(0,), time_invariant=True)
 
 
-def linear(A: Sequence[Sequence[float]], B: Sequence[Sequence[float]]) -> Dynamics:
-    """x(t+1) = A x + B u."""
-    from .kernels.dynamics import linear_func
+def linear(A: Sequence[Sequence[float]], B: Sequence[Sequence[float]], E: Sequence[Sequence[float]] | None = None
+           ) -> Dynamics:
+    """x(t+1) = A x + B u, or A x + B u + E d with a disturbance matrix E (n × q)."""
+    from .kernels.dynamics import linear_disturbed_func, linear_func
 
     A = _matrix(A, "dynamics.A")
     B = _matrix(B, "dynamics.B", column_ok=True)
@@ -122,8 +134,21 @@ def linear(A: Sequence[Sequence[float]], B: Sequence[Sequence[float]]) -> Dynami
     free = tuple(i for i in range(n) if not np.any(B[i]))
     separable = tuple(i for i in range(n) if not np.any(np.delete(A[i], i)))
     drive = tuple(int(np.flatnonzero(B[i])[0]) if np.count_nonzero(B[i]) == 1 else -1 for i in range(n))
-    return Dynamics("linear", n, m, linear_func(n, m), tuple(A.ravel()) + tuple(B.ravel()), input_free_axes=free,
-                    separable_axes=separable, time_invariant=True, axis_inputs=drive)
+    if E is None:
+        return Dynamics("linear", n, m, linear_func(n, m), tuple(A.ravel()) + tuple(B.ravel()), input_free_axes=free,
+                        separable_axes=separable, time_invariant=True, axis_inputs=drive)
+    E = _matrix(E, "dynamics.E", column_ok=True)
+    if E.shape[0] != n:
+        raise ProblemError("dynamics.E", f"has {_many(E.shape[0], 'row')}; expected {n} (one per state axis)")
+    from .disturbance import MAX_DISTURBANCE_DIM
+
+    if not 1 <= E.shape[1] <= MAX_DISTURBANCE_DIM:
+        raise ProblemError("dynamics.E", f"has {_many(E.shape[1], 'column')}; disturbances have 1 to "
+                                         f"{MAX_DISTURBANCE_DIM} coordinates")
+    q = E.shape[1]
+    return Dynamics("linear", n, m, linear_disturbed_func(n, m, q), tuple(A.ravel()) + tuple(B.ravel()) + tuple(E.ravel()),
+                    input_free_axes=free, separable_axes=separable, time_invariant=True, axis_inputs=drive,
+                    disturbance_dim=q)
 
 
 def custom(
@@ -136,17 +161,20 @@ def custom(
     separable_axes: Sequence[int] = (),
     time_invariant: bool = False,
     axis_inputs: Sequence[int] = (),
+    disturbance_dim: int = 0,
 ) -> Dynamics:
-    """Wrap a user `@wp.func` f(x, u, t, params) -> x'. Declare `input_free_axes` (axes of the
+    """Wrap a user `@wp.func` f(x, u, t, params) -> x' (f(x, u, d, t, params) with a disturbance
+    of `disturbance_dim` coordinates). Declare `input_free_axes` (axes of the
     next state that do not depend on u), `separable_axes` (axes whose next coordinate depends
     only on that coordinate, u and t) and `time_invariant` (f ignores t) to let the kernel move
     work out of the input loop; `axis_inputs` (per state axis, the one input component it reads,
     or -1) with every axis separable lets it interpolate one axis at a time."""
     dynamics = Dynamics(name, int(state_dim), int(input_dim), func, tuple(params), tuple(input_free_axes),
-                        tuple(separable_axes), bool(time_invariant), tuple(axis_inputs))
+                        tuple(separable_axes), bool(time_invariant), tuple(axis_inputs), disturbance_dim)
     from ._user_funcs import check_wp_func, dynamics_signature
 
-    check_wp_func(func, "dynamics.func", *dynamics_signature(dynamics.state_dim, dynamics.input_dim))
+    check_wp_func(func, "dynamics.func", *dynamics_signature(dynamics.state_dim, dynamics.input_dim,
+                                                             dynamics.disturbance_dim))
     return dynamics
 
 
@@ -161,9 +189,10 @@ def continuous(F: Any, state_dim: int, input_dim: int, dt: float, method: str = 
                input_free_axes: Sequence[int] = (), separable_axes: Sequence[int] = (),
                time_invariant: bool = False, axis_inputs: Sequence[int] = (), check: bool = True) -> Dynamics:
     """x(t+1) = x(t) + ∫ F dt: `substeps` steps of `method` ('rk4', 'midpoint', 'euler') of length
-    dt / substeps. F is a `@wp.func` F(x: vec_n, u: vec_m, d: vec_1, t: float, params) -> vec_n (t
-    in model time; `params` are F's own numbers, from index 0). Declared hints are checked by
-    sampling unless `check=False`."""
+    dt / substeps. F is a `@wp.func` F(x: vec_n, u: vec_m, d: vec_q, t: float, params) -> vec_n (t
+    in model time; `params` are F's own numbers, from index 0; q = `disturbance_dim`, or a zero
+    vector of length 1 without a disturbance). Declared hints are checked by sampling unless
+    `check=False`."""
     from .kernels.continuous import METHODS, integrated_func
 
     dt = _positive_number(dt, "dynamics.dt")
@@ -173,14 +202,16 @@ def continuous(F: Any, state_dim: int, input_dim: int, dt: float, method: str = 
         raise ProblemError("dynamics.method", f"expected one of {', '.join(METHODS)}, got {method!r}")
     if isinstance(substeps, bool) or not isinstance(substeps, numbers.Integral) or not 1 <= substeps <= MAX_SUBSTEPS:
         raise ProblemError("dynamics.substeps", f"must be a whole number in 1..{MAX_SUBSTEPS}, got {substeps!r}")
-    if disturbance_dim != 0:
-        raise ProblemError("dynamics.disturbance_dim", "disturbances in the dynamics are not supported yet; "
-                                                       "use disturbance_dim = 0")
-    _check_field(F, int(state_dim), int(input_dim))
+    from .disturbance import MAX_DISTURBANCE_DIM
+
+    q = disturbance_dim
+    if isinstance(q, bool) or not isinstance(q, numbers.Integral) or not 0 <= q <= MAX_DISTURBANCE_DIM:
+        raise ProblemError("dynamics.disturbance_dim", f"must be a whole number in 0..{MAX_DISTURBANCE_DIM}, got {q!r}")
+    _check_field(F, int(state_dim), int(input_dim), int(q))
     own = tuple(float(p) for p in params)
-    func = integrated_func(F, int(state_dim), int(input_dim), method, int(substeps), len(own))
+    func = integrated_func(F, int(state_dim), int(input_dim), method, int(substeps), len(own), int(q))
     dynamics = Dynamics(name, int(state_dim), int(input_dim), func, own + (dt,), tuple(input_free_axes),
-                        tuple(separable_axes), bool(time_invariant), tuple(axis_inputs))
+                        tuple(separable_axes), bool(time_invariant), tuple(axis_inputs), int(q))
     if check and (dynamics.input_free_axes or dynamics.separable_axes or dynamics.time_invariant):
         check_hints(dynamics)
     return dynamics
@@ -194,18 +225,19 @@ def check_hints(dynamics: Dynamics, samples: int = 256, seed: int = 0) -> None:
     x = rng.normal(0.0, 1.5, (samples, n))
     u = rng.normal(0.0, 1.5, (samples, m))
     u2 = rng.normal(0.0, 1.5, (samples, m))
-    base = evaluate(dynamics, x, u)
-    other_input = evaluate(dynamics, x, u2)
+    d = rng.normal(0.0, 1.5, (samples, dynamics.disturbance_dim)) if dynamics.disturbance_dim else None
+    base = evaluate(dynamics, x, u, d=d)
+    other_input = evaluate(dynamics, x, u2, d=d)
     for a in dynamics.input_free_axes:
         if not np.array_equal(base[:, a], other_input[:, a]):
             raise ProblemError("dynamics.input_free_axes", f"axis {a} of {dynamics.name!r} moves with the input "
                                                            "after integration; remove it from the hint")
     for a in dynamics.separable_axes:
         moved = x + rng.normal(0.0, 1.0, x.shape) * (np.arange(n) != a)
-        if not np.allclose(evaluate(dynamics, moved, u)[:, a], base[:, a], rtol=1e-5, atol=1e-6):
+        if not np.allclose(evaluate(dynamics, moved, u, d=d)[:, a], base[:, a], rtol=1e-5, atol=1e-6):
             raise ProblemError("dynamics.separable_axes", f"axis {a} of {dynamics.name!r} reads other coordinates "
                                                           "after integration; remove it from the hint")
-    if dynamics.time_invariant and not np.array_equal(evaluate(dynamics, x, u, t=7), base):
+    if dynamics.time_invariant and not np.array_equal(evaluate(dynamics, x, u, t=7, d=d), base):
         raise ProblemError("dynamics.time_invariant", f"{dynamics.name!r} depends on t")
 
 
@@ -241,15 +273,30 @@ def pendulum(dt: float = 0.05, method: str = "rk4", substeps: int = 1, gravity_o
     return continuous(field, 2, 1, dt, method, substeps, params=numbers_, name="pendulum", time_invariant=True)
 
 
-def _check_field(F: Any, n: int, m: int) -> None:
+def air3d(evader_speed: float = 5.0, pursuer_speed: float = 5.0, evader_turn: float = 1.0,
+          pursuer_turn: float = 1.0, dt: float = 0.05, method: str = "rk4", substeps: int = 1) -> Dynamics:
+    """The Air3D pursuit-evasion game (Mitchell, Bayen & Tomlin 2005): the pursuer's position
+    (x, y) and relative heading ψ in the evader's frame, ẋ = −v_e + v_p cos ψ + ω_e y,
+    ẏ = v_p sin ψ − ω_e x, ψ̇ = ω_p − ω_e; the input u ∈ [-1, 1] turns the evader (ω_e =
+    evader_turn · u), the disturbance d ∈ [-1, 1] the pursuer (ω_p = pursuer_turn · d)."""
+    from .kernels.continuous import air3d as field
+
+    numbers_ = [_number(v, f"dynamics.{key}") for key, v in (("evader_speed", evader_speed),
+                                                             ("pursuer_speed", pursuer_speed),
+                                                             ("evader_turn", evader_turn),
+                                                             ("pursuer_turn", pursuer_turn))]
+    return continuous(field, 3, 1, dt, method, substeps, disturbance_dim=1, params=numbers_, name="air3d",
+                      time_invariant=True)
+
+
+def _check_field(F: Any, n: int, m: int, q: int = 0) -> None:
     import warp as wp
 
     from ._user_funcs import check_wp_func
-    from .kernels.types import input_type, state_type
+    from .kernels.types import disturbance_type, input_type, state_type
 
-    check_wp_func(F, "dynamics.field", [("x", state_type(n)), ("u", input_type(m)),
-                                        ("d", wp.types.vector(length=1, dtype=wp.float32)), ("t", float),
-                                        ("params", wp.array(dtype=wp.float32))], state_type(n))
+    check_wp_func(F, "dynamics.field", [("x", state_type(n)), ("u", input_type(m)), ("d", disturbance_type(q)),
+                                        ("t", float), ("params", wp.array(dtype=wp.float32))], state_type(n))
 
 
 def _axes_of(state_dim: int) -> int:
@@ -277,40 +324,48 @@ class BuiltinModel:
     state_dim: int | None = None
 
 
-def _linear_model(state_dim: int, A: Any = None, B: Any = None) -> Dynamics:
+def _linear_model(state_dim: int, A: Any = None, B: Any = None, E: Any = None) -> Dynamics:
     for key, value in (("A", A), ("B", B)):
         if value is None:
             raise ProblemError(f"dynamics.{key}", "missing; model 'linear' needs A (n×n) and B (n×m): x' = A x + B u")
     rows = _matrix(A, "dynamics.A").shape[0]
     if rows != state_dim:
         raise ProblemError("dynamics.A", f"has {_many(rows, 'row')}; expected {state_dim} (one per state axis)")
-    return linear(A, B)
+    return linear(A, B, E)
 
 
 MODELS: dict[str, BuiltinModel] = {
     "integrator": BuiltinModel(integrator),
     "dubins": BuiltinModel(lambda n, **params: dubins(**params), ("speed", "wheelbase"), state_dim=3),
     "switched": BuiltinModel(lambda n: switched(), state_dim=2),
-    "linear": BuiltinModel(_linear_model, ("A", "B")),
+    "linear": BuiltinModel(_linear_model, ("A", "B", "E")),
     "unicycle": BuiltinModel(lambda n, **p: unicycle(**p), ("dt", "method", "substeps"), state_dim=3),
     "double_integrator": BuiltinModel(lambda n, **p: double_integrator(_axes_of(n), **p), ("dt", "method", "substeps")),
     "pendulum": BuiltinModel(lambda n, **p: pendulum(**p),
                              ("dt", "method", "substeps", "gravity_over_length", "damping", "gain"), state_dim=2),
+    "air3d": BuiltinModel(lambda n, **p: air3d(**p), ("evader_speed", "pursuer_speed", "evader_turn", "pursuer_turn",
+                                                      "dt", "method", "substeps"), state_dim=3),
 }
 
 
-def evaluate(dynamics: Dynamics, states, inputs, t: int = 0) -> np.ndarray:
-    """f(x, u, t) for rows of `states` and `inputs` (broadcast), in float32 on the CPU: what the
-    kernels compute, e.g. to check a model or its structure hints."""
+def evaluate(dynamics: Dynamics, states, inputs, t: int = 0, d=None) -> np.ndarray:
+    """f(x, u, [d,] t) for rows of `states` and `inputs` (and of disturbances `d` for a model
+    that takes one; broadcast), in float32 on the CPU: what the kernels compute, e.g. to check a
+    model or its structure hints."""
     import warp as wp
 
     from . import _warp
     from .kernels.dynamics import evaluate_kernel
-    from .kernels.types import input_type, state_type
+    from .kernels.types import disturbance_type, input_type, state_type
 
-    n, m = dynamics.state_dim, dynamics.input_dim
+    n, m, q = dynamics.state_dim, dynamics.input_dim, dynamics.disturbance_dim
     x = np.atleast_2d(np.asarray(states, dtype=np.float32))
     u = np.atleast_2d(np.asarray(inputs, dtype=np.float32))
+    if q and d is None:
+        raise ProblemError("d", f"model {dynamics.name!r} takes a disturbance of {q} coordinate(s)")
+    dd = np.zeros((1, max(q, 1)), np.float32) if not q else np.atleast_2d(np.asarray(d, dtype=np.float32))
+    if dd.shape[1] != max(q, 1):
+        raise ProblemError("d", f"expected rows of {q} disturbance coordinates, got {dd.shape[1]}")
     if x.shape[1] != n or u.shape[1] != m:
         raise ProblemError("states", f"expected rows of {n} state and {m} input coordinates, got {x.shape[1]} and "
                                      f"{u.shape[1]}")
@@ -320,11 +375,16 @@ def evaluate(dynamics: Dynamics, states, inputs, t: int = 0) -> np.ndarray:
         u = np.repeat(u, x.shape[0], 0)
     if x.shape[0] != u.shape[0]:
         raise ProblemError("inputs", f"{u.shape[0]} inputs for {x.shape[0]} states")
+    if dd.shape[0] == 1 and x.shape[0] > 1:
+        dd = np.repeat(dd, x.shape[0], 0)
+    if dd.shape[0] != x.shape[0]:
+        raise ProblemError("d", f"{dd.shape[0]} disturbances for {x.shape[0]} states")
     _warp.init()
     count = x.shape[0]
     y = wp.empty(count, dtype=state_type(n), device="cpu")
-    wp.launch(evaluate_kernel(n, m, dynamics.func), dim=count,
+    wp.launch(evaluate_kernel(n, m, dynamics.func, q), dim=count,
               inputs=[wp.array(x, dtype=state_type(n), device="cpu"), wp.array(u, dtype=input_type(m), device="cpu"),
+                      wp.array(dd, dtype=disturbance_type(q), device="cpu"),
                       wp.full(count, int(t), dtype=wp.int32, device="cpu"), _warp.float_array(dynamics.params, "cpu"),
                       y], device="cpu")
     return y.numpy().astype(np.float64)

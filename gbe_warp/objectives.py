@@ -7,9 +7,15 @@
 | stopped_additive | ℓ(x,u) + (1 − p(x)) z   | ℓ_T(x) p_T    |
 | expectation      | Σ_w p(w) e^{ℓ(1+w)} z   | Σ_w p(w) e^{ℓ_T(1+w)} |
 | sqrt             | sqrt(Σx + Σu + z)       | sqrt(Σx)      |
+| reach            | min(l(x), z)            | l(x)          |
+| avoid            | max(g(x), z)            | g(x)          |
+| reach_avoid      | max(g(x), min(l(x), z)) | max(l, g)     |
 
 ℓ(x,u) = step + Σ q_i (x_i − r_i)² + Σ ρ_j u_j²;  ℓ_T(x) = Σ qf_i (x_i − r_i)²; γ the additive
-cost's `discount` (1 by default; below 1 for a cost that converges, convergence.py).
+cost's `discount` (1 by default; below 1 for a cost that converges, convergence.py). The
+expectation's w is the problem's expected disturbance (its `disturbances` and `probabilities`
+options become one, disturbance.py). l is the signed distance to the target, g = −(signed
+distance to the obstacles): {V ≤ 0} is the reach, avoid or reach-avoid set (docs/semantics.md).
 
 `OPTIONS` lists the built-in kinds and the options each takes (the keys beside `kind` in a
 scene's `[objective]`)."""
@@ -33,7 +39,11 @@ OPTIONS: dict[str, tuple[str, ...]] = {
     "stopped_additive": _QUADRATIC + _STOPPING,
     "expectation": _QUADRATIC + ("disturbances", "probabilities"),
     "sqrt": (),
+    "reach": (),
+    "avoid": (),
+    "reach_avoid": (),
 }
+LEVEL_SETS = ("reach", "avoid", "reach_avoid")
 KINDS = tuple(OPTIONS)
 
 
@@ -50,9 +60,10 @@ def kind_options(kind: str) -> tuple[str, ...]:
 class Objective:
     """A built-in `kind` with its numbers, or `kind="custom"` with user `wp.func`s.
 
-    Custom signatures: `stage(x, u, t, z, in_target, keep_in, params) -> float`,
-    `terminal(x, t, in_target, keep_in, params) -> float` and optionally `empty(x, t, in_target,
-    keep_in, params) -> float` (the value where no input is admissible; +inf by default)."""
+    Custom signatures: `stage(x, u, t, z, in_target, keep_in, params) -> float` (in a problem with
+    a disturbance set it may take the disturbance too: `stage(x, u, d, t, z, in_target, keep_in,
+    params)`), `terminal(x, t, in_target, keep_in, params) -> float` and optionally `empty(x, t,
+    in_target, keep_in, params) -> float` (the value where no input is admissible; +inf by default)."""
 
     kind: str
     options: dict = field(default_factory=dict)
@@ -75,11 +86,30 @@ class Objective:
 
     @property
     def needs_target(self) -> bool:
-        return self.kind == "min_time"
+        return self.kind in ("min_time", "reach", "reach_avoid")
 
     @property
     def needs_keep_in(self) -> bool:
         return self.kind == "max"
+
+    @property
+    def needs_obstacles(self) -> bool:
+        return self.kind == "avoid"
+
+    @property
+    def obstacles_are_levels(self) -> bool:
+        """The level-set objectives read the obstacles as their avoid set, through g(x)."""
+        return self.kind in LEVEL_SETS
+
+    @property
+    def terminal_reads_disturbance(self) -> bool:
+        """φ_T reads d (the expectation's): V(·, T) is then folded over D as the stage is."""
+        return self.kind == "expectation"
+
+    @property
+    def reads_disturbance(self) -> bool:
+        """φ reads d (the expectation's w, or a custom stage that takes d)."""
+        return self.kind == "expectation" or (self.kind == "custom" and stage_takes_disturbance(self.stage))
 
     @property
     def stops_at_target(self) -> bool:
@@ -89,7 +119,7 @@ class Objective:
     def ignores_input(self) -> bool:
         """Whether φ_t(x, u, z) does not depend on u (the kernel's input runs need it): max and
         min_time always, additive and stopped_additive without an input weight."""
-        if self.kind in ("max", "min_time"):
+        if self.kind in ("max", "min_time") + LEVEL_SETS:
             return True
         if self.kind in ("additive", "stopped_additive"):
             return not np.any(np.asarray(self.options.get("input_weight", 0.0), dtype=np.float64) != 0.0)
@@ -108,20 +138,22 @@ class Objective:
             return values
         return np.minimum(values, np.float32(horizon)).astype(values.dtype, copy=False)
 
-    def funcs(self, n: int, m: int):
-        """(stage, terminal, empty) `wp.func`s for state dim n and input dim m."""
-        from .kernels.objectives import default_empty_func, objective_funcs
+    def funcs(self, n: int, m: int, q: int = 0):
+        """(stage, terminal, empty) `wp.func`s for state dim n, input dim m and disturbances of q
+        coordinates, in the kernels' common signatures (kernels/objectives.py)."""
+        from .kernels.objectives import custom_funcs, objective_funcs
 
         if self.kind == "custom":
-            return self.stage, self.terminal, self.empty or default_empty_func(n)
-        return objective_funcs(self.kind, n, m)
+            return custom_funcs(self.stage, self.terminal, self.empty, n, m, max(q, 1),
+                                stage_takes_disturbance(self.stage))
+        return objective_funcs(self.kind, n, m, q)
 
     def kernel_params(self, n: int, m: int, horizon: int) -> np.ndarray:
         """The float32 parameter array the φ funcs read (layout in kernels/objectives.py)."""
         o = self.options
         if self.kind == "custom":
             return np.asarray(self.params, dtype=np.float32)
-        if self.kind in ("min_time", "max", "sqrt"):
+        if self.kind in ("min_time", "max", "sqrt") + LEVEL_SETS:
             return np.zeros(1, dtype=np.float32)
         quad = _quadratic_params(o, n, m)
         if self.kind == "additive":
@@ -135,16 +167,14 @@ class Objective:
                 if not 0.0 <= p <= 1.0:
                     raise ProblemError(f"objective.{key}", f"must be a probability in [0, 1], got {p:g}")
             return np.concatenate([quad, np.asarray(extra, dtype=np.float32)])
-        if self.kind == "expectation":
-            w = _numbers(o.get("disturbances", [0.0]), "disturbances")
-            p = _numbers(o.get("probabilities", np.full(w.size, 1.0 / w.size)), "probabilities")
-            if p.size != w.size:
-                there = "there is 1 disturbance" if w.size == 1 else f"there are {w.size} disturbances"
-                raise ProblemError("objective.probabilities", f"has {_entries(p.size)} but {there}")
-            if np.any(p < 0) or abs(p.sum() - 1.0) > 1e-6:
-                raise ProblemError("objective.probabilities", f"must be non-negative and sum to 1, got sum {p.sum():g}")
-            return np.concatenate([quad, np.asarray([w.size], np.float32), w.astype(np.float32), p.astype(np.float32)])
+        if self.kind == "expectation":  # w and its probabilities are the problem's disturbance set
+            return quad
         raise ProblemError("objective.kind", f"unknown objective {self.kind!r}")
+
+
+def stage_takes_disturbance(stage) -> bool:
+    """Whether a custom stage map has the game signature (x, u, d, t, z, in_target, keep_in, params)."""
+    return len(getattr(stage, "input_types", {})) == 8
 
 
 def _entries(k: int) -> str:
@@ -225,6 +255,24 @@ def expectation(disturbances: Sequence[float], probabilities: Sequence[float] | 
 
 def sqrt() -> Objective:
     return Objective("sqrt")
+
+
+def reach() -> Objective:
+    """V = min over the path of l(x(t)), l the signed distance to the target: V(x, 0) <= 0 where
+    the target can be reached by T (against every disturbance in a worst-case game)."""
+    return Objective("reach")
+
+
+def avoid() -> Objective:
+    """V = max over the path of g(x(t)) = −(signed distance to the obstacles): V(x, 0) <= 0 where
+    every obstacle can be avoided until T. The obstacles are this level, not constraints."""
+    return Objective("avoid")
+
+
+def reach_avoid() -> Objective:
+    """V(x, t) = max(g(x), min(l(x), V(f(x, u), t + 1))): V(x, 0) <= 0 where the target can be
+    reached by T without touching an obstacle before (Fisac et al. 2015, in discrete time)."""
+    return Objective("reach_avoid")
 
 
 def custom(stage, terminal, empty=None, params: Sequence[float] = ()) -> Objective:

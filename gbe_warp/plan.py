@@ -11,11 +11,11 @@ import itertools
 import numpy as np
 
 from .errors import ProblemError
-from .kernels.plan import Interpolation, ObstacleTest, PolicyType, StepPlan
+from .kernels.plan import Game, Interpolation, ObstacleTest, PolicyType, StepPlan
 from .kernels.status import MAX_INDEX
 from .problem import Problem
 
-__all__ = ["Interpolation", "ObstacleTest", "PolicyType", "StepPlan", "all_plans", "plan_step"]
+__all__ = ["Game", "Interpolation", "ObstacleTest", "PolicyType", "StepPlan", "all_plans", "plan_step"]
 
 #: On a GPU, grids below SPLIT_BELOW nodes get their inputs split into blocks so that about
 #: GPU_THREADS threads run. Measured on an H100 (BENCHMARKS.md): the 40³ point mass gains 1.21×
@@ -37,7 +37,10 @@ def plan_step(
 ) -> StepPlan:
     """The plan for `problem` on `device`; each override None means the engine's choice, and an
     override that does not fit the problem raises ProblemError. `mask_fits` (the solver's memory
-    plan) lets the default take the feasibility mask."""
+    plan) lets the default take the feasibility mask. A game (a problem with a disturbance set)
+    takes games.py's piece: obstacles tested at every next state, the corner blend."""
+    if problem.disturbance is not None:
+        return _game_plan(problem, device, obstacles, interpolation, tables, input_blocks, graph)
     free = tuple(problem.dynamics.input_free_axes)
     table_axes = tabulable_axes(problem) if tables is None or tables else ()
     choices = obstacle_tests(problem)
@@ -60,13 +63,32 @@ def plan_step(
     blocks, size = split_blocks(problem, problem.input_count, device, input_blocks, input_run(problem.inputs))
     return StepPlan(obstacles=test, interpolation=way, free_axes=free, table_axes=table_axes, input_blocks=blocks,
                     block_size=size, policy=PolicyType.for_inputs(problem.input_count),
-                    graph=True if graph is None else bool(graph))
+                    graph=True if graph is None else bool(graph), distances=problem.objective.obstacles_are_levels)
+
+
+def _game_plan(problem: Problem, device: str, obstacles, interpolation, tables, input_blocks, graph) -> StepPlan:
+    test = _pick(obstacles, ObstacleTest, obstacle_tests(problem), "obstacles") or obstacle_tests(problem)[0]
+    _pick(interpolation, Interpolation, [Interpolation.BLEND], "interpolation")
+    if tables:
+        raise ProblemError("plan.tables", "a game's step reads no axis tables")
+    if input_blocks is not None and (isinstance(input_blocks, bool) or int(input_blocks) != input_blocks
+                                     or input_blocks < 1):
+        raise ProblemError("plan.input_blocks", f"must be a whole number >= 1, got {input_blocks!r}")
+    blocks, size = split_blocks(problem, problem.input_count, device, input_blocks)
+    D = problem.disturbance
+    return StepPlan(obstacles=test, interpolation=Interpolation.BLEND, input_blocks=blocks, block_size=size,
+                    policy=PolicyType.for_inputs(problem.input_count), graph=True if graph is None else bool(graph),
+                    game=Game(D.mode), disturbance_dim=D.dim, disturbed_dynamics=problem.dynamics.disturbance_dim > 0,
+                    distances=problem.objective.obstacles_are_levels)
 
 
 def all_plans(problem: Problem, input_blocks=(1, 2)) -> list[StepPlan]:
     """Every plan `plan_step` can return for `problem` (one per kernel structure), with the
     split plans at `input_blocks` > 1."""
     plans = set()
+    if problem.disturbance is not None:
+        return sorted({plan_step(problem, "cpu", obstacles=test, input_blocks=blocks).kernel_key
+                       for test in obstacle_tests(problem) for blocks in input_blocks}, key=lambda p: str(p.as_dict()))
     for tables, test, blocks in itertools.product((False, True), obstacle_tests(problem), input_blocks):
         table_axes = tabulable_axes(problem) if tables else ()
         for way in interpolations(problem, test, table_axes):
@@ -79,13 +101,21 @@ def check_plan(problem: Problem, plan: StepPlan) -> StepPlan:
     """A plan given to `solve` must be one `plan_step` could choose for this problem."""
     if not isinstance(plan, StepPlan):
         raise ProblemError("plan", f"expected a StepPlan (gbe_warp.plan_step), got {type(plan).__name__}")
-    if plan.free_axes != tuple(problem.dynamics.input_free_axes):
+    own = plan_step(problem, "cpu", obstacles=plan.obstacles if plan.obstacles in obstacle_tests(problem) else None)
+    for key in ("game", "disturbance_dim", "disturbed_dynamics", "distances"):
+        if getattr(plan, key) != getattr(own, key):
+            raise ProblemError(f"plan.{key}", f"must be {getattr(own, key)!r} for this problem")
+    if problem.disturbance is not None:
+        if plan.obstacles not in obstacle_tests(problem) or plan.interpolation is not Interpolation.BLEND \
+                or plan.free_axes or plan.table_axes:
+            raise ProblemError("plan", "a game's plan is one plan_step chose for it")
+    elif plan.free_axes != tuple(problem.dynamics.input_free_axes):
         raise ProblemError("plan.free_axes", f"must be the dynamics' input-free axes {problem.dynamics.input_free_axes}")
-    if plan.table_axes not in ((), tabulable_axes(problem)):
+    elif plan.table_axes not in ((), tabulable_axes(problem)):
         raise ProblemError("plan.table_axes", f"must be () or {tabulable_axes(problem)}")
-    if plan.obstacles not in obstacle_tests(problem):
+    elif plan.obstacles not in obstacle_tests(problem):
         raise ProblemError("plan.obstacles", _unfit(plan.obstacles, obstacle_tests(problem)))
-    if plan.interpolation not in interpolations(problem, plan.obstacles, plan.table_axes):
+    elif plan.interpolation not in interpolations(problem, plan.obstacles, plan.table_axes):
         raise ProblemError("plan.interpolation",
                            _unfit(plan.interpolation, interpolations(problem, plan.obstacles, plan.table_axes)))
     if plan.policy is not PolicyType.for_inputs(problem.input_count):
@@ -114,10 +144,12 @@ def moving_axes(problem: Problem) -> list[int]:
 
 
 def obstacle_tests(problem: Problem) -> list[ObstacleTest]:
-    """The exact obstacle tests for this problem, fastest first."""
-    obstacles = problem.obstacles
+    """The exact obstacle tests for this problem, fastest first (a game's: at each next state)."""
+    obstacles = problem.hard_obstacles
     if not obstacles:
         return [ObstacleTest.NONE]
+    if problem.disturbance is not None:
+        return [ObstacleTest.EACH]
     tests = []
     if obstacles.tested_axes <= set(problem.dynamics.input_free_axes):
         tests.append(ObstacleTest.HOIST)

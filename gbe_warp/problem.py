@@ -9,6 +9,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .disturbance import Disturbance
 from .dynamics import Dynamics
 from .errors import ProblemError
 from .grid import Grid
@@ -101,7 +102,10 @@ class Problem:
     """Grid, finite input set U (rows of `inputs`), dynamics, objective and horizon T, with the
     obstacles that carve X_t, the `target` S of min_time, the `keep_in` spheres of max, and the
     `starts` of the rollouts a user wants. With `convergence`, `solve` iterates to the fixed
-    point instead (at most `convergence.max_steps` steps; `horizon` is then not used)."""
+    point instead (at most `convergence.max_steps` steps; `horizon` is then not used). With a
+    `disturbance` set D the step is a game (worst case) or an expectation over it (disturbance.py).
+    The level-set objectives (reach, avoid, reach_avoid) read the obstacles as the avoid set of
+    their level function instead of removing them from X_t (`hard_obstacles` is then empty)."""
 
     grid: Grid
     inputs: np.ndarray
@@ -115,9 +119,12 @@ class Problem:
     name: str = ""
     description: str = ""
     convergence: Convergence | None = None
+    disturbance: Disturbance | None = None
 
     def __post_init__(self) -> None:
         n = self.grid.ndim
+        self._fold_expectation()
+        self._check_disturbance()
         inputs = _input_rows(self.inputs)
         if inputs.ndim == 1:
             inputs = inputs[:, None]
@@ -150,6 +157,8 @@ class Problem:
         self.keep_in.check_dim(n, "constraints")
         if self.objective.needs_target and not self.target:
             raise ProblemError("target", f"objective {self.objective.kind!r} needs a target (boxes or spheres)")
+        if self.objective.needs_obstacles and not self.obstacles:
+            raise ProblemError("obstacles", f"objective {self.objective.kind!r} needs obstacles (the set to avoid)")
         if self.objective.needs_keep_in and not self.keep_in.spheres:
             raise ProblemError("constraints.spheres", f"objective {self.objective.kind!r} needs keep-in spheres")
         starts = []
@@ -168,13 +177,65 @@ class Problem:
         if self.objective.kind == "custom":
             from ._user_funcs import check_wp_func, objective_signatures
 
+            from .objectives import stage_takes_disturbance
+
             stage, terminal, returns = objective_signatures(n, inputs.shape[1])
+            if stage_takes_disturbance(self.objective.stage) and self.disturbance is not None:
+                from .kernels.types import disturbance_type
+
+                stage = stage[:2] + [("d", disturbance_type(self.disturbance.dim))] + stage[2:]
             check_wp_func(self.objective.stage, "objective.stage", stage, returns)
             check_wp_func(self.objective.terminal, "objective.terminal", terminal, returns)
             if self.objective.empty is not None:
                 check_wp_func(self.objective.empty, "objective.empty", terminal, returns)
         # Built-in objectives check their numbers now rather than at solve time.
         self.objective.kernel_params(n, inputs.shape[1], self.horizon)
+
+    def _fold_expectation(self) -> None:
+        """The `expectation` objective's disturbances (which enter its cost, not f) become the
+        problem's expected disturbance set: one expected game for every disturbance."""
+        o = self.objective
+        given = "disturbances" in o.options or "probabilities" in o.options
+        if o.kind != "expectation" or (self.disturbance is not None and not given):
+            return
+        if self.disturbance is not None:
+            raise ProblemError("objective.disturbances", "give the disturbances once: in the problem's disturbance "
+                                                         "set, not in the objective too")
+        w = o.options.get("disturbances", [0.0])
+        try:
+            disturbance = Disturbance(w, "expected", o.options.get("probabilities"))
+        except ProblemError as exc:
+            raise ProblemError(exc.key.replace("disturbance.values", "objective.disturbances")
+                               .replace("disturbance.", "objective."), exc.reason) from None
+        if disturbance.dim != 1:
+            raise ProblemError("objective.disturbances", "expected a list of numbers")
+        options = {k: v for k, v in o.options.items() if k not in ("disturbances", "probabilities")}
+        object.__setattr__(self, "objective", dataclasses.replace(o, options=options))
+        object.__setattr__(self, "disturbance", disturbance)
+
+    def _check_disturbance(self) -> None:
+        d, q = self.disturbance, self.dynamics.disturbance_dim
+        if d is not None and not isinstance(d, Disturbance):
+            raise ProblemError("disturbance", f"expected a gbe.Disturbance, got {type(d).__name__}")
+        if d is None:
+            if q:
+                raise ProblemError("disturbance", f"model {self.dynamics.name!r} takes a disturbance of {q} "
+                                                  "coordinate(s); give the set D (gbe.Disturbance, [disturbance])")
+            if self.objective.reads_disturbance:
+                raise ProblemError("disturbance", f"objective {self.objective.kind!r} reads a disturbance; give the "
+                                                  "set D (gbe.Disturbance, [disturbance])")
+            return
+        if q and d.dim != q:
+            raise ProblemError("disturbance.values", f"each disturbance has {d.dim} coordinate(s) but model "
+                                                     f"{self.dynamics.name!r} takes {q}")
+        if not q and not self.objective.reads_disturbance:
+            raise ProblemError("disturbance", f"neither model {self.dynamics.name!r} nor objective "
+                                              f"{self.objective.kind!r} reads a disturbance")
+
+    @property
+    def hard_obstacles(self) -> Region:
+        """The obstacles that carve X_t: none for a level-set objective (they are its avoid set)."""
+        return Region() if self.objective.obstacles_are_levels else self.obstacles
 
     @property
     def state_dim(self) -> int:

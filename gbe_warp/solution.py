@@ -83,16 +83,46 @@ class Solution:
             return self.policy_indices.numpy().reshape(self.problem.grid.shape)
         raise ProblemError("t", "the policy was not kept for every t (solve with keep='policy')")
 
-    def rollout(self, starts: Sequence[Sequence[float]] | None = None) -> list[Trajectory]:
+    def rollout(self, starts: Sequence[Sequence[float]] | None = None, disturbance="auto",
+                seed: int = 0) -> list[Trajectory]:
         """Closed-loop trajectories from continuous start states (default: the problem's starts),
-        all in one kernel launch; min_time rollouts stop on entering the target."""
+        all in one kernel launch; min_time rollouts stop on entering the target. In a game,
+        `disturbance` is 'worst', 'random' (with `seed`) or indices into D per step (rollout.py)."""
         starts = self.problem.starts if starts is None else starts
         if self.converged is not None:
             return rollout(self.problem, self.plan, self.args, self.device, starts, values=self.values,
-                           stationary=True)
+                           stationary=True, disturbance=disturbance, seed=seed)
         return rollout(self.problem, self.plan, self.args, self.device, starts,
                        values=self.values if self.keeps_values else None,
-                       policy=self.policy_indices if self.keeps_policy else None)
+                       policy=self.policy_indices if self.keeps_policy else None, disturbance=disturbance, seed=seed)
+
+    def input_values(self, states, t: int = 0) -> np.ndarray:
+        """For each state (rows, or one state) and each input u_k, the minimand of the GBE at t:
+        φ_t(x, u_k, V(f(x, u_k), t + 1)) — its max (worst) or mean (expected) over D in a game —
+        and +inf where u_k is not admissible; shape (states, K), or (K,) for one state. Its
+        minimum over k is V(x, t) at the grid's nodes. Needs V(·, t + 1) (keep='values')."""
+        from .rollout import input_values
+
+        T = self.problem.horizon
+        if isinstance(t, bool) or not isinstance(t, numbers.Integral) or not 0 <= t < T:
+            raise ProblemError("t", f"must be a whole number in 0..{T - 1}, got {t!r}")
+        stationary = self.converged is not None
+        if not (self.keeps_values or stationary):
+            raise ProblemError("t", "input values need V(·, t + 1): solve with keep='values'")
+        base = 0 if stationary else (t + 1) * self.problem.grid.size
+        return input_values(self.problem, self.plan, self.args, self.device, states, self.values, base, t)
+
+    def safe_inputs(self, state, t: int = 0, level: float = 0.0) -> np.ndarray:
+        """The least-restrictive filter at one state: the indices k whose minimand is at most
+        `level` (for avoid and reach_avoid, level 0: the inputs that keep the state in {V <= 0}
+        against every disturbance); empty where none does."""
+        level = float(level)
+        if not np.isfinite(level):
+            raise ProblemError("level", f"must be a finite number, got {level}")
+        q = self.input_values(state, t)
+        if q.ndim != 1:
+            raise ProblemError("state", "safe_inputs takes one state; use input_values for many")
+        return np.flatnonzero(q <= level)
 
     def save(self, path, trajectories: Sequence[Trajectory] | None = None, meta: dict | None = None) -> None:
         """Write the result file (GUIDE §4) atomically; rolls out the problem's starts if not given."""

@@ -63,13 +63,16 @@ class Sweep:
             build_input_runs_kernel,
         )
 
+        from .kernels.plan import Game
+
         n, m = problem.state_dim, problem.input_dim
-        stage, terminal, empty = funcs or problem.objective.funcs(n, m)
+        stage, terminal, empty = funcs or problem.objective.funcs(n, m, plan.disturbance_dim)
         dynamics = problem.dynamics.func
         self.problem, self.device, self.plan = problem, device, plan
         started = time.perf_counter()
         self.step_kernels = build_step_kernels(n, m, dynamics, stage, empty, plan)
-        self.terminal_kernel = build_terminal_kernel(n, terminal)
+        fold = plan.game if problem.objective.terminal_reads_disturbance and funcs is None else Game.NONE
+        self.terminal_kernel = build_terminal_kernel(n, terminal, plan.distances, fold, plan.disturbance_dim)
         self.table_kernel = build_axis_table_kernel(n, m, dynamics) if plan.table_axes else None
         self.mask_kernel = build_feasible_mask_kernel(n, m, dynamics) if plan.obstacles is ObstacleTest.MASK else None
         self.runs_kernel = build_input_runs_kernel() if plan.interpolation is Interpolation.RUNS else None

@@ -1,12 +1,13 @@
 """Built-in dynamics x(t+1) = f(x, u, t) as `wp.func`s with the common signature
-`f(x: vec_n, u: vec_m, t: int, params: wp.array(dtype=float)) -> vec_n`."""
+`f(x: vec_n, u: vec_m, t: int, params: wp.array(dtype=float)) -> vec_n`, and for a model with a
+disturbance of q coordinates `f(x, u, d: vec_q, t, params)` (kernels/games.py calls those)."""
 
 
 import functools
 
 import warp as wp
 
-from .types import input_type, state_type
+from .types import disturbance_type, input_type, state_type
 
 
 @functools.cache
@@ -63,15 +64,39 @@ def linear_func(n: int, m: int):
 
 
 @functools.cache
-def evaluate_kernel(n: int, m: int, func):
-    """Kernel `gbe_evaluate`: next states f(x_i, u_i, t_i) of a batch (gbe_warp.dynamics.evaluate)."""
+def linear_disturbed_func(n: int, m: int, q: int):
+    """A x + B u + E d with params = A (n×n), B (n×m), then E (n×q), each row-major."""
     vec = state_type(n)
     uvec = input_type(m)
+    dvec = disturbance_type(q)
+    linear = linear_func(n, m)
+
+    @wp.func
+    def linear_disturbed(x: vec, u: uvec, d: dvec, t: int, params: wp.array(dtype=wp.float32)) -> vec:
+        y = linear(x, u, t, params)
+        for i in range(n):
+            for j in range(q):
+                y[i] = y[i] + params[n * n + n * m + i * q + j] * d[j]
+        return y
+
+    return linear_disturbed
+
+
+@functools.cache
+def evaluate_kernel(n: int, m: int, func, q: int = 0):
+    """Kernel `gbe_evaluate`: next states f(x_i, u_i, [d_i,] t_i) of a batch (gbe_warp.dynamics.evaluate)."""
+    vec = state_type(n)
+    uvec = input_type(m)
+    dvec = disturbance_type(q)
+    DISTURBED = q > 0
 
     @wp.kernel(enable_backward=False, module="unique")
-    def gbe_evaluate(x: wp.array(dtype=vec), u: wp.array(dtype=uvec), t: wp.array(dtype=wp.int32),
-                     params: wp.array(dtype=wp.float32), y_out: wp.array(dtype=vec)):
+    def gbe_evaluate(x: wp.array(dtype=vec), u: wp.array(dtype=uvec), d: wp.array(dtype=dvec),
+                     t: wp.array(dtype=wp.int32), params: wp.array(dtype=wp.float32), y_out: wp.array(dtype=vec)):
         i = wp.tid()
-        y_out[i] = func(x[i], u[i], t[i], params)
+        if wp.static(DISTURBED):
+            y_out[i] = func(x[i], u[i], d[i], t[i], params)
+        else:
+            y_out[i] = func(x[i], u[i], t[i], params)
 
     return gbe_evaluate

@@ -15,17 +15,23 @@ import warp as wp
 from .interpolation import blend_func, combine_layers, layer_cache_func, locate_func, reads_a_value
 from .moves import axis_mask, move_funcs
 from .obstacle_tests import obstacle_test_funcs
-from .plan import Interpolation, ObstacleTest, StepPlan
+from .plan import Game, Interpolation, ObstacleTest, StepPlan
 from .scene import scene_struct
 from .geometry import wrap_func
-from .types import AxisTables, index_type, input_type, state_type
+from .types import AxisTables, disturbance_type, index_type, input_type, state_type
 
 
 @functools.cache
 def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
-    """`minimise(value_next, base, inputs, k_begin, k_end, x, node, t, in_target, g, scene, tables)
-    -> vec2(best value, best input index or -1)`; V(·, t+1) starts at `base` in `value_next`."""
+    """`minimise(value_next, base, inputs, k_begin, k_end, x, node, t, in_target, levels, scene,
+    tables) -> vec2(best value, best input index or -1)`; V(·, t+1) starts at `base` in
+    `value_next`. A game's plan takes the min over u of games.py's outcome over d instead."""
+    if plan.game is not Game.NONE:
+        from .games import game_funcs
+
+        return game_funcs(n, m, dynamics, stage, plan).minimise
     vec = state_type(n)
+    dvec = disturbance_type(plan.disturbance_dim)
     ivec = index_type(n)
     uvec = input_type(m)
     Scene = scene_struct(n)
@@ -52,7 +58,7 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
 
     @wp.func
     def input_runs(value_next: wp.array(dtype=wp.float32), base: int, inputs: wp.array(dtype=uvec), k_begin: int,
-                   k_end: int, x: vec, node: ivec, t: int, in_target: int, g: float, scene: Scene,
+                   k_end: int, x: vec, node: ivec, t: int, in_target: int, levels: wp.vec3, scene: Scene,
                    tables: AxisTables, low: ivec, high: ivec, frac: vec) -> wp.vec2:
         """The inputs of a node fall into runs sharing the moving axis's cell with non-decreasing
         weights (`gbe_input_runs`); V along a run is monotone in the weight, so φ over a run is
@@ -91,20 +97,21 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
             last = k1
             while reads_a_value(low_layer, high_layer, tables.cells[cells_at + last * tables.points][3]) == 0:
                 last = last - 1
-            c = stage(x, inputs[k], t, combine_layers(low_layer, high_layer, tables.cells[cells_at + k * tables.points][3]),
-                      in_target, g, scene.objective_params)
+            c = stage(x, inputs[k], dvec(), t,
+                      combine_layers(low_layer, high_layer, tables.cells[cells_at + k * tables.points][3]),
+                      in_target, levels, scene.objective_params)
             if last > k:
-                c_last = stage(x, inputs[last], t, combine_layers(low_layer, high_layer,
-                                                                  tables.cells[cells_at + last * tables.points][3]),
-                               in_target, g, scene.objective_params)
+                c_last = stage(x, inputs[last], dvec(), t,
+                               combine_layers(low_layer, high_layer, tables.cells[cells_at + last * tables.points][3]),
+                               in_target, levels, scene.objective_params)
                 if c_last < c:
                     first = k
                     k = last
                     c = c_last
                     while k > first:
                         f_prev = tables.cells[cells_at + (k - 1) * tables.points][3]
-                        c_prev = stage(x, inputs[k - 1], t, combine_layers(low_layer, high_layer, f_prev), in_target,
-                                       g, scene.objective_params)
+                        c_prev = stage(x, inputs[k - 1], dvec(), t, combine_layers(low_layer, high_layer, f_prev),
+                                       in_target, levels, scene.objective_params)
                         if c_prev != c:
                             break
                         k = k - 1
@@ -115,7 +122,7 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
 
     @wp.func
     def minimise(value_next: wp.array(dtype=wp.float32), base: int, inputs: wp.array(dtype=uvec), k_begin: int,
-                 k_end: int, x: vec, node: ivec, t: int, in_target: int, g: float, scene: Scene,
+                 k_end: int, x: vec, node: ivec, t: int, in_target: int, levels: wp.vec3, scene: Scene,
                  tables: AxisTables) -> wp.vec2:
         grid = scene.grid
         low = ivec()
@@ -139,8 +146,8 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
             if cand[0] != 0:
                 return wp.vec2(best, -1.0)
         if wp.static(RUNS):
-            return input_runs(value_next, base, inputs, k_begin, k_end, x, node, t, in_target, g, scene, tables,
-                              low, high, frac)
+            return input_runs(value_next, base, inputs, k_begin, k_end, x, node, t, in_target, levels, scene,
+                              tables, low, high, frac)
         cache = empty_cache()
         for k in range(k_begin, k_end):
             y = y0
@@ -167,7 +174,7 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
                 z = blend(value_next, base, grid, low, high, frac)
             if wp.isinf(z):
                 continue
-            c = stage(x, inputs[k], t, z, in_target, g, scene.objective_params)
+            c = stage(x, inputs[k], dvec(), t, z, in_target, levels, scene.objective_params)
             if c < best:
                 best = c
                 best_input = k

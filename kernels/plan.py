@@ -29,6 +29,14 @@ class Interpolation(Enum):
     RUNS = "runs"      # one moving axis: two evaluations per run of inputs sharing its cell
 
 
+class Game(Enum):
+    """How the disturbance set D enters the minimand (kernels/games.py)."""
+
+    NONE = "none"          # no disturbance
+    WORST = "worst"        # min over u of max over d: a game against an adversary
+    EXPECTED = "expected"  # min over u of the mean over d, weighted by its probabilities
+
+
 class PolicyType(Enum):
     """Compact input indices; the type's maximum means 'no admissible input'."""
 
@@ -59,6 +67,12 @@ class StepPlan:
     policy: PolicyType = PolicyType.UINT8
     #: Capture the T launches in CUDA graphs (CUDA devices only; no effect on the kernels).
     graph: bool = True
+    #: The disturbance game, the width q of D, and whether f reads d (else d enters φ only).
+    game: Game = Game.NONE
+    disturbance_dim: int = 0
+    disturbed_dynamics: bool = False
+    #: The objective reads the signed distances to the target and the avoid set (level sets).
+    distances: bool = False
 
     @property
     def split(self) -> bool:
@@ -89,6 +103,11 @@ class StepPlan:
             parts.append("axis tables")
         parts.append({Interpolation.BLEND: "corner blend", Interpolation.LAYERS: "layer cache",
                       Interpolation.RUNS: "input runs"}[self.interpolation])
+        if self.game is not Game.NONE:
+            parts.append(f"{self.game.value}-case game over {self.disturbance_dim}-D disturbances"
+                         if self.game is Game.WORST else f"expectation over {self.disturbance_dim}-D disturbances")
+        if self.distances:
+            parts.append("signed distances")
         if self.split:
             parts.append(f"inputs split in {self.input_blocks}")
         parts.append(f"{self.policy.value} policy")
@@ -98,4 +117,5 @@ class StepPlan:
         return {"obstacles": self.obstacles.value, "interpolation": self.interpolation.value,
                 "free_axes": list(self.free_axes), "table_axes": list(self.table_axes),
                 "input_blocks": self.input_blocks, "block_size": self.block_size, "policy": self.policy.value,
-                "graph": self.graph}
+                "graph": self.graph, "game": self.game.value, "disturbance_dim": self.disturbance_dim,
+                "disturbed_dynamics": self.disturbed_dynamics, "distances": self.distances}

@@ -7,29 +7,44 @@ import functools
 import warp as wp
 
 from .geometry import inside_bounds_func, wrap_func
+from .games import game_funcs
 from .input_search import minimise_func
+from .levels import node_levels_func
 from .options import KERNEL_OPTIONS, module_options
-from .plan import StepPlan
+from .plan import Game, StepPlan
 from .regions import region_funcs
 from .scene import scene_struct
 from .status import NO_ADMISSIBLE_INPUT, RAN_HORIZON, REACHED_TARGET, START_INFEASIBLE
 from .types import AxisTables, index_type, input_type, state_type
 
 
+#: How a game's rollout picks the disturbance of each step.
+WORST_DISTURBANCE, RANDOM_DISTURBANCE, GIVEN_DISTURBANCE = 0, 1, 2
+
+
 @functools.cache
 def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
     """Kernel `gbe_rollout`: the sweep's own `minimise` at the true state, step after step, with
     the rollout's plan (`StepPlan.for_rollout`: off the grid, so without per-node tables).
-    V(·, t) starts at t · stride in `values` (stride 0: one stationary V, a converged solve)."""
+    V(·, t) starts at t · stride in `values` (stride 0: one stationary V, a converged solve).
+    In a game, each step's disturbance is the worst for the chosen input (the maximiser of φ,
+    lowest index on ties), drawn by the weights with `seed`, or `given[start, t]`."""
     vec = state_type(n)
     ivec = index_type(n)
     uvec = input_type(m)
     Scene = scene_struct(n)
     wrap = wrap_func(n)
     inside_bounds = inside_bounds_func(n)
-    regions = region_funcs(n)
-    contains, keep_in_value = regions.contains, regions.keep_in_value
-    minimise = minimise_func(n, m, dynamics, stage, plan.for_rollout().kernel_key)
+    contains = region_funcs(n).contains
+    plan = plan.for_rollout().kernel_key
+    node_levels = node_levels_func(n, plan.distances)
+    minimise = minimise_func(n, m, dynamics, stage, plan)
+    GAME = plan.game is not Game.NONE
+    game = game_funcs(n, m, dynamics, stage, plan) if GAME else None
+    outcome = game.outcome if GAME else None
+    disturbance = game.disturbance if GAME else None
+    game_next_state = game.next_state if GAME else None
+    WORST, RANDOM = WORST_DISTURBANCE, RANDOM_DISTURBANCE
 
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
     def gbe_rollout(
@@ -41,12 +56,17 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
         stop_at_target: int,
         scene: Scene,
         tables: AxisTables,
+        disturbance_policy: int,
+        seed: int,
+        given: wp.array2d(dtype=wp.int32),
         states_out: wp.array2d(dtype=vec),
         inputs_out: wp.array2d(dtype=wp.int32),
+        disturbances_out: wp.array2d(dtype=wp.int32),
         length_out: wp.array(dtype=wp.int32),
         status_out: wp.array(dtype=wp.int32),
     ):
         s = wp.tid()
+        rng = wp.rand_init(seed, s)
         x = wrap(scene.grid, starts[s])
         states_out[s, 0] = x
         length_out[s] = 0
@@ -61,13 +81,34 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
             if stop_at_target != 0 and in_target != 0:
                 status_out[s] = REACHED_TARGET
                 return
-            best = minimise(values, (t + 1) * stride, inputs, 0, inputs.shape[0], x, off_grid, t, in_target,
-                            keep_in_value(scene.keep_in, x, now), scene, tables)
+            levels = node_levels(scene, x, now)
+            best = minimise(values, (t + 1) * stride, inputs, 0, inputs.shape[0], x, off_grid, t, in_target, levels,
+                            scene, tables)
             if best[1] < 0.0:
                 status_out[s] = NO_ADMISSIBLE_INPUT
                 return
             k = int(best[1])
-            x = wrap(scene.grid, dynamics(x, inputs[k], t, scene.dynamics_params))
+            if wp.static(GAME):
+                j = int(0)
+                if disturbance_policy == WORST:
+                    j = int(outcome(values, (t + 1) * stride, x, inputs[k], t, in_target, levels, scene)[1])
+                elif disturbance_policy == RANDOM:
+                    total = float(0.0)
+                    for i in range(scene.disturbance_count):
+                        total += scene.disturbance_weights[i]
+                    r = wp.randf(rng) * total
+                    j = scene.disturbance_count - 1
+                    for i in range(scene.disturbance_count):
+                        r -= scene.disturbance_weights[i]
+                        if r < 0.0 and scene.disturbance_weights[i] > 0.0:
+                            j = i
+                            break
+                else:
+                    j = given[s, t]
+                disturbances_out[s, t] = j
+                x = game_next_state(x, inputs[k], disturbance(scene, j), t, scene)
+            else:
+                x = wrap(scene.grid, dynamics(x, inputs[k], t, scene.dynamics_params))
             inputs_out[s, t] = k
             states_out[s, t + 1] = x
             length_out[s] = t + 1
@@ -139,3 +180,39 @@ def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype):
             status_out[s] = REACHED_TARGET
 
     return gbe_policy_rollout
+
+
+@functools.cache
+def build_input_values_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
+    """Kernel `gbe_input_values`: for each (state, input) pair, the minimand of the GBE at time t —
+    φ_t(x, u, V(f(x, u), t + 1)), folded over D in a game — or +inf where u is not admissible
+    (the safety filter's query, Solution.safe_inputs): the sweep's `minimise` over one input."""
+    vec = state_type(n)
+    ivec = index_type(n)
+    uvec = input_type(m)
+    Scene = scene_struct(n)
+    wrap = wrap_func(n)
+    contains = region_funcs(n).contains
+    plan = plan.for_rollout().kernel_key
+    node_levels = node_levels_func(n, plan.distances)
+    minimise = minimise_func(n, m, dynamics, stage, plan)
+
+    @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
+    def gbe_input_values(
+        values: wp.array(dtype=wp.float32),
+        base: int,
+        states: wp.array(dtype=vec),
+        inputs: wp.array(dtype=uvec),
+        t: int,
+        scene: Scene,
+        tables: AxisTables,
+        values_out: wp.array2d(dtype=wp.float32),
+    ):
+        s, k = wp.tid()
+        x = wrap(scene.grid, states[s])
+        now = float(t)
+        best = minimise(values, base, inputs, k, k + 1, x, ivec(), t, contains(scene.target, x, now),
+                        node_levels(scene, x, now), scene, tables)
+        values_out[s, k] = best[0] if best[1] >= 0.0 else wp.inf
+
+    return gbe_input_values

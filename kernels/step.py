@@ -13,11 +13,12 @@ import warp as wp
 
 from .geometry import node_index_func, node_state_func
 from .input_search import minimise_func
+from .levels import node_levels_func
 from .options import KERNEL_OPTIONS, module_options
-from .plan import ObstacleTest, PolicyType, StepPlan
+from .plan import Game, ObstacleTest, PolicyType, StepPlan
 from .regions import region_funcs, regions_struct
 from .scene import scene_struct
-from .types import AxisTables, grid_struct, input_type, state_type
+from .types import AxisTables, disturbance_type, grid_struct, input_type, state_type
 
 _POLICY_DTYPES = {PolicyType.UINT8: wp.uint8, PolicyType.UINT16: wp.uint16}
 
@@ -47,10 +48,10 @@ def _node_funcs(n: int, empty, policy: PolicyType, obstacles: ObstacleTest):
 
     @wp.func
     def store(value_out: wp.array(dtype=wp.float32), policy_out: wp.array(dtype=dtype), i: int, x: vec, t: int,
-              in_target: int, g: float, best: wp.vec2, scene: Scene):
+              in_target: int, levels: wp.vec3, best: wp.vec2, scene: Scene):
         """V(x, t) and the argmin; where Γ(x, t) is empty, the objective's empty value."""
         if best[1] < 0.0:
-            value_out[i] = empty(x, t, in_target, g, scene.objective_params)
+            value_out[i] = empty(x, t, in_target, levels, scene.objective_params)
             policy_out[i] = dtype(scene.no_input)
         else:
             value_out[i] = best[0]
@@ -83,8 +84,8 @@ class _Pieces:
         self.Scene = scene_struct(n)
         self.node_state = node_state_func(n)
         self.node_index = node_index_func(n)
-        regions = region_funcs(n)
-        self.contains, self.keep_in_value = regions.contains, regions.keep_in_value
+        self.contains = region_funcs(n).contains
+        self.node_levels = node_levels_func(n, plan.distances)
         self.minimise = minimise_func(n, m, dynamics, stage, plan)
         self.blocked, self.store, self.store_infeasible = _node_funcs(n, empty, plan.policy, plan.obstacles)
         self.dtype = policy_dtype(plan.policy)
@@ -94,7 +95,7 @@ class _Pieces:
 def _step_kernel(n: int, m: int, dynamics, stage, empty, plan: StepPlan):
     p = _Pieces(n, m, dynamics, stage, empty, plan)
     uvec, Scene, dtype, node_state, node_index = p.uvec, p.Scene, p.dtype, p.node_state, p.node_index
-    contains, keep_in_value, minimise = p.contains, p.keep_in_value, p.minimise
+    contains, node_levels, minimise = p.contains, p.node_levels, p.minimise
     blocked, store, store_infeasible = p.blocked, p.store, p.store_infeasible
 
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
@@ -115,10 +116,10 @@ def _step_kernel(n: int, m: int, dynamics, stage, empty, plan: StepPlan):
             store_infeasible(value_out, policy_out, i, scene)
             return
         in_target = contains(scene.target, x, now)
-        g = keep_in_value(scene.keep_in, x, now)
-        best = minimise(value_in, 0, inputs, 0, inputs.shape[0], x, node_index(scene.grid, i), t, in_target, g,
+        levels = node_levels(scene, x, now)
+        best = minimise(value_in, 0, inputs, 0, inputs.shape[0], x, node_index(scene.grid, i), t, in_target, levels,
                         scene, tables)
-        store(value_out, policy_out, i, x, t, in_target, g, best, scene)
+        store(value_out, policy_out, i, x, t, in_target, levels, best, scene)
 
     return gbe_step
 
@@ -130,7 +131,7 @@ def _split_step_kernels(n: int, m: int, dynamics, stage, empty, plan: StepPlan):
     index), and it alone tests whether the node itself is inside an obstacle."""
     p = _Pieces(n, m, dynamics, stage, empty, plan)
     uvec, Scene, dtype, node_state, node_index = p.uvec, p.Scene, p.dtype, p.node_state, p.node_index
-    contains, keep_in_value, minimise = p.contains, p.keep_in_value, p.minimise
+    contains, node_levels, minimise = p.contains, p.node_levels, p.minimise
     blocked, store, store_infeasible = p.blocked, p.store, p.store_infeasible
 
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
@@ -154,8 +155,7 @@ def _split_step_kernels(n: int, m: int, dynamics, stage, empty, plan: StepPlan):
         k_begin = s * block
         k_end = wp.min(k_begin + block, inputs.shape[0])
         partial_out[tid] = minimise(value_in, 0, inputs, k_begin, k_end, x, node_index(scene.grid, i), t,
-                                    contains(scene.target, x, now), keep_in_value(scene.keep_in, x, now), scene,
-                                    tables)
+                                    contains(scene.target, x, now), node_levels(scene, x, now), scene, tables)
 
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
     def gbe_step_combine(
@@ -178,19 +178,22 @@ def _split_step_kernels(n: int, m: int, dynamics, stage, empty, plan: StepPlan):
             r = partial_in[s * scene.grid.nodes + i]
             if r[1] >= 0.0 and (best[1] < 0.0 or r[0] < best[0] or (r[0] == best[0] and r[1] < best[1])):
                 best = r
-        store(value_out, policy_out, i, x, t, contains(scene.target, x, now), keep_in_value(scene.keep_in, x, now),
-              best, scene)
+        store(value_out, policy_out, i, x, t, contains(scene.target, x, now), node_levels(scene, x, now), best, scene)
 
     return gbe_step_partial, gbe_step_combine
 
 
 @functools.cache
-def build_terminal_kernel(n: int, terminal):
-    """Kernel `gbe_terminal`: V(x, T) = φ_T(x), infeasible inside obstacles at T."""
+def build_terminal_kernel(n: int, terminal, distances: bool = False, fold: Game = Game.NONE, q: int = 0):
+    """Kernel `gbe_terminal`: V(x, T) = φ_T(x), infeasible inside obstacles at T; a terminal map that
+    reads d is folded over D as the game folds the stage (`fold`: max or mean)."""
     Scene = scene_struct(n)
     node_state = node_state_func(n)
-    regions = region_funcs(n)
-    contains, keep_in_value = regions.contains, regions.keep_in_value
+    contains = region_funcs(n).contains
+    node_levels = node_levels_func(n, distances)
+    dvec = disturbance_type(q)
+    FOLD, WORST = fold is not Game.NONE, fold is Game.WORST
+    Q = int(q)
 
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
     def gbe_terminal(value_out: wp.array(dtype=wp.float32), horizon: int, scene: Scene):
@@ -200,9 +203,24 @@ def build_terminal_kernel(n: int, terminal):
         if contains(scene.obstacles, x, now) != 0:
             value_out[i] = wp.inf
             return
-        value_out[i] = terminal(
-            x, horizon, contains(scene.target, x, now), keep_in_value(scene.keep_in, x, now), scene.objective_params
-        )
+        in_target = contains(scene.target, x, now)
+        levels = node_levels(scene, x, now)
+        if wp.static(FOLD):
+            worst = float(-wp.inf)
+            total = float(0.0)
+            for j in range(scene.disturbance_count):
+                d = dvec()
+                for c in range(Q):
+                    d[c] = scene.disturbances[j * Q + c]
+                v = terminal(x, d, horizon, in_target, levels, scene.objective_params)
+                worst = wp.max(worst, v)
+                total += scene.disturbance_weights[j] * v
+            if wp.static(WORST):
+                value_out[i] = worst
+            else:
+                value_out[i] = total
+        else:
+            value_out[i] = terminal(x, dvec(), horizon, in_target, levels, scene.objective_params)
 
     return gbe_terminal
 

@@ -68,3 +68,9 @@ class AxisTables:
     blocked: wp.array(dtype=wp.uint8)
     runs: wp.array(dtype=wp.vec4i)
     run_counts: wp.array(dtype=wp.int32)
+
+
+@functools.cache
+def disturbance_type(q: int):
+    """The `wp.vec` of a disturbance with q coordinates (length 1, all zero, for a problem without one)."""
+    return wp.types.vector(length=max(int(q), 1), dtype=wp.float32)

@@ -80,9 +80,10 @@ def quadratic(o: dict, n: int, m: int):
     return running, terminal
 
 
-def objective_maps(objective, n: int, m: int, horizon: int):
+def objective_maps(objective, n: int, m: int, horizon: int, disturbance=None):
     """(stage(x,u,t,z,in_target,g), terminal(x,t,in_target,g), empty(x,t,in_target,g)) in float64;
-    `empty` gives min_time's dead-end value off the target (2^30 steps: reported as the cap)."""
+    `empty` gives min_time's dead-end value off the target (2^30 steps: reported as the cap).
+    The expectation's w and p are the problem's (expected) `disturbance` set."""
     kind, o = objective.kind, objective.options
     inf = lambda x, t, tgt, g: np.full(x.shape[0], np.inf)  # noqa: E731
     if kind == "min_time_to_go":  # convergence.py's steps to the target, capped at `horizon`
@@ -107,8 +108,8 @@ def objective_maps(objective, n: int, m: int, horizon: int):
         return (lambda x, u, t, z, tgt, g: running(x, u) + (1.0 - np.where(tgt, pin, pout)) * z,
                 lambda x, t, tgt, g: terminal(x) * pT, inf)
     if kind == "expectation":
-        w = np.asarray(o["disturbances"], dtype=np.float64)
-        p = np.asarray(o.get("probabilities", np.full(w.size, 1.0 / w.size)), dtype=np.float64)
+        w = disturbance.values[:, 0].astype(np.float32).astype(np.float64)
+        p = disturbance.probabilities.astype(np.float32).astype(np.float64)
         mix = lambda ell: sum(pk * np.exp(ell * (1.0 + wk)) for wk, pk in zip(w, p))  # noqa: E731
         return (lambda x, u, t, z, tgt, g: mix(running(x, u)) * z, lambda x, t, tgt, g: mix(terminal(x)), inf)
     raise KeyError(kind)
@@ -123,7 +124,7 @@ def solve_reference(problem, dynamics, stage=None, terminal=None, empty=None, ga
     grid, T = problem.grid, problem.horizon
     n, m = problem.state_dim, problem.input_dim
     if stage is None:
-        stage, terminal, empty = objective_maps(problem.objective, n, m, T)
+        stage, terminal, empty = objective_maps(problem.objective, n, m, T, problem.disturbance)
     infeasible = np.inf  # no value (left out when read); reported as the objective's infeasible value
     x = grid.nodes()
     N = x.shape[0]

@@ -15,7 +15,7 @@ import warp as wp
 from gbe_warp.kernels.geometry import node_index_func, node_state_func, wrap_func
 from gbe_warp.kernels.interpolation import blend_func, layer_func, locate_func
 from gbe_warp.kernels.objectives import objective_funcs
-from gbe_warp.kernels.types import grid_struct, index_type, input_type, state_type
+from gbe_warp.kernels.types import disturbance_type, grid_struct, index_type, input_type, state_type
 from gbe_warp.objectives import KINDS
 
 from gbe_warp.kernels.interpolation import between_layers, combine_layers, renormalised
@@ -160,34 +160,35 @@ def interpolation_kernels() -> dict:
 
 
 def _objective_values_func(n: int, m: int, kind: int):
-    """`values(kind, x, u, t, horizon, z, in_target, keep_in, params) -> vec3` = (φ_t(x, u, z),
-    φ_T(x), V where Γ(x, t) is empty) of objective KINDS[kind], for a runtime kind (a chain of
+    """`values(kind, x, u, w, t, horizon, z, in_target, levels, params) -> vec3` = (φ_t(x, u, d, z),
+    φ_T(x, d), V where Γ(x, t) is empty) of objective KINDS[kind], d = (w,), for a runtime kind (a chain of
     `wp.func`s, kind..0; `wp.static` picks in a loop would make Warp re-generate the module's
     code to hash it at every load)."""
     vec = state_type(n)
     uvec = input_type(m)
-    stage, terminal, empty = objective_funcs(KINDS[kind], n, m)
+    stage, terminal, empty = objective_funcs(KINDS[kind], n, m, 1)
+    dvec = disturbance_type(1)
     KIND = kind
     if kind == 0:
 
         @wp.func
-        def values(kind: int, x: vec, u: uvec, t: int, horizon: int, z: float, in_target: int, keep_in: float,
-                   params: F32) -> wp.vec3:
-            return wp.vec3(stage(x, u, t, z, in_target, keep_in, params),
-                           terminal(x, horizon, in_target, keep_in, params),
-                           empty(x, t, in_target, keep_in, params))
+        def values(kind: int, x: vec, u: uvec, w: float, t: int, horizon: int, z: float, in_target: int,
+                   levels: wp.vec3, params: F32) -> wp.vec3:
+            return wp.vec3(stage(x, u, dvec(w), t, z, in_target, levels, params),
+                           terminal(x, dvec(w), horizon, in_target, levels, params),
+                           empty(x, t, in_target, levels, params))
 
         return values
     below = _objective_values_func(n, m, kind - 1)
 
     @wp.func
-    def values(kind: int, x: vec, u: uvec, t: int, horizon: int, z: float, in_target: int, keep_in: float,
-               params: F32) -> wp.vec3:
+    def values(kind: int, x: vec, u: uvec, w: float, t: int, horizon: int, z: float, in_target: int,
+               levels: wp.vec3, params: F32) -> wp.vec3:
         if kind == KIND:
-            return wp.vec3(stage(x, u, t, z, in_target, keep_in, params),
-                           terminal(x, horizon, in_target, keep_in, params),
-                           empty(x, t, in_target, keep_in, params))
-        return below(kind, x, u, t, horizon, z, in_target, keep_in, params)
+            return wp.vec3(stage(x, u, dvec(w), t, z, in_target, levels, params),
+                           terminal(x, dvec(w), horizon, in_target, levels, params),
+                           empty(x, t, in_target, levels, params))
+        return below(kind, x, u, w, t, horizon, z, in_target, levels, params)
 
     return values
 
@@ -204,15 +205,16 @@ def _objective_kernel(n: int, m: int):
         horizon: int,
         x: wp.array(dtype=vec),
         u: wp.array(dtype=uvec),
+        w: F32,
         t: I32,
         z: F32,
         in_target: I32,
-        keep_in: F32,
+        levels: wp.array(dtype=wp.vec3),
         values_out: wp.array(dtype=wp.vec3),
     ):
-        """(φ_t(x, u, z), φ_T(x) (at t = horizon), V where Γ(x, t) is empty) of KINDS[kind]."""
+        """(φ_t(x, u, d, z), φ_T(x, d) (at t = horizon), V where Γ(x, t) is empty) of KINDS[kind]."""
         i = wp.tid()
-        values_out[i] = values(kind, x[i], u[i], t[i], horizon, z[i], in_target[i], keep_in[i], params)
+        values_out[i] = values(kind, x[i], u[i], w[i], t[i], horizon, z[i], in_target[i], levels[i], params)
 
     return objective_kernel
 

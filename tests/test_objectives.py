@@ -1,13 +1,16 @@
 """kernels/objectives.py: the (stage, terminal, empty) `wp.func`s of every built-in objective
-kind, run by a small kernel (tests/_unit_kernels.py) on arrays of (x, u, t, z, in_target,
-keep_in) with the parameters of real `Objective`s (`Objective.kernel_params`), against float64
+kind, run by a small kernel (tests/_unit_kernels.py) on arrays of (x, u, w, t, z, in_target,
+levels = (g, l, a)) with the parameters of real `Objective`s (`Objective.kernel_params`), against float64
 NumPy formulas written from gbe_warp/objectives.py's table:
 
     additive           φ_t = ℓ(x,u) + z                 φ_T = ℓ_T(x)
     max                φ_t = max(g_t(x), z)             φ_T = g_T(x)
+    reach              φ_t = min(l(x), z)               φ_T = l(x)
+    avoid              φ_t = max(a(x), z)               φ_T = a(x)
+    reach_avoid        φ_t = max(a, min(l, z))          φ_T = max(l, a)
     min_time           φ_t = t if x ∈ S else z          φ_T = T
     stopped_additive   φ_t = ℓ(x,u) + (1 − p(x)) z      φ_T = ℓ_T(x) p_T
-    expectation        φ_t = Σ_w p(w) e^{ℓ(1+w)} z      φ_T = Σ_w p(w) e^{ℓ_T(1+w)}
+    expectation        φ_t = e^{ℓ(1+w)} z               φ_T = e^{ℓ_T(1+w)}   (the game averages over w)
     sqrt               φ_t = sqrt(Σx + Σu + z)          φ_T = sqrt(Σx)     (clamped at 0)
 
 with ℓ(x,u) = step + Σ q_i (x_i − r_i)² + Σ ρ_j u_j², ℓ_T(x) = Σ qf_i (x_i − r_i)², p(x) the stop
@@ -50,6 +53,8 @@ def make_objective(kind: str, n: int, m: int) -> obj.Objective:
         return obj.expectation([-0.5, 0.1, 0.6], [0.2, 0.5, 0.3], **quadratic(rng, n, m))
     if kind == "sqrt":
         return obj.sqrt()
+    if kind in ("reach", "avoid", "reach_avoid"):
+        return getattr(obj, kind)()
     raise KeyError(kind)
 
 
@@ -57,11 +62,12 @@ def _vector(value, size: int) -> np.ndarray:
     return np.broadcast_to(np.asarray(value, np.float64), (size,))
 
 
-def reference(objective: obj.Objective, x, u, t, z, in_target, keep_in):
+def reference(objective: obj.Objective, x, u, w, t, z, in_target, levels):
     """float64 (stage, terminal, empty) per sample, from the table above and the options."""
     kind, o = objective.kind, objective.options
     n, m = x.shape[1], u.shape[1]
-    x, u, z, keep_in = (a.astype(np.float64) for a in (x, u, z, keep_in))
+    x, u, w, z, levels = (a.astype(np.float64) for a in (x, u, w, z, levels))
+    keep_in, l, a = levels.T
     target = in_target != 0
     inf = np.full(len(z), np.inf)
     if kind in ("additive", "stopped_additive", "expectation"):
@@ -78,9 +84,13 @@ def reference(objective: obj.Objective, x, u, t, z, in_target, keep_in):
         p = np.where(target, o["stop_in_target"], o["stop_elsewhere"])
         return ell + (1.0 - p) * z, ell_T * o["terminal_probability"], inf
     if kind == "expectation":
-        w, p = np.asarray(o["disturbances"]), np.asarray(o["probabilities"])
-        stage = (p * np.exp(ell[:, None] * (1.0 + w))).sum(axis=1) * z
-        return stage, (p * np.exp(ell_T[:, None] * (1.0 + w))).sum(axis=1), inf
+        return np.exp(ell * (1.0 + w)) * z, np.exp(ell_T * (1.0 + w)), inf
+    if kind == "reach":
+        return np.minimum(l, z), l, inf
+    if kind == "avoid":
+        return np.maximum(a, z), a, inf
+    if kind == "reach_avoid":
+        return np.maximum(a, np.minimum(l, z)), np.maximum(l, a), inf
     if kind == "sqrt":
         return (np.sqrt(np.maximum(x.sum(axis=1) + u.sum(axis=1) + z, 0.0)), np.sqrt(np.maximum(x.sum(axis=1), 0.0)),
                 inf)
@@ -89,7 +99,7 @@ def reference(objective: obj.Objective, x, u, t, z, in_target, keep_in):
 
 #: float32 against float64: exact for max and min_time (a choice, no arithmetic), else relative.
 TOLERANCE = {"additive": 1e-5, "max": 0.0, "min_time": 0.0, "stopped_additive": 1e-5, "expectation": 3e-5,
-             "sqrt": 1e-5}
+             "sqrt": 1e-5, "reach": 0.0, "avoid": 0.0, "reach_avoid": 0.0}
 
 
 def samples(rng, n: int, m: int, count: int):
@@ -98,17 +108,18 @@ def samples(rng, n: int, m: int, count: int):
     t = rng.integers(0, HORIZON, count).astype(np.int32)
     z = rng.uniform(-3.0, 3.0, count).astype(np.float32)
     in_target = rng.integers(0, 2, count).astype(np.int32)
-    keep_in = rng.standard_normal(count).astype(np.float32)
-    return x, u, t, z, in_target, keep_in
+    levels = rng.standard_normal((count, 3)).astype(np.float32)
+    w = rng.choice(np.float32([-0.5, 0.1, 0.6]), count)
+    return x, u, w, t, z, in_target, levels
 
 
-def run(device, objective, n, m, x, u, t, z, in_target, keep_in) -> np.ndarray:
+def run(device, objective, n, m, x, u, w, t, z, in_target, levels) -> np.ndarray:
     """(stage, terminal, empty) per sample, shape (count, 3); terminal evaluated at t = HORIZON."""
     kernel = uk.objective_kernels()[(n, m)]
     params = objective.kernel_params(n, m, HORIZON)
     (values,) = uk.launch(kernel, device, [obj.KINDS.index(objective.kind), (params, wp.float32), HORIZON,
-                                           (x, state_type(n)), (u, input_type(m)), (t, wp.int32), (z, wp.float32),
-                                           (in_target, wp.int32), (keep_in, wp.float32)],
+                                           (x, state_type(n)), (u, input_type(m)), (w, wp.float32), (t, wp.int32),
+                                           (z, wp.float32), (in_target, wp.int32), (levels, wp.vec3)],
                           [(wp.vec3, len(z))])
     return values
 
@@ -135,10 +146,10 @@ def test_every_stage_map_is_non_decreasing_in_z(device, n, m):
     and a step up somewhere (z is read)."""
     rng = np.random.default_rng([n, m, 8])
     contexts, steps = 32, 41
-    x, u, t, _, in_target, keep_in = (np.repeat(a, steps, axis=0) for a in samples(rng, n, m, contexts))
+    x, u, w, t, _, in_target, levels = (np.repeat(a, steps, axis=0) for a in samples(rng, n, m, contexts))
     z = np.tile(np.sort(np.concatenate([[-5.0, 0.0, 5.0], rng.uniform(-5, 5, steps - 3)])), contexts).astype(np.float32)
     for kind in obj.KINDS:
-        stage = run(device, make_objective(kind, n, m), n, m, x, u, t, z, in_target, keep_in)[:, 0]
+        stage = run(device, make_objective(kind, n, m), n, m, x, u, w, t, z, in_target, levels)[:, 0]
         step = np.diff(stage.reshape(contexts, steps).astype(np.float64), axis=1)
         assert np.all(step >= 0.0), kind
         assert np.any(step > 0.0), kind
@@ -152,12 +163,13 @@ def test_parameter_layout_sizes(kind):
     params = make_objective(kind, n, m).kernel_params(n, m, HORIZON)
     quadratic_slots = 1 + 3 * n + m
     expected = {"additive": quadratic_slots + 1, "stopped_additive": quadratic_slots + 3,
-                "expectation": quadratic_slots + 1 + 2 * 3, "min_time": 1, "max": 1, "sqrt": 1}[kind]
+                "expectation": quadratic_slots, "min_time": 1, "max": 1, "sqrt": 1, "reach": 1, "avoid": 1,
+                "reach_avoid": 1}[kind]
     assert params.dtype == np.float32 and params.shape == (expected,)
 
 
 def test_objective_funcs_are_cached_and_reject_unknown_kinds():
     assert objective_funcs("additive", 2, 1) is objective_funcs("additive", 2, 1)
-    assert obj.additive().funcs(2, 1) is objective_funcs("additive", 2, 1)
+    assert obj.additive().funcs(2, 1) is objective_funcs("additive", 2, 1, 0) is objective_funcs("additive", 2, 1, 1)
     with pytest.raises(KeyError):
         objective_funcs("no_such_kind", 2, 1)

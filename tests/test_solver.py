@@ -10,7 +10,7 @@ import gbe_warp as gbe
 from gbe_warp import dynamics as dyn
 from gbe_warp import objectives as obj
 
-from gbe_warp.plan import Interpolation, ObstacleTest, PolicyType
+from gbe_warp.plan import Game, Interpolation, ObstacleTest, PolicyType
 
 from _reference import dubins_model, integrator_model, linear_model, solve_reference, switched_model
 
@@ -126,9 +126,12 @@ def test_five_and_six_dimensions_match_reference(n, kind, device):
 def test_plans_are_chosen_from_the_problem():
     """The engine's own choice: hoist what only input-free axes see, mask static obstacles, cull
     moving ones; runs for one moving axis and φ ignoring u; no obstacle test without obstacles."""
-    plans = [gbe.plan_step(random_problem(n, k, 100 * n + i)[0]) for n in (1, 2, 3, 4) for i, k in enumerate(OBJECTIVES)]
+    problems = [random_problem(n, k, 100 * n + i)[0] for n in (1, 2, 3, 4) for i, k in enumerate(OBJECTIVES)]
+    plans = [gbe.plan_step(p) for p in problems if p.disturbance is None]
     assert any(p.free_axes for p in plans)
     assert all(p.obstacles is ObstacleTest.CULL for p in plans)  # every draw has a moving box
+    games = [gbe.plan_step(p) for p in problems if p.disturbance is not None]  # the expectation's
+    assert games and all(p.game is Game.EXPECTED and p.obstacles is ObstacleTest.EACH for p in games)
     assert any(p.interpolation is Interpolation.LAYERS for p in plans)
     assert all(gbe.plan_step(random_problem(n, "additive", n, static=True)[0]).obstacles is ObstacleTest.MASK
                for n in (1, 2, 3, 4))
