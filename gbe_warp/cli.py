@@ -426,6 +426,12 @@ def summary(problem, solution, trajectories, scene_path: Path, out: Path, timing
             lines.append("  V(.,0)   +inf everywhere: no node has an admissible input sequence")
         if problem.objective.kind == "max":
             lines.append(f"           {int(np.count_nonzero(v < 0)):,} nodes with V < 0 (in the invariant set)")
+        if problem.objective.obstacles_are_levels:
+            words = {"reach": "the target is reached by T", "avoid": "every obstacle is avoided until T",
+                     "reach_avoid": "the target is reached by T, touching no obstacle"}[problem.objective.kind]
+            against = " against every disturbance" if problem.disturbance is not None and \
+                problem.disturbance.mode == "worst" else ""
+            lines.append(f"           {int(np.count_nonzero(v <= 0)):,} nodes with V <= 0 ({words}{against})")
     for i, (start, tr) in enumerate(zip(problem.starts, trajectories)):
         where = "(" + ", ".join(_num(x) for x in start) + ")"
         if tr.reached_target:
@@ -438,6 +444,9 @@ def summary(problem, solution, trajectories, scene_path: Path, out: Path, timing
             if problem.objective.kind == "max" and problem.keep_in:
                 g = max(float(problem.keep_in.keep_in_value(tr.states[k], k)) for k in range(len(tr.states)))
                 what += f"; max_t g_t = {_num(g)} ({'inside' if g < 0 else 'leaves'} the keep-in sets)"
+            if problem.objective.obstacles_are_levels and problem.obstacles:
+                hit = [k for k in range(len(tr.states)) if problem.obstacles.contains(tr.states[k], k)]
+                what += f"; enters an obstacle at step {hit[0]}" if hit else "; touches no obstacle"
         else:
             what = f"{tr.status_text} after {tr.steps} steps"
         lines.append(f"  rollout {i}  from {where}: {what}")

@@ -14,6 +14,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .cartesian import cartesian
 from .errors import ProblemError
 
 MODES = ("worst", "expected")
@@ -66,7 +67,7 @@ class Disturbance:
                 raise ProblemError("disturbance.probabilities", f"has {p.size} entries but there are "
                                                                 f"{values.shape[0]} disturbances")
             if not np.all(np.isfinite(p)) or np.any(p < 0) or abs(p.sum() - 1.0) > 1e-6:
-                raise ProblemError("disturbance.probabilities", f"must be non-negative and sum to 1, got "
+                raise ProblemError("disturbance.probabilities", f"must be finite, non-negative and sum to 1, got "
                                                                 f"{p.tolist() if p.size <= 8 else f'sum {p.sum():g}'}")
         values.setflags(write=False)
         p.setflags(write=False)
@@ -100,9 +101,4 @@ class Disturbance:
 
 def disturbance_grid(lower: Sequence[float], upper: Sequence[float], points: Sequence[int]) -> np.ndarray:
     """Every disturbance of a Cartesian grid over a box, shape (count, q), last axis fastest."""
-    from .problem import input_grid
-
-    try:
-        return input_grid(lower, upper, points)
-    except ProblemError as exc:
-        raise ProblemError(exc.key.replace("inputs", "disturbance"), exc.reason) from None
+    return cartesian(lower, upper, points, "disturbance", MAX_DISTURBANCES, "disturbance")

@@ -113,7 +113,8 @@ class Objective:
 
     @property
     def stops_at_target(self) -> bool:
-        return self.kind == "min_time"
+        """Rollouts end on entering the target (once there, V no longer depends on the path)."""
+        return self.kind in ("min_time", "reach", "reach_avoid")
 
     @property
     def ignores_input(self) -> bool:

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import dataclasses
 import numbers
+import re
 from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
 
+from .cartesian import cartesian
 from .disturbance import Disturbance
 from .dynamics import Dynamics
 from .errors import ProblemError
@@ -24,37 +26,7 @@ MAX_HORIZON = 10**7
 def input_grid(lower: Sequence[float], upper: Sequence[float], points: Sequence[int]) -> np.ndarray:
     """All inputs of a Cartesian grid over a box, shape (count, m), last axis fastest.
     An axis with one point takes the middle of its interval."""
-    try:
-        lower, upper, points = (np.atleast_1d(np.asarray(v, dtype=np.float64)) for v in (lower, upper, points))
-    except (TypeError, ValueError):
-        raise ProblemError("inputs", "lower, upper and points must be lists of numbers") from None
-    if not (lower.shape == upper.shape == points.shape) or lower.ndim != 1:
-        raise ProblemError("inputs", "lower, upper and points need one entry per input axis")
-    for k in range(lower.size):
-        for key, value in (("inputs.lower", lower[k]), ("inputs.upper", upper[k])):
-            if not np.isfinite(value):
-                raise ProblemError(f"{key}[{k}]", f"must be a finite number, got {value}")
-        if not points[k].is_integer():
-            raise ProblemError(f"inputs.points[{k}]", f"must be a whole number, got {points[k]:g}")
-        if points[k] < 1:
-            raise ProblemError(f"inputs.points[{k}]", f"must be at least 1, got {points[k]:g}")
-        if points[k] > 1 and lower[k] >= upper[k]:
-            raise ProblemError("inputs.upper", f"axis {k}: lower {lower[k]:g} must be below upper {upper[k]:g}")
-        if lower[k] > upper[k]:
-            raise ProblemError("inputs.upper", f"axis {k}: lower {lower[k]:g} is above upper {upper[k]:g}")
-    count = 1
-    for p in points:
-        count *= int(p)
-    if count > MAX_INPUTS:
-        raise ProblemError("inputs.points", f"makes {count} inputs; at most {MAX_INPUTS} are supported")
-    axes = []
-    for k in range(lower.size):
-        if int(points[k]) == 1:
-            axes.append(np.array([(lower[k] + upper[k]) / 2]))
-        else:
-            axes.append(np.linspace(lower[k], upper[k], int(points[k])))
-    mesh = np.meshgrid(*axes, indexing="ij")
-    return np.stack([a.reshape(-1) for a in mesh], axis=1)
+    return cartesian(lower, upper, points, "inputs", MAX_INPUTS)
 
 
 def _input_rows(inputs) -> np.ndarray:
@@ -205,8 +177,8 @@ class Problem:
         try:
             disturbance = Disturbance(w, "expected", o.options.get("probabilities"))
         except ProblemError as exc:
-            raise ProblemError(exc.key.replace("disturbance.values", "objective.disturbances")
-                               .replace("disturbance.", "objective."), exc.reason) from None
+            key = re.sub(r"^disturbance\.values(\[\d+\])?", "objective.disturbances", exc.key)
+            raise ProblemError(key.replace("disturbance.", "objective."), exc.reason) from None
         if disturbance.dim != 1:
             raise ProblemError("objective.disturbances", "expected a list of numbers")
         options = {k: v for k, v in o.options.items() if k not in ("disturbances", "probabilities")}

@@ -2,7 +2,8 @@
 
 Keys: `value` (V at t = 0, float32, grid-shaped); `lower`, `upper`, `points`, `periodic`;
 `horizon`; `inputs` (K, m); `rollout_<i>_states` (L+1, n), `rollout_<i>_inputs` (L, m),
-`rollout_<i>_status` (kernels/status.py: 0 ran the horizon, 1 reached the target, 2 no
+`rollout_<i>_disturbances` (L, q) and `disturbances` (J, q), `disturbance_probabilities` (J,)
+in a game; `rollout_<i>_status` (kernels/status.py: 0 ran the horizon, 1 reached the target, 2 no
 admissible input, 3 infeasible start); the scene's shapes for viewers, one table per region and
 registered shape kind — `obstacle_spheres`, `target_boxes`, `keep_in_spheres`, … (rows: each
 kind's `pack`, gbe_warp/shapes: spheres center(n) | velocity(n) | axis mask(n) | radius, boxes
@@ -54,6 +55,12 @@ def result_arrays(problem: Problem, value: np.ndarray, trajectories: Sequence[Tr
         arrays[f"rollout_{i}_states"] = np.asarray(traj.states, dtype=np.float64)
         arrays[f"rollout_{i}_inputs"] = np.asarray(traj.inputs, dtype=np.float64).reshape(-1, p.input_dim)
         arrays[f"rollout_{i}_status"] = np.asarray(traj.status, dtype=np.int64)
+        if p.disturbance is not None:
+            arrays[f"rollout_{i}_disturbances"] = np.asarray(traj.disturbances, dtype=np.float64).reshape(
+                -1, p.disturbance.dim)
+    if p.disturbance is not None:
+        arrays["disturbances"] = p.disturbance.values.astype(np.float64)
+        arrays["disturbance_probabilities"] = p.disturbance.probabilities.astype(np.float64)
     meta = {
         "name": p.name,
         "description": p.description,
@@ -63,6 +70,7 @@ def result_arrays(problem: Problem, value: np.ndarray, trajectories: Sequence[Tr
         "horizon": p.horizon,
         "version": __version__,
         "rollouts": len(trajectories),
+        "disturbance_mode": p.disturbance.mode if p.disturbance is not None else None,
     }
     meta.update(info)
     arrays["meta"] = np.asarray(json.dumps(meta, default=str))
@@ -81,7 +89,8 @@ def write_npz_atomic(path, arrays: dict) -> Path:
 #: dtype kinds each key of a result file may have ('*': a prefix).
 _KINDS = {"value": ("f", "i", "u"), "lower": ("f", "i"), "upper": ("f", "i"), "points": ("i", "u"),
           "periodic": ("b",), "horizon": ("i", "u"), "inputs": ("f", "i"), "meta": ("U",),
-          "rollout_*": ("f", "i", "u"), "obstacle_*": ("f",), "target_*": ("f",), "keep_in_*": ("f",)}
+          "rollout_*": ("f", "i", "u"), "obstacle_*": ("f",), "target_*": ("f",), "keep_in_*": ("f",),
+          "disturbances": ("f",), "disturbance_probabilities": ("f",)}
 #: The most state axes a result file may have, and the deepest `meta` JSON it may hold.
 MAX_AXES = MAX_STATE_DIM
 MAX_META_DEPTH = 64

@@ -21,6 +21,7 @@ import numpy as np
 
 from . import dynamics as _dynamics
 from . import objectives as _objectives
+from .disturbance import Disturbance, disturbance_grid
 from .errors import ProblemError, SceneError
 from .grid import Grid
 from .problem import Convergence, Problem, input_grid
@@ -30,8 +31,8 @@ from .regions import Box, Region, Sphere
 _TEXT_PARAMS = ("method",)
 #: Random spheres one table may draw (each is tested at every next state it may meet).
 MAX_RANDOM_SPHERES = 100_000
-TOP_KEYS = ("name", "description", "horizon", "convergence", "dynamics", "states", "inputs", "objective", "target",
-            "obstacles", "constraints", "rollouts")
+TOP_KEYS = ("name", "description", "horizon", "convergence", "dynamics", "states", "inputs", "disturbance",
+            "objective", "target", "obstacles", "constraints", "rollouts")
 _PI_NUMBER = re.compile(
     r"^\s*(?P<sign>[+-])?\s*(?P<coef>(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?)?\s*\*?\s*pi\s*(/\s*(?P<div>\d+(\.\d*)?))?\s*$"
 )
@@ -253,13 +254,14 @@ class _SceneReader:
         obstacles = self.region(data.get("obstacles", {}), "obstacles", n, ("boxes", "spheres", "random_spheres"))
         keep_in = self.region(data.get("constraints", {}), "constraints", n, ("spheres",))
         starts = self.rollouts(data.get("rollouts", []))
+        disturbance = self.disturbance(data["disturbance"]) if "disturbance" in data else None
         rename = {"inputs": inputs_key}
         if horizon_override is not None:
             rename["horizon"] = "horizon (override)"
         with self.checked(rename=rename):
             return Problem(grid=grid, inputs=inputs, dynamics=dynamics, objective=objective, horizon=horizon,
                            obstacles=obstacles, target=target, keep_in=keep_in, starts=starts,
-                           name=name, description=description, convergence=convergence)
+                           name=name, description=description, convergence=convergence, disturbance=disturbance)
 
     def convergence(self, section: Any) -> Convergence:
         """`[convergence]`: tolerance (‖ΔV‖∞ at which V has converged; min_time: exact) and max_steps."""
@@ -320,6 +322,35 @@ class _SceneReader:
             for key, values in (("inputs.lower", lower), ("inputs.upper", upper), ("inputs.points", points)):
                 dynamics.check_input_dim(len(values), key)
             return input_grid(lower, upper, points), "inputs.lower"
+
+    def disturbance(self, section: Any) -> Disturbance:
+        """`[disturbance]`: the set D as `values` (a list) or a grid (`lower`, `upper`, `points`),
+        `mode` ("worst" or "expected") and, expected only, `probabilities`."""
+        s = self.table(section, "disturbance", ("values", "lower", "upper", "points", "mode", "probabilities"))
+        mode = self.string(s.get("mode", "worst"), "disturbance.mode")
+        if "values" in s:
+            for k in ("lower", "upper", "points"):
+                if k in s:
+                    self.fail(f"disturbance.{k}", "give either values or lower/upper/points, not both")
+            rows = s["values"]
+            if not isinstance(rows, list) or not rows:
+                self.fail("disturbance.values", f"expected a non-empty list of disturbances, got {_describe(rows)}")
+            if all(not isinstance(r, list) for r in rows):
+                values = self.numbers(rows, "disturbance.values")
+            else:
+                values = [self.numbers(r, f"disturbance.values[{i}]") for i, r in enumerate(rows)]
+        else:
+            for k in ("lower", "upper", "points"):
+                if k not in s:
+                    self.fail(f"disturbance.{k}", "missing; give lower, upper and points (a grid) or values (a list)")
+            lower = self.per_axis(s["lower"], "disturbance.lower", 1, self.number)
+            upper = self.per_axis(s["upper"], "disturbance.upper", 1, self.number)
+            points = self.per_axis(s["points"], "disturbance.points", len(lower), self.whole)
+            with self.checked(scalars=self.scalars(s, "disturbance", ("lower", "upper", "points"))):
+                values = disturbance_grid(lower, upper, points)
+        p = self.numbers(s["probabilities"], "disturbance.probabilities") if "probabilities" in s else None
+        with self.checked():
+            return Disturbance(values, mode, p)
 
     def objective(self, section: Any) -> _objectives.Objective:
         if not isinstance(section, dict):

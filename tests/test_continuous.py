@@ -87,7 +87,7 @@ def test_wrong_structure_hints_are_refused():
 @pytest.mark.parametrize("kwargs, key", [
     (dict(dt=0.0), "dynamics.dt"), (dict(dt=float("nan")), "dynamics.dt"), (dict(method="rk2"), "dynamics.method"),
     (dict(substeps=0), "dynamics.substeps"), (dict(substeps=2.5), "dynamics.substeps"),
-    (dict(disturbance_dim=1), "dynamics.disturbance_dim"),
+    (dict(disturbance_dim=9), "dynamics.disturbance_dim"),
 ])
 def test_bad_integration_settings_name_the_key(kwargs, key):
     settings = dict(dt=0.1) | kwargs

@@ -106,9 +106,10 @@ def test_input_grid_single_points_take_the_middle():
 
 
 def test_builtin_models_registry():
-    assert list(dyn.MODELS) == ["integrator", "dubins", "switched", "linear", "unicycle", "double_integrator", "pendulum"]
+    assert list(dyn.MODELS) == ["integrator", "dubins", "switched", "linear", "unicycle", "double_integrator", "pendulum",
+                                "air3d"]
     assert dyn.MODELS["dubins"].params == ("speed", "wheelbase") and dyn.MODELS["dubins"].state_dim == 3
-    assert dyn.MODELS["linear"].params == ("A", "B") and dyn.MODELS["linear"].state_dim is None
+    assert dyn.MODELS["linear"].params == ("A", "B", "E") and dyn.MODELS["linear"].state_dim is None
     car = dyn.builtin("dubins", 3, speed=0.2)
     assert car.params == dyn.dubins(0.2).params and car.func is dyn.dubins().func
     assert dyn.builtin("integrator", 2).input_dim == 2 and dyn.builtin("switched", 2).name == "switched"

@@ -19,6 +19,7 @@ COMMANDS = [line.split("#")[0].strip() for line in re.findall(r"^ {4}(?:python3 
                                                                   README, flags=re.M)]
 #: Smaller sizes, by exact text, so that each snippet runs in seconds: (old, new).
 SMALLER = [('gbe.load_scene("scenes/dubins.toml")', 'gbe.load_scene("scenes/dubins.toml", horizon=2)'),
+           ('gbe.load_scene("scenes/river_crossing.toml")', 'gbe.load_scene("scenes/river_crossing.toml", horizon=3)'),
            ("points=[201, 201]", "points=[21, 21]"), ("horizon=100", "horizon=3")]
 
 

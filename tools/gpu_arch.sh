@@ -32,3 +32,6 @@ PYTHONPATH=$SITE:$PWD timeout ${THREADS_S:-120} python3 tools/cpu_threads.py --h
 PYTHONPATH=$SITE:$PWD JAX_PLATFORMS=cpu timeout ${CPUBENCH_S:-120} python3 tools/bench.py --device cpu --no-isolate \
     --workloads dubins,point_mass --solvers engine,jax_scan --horizon 5 --repeats 3 --budget-s 20 --format json \
     -o "$OUT/cpubench.json" 2>&1 | tail -30 | tee "$OUT/cpubench.log"
+# 7. issue 14: Air3D with its worst-case pursuer at 101³ and 201³ (T = 40)
+PYTHONPATH=$SITE:$PWD timeout ${AIR3D_S:-120} python3 tools/bench_air3d.py --device cuda:0 --points 101,201 2>&1 \
+    | tee "$OUT/air3d.jsonl"
