@@ -141,6 +141,21 @@ def test_worst_case_min_time_equals_backward_induction(device):
         assert np.array_equal(v, rep[t]), f"t={t}: {np.argwhere(v != rep[t])[:8].tolist()} differ"
 
 
+@pytest.mark.parametrize("blocks", [1, 3])
+def test_every_reachable_game_plan_equals_backward_induction(blocks, device):
+    """Each plan `plan_step` can return for a game (gbe.all_plans: obstacles at each next state,
+    one block or the inputs split in blocks) gives the backward induction's values at every t."""
+    problem = min_time_game()
+    plans = gbe.all_plans(problem, input_blocks=(1, blocks))
+    assert plans and all(p.game.value == "worst" and p.disturbance_dim == 2 and p.disturbed_dynamics for p in plans)
+    _, _, rep = min_time_reference()
+    plan = next(p for p in plans if (p.input_blocks > 1) == (blocks > 1))
+    solution = gbe.solve(problem, device=device, keep="values", plan=gbe.plan_step(problem, "cpu", input_blocks=blocks))
+    assert solution.plan.kernel_key == plan
+    for t in range(T + 1):
+        assert np.array_equal(solution.value(t), rep[t]), f"t={t}"
+
+
 def test_a_single_zero_disturbance_is_the_plain_problem(device):
     """D = {0} is no game: the same values as the problem without a disturbance (plain min_time
     with an integrator), and as the reference."""

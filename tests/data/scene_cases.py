@@ -181,4 +181,28 @@ BAD_SCENES = [
     ("objective-weight-type", edit('kind = "min_time"', 'kind = "additive"\nstate_weight = "heavy"'),
      "objective.state_weight", "expected a number"),
     ("name-type", edit('name = "tiny"', "name = 3"), "name", "expected a string"),
+    # games and level sets
+    ("disturbance-unread", BASE + "[disturbance]\nvalues = [0.1]\n", "disturbance", "neither model"),
+    ("disturbance-mode", BASE + '[disturbance]\nvalues = [0.1]\nmode = "worse"\n', "disturbance.mode",
+     "expected one of worst, expected"),
+    ("disturbance-values-and-grid", BASE + "[disturbance]\nvalues = [0.1]\nlower = [0.0]\n", "disturbance.lower",
+     "either values"),
+    ("disturbance-unknown-key", BASE + "[disturbance]\nvalue = [0.1]\n", "disturbance.value", "did you mean 'values'"),
+    ("disturbance-probabilities-worst", BASE + "[disturbance]\nvalues = [0.1, 0.2]\nprobabilities = [0.5, 0.5]\n",
+     "disturbance.probabilities", "only with mode"),
+    ("disturbance-probabilities-sum", BASE + '[disturbance]\nvalues = [0.1, 0.2]\nmode = "expected"\n'
+     "probabilities = [0.5, 0.6]\n", "disturbance.probabilities", "sum to 1"),
+    ("disturbance-points-zero", BASE + "[disturbance]\nlower = [0.0]\nupper = [1.0]\npoints = [0]\n",
+     "disturbance.points[0]", "at least 1"),
+    ("disturbance-empty", BASE + "[disturbance]\nvalues = []\n", "disturbance.values", "non-empty"),
+    ("disturbance-missing-for-model", edit('model = "integrator"', 'model = "air3d"',
+                                           edit("lower = [-1.0, -1.0]", "lower = [-1.0, -1.0, 0.0]",
+                                                edit(STATES_UPPER, "upper = [1.0, 1.0, 1.0]\npoints = [9, 9, 5]",
+                                                     edit("lower = [-0.25, -0.25]\nupper = [0.25, 0.25]\n"
+                                                          "points = [3, 3]", "lower = [-1.0]\nupper = [1.0]\n"
+                                                          "points = [3]")))).replace("start = [-0.25, 0.75]",
+                                                                                      "start = [-0.25, 0.75, 0.5]"),
+     "disturbance", "takes a disturbance"),
+    ("avoid-without-obstacles", drop("[[obstacles.spheres]]\ncenter = [0.0, 0.0]\nradius = 0.3\n",
+                                     edit('kind = "min_time"', 'kind = "avoid"')), "obstacles", "needs obstacles"),
 ]
