@@ -385,3 +385,37 @@ def test_the_good_cases_are_accepted():
     assert np.allclose(gbe.Disturbance([[0, 0], [1, 1]], mode="expected").probabilities, [0.5, 0.5])
     gbe.Disturbance([[0, 0], [1, 1]], mode="expected", probabilities=[1.0, 0.0])
     min_time_game()  # the problem every test above solves is valid
+
+
+def test_rollout_and_filter_arguments_are_checked(device):
+    """A wrong disturbance policy, seed, state or t is one ProblemError naming it; a game keeps
+    no policy-only rollouts and the filter needs V(·, t + 1)."""
+    problem = min_time_game(horizon=2)
+    solution = gbe.solve(problem, device=device, keep="values")
+    start = [[4.0, 4.0]]
+    for bad, key in (("worse", "disturbance"), (np.zeros((2, 3), dtype=int), "disturbance"),
+                     (np.full(2, 9), "disturbance"), (np.array([0.5, 1.0]), "disturbance")):
+        with pytest.raises(gbe.ProblemError) as err:
+            solution.rollout(start, disturbance=bad)
+        assert err.value.key == key
+    with pytest.raises(gbe.ProblemError, match="seed"):
+        solution.rollout(start, disturbance="random", seed=-1)
+    for states, key in (([1.0], "states"), ([np.nan, 1.0], "states")):
+        with pytest.raises(gbe.ProblemError) as err:
+            solution.input_values(states)
+        assert err.value.key == key
+    with pytest.raises(gbe.ProblemError) as err:
+        solution.input_values([4.0, 4.0], t=2)
+    assert err.value.key == "t"
+    with pytest.raises(gbe.ProblemError) as err:
+        solution.safe_inputs([4.0, 4.0], level=np.inf)
+    assert err.value.key == "level"
+    final = gbe.solve(problem, device=device, keep="policy")
+    with pytest.raises(gbe.ProblemError, match="keep='values'"):
+        final.rollout(start)
+    with pytest.raises(gbe.ProblemError, match="keep='values'"):
+        final.input_values([4.0, 4.0])
+    plain = gbe.solve(problem.replace(disturbance=None, dynamics=dyn.linear(EYE, EYE)), device=device, keep="values")
+    with pytest.raises(gbe.ProblemError, match="no disturbance set"):
+        plain.rollout(start, disturbance="random")
+    assert plain.rollout(start)[0].disturbance_indices.size == 0
