@@ -31,6 +31,9 @@ def fingerprint(problem: Problem, plan: StepPlan, memory: MemoryPlan) -> str:
         "regions": [repr(problem.obstacles), repr(problem.target), repr(problem.keep_in)],
         "horizon": problem.horizon, "plan": plan.kernel_key.as_dict(),
         "keep": [memory.keep_values, memory.keep_policy],
+        "disturbance": None if problem.disturbance is None else [
+            problem.disturbance.mode, hashlib.sha256(problem.disturbance.values.tobytes()).hexdigest(),
+            hashlib.sha256(problem.disturbance.probabilities.tobytes()).hexdigest()],
     }
     return hashlib.sha256(json.dumps(parts, default=str).encode()).hexdigest()
 

@@ -71,6 +71,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if not 0 <= value < 2**31:
+        raise argparse.ArgumentTypeError(f"must be in 0..2^31-1, got {value}")
+    return value
+
+
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The full parser. Optional subcommands (view) import their module only when `command`
     names them, so `gbe-warp solve` never pays for the viewer's imports."""
@@ -104,6 +114,11 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     solve.add_argument("--every", type=_positive_int, default=10, metavar="N",
                        help="steps between checkpoints (default 10)")
     solve.add_argument("--resume", action="store_true", help="continue the stopped solve checkpointed in --checkpoint")
+    solve.add_argument("--disturbance", choices=("auto", "worst", "random"), default="auto",
+                       help="a game's rollouts meet the worst disturbance or random ones (default: worst in a "
+                            "worst-case game, random in an expected one)")
+    solve.add_argument("--seed", type=_non_negative_int, default=0, metavar="N",
+                       help="the seed of --disturbance random (default 0)")
     solve.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
     solve.add_argument("--view", action="store_true", help="open the result in the viewer afterwards")
     solve.set_defaults(func=_cmd_solve)
@@ -275,7 +290,7 @@ def _cmd_solve(args) -> int:
     trajectories = []
     if problem.starts:
         try:
-            trajectories = solution.rollout(problem.starts)
+            trajectories = solution.rollout(problem.starts, disturbance=args.disturbance, seed=args.seed)
         except ProblemError as exc:
             print(f"{PROG}: warning: rollouts skipped: {exc.reason}", file=sys.stderr)
     rolled = time.perf_counter()

@@ -378,3 +378,21 @@ def test_view_without_the_viewer_extra_names_the_install_command(capfd, monkeypa
     code, out, err = run_cli(["view", str(tmp_path / "missing.npz"), "--html", str(tmp_path / "x.html")], capfd)
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert "meshcat" in err and "gbe-warp[viewer]" in err
+
+
+def test_a_game_scene_solves_from_the_command_line(tmp_path, capfd):
+    """river_crossing (reach-avoid against the worst current), cut to T = 3: the summary counts
+    the V <= 0 nodes, the result file keeps D and each rollout's disturbances, random rollouts
+    follow --seed."""
+    out = tmp_path / "rc.npz"
+    code, stdout, err = run_cli(["solve", SCENES / "river_crossing.toml", "--device", "cpu", "--horizon", "3",
+                                 "--disturbance", "random", "--seed", "5", "-o", out], capfd)
+    assert code == 0, err
+    assert "worst-case game over 1-D disturbances" in stdout and "nodes with V <= 0" in stdout
+    result = gbe_warp.read_result(out)
+    assert result["disturbances"].shape == (5, 1) and result["meta"]["disturbance_mode"] == "worst"
+    met = result["rollout_0_disturbances"]
+    assert met.shape == (3, 1) and np.all(np.isin(met, result["disturbances"]))
+    code, stdout2, err = run_cli(["solve", SCENES / "river_crossing.toml", "--device", "cpu", "--horizon", "3",
+                                  "--disturbance", "random", "--seed", "5", "-o", tmp_path / "again.npz"], capfd)
+    assert code == 0 and np.array_equal(gbe_warp.read_result(tmp_path / "again.npz")["rollout_0_disturbances"], met)

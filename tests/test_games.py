@@ -419,3 +419,23 @@ def test_rollout_and_filter_arguments_are_checked(device):
     with pytest.raises(gbe.ProblemError, match="no disturbance set"):
         plain.rollout(start, disturbance="random")
     assert plain.rollout(start)[0].disturbance_indices.size == 0
+
+
+def test_a_converged_game_is_its_attractor(device):
+    """horizon = "converge" on the worst-case game: the steps to the target are the game's
+    attractor ranks (backward induction run until nothing changes), +inf where the adversary can
+    keep the state out forever — and a checkpoint of one disturbance set is not another's."""
+    from gbe_warp import checkpoint, memory
+    problem = min_time_game().replace(convergence=gbe.Convergence(max_steps=200))
+    solution = gbe.solve(problem, device=device)
+    long = 3 * 9
+    _, _, rep = min_time_reference(horizon=long)
+    arrival = rep[0].astype(np.float64)
+    expected = np.where(arrival < long, arrival, np.inf)  # steps to go at t = 0 of a long game
+    v = solution.value(0)
+    assert np.isinf(expected).any() and np.isfinite(expected).sum() > 10
+    np.testing.assert_array_equal(v, expected)
+    plan = gbe.plan_step(problem, "cpu")
+    keep = memory.plan_memory(problem, 1 << 30, "final", None, "cpu", 0)
+    other = problem.replace(disturbance=gbe.Disturbance(PUSH[:3], "worst"))
+    assert checkpoint.fingerprint(problem, plan, keep) != checkpoint.fingerprint(other, plan, keep)
