@@ -1,7 +1,9 @@
 #!/bin/bash
 # Issue 11 on the GPU, one call of the `device` tool: the step-plan refactor against the kernel
 # before it (a checkout of the previous commit in _baseline/, untracked), on identical problems,
-# then the CUDA-only tests (graphs, the automatic split) and the ablation of the new plan.
+# then the CUDA-only tests (graphs, the automatic split) and the ablation of the new plan; then
+# issue 13's 7-D ≥ 10⁹-state solve, issue 16's CPU threads and the engine against JAX on the same
+# CPU cores, and issue 14's Air3D game at 101³ and 201³ (steps 4–7, each capped by its *_S).
 # Before the call, here: mkdir _baseline && git archive 3996ba8 | tar -x -C _baseline (untracked,
 # not ignored, so it travels with the working tree; never commit it). AFTER_ROOT=_issue11 times
 # another checkout as "after" (e.g. git archive bcd2627, issue 11's last commit, before issue 13). Then, on the GPU machine,
