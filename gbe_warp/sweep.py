@@ -97,8 +97,18 @@ class Sweep:
         else:  # as many as asked for (a slab has at least one node)
             self.threads = min(cpu_threads(threads), nodes)
         self.pool = ThreadPoolExecutor(self.threads, thread_name_prefix="gbe-step") if self.threads > 1 else None
-        count = min(nodes, self.threads * SLABS_PER_THREAD)
-        self.slabs = [(nodes * k // count, nodes * (k + 1) // count) for k in range(count)]
+        self.slabs = _slabs(nodes, self.threads)
+
+    def _launch_slabs(self, kernel, count: int, inputs: list, slabs=None) -> None:
+        """`kernel` over threads 0..count, its last argument the first thread: one launch, or on the
+        CPU slabs of them from the pool (every thread computes what it would in one launch)."""
+        if self.pool is None:
+            wp.launch(kernel, dim=count, inputs=[*inputs, 0], device=self.device)
+            return
+        launches = [self.pool.submit(wp.launch, kernel, dim=end - begin, inputs=[*inputs, begin], device=self.device)
+                    for begin, end in (slabs or _slabs(count, self.threads))]
+        for launch in launches:
+            launch.result()
 
     def close(self) -> None:
         """Stop the CPU step's threads (a Sweep is not used after its solve)."""
@@ -118,8 +128,8 @@ class Sweep:
         step's obstacle tests), the tables of a time-invariant f, the input runs."""
         problem, device = self.problem, self.device
         if self.mask_kernel is not None:
-            wp.launch(self.mask_kernel, dim=self.words * problem.grid.size,
-                      inputs=[self.args.inputs, self.args.scene, self.tables], device=device)
+            self._launch_slabs(self.mask_kernel, self.words * problem.grid.size,
+                               [self.args.inputs, self.args.scene, self.tables])
         if self.table_kernel is not None and self.tables_once:
             self._launch_tables(0)
         if self.runs_kernel is not None:
@@ -138,15 +148,9 @@ class Sweep:
             self._launch_tables(t)
         nodes, plan, args = self.problem.grid.size, self.plan, self.args
         if not plan.split:
-            step_inputs = [value_next, value_out, policy_out, args.inputs, t, args.scene, self.tables]
-            if self.pool is None:
-                wp.launch(self.step_kernels[0], dim=nodes, inputs=[*step_inputs, 0], device=self.device)
-                return
-            launches = [self.pool.submit(wp.launch, self.step_kernels[0], dim=end - begin,
-                                         inputs=[*step_inputs, begin], device=self.device)
-                        for begin, end in self.slabs]
-            for launch in launches:
-                launch.result()
+            self._launch_slabs(self.step_kernels[0], nodes,
+                               [value_next, value_out, policy_out, args.inputs, t, args.scene, self.tables],
+                               self.slabs)
             return
         wp.launch(self.step_kernels[0], dim=nodes * plan.input_blocks,
                   inputs=[value_next, self.partial, args.inputs, plan.block_size, t, args.scene, self.tables],
@@ -154,6 +158,12 @@ class Sweep:
         wp.launch(self.step_kernels[1], dim=nodes,
                   inputs=[self.partial, value_out, policy_out, plan.input_blocks, t, args.scene, self.tables],
                   device=self.device)
+
+
+def _slabs(count: int, threads: int) -> list[tuple[int, int]]:
+    """`count` threads in SLABS_PER_THREAD × `threads` contiguous slabs (fewer when count is small)."""
+    pieces = max(1, min(count, threads * SLABS_PER_THREAD))
+    return [(count * k // pieces, count * (k + 1) // pieces) for k in range(pieces)]
 
 
 def allocation_error(exc: RuntimeError, memory: MemoryPlan, device: str) -> Exception:

@@ -95,7 +95,7 @@ def build_feasible_mask_kernel(n: int, m: int, dynamics):
     """Kernel `gbe_feasible_mask`, one thread per (node, 32 inputs): bit k of the node's mask is 1
     when f(x, u_k) lies outside every obstacle, and the node's `blocked` flag is 1 when it lies
     inside one. Valid for every step when the obstacles are static and f ignores t (the solver
-    checks both)."""
+    checks both). Threads first.. (a slab: the CPU splits the build over threads)."""
     uvec = input_type(m)
     Scene = scene_struct(n)
     node_state = node_state_func(n)
@@ -103,8 +103,8 @@ def build_feasible_mask_kernel(n: int, m: int, dynamics):
     contains = region_funcs(n).contains
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
-    def gbe_feasible_mask(inputs: wp.array(dtype=uvec), scene: Scene, tables: AxisTables):
-        tid = wp.tid()
+    def gbe_feasible_mask(inputs: wp.array(dtype=uvec), scene: Scene, tables: AxisTables, first: int):
+        tid = first + wp.tid()
         word = tid / scene.grid.nodes
         i = tid - word * scene.grid.nodes
         x = node_state(scene.grid, i)
