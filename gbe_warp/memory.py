@@ -31,8 +31,10 @@ class MemoryPlan:
 def base_bytes(problem: Problem) -> int:
     """Two value slices, one policy slice, inputs and shape tables: the least any solve needs."""
     n_nodes = problem.grid.size
-    width = max(kind.row_width(problem.state_dim) for kind in SHAPES)
-    shapes = sum(len(r.shapes) for r in (problem.obstacles, problem.target, problem.keep_in))
+    regions = (problem.obstacles, problem.target, problem.keep_in)
+    width = max([kind.row_width(problem.state_dim) for kind in SHAPES]
+                + [s.pack(problem.state_dim).size for r in regions for s in r.shapes if s.variable_width])
+    shapes = sum(len(r.shapes) for r in regions)
     return (
         2 * n_nodes * VALUE_BYTES
         + n_nodes * policy_bytes_per_entry(problem.input_count)

@@ -8,9 +8,9 @@ from typing import Iterable
 import numpy as np
 
 from .errors import ProblemError
-from .shapes import SHAPES, Box, Shape, Sphere
+from .shapes import SHAPES, Box, Polygon, Shape, Sphere
 
-__all__ = ["Box", "Region", "Sphere"]
+__all__ = ["Box", "Polygon", "Region", "Sphere", "polygon"]
 
 
 class Region:
@@ -19,8 +19,9 @@ class Region:
 
     __slots__ = ("shapes",)
 
-    def __init__(self, spheres: Iterable[Sphere] = (), boxes: Iterable[Box] = (), shapes: Iterable[Shape] = ()):
-        given = (*spheres, *boxes, *shapes)
+    def __init__(self, spheres: Iterable[Sphere] = (), boxes: Iterable[Box] = (), shapes: Iterable[Shape] = (),
+                 polygons: Iterable[Polygon] = ()):
+        given = (*spheres, *boxes, *polygons, *shapes)
         for shape in given:
             if not isinstance(shape, SHAPES):
                 raise ProblemError("region", f"expected shapes ({', '.join(s.kind for s in SHAPES)}), got {shape!r}")
@@ -54,13 +55,17 @@ class Region:
         return self.of_kind(Box)  # type: ignore[return-value]
 
     @property
+    def polygons(self) -> tuple[Polygon, ...]:
+        return self.of_kind(Polygon)  # type: ignore[return-value]
+
+    @property
     def moving(self) -> bool:
         return any(s.moving for s in self.shapes)
 
     @property
     def tested_axes(self) -> set[int]:
         """The state axes any of the shapes tests."""
-        return {k for s in self.shapes for k in range(s.ndim)}
+        return {k for s in self.shapes for k in s.tested_axes}
 
     def contains(self, states: np.ndarray, t: float = 0) -> np.ndarray:
         states = np.asarray(states, dtype=np.float64)
@@ -87,19 +92,17 @@ class Region:
     def table(self, kind: type[Shape], n: int) -> np.ndarray:
         """The shapes of one kind packed one row each (result files keep these tables)."""
         rows = [s.pack(n) for s in self.of_kind(kind)]
-        return np.stack(rows) if rows else np.zeros((0, kind.row_width(n)), dtype=np.float32)
+        width = max([kind.row_width(n)] + [r.size for r in rows])
+        return np.stack([np.pad(r, (0, width - r.size)) for r in rows]) if rows else np.zeros((0, width), np.float32)
 
     def packed(self, n: int) -> tuple[np.ndarray, list[int]]:
         """Every shape in one float32 table (rows padded to the widest kind) and the first row of
         each kind, plus the end: the kernels' `Regions` struct."""
-        width = max(kind.row_width(n) for kind in SHAPES)
+        packs = [[s.pack(n) for s in self.of_kind(kind)] for kind in SHAPES]
+        width = max([kind.row_width(n) for kind in SHAPES] + [p.size for kind in packs for p in kind])
         rows, starts = [], [0]
-        for kind in SHAPES:
-            for s in self.of_kind(kind):
-                row = np.zeros(width, dtype=np.float32)
-                packed = s.pack(n)
-                row[: packed.size] = packed
-                rows.append(row)
+        for kind in packs:
+            rows.extend(np.pad(p, (0, width - p.size)) for p in kind)
             starts.append(len(rows))
         table = np.stack(rows) if rows else np.zeros((0, width), dtype=np.float32)
         return table, starts
@@ -110,3 +113,8 @@ class Region:
 
     def box_table(self, n: int) -> np.ndarray:
         return self.table(Box, n)
+
+
+def polygon(points, holes=(), axes=(0, 1), velocity=None) -> Polygon:
+    """A planar polygon (rings of [x, y] points, holes allowed) over two state axes."""
+    return Polygon(points, tuple(holes), tuple(axes), velocity)

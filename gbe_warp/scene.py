@@ -25,7 +25,7 @@ from .disturbance import Disturbance, disturbance_grid
 from .errors import ProblemError, SceneError
 from .grid import Grid
 from .problem import Convergence, Problem, input_grid
-from .regions import Box, Region, Sphere
+from .regions import Box, Polygon, Region, Sphere
 
 #: Model parameters that are words, not numbers (a continuous model's integration method).
 _TEXT_PARAMS = ("method",)
@@ -250,8 +250,9 @@ class _SceneReader:
         dynamics = self.dynamics(data["dynamics"], model, spec, n)
         inputs, inputs_key = self.inputs(data["inputs"], dynamics)
         objective = self.objective(data["objective"])
-        target = self.region(data.get("target", {}), "target", n, ("boxes", "spheres"))
-        obstacles = self.region(data.get("obstacles", {}), "obstacles", n, ("boxes", "spheres", "random_spheres"))
+        target = self.region(data.get("target", {}), "target", n, ("boxes", "spheres", "polygons"))
+        obstacles = self.region(data.get("obstacles", {}), "obstacles", n,
+                                ("boxes", "spheres", "random_spheres", "polygons"))
         keep_in = self.region(data.get("constraints", {}), "constraints", n, ("spheres",))
         starts = self.rollouts(data.get("rollouts", []))
         disturbance = self.disturbance(data["disturbance"]) if "disturbance" in data else None
@@ -375,7 +376,33 @@ class _SceneReader:
             spheres.extend(self.random_spheres(item, f"{key}.random_spheres[{i}]", n))
         for i, item in enumerate(self.table_list(s.get("boxes", []), f"{key}.boxes")):
             boxes.append(self.box(item, f"{key}.boxes[{i}]"))
-        return Region(spheres=tuple(spheres), boxes=tuple(boxes))
+        polygons = [self.polygon(item, f"{key}.polygons[{i}]", n)
+                    for i, item in enumerate(self.table_list(s.get("polygons", []), f"{key}.polygons"))]
+        return Region(spheres=tuple(spheres), boxes=tuple(boxes), polygons=tuple(polygons))
+
+    def polygon(self, item: dict, key: str, n: int) -> Polygon:
+        """`points` (the outer ring, [x, y] pairs), `holes` (rings), `axes` (the two state axes
+        the polygon lies in, default [0, 1]) and `velocity` (2 numbers)."""
+        self.table(item, key, ("points", "holes", "axes", "velocity"), ("points",))
+        rings = [("points", item["points"])] + [(f"holes[{j}]", h) for j, h in enumerate(self.list_of(item.get(
+            "holes", []), f"{key}.holes"))]
+        read = {}
+        for name, ring in rings:
+            ring_key = f"{key}.{name}"
+            pairs = self.list_of(ring, ring_key)
+            read[name] = [self.numbers(p, f"{ring_key}[{j}]") for j, p in enumerate(pairs)]
+        axes = [self.integer(a, f"{key}.axes[{j}]", 0) for j, a in enumerate(self.list_of(item.get("axes", [0, 1]),
+                                                                                           f"{key}.axes"))]
+        if any(a >= n for a in axes):
+            self.fail(f"{key}.axes", f"names axis {max(axes)} but the state has {n} axes (0..{n - 1})")
+        velocity = self.velocity(item, key)
+        with self.checked(prefix=f"{key}."):
+            return Polygon(read["points"], tuple(read[name] for name, _ in rings[1:]), tuple(axes), velocity)
+
+    def list_of(self, value: Any, key: str) -> list:
+        if not isinstance(value, list):
+            self.fail(key, f"expected a list, got {_describe(value)}")
+        return value
 
     def velocity(self, item: dict, key: str) -> tuple[float, ...] | None:
         return tuple(self.numbers(item["velocity"], f"{key}.velocity")) if "velocity" in item else None

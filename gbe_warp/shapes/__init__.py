@@ -6,11 +6,12 @@ its order is the order of the kinds in the kernels' packed region table."""
 
 from .base import KernelFuncs, Shape
 from .box import Box
+from .polygon import Polygon
 from .sphere import Sphere
 
-SHAPES: tuple[type[Shape], ...] = (Sphere, Box)
+SHAPES: tuple[type[Shape], ...] = (Sphere, Box, Polygon)
 
-__all__ = ["SHAPES", "Box", "KernelFuncs", "Shape", "Sphere", "shape_kind"]
+__all__ = ["SHAPES", "Box", "KernelFuncs", "Polygon", "Shape", "Sphere", "shape_kind"]
 
 
 def shape_kind(kind: str) -> type[Shape]:

@@ -63,11 +63,18 @@ class Shape(abc.ABC):
     plural: ClassVar[str] = ""
     #: The field that fixes the shape's dimension (error keys: `obstacles.spheres[2].center`).
     position_key: ClassVar[str] = ""
+    #: Rows of this kind differ in width (`row_width` is then the least; a polygon's vertices).
+    variable_width: ClassVar[bool] = False
 
     @property
     @abc.abstractmethod
     def ndim(self) -> int:
         """How many leading state axes the shape tests."""
+
+    @property
+    def tested_axes(self) -> set[int]:
+        """The state axes the shape tests."""
+        return set(range(self.ndim))
 
     @property
     def moving(self) -> bool:

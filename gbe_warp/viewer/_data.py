@@ -74,7 +74,7 @@ def _shape_rows(kind: type[Shape], table: np.ndarray, n: int, key: str, path: st
         table = np.zeros((0, width))
     if table.ndim != 2:
         raise ResultError(f"{path}: {key} has shape {table.shape}, expected (shapes, {width})")
-    if table.shape[1] != width:
+    if table.shape[1] != width and not (kind.variable_width and table.shape[1] >= width):
         raise ResultError(f"{path}: {key} has {table.shape[1]} columns, expected {width}")
     shapes = []
     for i, row in enumerate(table):
