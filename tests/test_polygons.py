@@ -235,3 +235,35 @@ upper = [1.0, 1.0]
     with pytest.raises(gbe.SceneError) as err:
         gbe.load_scene(scene)
     assert err.value.key == key and words in err.value.reason, str(err.value)
+
+
+def test_the_viewer_draws_polygons_as_walls(tmp_path):
+    """The exported page holds one wall mesh per polygon, with two triangles per edge."""
+    pytest.importorskip("meshcat")
+    from gbe_warp.viewer import export_html
+    from test_viewer import html_commands, objects
+
+    problem = _maze(gbe.Region(polygons=(gbe.Polygon(OUTER, HOLES), gbe.Polygon([[1.6, 1.6], [1.9, 1.6], [1.75, 1.9]]))),
+                    horizon=2)
+    result = tmp_path / "maze.npz"
+    gbe.solve(problem, device="cpu").save(result)
+    commands = html_commands(export_html(result, tmp_path / "maze.html").read_text())
+    walls = {p: o for p, o in objects(commands).items() if "/obstacles/polygon_" in p}
+    assert sorted(walls) == ["/meshcat/obstacles/polygon_0", "/meshcat/obstacles/polygon_1"]
+    assert all(geometry == "BufferGeometry" for _, geometry in walls.values())
+    faces = next(c for c in commands if c["type"] == "set_object" and c["path"] == "/meshcat/obstacles/polygon_0")
+    index = faces["object"]["geometries"][0]["data"]["index"]["array"]
+    index = np.frombuffer(getattr(index, "data", index), dtype=np.uint32)  # a msgpack typed array
+    edges = len(OUTER) + sum(len(h) for h in HOLES)
+    assert index.size == 2 * 3 * edges and index.max() == 4 * edges - 1
+
+
+def test_the_floor_plan_scene_reaches_its_room_from_every_start():
+    """scenes/floor_plan.toml (its horizon cut to 60 steps; the starts need 53 and 33): every
+    listed start reaches the target, and no step's state is inside a wall or a pillar."""
+    problem = gbe.load_scene(gbe.__path__[0] + "/../scenes/floor_plan.toml", horizon=60)
+    assert len(problem.obstacles.polygons) == 3 and problem.starts
+    paths = gbe.solve(problem, device="cpu", keep="values").rollout()
+    assert all(p.reached_target for p in paths), [p.status_text for p in paths]
+    for p in paths:
+        assert not any(problem.obstacles.contains(p.states[k], k) for k in range(len(p.states)))
