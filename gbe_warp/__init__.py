@@ -27,7 +27,7 @@ from .masks import region_mask  # noqa: E402
 from .plan import StepPlan, all_plans, plan_step  # noqa: E402
 from .objectives import Objective  # noqa: E402
 from .problem import Convergence, Problem, input_grid  # noqa: E402
-from .regions import Box, Polygon, Region, Sphere  # noqa: E402
+from .regions import Box, Mesh, Polygon, Region, Sphere  # noqa: E402
 from .results import read_result  # noqa: E402
 from .solution import Solution  # noqa: E402
 from .trajectory import Trajectory  # noqa: E402
@@ -49,6 +49,7 @@ __all__ = [
     "GbeError",
     "Grid",
     "MemoryBudgetError",
+    "Mesh",
     "Objective",
     "Polygon",
     "Problem",

@@ -4,6 +4,8 @@ the rollout and the masks: inputs, the `Scene` struct (grid, regions, parameters
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import warp as wp
 
@@ -12,6 +14,7 @@ from .grid import Grid
 from .kernels.plan import StepPlan
 from .problem import Problem
 from .regions import Region
+from .shapes import SHAPES
 
 
 class DeviceArgs:
@@ -62,14 +65,26 @@ def grid_args(grid: Grid):
 
 
 def region_args(region: Region, n: int, device: str):
-    """The kernels' `Regions` of a region: every shape in one table, the rows of each kind."""
+    """The kernels' `Regions` of a region: every shape in one table, the rows of each kind, and
+    each mesh shape's `wp.Mesh` on this device (built once per mesh and device, then reused)."""
     from .kernels.regions import regions_struct, starts_type
 
     table, starts = region.packed(n)
     r = regions_struct()()
     r.rows = wp.array(table, dtype=wp.float32, device=device)
     r.starts = starts_type()(*starts)
+    ids = [device_mesh(s, str(device)).id if s.reads_meshes else 0 for kind in SHAPES for s in region.of_kind(kind)]
+    r.meshes = wp.array(ids or [0], dtype=wp.uint64, device=device)
     return r
+
+
+@functools.lru_cache(maxsize=32)
+def device_mesh(shape, device: str):
+    """The `wp.Mesh` (a BVH, with winding-number support) of a mesh shape on a device; the cache
+    keeps it alive while kernels hold its id."""
+    return wp.Mesh(points=wp.array(shape.vertices.astype(np.float32), dtype=wp.vec3, device=device),
+                   indices=wp.array(shape.faces.astype(np.int32).ravel(), dtype=wp.int32, device=device),
+                   support_winding_number=True)
 
 
 def axis_tables_args(problem: Problem, plan: StepPlan | None, device: str, mask_words: int = 0):

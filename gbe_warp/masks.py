@@ -27,7 +27,7 @@ def region_mask(problem: Problem, region: str = "obstacles", t: int = 0, device:
     n = problem.state_dim
     mask = wp.zeros(problem.grid.size, dtype=wp.uint8, device=device)
     wp.launch(
-        build_node_mask_kernel(n),
+        build_node_mask_kernel(n, any(s.reads_meshes for s in getattr(problem, region).shapes)),
         dim=problem.grid.size,
         inputs=[mask, int(t), grid_args(problem.grid), region_args(getattr(problem, region), n, device)],
         device=device,

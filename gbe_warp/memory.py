@@ -28,6 +28,10 @@ class MemoryPlan:
     history_bytes: int
 
 
+#: A mesh on the device: its vertices, faces, BVH nodes and winding-number data, per face (about).
+MESH_BYTES_PER_FACE = 160
+
+
 def base_bytes(problem: Problem) -> int:
     """Two value slices, one policy slice, inputs and shape tables: the least any solve needs."""
     n_nodes = problem.grid.size
@@ -40,6 +44,7 @@ def base_bytes(problem: Problem) -> int:
         + n_nodes * policy_bytes_per_entry(problem.input_count)
         + problem.inputs.size * 4
         + shapes * width * 4
+        + sum(MESH_BYTES_PER_FACE * len(s.faces) for r in regions for s in r.shapes if s.reads_meshes)
         + rollout_bytes(problem)
         + (1 << 20)
     )

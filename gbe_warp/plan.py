@@ -63,7 +63,8 @@ def plan_step(
     blocks, size = split_blocks(problem, problem.input_count, device, input_blocks, input_run(problem.inputs))
     return StepPlan(obstacles=test, interpolation=way, free_axes=free, table_axes=table_axes, input_blocks=blocks,
                     block_size=size, policy=PolicyType.for_inputs(problem.input_count),
-                    graph=True if graph is None else bool(graph), distances=problem.objective.obstacles_are_levels)
+                    graph=True if graph is None else bool(graph), distances=problem.objective.obstacles_are_levels,
+                    meshes=problem.has_meshes)
 
 
 def _game_plan(problem: Problem, device: str, obstacles, interpolation, tables, input_blocks, graph) -> StepPlan:
@@ -79,7 +80,7 @@ def _game_plan(problem: Problem, device: str, obstacles, interpolation, tables, 
     return StepPlan(obstacles=test, interpolation=Interpolation.BLEND, input_blocks=blocks, block_size=size,
                     policy=PolicyType.for_inputs(problem.input_count), graph=True if graph is None else bool(graph),
                     game=Game(D.mode), disturbance_dim=D.dim, disturbed_dynamics=problem.dynamics.disturbance_dim > 0,
-                    distances=problem.objective.obstacles_are_levels)
+                    distances=problem.objective.obstacles_are_levels, meshes=problem.has_meshes)
 
 
 def all_plans(problem: Problem, input_blocks=(1, 2)) -> list[StepPlan]:
@@ -102,7 +103,7 @@ def check_plan(problem: Problem, plan: StepPlan) -> StepPlan:
     if not isinstance(plan, StepPlan):
         raise ProblemError("plan", f"expected a StepPlan (gbe_warp.plan_step), got {type(plan).__name__}")
     own = plan_step(problem, "cpu", obstacles=plan.obstacles if plan.obstacles in obstacle_tests(problem) else None)
-    for key in ("game", "disturbance_dim", "disturbed_dynamics", "distances"):
+    for key in ("game", "disturbance_dim", "disturbed_dynamics", "distances", "meshes"):
         if getattr(plan, key) != getattr(own, key):
             raise ProblemError(f"plan.{key}", f"must be {getattr(own, key)!r} for this problem")
     if problem.disturbance is not None:

@@ -205,6 +205,11 @@ class Problem:
                                               f"{self.objective.kind!r} reads a disturbance")
 
     @property
+    def has_meshes(self) -> bool:
+        """Whether a region holds a mesh shape (the kernels then link the mesh queries)."""
+        return any(s.reads_meshes for r in (self.obstacles, self.target, self.keep_in) for s in r.shapes)
+
+    @property
     def hard_obstacles(self) -> Region:
         """The obstacles that carve X_t: none for a level-set objective (they are its avoid set)."""
         return Region() if self.objective.obstacles_are_levels else self.obstacles

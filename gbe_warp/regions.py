@@ -8,9 +8,9 @@ from typing import Iterable
 import numpy as np
 
 from .errors import ProblemError
-from .shapes import SHAPES, Box, Polygon, Shape, Sphere
+from .shapes import SHAPES, Box, Mesh, Polygon, Shape, Sphere
 
-__all__ = ["Box", "Polygon", "Region", "Sphere", "polygon"]
+__all__ = ["Box", "Mesh", "Polygon", "Region", "Sphere", "mesh", "polygon"]
 
 
 class Region:
@@ -20,8 +20,8 @@ class Region:
     __slots__ = ("shapes",)
 
     def __init__(self, spheres: Iterable[Sphere] = (), boxes: Iterable[Box] = (), shapes: Iterable[Shape] = (),
-                 polygons: Iterable[Polygon] = ()):
-        given = (*spheres, *boxes, *polygons, *shapes)
+                 polygons: Iterable[Polygon] = (), meshes: Iterable[Mesh] = ()):
+        given = (*spheres, *boxes, *polygons, *meshes, *shapes)
         for shape in given:
             if not isinstance(shape, SHAPES):
                 raise ProblemError("region", f"expected shapes ({', '.join(s.kind for s in SHAPES)}), got {shape!r}")
@@ -57,6 +57,10 @@ class Region:
     @property
     def polygons(self) -> tuple[Polygon, ...]:
         return self.of_kind(Polygon)  # type: ignore[return-value]
+
+    @property
+    def meshes(self) -> tuple[Mesh, ...]:
+        return self.of_kind(Mesh)  # type: ignore[return-value]
 
     @property
     def moving(self) -> bool:
@@ -118,3 +122,12 @@ class Region:
 def polygon(points, holes=(), axes=(0, 1), velocity=None) -> Polygon:
     """A planar polygon (rings of [x, y] points, holes allowed) over two state axes."""
     return Polygon(points, tuple(holes), tuple(axes), velocity)
+
+
+def mesh(path, scale: float = 1.0, translate=(0.0, 0.0, 0.0), rotate=(0.0, 0.0, 0.0), axes=(0, 1, 2),
+         velocity=None) -> Mesh:
+    """A triangle mesh from a file (STL, OBJ, PLY, GLB, …), scaled, rotated (degrees about x, y,
+    z) and moved, over three state axes (gbe_warp/mesh_files.py)."""
+    from .mesh_files import load_mesh
+
+    return load_mesh(path, scale, translate, rotate, axes, velocity)

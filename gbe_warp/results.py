@@ -33,8 +33,14 @@ REGION_KEYS = {"obstacles": "obstacle", "target": "target", "keep_in": "keep_in"
 def region_tables(problem: Problem) -> dict:
     """`<region>_<kind plural>` → the kind's packed rows, for every region and registered kind."""
     n = problem.state_dim
-    return {f"{prefix}_{kind.plural}": getattr(problem, region).table(kind, n)
-            for region, prefix in REGION_KEYS.items() for kind in SHAPES}
+    tables = {f"{prefix}_{kind.plural}": getattr(problem, region).table(kind, n)
+              for region, prefix in REGION_KEYS.items() for kind in SHAPES}
+    for region, prefix in REGION_KEYS.items():  # what a row alone cannot hold: a mesh's triangles
+        for kind in SHAPES:
+            for i, shape in enumerate(getattr(problem, region).of_kind(kind)):
+                for name, array in shape.side_arrays().items():
+                    tables[f"{prefix}_{kind.plural}_{i}_{name}"] = np.asarray(array)
+    return tables
 
 
 def result_arrays(problem: Problem, value: np.ndarray, trajectories: Sequence[Trajectory], info: dict) -> dict:
@@ -89,7 +95,7 @@ def write_npz_atomic(path, arrays: dict) -> Path:
 #: dtype kinds each key of a result file may have ('*': a prefix).
 _KINDS = {"value": ("f", "i", "u"), "lower": ("f", "i"), "upper": ("f", "i"), "points": ("i", "u"),
           "periodic": ("b",), "horizon": ("i", "u"), "inputs": ("f", "i"), "meta": ("U",),
-          "rollout_*": ("f", "i", "u"), "obstacle_*": ("f",), "target_*": ("f",), "keep_in_*": ("f",),
+          "rollout_*": ("f", "i", "u"), "obstacle_*": ("f", "i"), "target_*": ("f", "i"), "keep_in_*": ("f", "i"),
           "disturbances": ("f",), "disturbance_probabilities": ("f",)}
 #: The most state axes a result file may have, and the deepest `meta` JSON it may hold.
 MAX_AXES = MAX_STATE_DIM

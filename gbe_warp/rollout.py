@@ -71,7 +71,7 @@ def rollout(problem: Problem, plan: StepPlan, args: DeviceArgs, device: str, sta
     elif problem.disturbance is not None:
         raise ProblemError("rollouts", "a game's rollouts need V(·, t) for every t (solve with keep='values')")
     elif policy is not None and T * stride <= MAX_INDEX:
-        kernel = build_policy_rollout_kernel(n, m, problem.dynamics.func, policy.dtype)
+        kernel = build_policy_rollout_kernel(n, m, problem.dynamics.func, policy.dtype, plan.meshes)
         inputs = [policy, starts_arg, args.inputs, T, stride, stop, args.scene, *outputs]
     else:
         raise ProblemError("rollouts", "the kept history is too large to index for rollouts")

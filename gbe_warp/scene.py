@@ -250,9 +250,9 @@ class _SceneReader:
         dynamics = self.dynamics(data["dynamics"], model, spec, n)
         inputs, inputs_key = self.inputs(data["inputs"], dynamics)
         objective = self.objective(data["objective"])
-        target = self.region(data.get("target", {}), "target", n, ("boxes", "spheres", "polygons"))
+        target = self.region(data.get("target", {}), "target", n, ("boxes", "spheres", "polygons", "meshes"))
         obstacles = self.region(data.get("obstacles", {}), "obstacles", n,
-                                ("boxes", "spheres", "random_spheres", "polygons"))
+                                ("boxes", "spheres", "random_spheres", "polygons", "meshes"))
         keep_in = self.region(data.get("constraints", {}), "constraints", n, ("spheres",))
         starts = self.rollouts(data.get("rollouts", []))
         disturbance = self.disturbance(data["disturbance"]) if "disturbance" in data else None
@@ -378,7 +378,27 @@ class _SceneReader:
             boxes.append(self.box(item, f"{key}.boxes[{i}]"))
         polygons = [self.polygon(item, f"{key}.polygons[{i}]", n)
                     for i, item in enumerate(self.table_list(s.get("polygons", []), f"{key}.polygons"))]
-        return Region(spheres=tuple(spheres), boxes=tuple(boxes), polygons=tuple(polygons))
+        meshes = [self.mesh(item, f"{key}.meshes[{i}]", n)
+                  for i, item in enumerate(self.table_list(s.get("meshes", []), f"{key}.meshes"))]
+        return Region(spheres=tuple(spheres), boxes=tuple(boxes), polygons=tuple(polygons), meshes=tuple(meshes))
+
+    def mesh(self, item: dict, key: str, n: int):
+        """`path` (relative to the scene file), `scale`, `translate`, `rotate` (degrees about x, y,
+        z), `axes` (the three state axes of the mesh's x, y, z, default [0, 1, 2]), `velocity`."""
+        from .mesh_files import load_mesh
+
+        self.table(item, key, ("path", "scale", "translate", "rotate", "axes", "velocity"), ("path",))
+        where = self.path.parent / self.string(item["path"], f"{key}.path")
+        scale = self.number(item.get("scale", 1.0), f"{key}.scale")
+        translate = self.numbers(item.get("translate", [0.0, 0.0, 0.0]), f"{key}.translate")
+        rotate = self.numbers(item.get("rotate", [0.0, 0.0, 0.0]), f"{key}.rotate")
+        axes = [self.integer(a, f"{key}.axes[{j}]", 0) for j, a in enumerate(self.list_of(item.get("axes", [0, 1, 2]),
+                                                                                           f"{key}.axes"))]
+        if any(a >= n for a in axes):
+            self.fail(f"{key}.axes", f"names axis {max(axes)} but the state has {n} axes (0..{n - 1})")
+        velocity = self.velocity(item, key)
+        with self.checked(prefix=f"{key}."):
+            return load_mesh(where, scale, translate, rotate, axes, velocity)
 
     def polygon(self, item: dict, key: str, n: int) -> Polygon:
         """`points` (the outer ring, [x, y] pairs), `holes` (rings), `axes` (the two state axes

@@ -72,9 +72,11 @@ class Sweep:
         started = time.perf_counter()
         self.step_kernels = build_step_kernels(n, m, dynamics, stage, empty, plan)
         fold = plan.game if problem.objective.terminal_reads_disturbance and funcs is None else Game.NONE
-        self.terminal_kernel = build_terminal_kernel(n, terminal, plan.distances, fold, plan.disturbance_dim)
+        self.terminal_kernel = build_terminal_kernel(n, terminal, plan.distances, fold, plan.disturbance_dim,
+                                                     plan.meshes)
         self.table_kernel = build_axis_table_kernel(n, m, dynamics) if plan.table_axes else None
-        self.mask_kernel = build_feasible_mask_kernel(n, m, dynamics) if plan.obstacles is ObstacleTest.MASK else None
+        self.mask_kernel = (build_feasible_mask_kernel(n, m, dynamics, plan.meshes)
+                            if plan.obstacles is ObstacleTest.MASK else None)
         self.runs_kernel = build_input_runs_kernel() if plan.interpolation is Interpolation.RUNS else None
         for kernel in (*self.step_kernels, self.terminal_kernel, *self._setup_kernels()):
             wp.load_module(kernel.module, device=device)

@@ -48,7 +48,7 @@ def game_funcs(n: int, m: int, dynamics, stage, plan: StepPlan) -> GameFuncs:
     wrap = wrap_func(n)
     locate = locate_func(n)
     blend = blend_func(n)
-    contains = region_funcs(n).contains
+    contains = region_funcs(n, plan.meshes).contains
     WORST = plan.game is Game.WORST
     EACH = plan.obstacles is ObstacleTest.EACH
     DISTURBED = bool(plan.disturbed_dynamics)

@@ -13,11 +13,11 @@ from .types import state_type
 
 
 @functools.cache
-def node_levels_func(n: int, distances: bool):
+def node_levels_func(n: int, distances: bool, meshes: bool = False):
     """`node_levels(scene, x, t) -> vec3`."""
     vec = state_type(n)
     Scene = scene_struct(n)
-    regions = region_funcs(n)
+    regions = region_funcs(n, meshes)
     keep_in_value, signed_distance = regions.keep_in_value, regions.signed_distance
     DISTANCES = bool(distances)
 

@@ -20,13 +20,14 @@ from .types import AxisTables, index_type, input_type, state_type
 
 
 @functools.cache
-def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes: tuple, table_axes: tuple):
+def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes: tuple, table_axes: tuple,
+                        meshes: bool = False):
     vec = state_type(n)
     ivec = index_type(n)
     uvec = input_type(m)
     Scene = scene_struct(n)
     cvec = candidate_type()
-    regions = region_funcs(n)
+    regions = region_funcs(n, meshes)
     contains, candidates, in_candidates = regions.contains, regions.candidates, regions.in_candidates
     next_state, _ = move_funcs(n, m, dynamics, free_axes, table_axes)
     TEST = test

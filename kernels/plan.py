@@ -73,6 +73,8 @@ class StepPlan:
     disturbed_dynamics: bool = False
     #: The objective reads the signed distances to the target and the avoid set (level sets).
     distances: bool = False
+    #: Some region holds a mesh: the region tests link the mesh queries.
+    meshes: bool = False
 
     @property
     def split(self) -> bool:
@@ -108,6 +110,8 @@ class StepPlan:
                          if self.game is Game.WORST else f"expectation over {self.disturbance_dim}-D disturbances")
         if self.distances:
             parts.append("signed distances")
+        if self.meshes:
+            parts.append("mesh queries")
         if self.split:
             parts.append(f"inputs split in {self.input_blocks}")
         parts.append(f"{self.policy.value} policy")
@@ -118,4 +122,5 @@ class StepPlan:
                 "free_axes": list(self.free_axes), "table_axes": list(self.table_axes),
                 "input_blocks": self.input_blocks, "block_size": self.block_size, "policy": self.policy.value,
                 "graph": self.graph, "game": self.game.value, "disturbance_dim": self.disturbance_dim,
-                "disturbed_dynamics": self.disturbed_dynamics, "distances": self.distances}
+                "disturbed_dynamics": self.disturbed_dynamics, "distances": self.distances,
+                "meshes": self.meshes}

@@ -9,7 +9,7 @@ import functools
 
 import warp as wp
 
-from ..shapes import SHAPES
+from ..shapes import SHAPES, KernelFuncs
 from .types import state_type
 
 #: How many nearby shapes a node's candidate list holds; more, and every shape is tested.
@@ -30,6 +30,8 @@ def regions_struct():
     class Regions:
         rows: wp.array2d(dtype=wp.float32)
         starts: Starts
+        #: Per row, the `wp.Mesh` id of a mesh shape (0 for the other kinds): its BVH on this device.
+        meshes: wp.array(dtype=wp.uint64)
 
     return Regions
 
@@ -41,8 +43,9 @@ def candidate_type():
 
 
 @functools.cache
-def region_funcs(n: int):
-    """`RegionFuncs` for states with n coordinates."""
+def region_funcs(n: int, meshes: bool = False):
+    """`RegionFuncs` for states with n coordinates; the kinds that query meshes only with
+    `meshes` (a mesh query costs every kernel that links it seconds of compilation)."""
     vec = state_type(n)
     Regions = regions_struct()
     kinds = [shape.kernel_funcs(n) for shape in SHAPES]
@@ -64,12 +67,59 @@ def region_funcs(n: int):
         return 0
 
     contains, keep_in_value, signed_distance, inside_row = nothing, no_level, far, no_row
+    kinds = [_on_region(n, k, SHAPES[j].reads_meshes) for j, k in enumerate(kinds)]
     for j in reversed(range(len(kinds))):
+        if SHAPES[j].reads_meshes and not meshes:
+            continue
         contains = _contains_link(n, contains, kinds[j].inside, j)
         keep_in_value = _fold_link(n, keep_in_value, kinds[j].level, j, largest=True)
         signed_distance = _fold_link(n, signed_distance, kinds[j].signed_distance, j, largest=False)
         inside_row = _row_link(n, inside_row, kinds[j].inside, j)
     return RegionFuncs(contains, keep_in_value, signed_distance, *_cull_funcs(n, kinds, contains, inside_row))
+
+
+def _on_region(n: int, funcs, reads_meshes: bool):
+    """A kind's funcs taking the whole region (region, r, ...): its rows, and for a kind that
+    queries meshes (shapes/mesh.py) the region's per-row mesh ids too."""
+    vec = state_type(n)
+    Regions = regions_struct()
+    inside, level, distance, meets = funcs.inside, funcs.level, funcs.signed_distance, funcs.meets
+    if reads_meshes:
+
+        @wp.func
+        def inside_r(region: Regions, r: int, y: vec, t: float) -> int:
+            return inside(region.rows, region.meshes, r, y, t)
+
+        @wp.func
+        def level_r(region: Regions, r: int, y: vec, t: float) -> float:
+            return level(region.rows, region.meshes, r, y, t)
+
+        @wp.func
+        def distance_r(region: Regions, r: int, y: vec, t: float) -> float:
+            return distance(region.rows, region.meshes, r, y, t)
+
+        @wp.func
+        def meets_r(region: Regions, r: int, lo: vec, hi: vec, t: float) -> int:
+            return meets(region.rows, region.meshes, r, lo, hi, t)
+    else:
+
+        @wp.func
+        def inside_r(region: Regions, r: int, y: vec, t: float) -> int:
+            return inside(region.rows, r, y, t)
+
+        @wp.func
+        def level_r(region: Regions, r: int, y: vec, t: float) -> float:
+            return level(region.rows, r, y, t)
+
+        @wp.func
+        def distance_r(region: Regions, r: int, y: vec, t: float) -> float:
+            return distance(region.rows, r, y, t)
+
+        @wp.func
+        def meets_r(region: Regions, r: int, lo: vec, hi: vec, t: float) -> int:
+            return meets(region.rows, r, lo, hi, t)
+
+    return KernelFuncs(inside_r, level_r, distance_r, meets_r)
 
 
 class RegionFuncs:
@@ -93,7 +143,7 @@ def _contains_link(n, rest, inside, J):
     @wp.func
     def contains(region: Regions, y: vec, t: float) -> int:
         for r in range(region.starts[J], region.starts[J + 1]):
-            if inside(region.rows, r, y, t) != 0:
+            if inside(region, r, y, t) != 0:
                 return 1
         return rest(region, y, t)
 
@@ -111,9 +161,9 @@ def _fold_link(n, rest, per_row, J, largest: bool):
         d = rest(region, y, t)
         for r in range(region.starts[J], region.starts[J + 1]):
             if wp.static(LARGEST):
-                d = wp.max(d, per_row(region.rows, r, y, t))
+                d = wp.max(d, per_row(region, r, y, t))
             else:
-                d = wp.min(d, per_row(region.rows, r, y, t))
+                d = wp.min(d, per_row(region, r, y, t))
         return d
 
     return fold
@@ -127,7 +177,7 @@ def _row_link(n, rest, inside, J):
     @wp.func
     def inside_row(region: Regions, r: int, y: vec, t: float) -> int:
         if r < region.starts[J + 1]:
-            return inside(region.rows, r, y, t)
+            return inside(region, r, y, t)
         return rest(region, r, y, t)
 
     return inside_row
@@ -183,7 +233,7 @@ def _meets_link(n, rest, meets, J):
     @wp.func
     def meets_row(region: Regions, r: int, lo: vec, hi: vec, t: float) -> int:
         if r < region.starts[J + 1]:
-            return meets(region.rows, r, lo, hi, t)
+            return meets(region, r, lo, hi, t)
         return rest(region, r, lo, hi, t)
 
     return meets_row

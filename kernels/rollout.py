@@ -35,9 +35,9 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
     Scene = scene_struct(n)
     wrap = wrap_func(n)
     inside_bounds = inside_bounds_func(n)
-    contains = region_funcs(n).contains
     plan = plan.for_rollout().kernel_key
-    node_levels = node_levels_func(n, plan.distances)
+    contains = region_funcs(n, plan.meshes).contains
+    node_levels = node_levels_func(n, plan.distances, plan.meshes)
     minimise = minimise_func(n, m, dynamics, stage, plan)
     GAME = plan.game is not Game.NONE
     game = game_funcs(n, m, dynamics, stage, plan) if GAME else None
@@ -119,7 +119,7 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
 
 
 @functools.cache
-def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype):
+def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype, meshes: bool = False):
     """Rollout from a stored policy (when V for every t did not fit): the input of the nearest
     grid node at each step. An approximation of the re-optimising rollout, for huge grids."""
     vec = state_type(n)
@@ -127,7 +127,7 @@ def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype):
     Scene = scene_struct(n)
     wrap = wrap_func(n)
     inside_bounds = inside_bounds_func(n)
-    contains = region_funcs(n).contains
+    contains = region_funcs(n, meshes).contains
 
     @wp.kernel(**KERNEL_OPTIONS)
     def gbe_policy_rollout(
@@ -192,9 +192,9 @@ def build_input_values_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
     uvec = input_type(m)
     Scene = scene_struct(n)
     wrap = wrap_func(n)
-    contains = region_funcs(n).contains
     plan = plan.for_rollout().kernel_key
-    node_levels = node_levels_func(n, plan.distances)
+    contains = region_funcs(n, plan.meshes).contains
+    node_levels = node_levels_func(n, plan.distances, plan.meshes)
     minimise = minimise_func(n, m, dynamics, stage, plan)
 
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)

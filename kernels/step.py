@@ -28,11 +28,11 @@ def policy_dtype(policy: PolicyType):
 
 
 @functools.cache
-def _node_funcs(n: int, empty, policy: PolicyType, obstacles: ObstacleTest):
+def _node_funcs(n: int, empty, policy: PolicyType, obstacles: ObstacleTest, meshes: bool):
     """What every step kernel does at a node before and after the minimisation."""
     vec = state_type(n)
     Scene = scene_struct(n)
-    contains = region_funcs(n).contains
+    contains = region_funcs(n, meshes).contains
     dtype = policy_dtype(policy)
     MASK = obstacles is ObstacleTest.MASK
     NONE = obstacles is ObstacleTest.NONE
@@ -84,10 +84,11 @@ class _Pieces:
         self.Scene = scene_struct(n)
         self.node_state = node_state_func(n)
         self.node_index = node_index_func(n)
-        self.contains = region_funcs(n).contains
-        self.node_levels = node_levels_func(n, plan.distances)
+        self.contains = region_funcs(n, plan.meshes).contains
+        self.node_levels = node_levels_func(n, plan.distances, plan.meshes)
         self.minimise = minimise_func(n, m, dynamics, stage, plan)
-        self.blocked, self.store, self.store_infeasible = _node_funcs(n, empty, plan.policy, plan.obstacles)
+        self.blocked, self.store, self.store_infeasible = _node_funcs(n, empty, plan.policy, plan.obstacles,
+                                                                      plan.meshes)
         self.dtype = policy_dtype(plan.policy)
 
 
@@ -184,13 +185,14 @@ def _split_step_kernels(n: int, m: int, dynamics, stage, empty, plan: StepPlan):
 
 
 @functools.cache
-def build_terminal_kernel(n: int, terminal, distances: bool = False, fold: Game = Game.NONE, q: int = 0):
+def build_terminal_kernel(n: int, terminal, distances: bool = False, fold: Game = Game.NONE, q: int = 0,
+                          meshes: bool = False):
     """Kernel `gbe_terminal`: V(x, T) = φ_T(x), infeasible inside obstacles at T; a terminal map that
     reads d is folded over D as the game folds the stage (`fold`: max or mean)."""
     Scene = scene_struct(n)
     node_state = node_state_func(n)
-    contains = region_funcs(n).contains
-    node_levels = node_levels_func(n, distances)
+    contains = region_funcs(n, meshes).contains
+    node_levels = node_levels_func(n, distances, meshes)
     dvec = disturbance_type(q)
     FOLD, WORST = fold is not Game.NONE, fold is Game.WORST
     Q = int(q)
@@ -226,12 +228,12 @@ def build_terminal_kernel(n: int, terminal, distances: bool = False, fold: Game 
 
 
 @functools.cache
-def build_node_mask_kernel(n: int):
+def build_node_mask_kernel(n: int, meshes: bool = False):
     """Kernel `region_mask`: 1 on grid nodes inside a region at time t (for masks and viewers)."""
     Grid = grid_struct(n)
     Regions = regions_struct()
     node_state = node_state_func(n)
-    contains = region_funcs(n).contains
+    contains = region_funcs(n, meshes).contains
 
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
     def region_mask(mask_out: wp.array(dtype=wp.uint8), t: int, grid: Grid, region: Regions):

@@ -91,7 +91,7 @@ def build_input_runs_kernel():
 
 
 @functools.cache
-def build_feasible_mask_kernel(n: int, m: int, dynamics):
+def build_feasible_mask_kernel(n: int, m: int, dynamics, meshes: bool = False):
     """Kernel `gbe_feasible_mask`, one thread per (node, 32 inputs): bit k of the node's mask is 1
     when f(x, u_k) lies outside every obstacle, and the node's `blocked` flag is 1 when it lies
     inside one. Valid for every step when the obstacles are static and f ignores t (the solver
@@ -100,7 +100,7 @@ def build_feasible_mask_kernel(n: int, m: int, dynamics):
     Scene = scene_struct(n)
     node_state = node_state_func(n)
     wrap = wrap_func(n)
-    contains = region_funcs(n).contains
+    contains = region_funcs(n, meshes).contains
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
     def gbe_feasible_mask(inputs: wp.array(dtype=uvec), scene: Scene, tables: AxisTables, first: int):

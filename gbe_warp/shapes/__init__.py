@@ -6,12 +6,13 @@ its order is the order of the kinds in the kernels' packed region table."""
 
 from .base import KernelFuncs, Shape
 from .box import Box
+from .mesh import Mesh
 from .polygon import Polygon
 from .sphere import Sphere
 
-SHAPES: tuple[type[Shape], ...] = (Sphere, Box, Polygon)
+SHAPES: tuple[type[Shape], ...] = (Sphere, Box, Polygon, Mesh)
 
-__all__ = ["SHAPES", "Box", "KernelFuncs", "Polygon", "Shape", "Sphere", "shape_kind"]
+__all__ = ["SHAPES", "Box", "KernelFuncs", "Mesh", "Polygon", "Shape", "Sphere", "shape_kind"]
 
 
 def shape_kind(kind: str) -> type[Shape]:

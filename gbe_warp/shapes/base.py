@@ -65,6 +65,8 @@ class Shape(abc.ABC):
     position_key: ClassVar[str] = ""
     #: Rows of this kind differ in width (`row_width` is then the least; a polygon's vertices).
     variable_width: ClassVar[bool] = False
+    #: The kind's kernel funcs also take the region's per-row `wp.Mesh` ids (rows, meshes, r, ...).
+    reads_meshes: ClassVar[bool] = False
 
     @property
     @abc.abstractmethod
@@ -75,6 +77,13 @@ class Shape(abc.ABC):
     def tested_axes(self) -> set[int]:
         """The state axes the shape tests."""
         return set(range(self.ndim))
+
+    def state_velocity(self, n: int) -> np.ndarray:
+        """The shape's velocity as a state vector of n coordinates (0 on the axes it does not test)."""
+        v = np.zeros(n)
+        axes = getattr(self, "axes", range(self.ndim))
+        v[list(axes)] = np.asarray(self.velocity, dtype=np.float64)  # type: ignore[attr-defined]
+        return v
 
     @property
     def moving(self) -> bool:
@@ -109,8 +118,13 @@ class Shape(abc.ABC):
 
     @classmethod
     @abc.abstractmethod
-    def from_row(cls, row: np.ndarray, n: int) -> "Shape":
-        """The shape a packed row holds; ProblemError unless the row is exactly a `pack`."""
+    def from_row(cls, row: np.ndarray, n: int, side: dict | None = None) -> "Shape":
+        """The shape a packed row holds (with its `side_arrays`, for kinds that have them);
+        ProblemError unless the row is exactly a `pack`."""
+
+    def side_arrays(self) -> dict[str, np.ndarray]:
+        """Arrays a result file keeps beside the row (a mesh's vertices and faces; none by default)."""
+        return {}
 
     @classmethod
     def check_row(cls, row: np.ndarray, n: int) -> str | None:

@@ -78,7 +78,7 @@ class Box(Shape):
         return row
 
     @classmethod
-    def from_row(cls, row: np.ndarray, n: int) -> "Box":
+    def from_row(cls, row: np.ndarray, n: int, side: dict | None = None) -> "Box":
         row = np.asarray(row, dtype=np.float64)
         tested = np.isfinite(row[:n]) | np.isfinite(row[n : 2 * n])
         k = int(np.sum(tested))

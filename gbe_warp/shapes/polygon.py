@@ -153,7 +153,7 @@ class Polygon(Shape):
         return np.concatenate([np.asarray(head, np.float64), np.asarray(entries).ravel()]).astype(np.float32)
 
     @classmethod
-    def from_row(cls, row: np.ndarray, n: int) -> "Polygon":
+    def from_row(cls, row: np.ndarray, n: int, side: dict | None = None) -> "Polygon":
         row = np.asarray(row, dtype=np.float64)
         if row.size < HEADER or not np.all(np.isfinite(row[:HEADER])):
             raise ProblemError("points", "the row's header is cut short or not finite")

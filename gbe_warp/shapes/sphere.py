@@ -83,7 +83,7 @@ class Sphere(Shape):
         return row
 
     @classmethod
-    def from_row(cls, row: np.ndarray, n: int) -> "Sphere":
+    def from_row(cls, row: np.ndarray, n: int, side: dict | None = None) -> "Sphere":
         row = np.asarray(row, dtype=np.float64)
         mask = row[2 * n : 3 * n]
         k = int(np.sum(mask == 1.0))

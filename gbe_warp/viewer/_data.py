@@ -66,8 +66,10 @@ class ViewData:
         return np.linspace(self.lower[k], self.upper[k], n)
 
 
-def _shape_rows(kind: type[Shape], table: np.ndarray, n: int, key: str, path: str) -> tuple[Shape, ...]:
-    """The shapes of one kind from its result-file table (rows: the kind's `pack`)."""
+def _shape_rows(kind: type[Shape], table: np.ndarray, n: int, key: str, path: str,
+                arrays: dict | None = None) -> tuple[Shape, ...]:
+    """The shapes of one kind from its result-file table (rows: the kind's `pack`), with the
+    arrays a row keeps beside it (`<key>_<i>_<name>`: a mesh's vertices and faces)."""
     width = kind.row_width(n)
     table = np.asarray(table, dtype=np.float64)
     if table.size == 0:
@@ -78,8 +80,9 @@ def _shape_rows(kind: type[Shape], table: np.ndarray, n: int, key: str, path: st
         raise ResultError(f"{path}: {key} has {table.shape[1]} columns, expected {width}")
     shapes = []
     for i, row in enumerate(table):
+        side = {k[len(f"{key}_{i}_"):]: v for k, v in (arrays or {}).items() if k.startswith(f"{key}_{i}_")}
         try:
-            shapes.append(kind.from_row(row, n))
+            shapes.append(kind.from_row(row, n, side or None))
         except ProblemError as exc:
             raise ResultError(f"{path}: {key} row {i}: {exc.key} {exc.reason}") from None
     return tuple(shapes)
@@ -110,7 +113,8 @@ def load(path) -> ViewData:
 
     def region(prefix: str) -> tuple[Shape, ...]:
         return tuple(shape for kind in SHAPES if f"{prefix}_{kind.plural}" in arrays
-                     for shape in _shape_rows(kind, arrays[f"{prefix}_{kind.plural}"], n, f"{prefix}_{kind.plural}", path))
+                     for shape in _shape_rows(kind, arrays[f"{prefix}_{kind.plural}"], n, f"{prefix}_{kind.plural}", path,
+                                              arrays))
 
     heading_axis = 2 if (model == "dubins" and n == 3) else None
     if n <= 2 or heading_axis is not None:

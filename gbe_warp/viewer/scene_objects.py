@@ -167,7 +167,7 @@ def draw_shapes(vis, data: ViewData, animation, frames_per_step: float, clip_ste
                 node.set_object(geometry, _material(g, **style))
             node.set_transform(transform)
             if shape.moving and clip_steps > 0:
-                shift = to_view(data, _padded(shape.velocity, data.ndim))
+                shift = to_view(data, shape.state_velocity(data.ndim))
                 if data.mode == "plane":
                     shift[2] = 0.0
                 for t in (0, clip_steps):
