@@ -131,8 +131,9 @@ class Problem:
             raise ProblemError("target", f"objective {self.objective.kind!r} needs a target (boxes or spheres)")
         if self.objective.needs_obstacles and not self.obstacles:
             raise ProblemError("obstacles", f"objective {self.objective.kind!r} needs obstacles (the set to avoid)")
-        if self.objective.needs_keep_in and not self.keep_in.spheres:
-            raise ProblemError("constraints.spheres", f"objective {self.objective.kind!r} needs keep-in spheres")
+        if self.objective.needs_keep_in and not self.keep_in:
+            raise ProblemError("constraints.spheres", f"objective {self.objective.kind!r} needs keep-in sets "
+                                                      "(spheres, boxes, polygons or meshes)")
         starts = []
         for i, s in enumerate(self.starts):
             key = f"rollouts[{i}].start"

@@ -253,7 +253,7 @@ class _SceneReader:
         target = self.region(data.get("target", {}), "target", n, ("boxes", "spheres", "polygons", "meshes"))
         obstacles = self.region(data.get("obstacles", {}), "obstacles", n,
                                 ("boxes", "spheres", "random_spheres", "polygons", "meshes"))
-        keep_in = self.region(data.get("constraints", {}), "constraints", n, ("spheres",))
+        keep_in = self.region(data.get("constraints", {}), "constraints", n, ("spheres", "boxes", "polygons", "meshes"))
         starts = self.rollouts(data.get("rollouts", []))
         disturbance = self.disturbance(data["disturbance"]) if "disturbance" in data else None
         rename = {"inputs": inputs_key}

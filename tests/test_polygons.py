@@ -267,3 +267,18 @@ def test_the_floor_plan_scene_reaches_its_room_from_every_start():
     assert all(p.reached_target for p in paths), [p.status_text for p in paths]
     for p in paths:
         assert not any(problem.obstacles.contains(p.states[k], k) for k in range(len(p.states)))
+
+
+def test_a_keep_in_polygon_is_the_keep_in_box(device):
+    """The invariant-set objective (max of g_t) with a rectangle polygon as the keep-in set gives V
+    identical to the same box (both levels are the exact signed distance)."""
+    grid = gbe.Grid([-1, -1], [1, 1], [17, 17])
+    base = dict(grid=grid, inputs=gbe.input_grid([-0.125, -0.125], [0.125, 0.125], [3, 3]),
+                dynamics=dyn.linear([[1.05, 0.1], [0.0, 1.05]], np.eye(2)), objective=obj.max_invariant(), horizon=5)
+    rect = gbe.Polygon([[-0.6, -0.5], [0.7, -0.5], [0.7, 0.55], [-0.6, 0.55]])
+    with_polygon = gbe.solve(gbe.Problem(keep_in=gbe.Region(polygons=(rect,)), **base), device=device, keep="values")
+    with_box = gbe.solve(gbe.Problem(keep_in=gbe.Region(boxes=(gbe.Box([-0.6, -0.5], [0.7, 0.55]),)), **base),
+                         device=device, keep="values")
+    for t in range(6):
+        np.testing.assert_allclose(with_polygon.value(t), with_box.value(t), atol=1e-6)
+    assert 0 < (with_box.value(0) < 0).sum() < grid.size
