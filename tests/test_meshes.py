@@ -193,3 +193,18 @@ def test_the_warehouse_scene_flies_through_its_doorway():
         assert not mesh.contains(p.states).any()
         slab = p.states[(p.states[:, 0] > 4.8) & (p.states[:, 0] < 5.2)]
         assert len(slab) and np.all((slab[:, 1] >= 3.5) & (slab[:, 1] <= 4.5) & (slab[:, 2] <= 2.2)), slab
+
+
+def test_a_moving_icosphere_is_the_moving_sphere(device):
+    """Both moving two cells a step along y, into the target: no node is ever within the facets'
+    gap (the centre stays on nodes), so V is identical at every node and t."""
+    ico = trimesh.creation.icosphere(subdivisions=3, radius=0.55)
+    velocity = [0.0, 0.25, 0.0]
+    mesh = gbe.Mesh(ico.vertices + [0.875, -0.75, 0], ico.faces, velocity=velocity)
+    sphere = gbe.Sphere([0.875, -0.75, 0.0], 0.55, velocity=velocity)
+    moving_mesh = _values(_point_mass(gbe.Region(meshes=(mesh,))), device)
+    moving_sphere = _values(_point_mass(gbe.Region(spheres=(sphere,))), device)
+    for a, b in zip(moving_mesh, moving_sphere):
+        assert np.array_equal(a, b)
+    static = _values(_point_mass(gbe.Region(spheres=(gbe.Sphere([0.875, -0.75, 0.0], 0.55),))), device)
+    assert any(not np.array_equal(a, b) for a, b in zip(static, moving_sphere))  # the motion matters

@@ -3,7 +3,8 @@
 # before it (a checkout of the previous commit in _baseline/, untracked), on identical problems,
 # then the CUDA-only tests (graphs, the automatic split) and the ablation of the new plan; then
 # issue 13's 7-D ≥ 10⁹-state solve, issue 16's CPU threads and the engine against JAX on the same
-# CPU cores, and issue 14's Air3D game at 101³ and 201³ (steps 4–7, each capped by its *_S).
+# CPU cores, issue 14's Air3D game at 101³ and 201³ and issue 15's mesh scene (steps 4–8, each
+# capped by its *_S).
 # Before the call, here: mkdir _baseline && git archive 3996ba8 | tar -x -C _baseline (untracked,
 # not ignored, so it travels with the working tree; never commit it). AFTER_ROOT=_issue11 times
 # another checkout as "after" (e.g. git archive bcd2627, issue 11's last commit, before issue 13). Then, on the GPU machine,
@@ -37,3 +38,6 @@ PYTHONPATH=$SITE:$PWD JAX_PLATFORMS=cpu timeout ${CPUBENCH_S:-120} python3 tools
 # 7. issue 14: Air3D with its worst-case pursuer at 101³ and 201³ (T = 40)
 PYTHONPATH=$SITE:$PWD timeout ${AIR3D_S:-120} python3 tools/bench_air3d.py --device cuda:0 --points 101,201 2>&1 \
     | tee "$OUT/air3d.jsonl"
+# 8. issue 15: the warehouse mesh scene's sweep next to the same scene as boxes and discs
+PYTHONPATH=$SITE:$PWD timeout ${MESHES_S:-60} python3 tools/bench_meshes.py --device cuda:0 --points 81,65,25 2>&1 \
+    | tee "$OUT/meshes.jsonl"
