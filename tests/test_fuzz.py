@@ -100,11 +100,29 @@ def test_mutated_scenes_load_or_fail_in_one_line(case):
     assert 1 <= problem.horizon <= 10**7
 
 
-@pytest.fixture(scope="module")
-def result_bytes(tmp_path_factory):
-    problem = gbe.load_scene(SCENES[0].parent / "double_integrator.toml").replace(horizon=3)
+def _shapes_and_game() -> "gbe.Problem":
+    """A result file with every kind of side data: a mesh (its vertices and faces beside the row),
+    a polygon (a variable-width row), a disturbance set and the disturbances each rollout met."""
+    trimesh = pytest.importorskip("trimesh")
+    ico = trimesh.creation.icosphere(subdivisions=1, radius=0.3)
+    eye = np.eye(3)
+    return gbe.Problem(grid=gbe.Grid([-1, -1, -1], [1, 1, 1], [7, 7, 7]), inputs=gbe.input_grid([-0.3] * 3, [0.3] * 3,
+                                                                                              [3, 3, 3]),
+                       dynamics=gbe.dynamics.linear(eye, eye, eye[:, :1]), objective=gbe.objectives.min_time(),
+                       horizon=2, target=gbe.Region(boxes=(gbe.Box([0.6] * 3, [1.1] * 3),)),
+                       obstacles=gbe.Region(meshes=(gbe.Mesh(ico.vertices, ico.faces),),
+                                            polygons=(gbe.Polygon([[-0.9, 0.4], [-0.4, 0.4], [-0.6, 0.9]]),)),
+                       disturbance=gbe.Disturbance([[-0.1], [0.1]]), starts=((-0.8, -0.8, -0.8),))
+
+
+@pytest.fixture(scope="module", params=["double_integrator", "shapes_and_game"])
+def result_bytes(tmp_path_factory, request):
+    if request.param == "double_integrator":
+        problem = gbe.load_scene(SCENES[0].parent / "double_integrator.toml").replace(horizon=3)
+    else:
+        problem = _shapes_and_game()
     path = tmp_path_factory.mktemp("fuzz") / "r.npz"
-    gbe.solve(problem).save(path)
+    gbe.solve(problem, device="cpu").save(path)
     return path.read_bytes()
 
 
