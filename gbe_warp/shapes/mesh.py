@@ -172,7 +172,7 @@ class Mesh(Shape):
             raise ProblemError("vertices", "a mesh's row needs its vertices and faces beside it")
         faces = np.asarray(side["faces"])
         if faces.dtype.kind == "f":
-            if not np.all(np.isfinite(faces)) or not np.all(faces == np.rint(faces)):
+            if not np.all(np.isfinite(faces)) or not np.all(faces == np.rint(faces)) or np.any(np.abs(faces) > 2**31):
                 raise ProblemError("faces", "must be whole-number vertex indices")
             faces = faces.astype(np.int64)
         if not all(a.is_integer() for a in row[:3]):
