@@ -28,7 +28,7 @@ def _region_kernel(n: int):
     vec = state_type(n)
     cvec = candidate_type()
     Regions = regions_struct()
-    funcs = region_funcs(n, meshes=True)
+    funcs = region_funcs(n, meshes=n >= 3)  # a mesh tests three axes
     contains = funcs.contains
     keep_in_value = funcs.keep_in_value
     signed_distance = funcs.signed_distance

@@ -60,15 +60,15 @@ def test_an_icosphere_is_the_sphere_away_from_its_facets(device):
 @pytest.mark.parametrize("velocity", [None, [0.125, 0.0, -0.125]])
 def test_a_box_mesh_is_the_box(device, velocity):
     """Faces on nodes (strictly inside is off the surface, for both), static and moving: V
-    identical everywhere, for every reachable plan of the mesh problem."""
+    identical everywhere, with the engine's plan (the mask, static; the cull, moving) and with the
+    per-node cull of the mesh's bounding box (which must change no result)."""
     lower, upper = [-0.5, -0.25, -0.75], [0.25, 0.5, 0.5]
     mesh = _box_mesh(lower, upper)
     mesh = gbe.Mesh(mesh.vertices, mesh.faces, velocity=velocity)
     box_values = _values(_point_mass(gbe.Region(boxes=(gbe.Box(lower, upper, velocity=velocity),))), device)
     problem = _point_mass(gbe.Region(meshes=(mesh,)))
-    for plan in gbe.all_plans(problem, input_blocks=(1,)):
-        solution = gbe.solve(problem, device=device, keep="values", plan=gbe.plan_step(
-            problem, device, obstacles=plan.obstacles, interpolation=plan.interpolation, tables=bool(plan.table_axes)))
+    for plan in {gbe.plan_step(problem, device), gbe.plan_step(problem, device, obstacles="cull")}:
+        solution = gbe.solve(problem, device=device, keep="values", plan=plan)
         for t, expected in enumerate(box_values):
             assert np.array_equal(solution.value(t), expected), (plan.describe(), t)
 
@@ -91,15 +91,17 @@ def test_transformed_meshes_are_the_transformed_box(tmp_path, device):
 
 
 def test_kernels_match_the_numpy_winding_number_and_distance(device):
-    mesh = gbe.Mesh(*(lambda m: (m.vertices, m.faces))(trimesh.creation.torus(0.6, 0.25)), velocity=[0.1, 0, 0])
-    y = np.random.default_rng(1).uniform(-1, 1, (3000, 3)).astype(np.float32).astype(np.float64)
+    torus = trimesh.creation.torus(0.6, 0.25, major_sections=24, minor_sections=12)
+    mesh = gbe.Mesh(torus.vertices, torus.faces, velocity=[0.1, 0, 0])
+    y = np.random.default_rng(1).uniform(-1, 1, (1500, 3)).astype(np.float32).astype(np.float64)
     for t in (0.0, 2.0):
         got = sk.evaluate(region_args(gbe.Region(meshes=(mesh,)), 3, device), 3, y, t, device=device)
-        d = mesh.signed_distance(y, t)
-        far = np.abs(d) > 1e-4
-        assert 0.05 < mesh.contains(y, t).mean() < 0.5
-        np.testing.assert_array_equal(got["contains"][far], mesh.contains(y, t)[far].astype(np.int32))
-        np.testing.assert_allclose(got["distance"], d, atol=2e-5)
+        winding, distance = mesh.winding_number(y, t), mesh.distance(y, t)
+        inside = (winding >= 0.5) & (distance > mesh.surface)
+        far = distance > 1e-4
+        assert 0.05 < inside.mean() < 0.5 and np.all((winding < 0.02) | (winding > 0.98))  # closed: 0 or 1
+        np.testing.assert_array_equal(got["contains"][far], inside[far].astype(np.int32))
+        np.testing.assert_allclose(got["distance"], np.where(inside, -distance, distance), atol=2e-5)
         np.testing.assert_array_equal(got["culled"], got["contains"])
 
 

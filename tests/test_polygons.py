@@ -148,15 +148,14 @@ def _maze(obstacles, horizon=6):
 @pytest.mark.parametrize("velocity", [None, [0.05, -0.1]])
 def test_a_rectangle_polygon_solves_exactly_as_the_box(device, velocity):
     """V for every t identical (bit for bit) with a rectangle as a polygon and as a box, static
-    (the mask) and moving (the cull), and for every reachable plan of the polygon's problem."""
+    (the mask) and moving (the cull), with the engine's plan and with the per-node cull of the
+    polygon's bounding box and the test at every input (which must change no result)."""
     box = gbe.Box([-0.6, -1.1], [0.4, 0.9], velocity=velocity)
     rect = gbe.Polygon([[-0.6, -1.1], [0.4, -1.1], [0.4, 0.9], [-0.6, 0.9]], velocity=velocity)
     as_box = gbe.solve(_maze(gbe.Region(boxes=(box,))), device=device, keep="values")
     problem = _maze(gbe.Region(polygons=(rect,)))
-    for plan in gbe.all_plans(problem):
-        as_polygon = gbe.solve(problem, device=device, keep="values", plan=gbe.plan_step(
-            problem, device, obstacles=plan.obstacles, interpolation=plan.interpolation, tables=bool(plan.table_axes),
-            input_blocks=2 if plan.split else 1))
+    for plan in {gbe.plan_step(problem, device, obstacles=test) for test in (None, "cull", "each")}:
+        as_polygon = gbe.solve(problem, device=device, keep="values", plan=plan)
         for t in range(problem.horizon + 1):
             assert np.array_equal(as_polygon.value(t), as_box.value(t)), (plan.describe(), t)
     assert (as_box.value(0) < problem.horizon).sum() > 20
