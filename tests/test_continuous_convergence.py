@@ -11,12 +11,11 @@
 Both are solved to convergence (steps × dt is the time) and compared where T* <= 1."""
 
 import numpy as np
+from _continuous_fields import planar_velocity
 
 import gbe_warp as gbe
 from gbe_warp import dynamics as dyn
 from gbe_warp import objectives as obj
-
-from _continuous_fields import planar_velocity
 
 
 def _single_integrator_errors(h: float, directions: int) -> tuple[float, float]:

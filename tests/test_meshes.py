@@ -4,6 +4,7 @@ identical), rotated, scaled and moved meshes against the transformed box, moving
 inside-out meshes, the kernels against the NumPy winding number, loading errors, result files
 and the viewer."""
 
+import _shape_kernels as sk
 import numpy as np
 import pytest
 
@@ -12,8 +13,6 @@ from gbe_warp import dynamics as dyn
 from gbe_warp import objectives as obj
 from gbe_warp.args import region_args
 from gbe_warp.errors import ProblemError
-
-import _shape_kernels as sk
 
 trimesh = pytest.importorskip("trimesh")
 
@@ -167,8 +166,9 @@ path = "nan.obj"
 
 def test_meshes_in_result_files_and_the_viewer(tmp_path):
     pytest.importorskip("meshcat")
-    from gbe_warp.viewer import _data, export_html
     from test_viewer import html_commands, objects
+
+    from gbe_warp.viewer import _data, export_html
 
     mesh = gbe.Mesh(*(lambda m: (m.vertices, m.faces))(trimesh.creation.icosphere(subdivisions=1, radius=0.4)))
     problem = _point_mass(gbe.Region(meshes=(mesh,)), horizon=2)

@@ -4,6 +4,7 @@ shape uses), holes, strict insideness on edges, the exact signed distance, the c
 result files, and solves: a rectangle polygon gives V identical to the same box, static and
 moving, and a polygon in other state axes tests those axes."""
 
+import _shape_kernels as sk
 import numpy as np
 import pytest
 
@@ -12,8 +13,6 @@ from gbe_warp import dynamics as dyn
 from gbe_warp import objectives as obj
 from gbe_warp.args import region_args
 from gbe_warp.errors import ProblemError
-
-import _shape_kernels as sk
 
 #: An L-shaped floor with a square hole and a triangular one (non-convex, holes, diagonal edges).
 OUTER = [[-1.5, -1.5], [1.5, -1.5], [1.5, 0.25], [0.0, 0.25], [0.0, 1.5], [-1.5, 1.5]]
@@ -239,8 +238,9 @@ upper = [1.0, 1.0]
 def test_the_viewer_draws_polygons_as_walls(tmp_path):
     """The exported page holds one wall mesh per polygon, with two triangles per edge."""
     pytest.importorskip("meshcat")
-    from gbe_warp.viewer import export_html
     from test_viewer import html_commands, objects
+
+    from gbe_warp.viewer import export_html
 
     problem = _maze(gbe.Region(polygons=(gbe.Polygon(OUTER, HOLES), gbe.Polygon([[1.6, 1.6], [1.9, 1.6], [1.75, 1.9]]))),
                     horizon=2)

@@ -15,7 +15,6 @@ from pathlib import Path
 
 started = time.perf_counter()
 
-import numpy as np  # noqa: E402
 
 import gbe_warp as gbe  # noqa: E402
 
