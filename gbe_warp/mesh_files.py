@@ -83,3 +83,67 @@ def load_mesh(path, scale: float = 1.0, translate: Sequence[float] = (0.0, 0.0, 
     trimesh.repair.fix_normals(mesh)
     placed = mesh.vertices @ rotation(turn).T + shift
     return Mesh(placed, np.asarray(mesh.faces), tuple(axes), velocity, source=path.name)
+
+
+def section_rings(mesh: Mesh, height: float) -> list[np.ndarray]:
+    """The closed rings where the plane z = `height` cuts the mesh (its x, y), each (k, 2): the
+    triangles' crossing segments joined end to end. Under the even-odd rule the rings need no
+    outer/hole labels. A ring that does not close (an open mesh) is a ProblemError."""
+    v, f = mesh.vertices, mesh.faces
+    above = v[:, 2] > height  # a vertex exactly on the plane counts as below: no segment degenerates
+    segments = []
+    for tri in f:
+        side = above[tri]
+        if side.all() or not side.any():
+            continue
+        points = []
+        for a, b in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
+            if above[a] != above[b]:
+                s = (height - v[a, 2]) / (v[b, 2] - v[a, 2])
+                points.append(v[a, :2] + s * (v[b, :2] - v[a, :2]))
+        segments.append(points)
+    if not segments:
+        raise ProblemError("height", f"the plane z = {height:g} does not cut the mesh (its z spans "
+                                     f"{v[:, 2].min():g}..{v[:, 2].max():g})")
+    key = lambda p: (round(float(p[0]), 9), round(float(p[1]), 9))  # noqa: E731
+    ends: dict = {}
+    for i, (p, q) in enumerate(segments):
+        ends.setdefault(key(p), []).append((i, 1))
+        ends.setdefault(key(q), []).append((i, 0))
+    used = np.zeros(len(segments), dtype=bool)
+    rings = []
+    for start in range(len(segments)):
+        if used[start]:
+            continue
+        ring, i, at = [segments[start][0]], start, 1
+        used[start] = True
+        while True:
+            point = segments[i][at]
+            nxt = [(j, e) for j, e in ends.get(key(point), []) if not used[j]]  # e: the far end
+            if not nxt:
+                if key(point) != key(ring[0]):
+                    raise ProblemError("height", f"the section at z = {height:g} does not close (the mesh is open "
+                                                 "there)")
+                break
+            ring.append(point)
+            i, at = nxt[0]
+            used[i] = True
+        if len(ring) >= 3:
+            rings.append(np.asarray(ring))
+    return rings
+
+
+def mesh_section(path, height: float = 0.0, scale: float = 1.0, translate: Sequence[float] = (0.0, 0.0, 0.0),
+                 rotate: Sequence[float] = (0.0, 0.0, 0.0), axes: Sequence[int] = (0, 1),
+                 velocity: Sequence[float] | None = None):
+    """A 2-D world from a mesh file: the polygon (its rings by the even-odd rule) where the plane
+    z = `height` cuts the mesh, placed as `load_mesh` places it, over the state axes `axes`."""
+    from .shapes import Polygon
+
+    placed = load_mesh(path, scale, translate, rotate)
+    try:
+        height = float(height)
+    except (TypeError, ValueError):
+        raise ProblemError("height", f"expected a number, got {height!r}") from None
+    rings = section_rings(placed, height)
+    return Polygon(rings[0], tuple(rings[1:]), tuple(axes), velocity)

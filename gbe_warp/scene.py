@@ -402,8 +402,11 @@ class _SceneReader:
 
     def polygon(self, item: dict, key: str, n: int) -> Polygon:
         """`points` (the outer ring, [x, y] pairs), `holes` (rings), `axes` (the two state axes
-        the polygon lies in, default [0, 1]) and `velocity` (2 numbers)."""
-        self.table(item, key, ("points", "holes", "axes", "velocity"), ("points",))
+        the polygon lies in, default [0, 1]) and `velocity` (2 numbers); or, instead of the rings,
+        `mesh` (a file) cut at z = `height`, placed by `scale`, `rotate`, `translate`."""
+        if isinstance(item, dict) and "mesh" in item:
+            return self.mesh_section(item, key, n)
+        self.table(item, key, ("points", "holes", "axes", "velocity", "mesh"), ("points",))
         rings = [("points", item["points"])] + [(f"holes[{j}]", h) for j, h in enumerate(self.list_of(item.get(
             "holes", []), f"{key}.holes"))]
         read = {}
@@ -418,6 +421,25 @@ class _SceneReader:
         velocity = self.velocity(item, key)
         with self.checked(prefix=f"{key}."):
             return Polygon(read["points"], tuple(read[name] for name, _ in rings[1:]), tuple(axes), velocity)
+
+    def mesh_section(self, item: dict, key: str, n: int) -> Polygon:
+        from .mesh_files import mesh_section
+
+        self.table(item, key, ("mesh", "height", "scale", "translate", "rotate", "axes", "velocity"), ("mesh",))
+        where = self.path.parent / self.string(item["mesh"], f"{key}.mesh")
+        axes = [self.integer(a, f"{key}.axes[{j}]", 0) for j, a in enumerate(self.list_of(item.get("axes", [0, 1]),
+                                                                                           f"{key}.axes"))]
+        if any(a >= n for a in axes):
+            self.fail(f"{key}.axes", f"names axis {max(axes)} but the state has {n} axes (0..{n - 1})")
+        numbers = (self.number(item.get("height", 0.0), f"{key}.height"), self.number(item.get("scale", 1.0),
+                                                                                      f"{key}.scale"),
+                   self.numbers(item.get("translate", [0.0, 0.0, 0.0]), f"{key}.translate"),
+                   self.numbers(item.get("rotate", [0.0, 0.0, 0.0]), f"{key}.rotate"))
+        velocity = self.velocity(item, key)
+        try:
+            return mesh_section(where, *numbers, tuple(axes), velocity)
+        except ProblemError as exc:  # the loader's "path" is this table's "mesh"
+            raise SceneError(self.path, f"{key}.{'mesh' if exc.key == 'path' else exc.key}", exc.reason) from None
 
     def list_of(self, value: Any, key: str) -> list:
         if not isinstance(value, list):

@@ -210,3 +210,51 @@ def test_a_moving_icosphere_is_the_moving_sphere(device):
         assert np.array_equal(a, b)
     static = _values(_point_mass(gbe.Region(spheres=(gbe.Sphere([0.875, -0.75, 0.0], 0.55),))), device)
     assert any(not np.array_equal(a, b) for a, b in zip(static, moving_sphere))  # the motion matters
+
+
+def test_a_mesh_section_is_a_2d_world(tmp_path, device):
+    """[[obstacles.polygons]] with `mesh` and `height`: the warehouse cut at z = 1 (an outer ring
+    and seven part outlines, even-odd) tests like the 3-D mesh at z = 1, and solves from a scene."""
+    from gbe_warp.mesh_files import mesh_section
+
+    warehouse = gbe.__path__[0] + "/../scenes/warehouse.stl"
+    cut = mesh_section(warehouse, height=1.0)
+    assert len(cut.holes) == 7
+    xy = np.random.default_rng(3).uniform([0, 0], [10, 8], (5000, 2))
+    solid = gbe.regions.mesh(warehouse)
+    np.testing.assert_array_equal(cut.contains(xy), solid.contains(np.column_stack([xy, np.ones(len(xy))])))
+    with pytest.raises(ProblemError, match="does not cut"):
+        mesh_section(warehouse, height=9.0)
+    scene = tmp_path / "plan.toml"
+    (tmp_path / "w.stl").write_bytes(open(warehouse, "rb").read())
+    scene.write_text("""
+horizon = 40
+[dynamics]
+model = "integrator"
+[states]
+lower = [0.0, 0.0]
+upper = [10.0, 8.0]
+points = [41, 33]
+[inputs]
+lower = [-0.25, -0.25]
+upper = [0.25, 0.25]
+points = [3, 3]
+[objective]
+kind = "min_time"
+[[target.boxes]]
+lower = [9.0, 3.0]
+upper = [10.0, 5.0]
+[[obstacles.polygons]]
+mesh = "w.stl"
+height = 1.0
+[[rollouts]]
+start = [0.5, 0.5]
+""")
+    problem = gbe.load_scene(scene)
+    assert problem.obstacles.polygons[0] == cut
+    path = gbe.solve(problem, device=device, keep="values").rollout()[0]
+    assert path.reached_target and not cut.contains(path.states).any()
+    scene.write_text(scene.read_text().replace('mesh = "w.stl"', 'mesh = "nowhere.stl"'))
+    with pytest.raises(gbe.SceneError) as err:
+        gbe.load_scene(scene)
+    assert err.value.key == "obstacles.polygons[0].mesh" and "no such file" in err.value.reason
