@@ -51,14 +51,8 @@ class Dynamics:
     disturbance_dim: int = 0
 
     def __post_init__(self) -> None:
-        from .disturbance import MAX_DISTURBANCE_DIM
-
         object.__setattr__(self, "params", tuple(float(p) for p in self.params))
-        q = self.disturbance_dim
-        if isinstance(q, bool) or not isinstance(q, numbers.Integral) or not 0 <= q <= MAX_DISTURBANCE_DIM:
-            raise ProblemError("dynamics.disturbance_dim", f"must be a whole number in 0..{MAX_DISTURBANCE_DIM}, "
-                                                           f"got {q!r}")
-        object.__setattr__(self, "disturbance_dim", int(q))
+        object.__setattr__(self, "disturbance_dim", _disturbance_dim(self.disturbance_dim))
         axes = tuple(sorted({int(a) for a in self.input_free_axes}))
         if any(not 0 <= a < self.state_dim for a in axes):
             raise ProblemError("dynamics", f"input_free_axes {axes} must be axes 0..{self.state_dim - 1}")
@@ -202,11 +196,7 @@ def continuous(F: Any, state_dim: int, input_dim: int, dt: float, method: str = 
         raise ProblemError("dynamics.method", f"expected one of {', '.join(METHODS)}, got {method!r}")
     if isinstance(substeps, bool) or not isinstance(substeps, numbers.Integral) or not 1 <= substeps <= MAX_SUBSTEPS:
         raise ProblemError("dynamics.substeps", f"must be a whole number in 1..{MAX_SUBSTEPS}, got {substeps!r}")
-    from .disturbance import MAX_DISTURBANCE_DIM
-
-    q = disturbance_dim
-    if isinstance(q, bool) or not isinstance(q, numbers.Integral) or not 0 <= q <= MAX_DISTURBANCE_DIM:
-        raise ProblemError("dynamics.disturbance_dim", f"must be a whole number in 0..{MAX_DISTURBANCE_DIM}, got {q!r}")
+    q = _disturbance_dim(disturbance_dim)
     _check_field(F, int(state_dim), int(input_dim), int(q))
     own = tuple(float(p) for p in params)
     func = integrated_func(F, int(state_dim), int(input_dim), method, int(substeps), len(own), int(q))
@@ -287,6 +277,14 @@ def air3d(evader_speed: float = 5.0, pursuer_speed: float = 5.0, evader_turn: fl
                                                              ("pursuer_turn", pursuer_turn))]
     return continuous(field, 3, 1, dt, method, substeps, disturbance_dim=1, params=numbers_, name="air3d",
                       time_invariant=True)
+
+
+def _disturbance_dim(q: Any) -> int:
+    from .disturbance import MAX_DISTURBANCE_DIM
+
+    if isinstance(q, bool) or not isinstance(q, numbers.Integral) or not 0 <= q <= MAX_DISTURBANCE_DIM:
+        raise ProblemError("dynamics.disturbance_dim", f"must be a whole number in 0..{MAX_DISTURBANCE_DIM}, got {q!r}")
+    return int(q)
 
 
 def _check_field(F: Any, n: int, m: int, q: int = 0) -> None:

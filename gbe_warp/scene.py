@@ -392,10 +392,7 @@ class _SceneReader:
         scale = self.number(item.get("scale", 1.0), f"{key}.scale")
         translate = self.numbers(item.get("translate", [0.0, 0.0, 0.0]), f"{key}.translate")
         rotate = self.numbers(item.get("rotate", [0.0, 0.0, 0.0]), f"{key}.rotate")
-        axes = [self.integer(a, f"{key}.axes[{j}]", 0) for j, a in enumerate(self.list_of(item.get("axes", [0, 1, 2]),
-                                                                                           f"{key}.axes"))]
-        if any(a >= n for a in axes):
-            self.fail(f"{key}.axes", f"names axis {max(axes)} but the state has {n} axes (0..{n - 1})")
+        axes = self.shape_axes(item, key, n, [0, 1, 2])
         velocity = self.velocity(item, key)
         with self.checked(prefix=f"{key}."):
             return load_mesh(where, scale, translate, rotate, axes, velocity)
@@ -414,10 +411,7 @@ class _SceneReader:
             ring_key = f"{key}.{name}"
             pairs = self.list_of(ring, ring_key)
             read[name] = [self.numbers(p, f"{ring_key}[{j}]") for j, p in enumerate(pairs)]
-        axes = [self.integer(a, f"{key}.axes[{j}]", 0) for j, a in enumerate(self.list_of(item.get("axes", [0, 1]),
-                                                                                           f"{key}.axes"))]
-        if any(a >= n for a in axes):
-            self.fail(f"{key}.axes", f"names axis {max(axes)} but the state has {n} axes (0..{n - 1})")
+        axes = self.shape_axes(item, key, n, [0, 1])
         velocity = self.velocity(item, key)
         with self.checked(prefix=f"{key}."):
             return Polygon(read["points"], tuple(read[name] for name, _ in rings[1:]), tuple(axes), velocity)
@@ -427,10 +421,7 @@ class _SceneReader:
 
         self.table(item, key, ("mesh", "height", "scale", "translate", "rotate", "axes", "velocity"), ("mesh",))
         where = self.path.parent / self.string(item["mesh"], f"{key}.mesh")
-        axes = [self.integer(a, f"{key}.axes[{j}]", 0) for j, a in enumerate(self.list_of(item.get("axes", [0, 1]),
-                                                                                           f"{key}.axes"))]
-        if any(a >= n for a in axes):
-            self.fail(f"{key}.axes", f"names axis {max(axes)} but the state has {n} axes (0..{n - 1})")
+        axes = self.shape_axes(item, key, n, [0, 1])
         numbers = (self.number(item.get("height", 0.0), f"{key}.height"), self.number(item.get("scale", 1.0),
                                                                                       f"{key}.scale"),
                    self.numbers(item.get("translate", [0.0, 0.0, 0.0]), f"{key}.translate"),
@@ -440,6 +431,14 @@ class _SceneReader:
             return mesh_section(where, *numbers, tuple(axes), velocity)
         except ProblemError as exc:  # the loader's "path" is this table's "mesh"
             raise SceneError(self.path, f"{key}.{'mesh' if exc.key == 'path' else exc.key}", exc.reason) from None
+
+    def shape_axes(self, item: dict, key: str, n: int, default: list) -> list[int]:
+        """A polygon's or mesh's `axes`: state axes that exist (their count the shape checks)."""
+        axes = [self.integer(a, f"{key}.axes[{j}]", 0)
+                for j, a in enumerate(self.list_of(item.get("axes", default), f"{key}.axes"))]
+        if any(a >= n for a in axes):
+            self.fail(f"{key}.axes", f"names axis {max(axes)} but the state has {n} axes (0..{n - 1})")
+        return axes
 
     def list_of(self, value: Any, key: str) -> list:
         if not isinstance(value, list):

@@ -23,6 +23,23 @@ from .scene import scene_struct
 from .types import AxisTables, disturbance_type, index_type, input_type, state_type
 
 
+@functools.cache
+def disturbance_func(n: int, q: int):
+    """`disturbance(scene, j) -> d`: row j of the scene's disturbance set D (q coordinates)."""
+    dvec = disturbance_type(q)
+    Scene = scene_struct(n)
+    Q = int(q)
+
+    @wp.func
+    def disturbance(scene: Scene, j: int) -> dvec:
+        d = dvec()
+        for c in range(Q):
+            d[c] = scene.disturbances[j * Q + c]
+        return d
+
+    return disturbance
+
+
 class GameFuncs:
     """`minimise` (the signature of input_search.minimise_func's) and `outcome(value_next, base,
     x, u, t, in_target, levels, scene) -> vec2(outcome or +inf, the index of the worst d)`,
@@ -52,13 +69,7 @@ def game_funcs(n: int, m: int, dynamics, stage, plan: StepPlan) -> GameFuncs:
     WORST = plan.game is Game.WORST
     EACH = plan.obstacles is ObstacleTest.EACH
     DISTURBED = bool(plan.disturbed_dynamics)
-
-    @wp.func
-    def disturbance(scene: Scene, j: int) -> dvec:
-        d = dvec()
-        for c in range(Q):
-            d[c] = scene.disturbances[j * Q + c]
-        return d
+    disturbance = disturbance_func(n, Q)
 
     @wp.func
     def next_state(x: vec, u: uvec, d: dvec, t: int, scene: Scene) -> vec:

@@ -11,6 +11,7 @@ import functools
 
 import warp as wp
 
+from .games import disturbance_func
 from .geometry import node_index_func, node_state_func
 from .input_search import minimise_func
 from .levels import node_levels_func
@@ -194,8 +195,8 @@ def build_terminal_kernel(n: int, terminal, distances: bool = False, fold: Game 
     contains = region_funcs(n, meshes).contains
     node_levels = node_levels_func(n, distances, meshes)
     dvec = disturbance_type(q)
+    disturbance = disturbance_func(n, q)
     FOLD, WORST = fold is not Game.NONE, fold is Game.WORST
-    Q = int(q)
 
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
     def gbe_terminal(value_out: wp.array(dtype=wp.float32), horizon: int, scene: Scene):
@@ -211,10 +212,7 @@ def build_terminal_kernel(n: int, terminal, distances: bool = False, fold: Game 
             worst = float(-wp.inf)
             total = float(0.0)
             for j in range(scene.disturbance_count):
-                d = dvec()
-                for c in range(Q):
-                    d[c] = scene.disturbances[j * Q + c]
-                v = terminal(x, d, horizon, in_target, levels, scene.objective_params)
+                v = terminal(x, disturbance(scene, j), horizon, in_target, levels, scene.objective_params)
                 worst = wp.max(worst, v)
                 total += scene.disturbance_weights[j] * v
             if wp.static(WORST):
