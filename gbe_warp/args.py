@@ -18,16 +18,17 @@ from .shapes import SHAPES
 
 
 class DeviceArgs:
-    """`inputs` (K, m) and `scene` of a problem on a device, with the plan's no-input index."""
+    """`inputs` (K, m) and `scene` of a problem on a device, with the plan's no-input index; with a
+    slab's `window`, the scene's grid is the nodes that window holds."""
 
-    def __init__(self, problem: Problem, device: str, plan: StepPlan):
+    def __init__(self, problem: Problem, device: str, plan: StepPlan, window=None):
         from .kernels.scene import scene_struct
         from .kernels.types import input_type
 
         n, m = problem.state_dim, problem.input_dim
         self.inputs = wp.array(problem.inputs.astype(np.float32), dtype=input_type(m), device=device)
         scene = scene_struct(n)()
-        scene.grid = grid_args(problem.grid)
+        scene.grid = grid_args(problem.grid, window)
         scene.obstacles = region_args(problem.hard_obstacles, n, device)
         scene.target = region_args(problem.target, n, device)
         scene.keep_in = region_args(problem.keep_in, n, device)
@@ -44,8 +45,9 @@ class DeviceArgs:
         self.no_input = plan.policy.no_input
 
 
-def grid_args(grid: Grid):
-    """The kernels' `GridArgs` of a grid."""
+def grid_args(grid: Grid, window=None):
+    """The kernels' `GridArgs` of a grid, or of one slab's `window` of it (slabs.Window: the nodes
+    a rank holds)."""
     from .kernels.status import MAX_INDEX
     from .kernels.types import grid_struct, index_type, state_type
 
@@ -60,7 +62,9 @@ def grid_args(grid: Grid):
     g.strides = ivec(*grid.strides)
     g.periodic = ivec(*[1 if p else 0 for p in grid.periodic])
     g.clamped = ivec(*[1 if c else 0 for c in grid.clamped])
-    g.nodes = min(grid.size, MAX_INDEX)
+    g.nodes = min(grid.size, MAX_INDEX) if window is None else window.nodes
+    g.offset = 0 if window is None else window.offset
+    g.window_start = 0 if window is None else window.start
     return g
 
 
@@ -87,16 +91,18 @@ def device_mesh(shape, device: str):
                    support_winding_number=True)
 
 
-def axis_tables_args(problem: Problem, plan: StepPlan | None, device: str, mask_words: int = 0):
+def axis_tables_args(problem: Problem, plan: StepPlan | None, device: str, mask_words: int = 0,
+                     nodes: int | None = None):
     """The `AxisTables` struct for `plan` (None: the empty tables of an off-grid rollout): axis
     tables of the plan's table axes, a feasibility mask of `mask_words` words a node, and room
-    for the input runs (one placeholder entry where there are none)."""
+    for the input runs (one placeholder entry where there are none). `nodes`: the nodes the device
+    holds (default the grid's; a slab's window in a distributed solve)."""
     from .kernels.plan import Interpolation
     from .kernels.types import AxisTables
 
     points = max(problem.grid.points) if plan is not None and plan.table_axes else 0
     size = problem.state_dim * points * problem.input_count
-    nodes = problem.grid.size if mask_words else 0
+    nodes = (problem.grid.size if nodes is None else nodes) if mask_words else 0
     run_inputs = problem.input_count if plan is not None and plan.interpolation is Interpolation.RUNS else 0
     tables = AxisTables()
     tables.cells = wp.zeros(max(1, size), dtype=wp.vec4, device=device)

@@ -39,7 +39,8 @@ def solve(
     tol: float | None = None,
     max_steps: int | None = None,
     threads: int | None = None,
-) -> Solution:
+    comm=None,
+) -> Solution | None:
     """Solve the GBE backwards from t = T to 0 on `device`: 'auto' (the first GPU if there is one,
     else the CPU; `solution.device` says which), 'cpu', 'cuda' or 'cuda:N'.
 
@@ -53,7 +54,18 @@ def solve(
     `until_converged` (default: whether the problem has `convergence`): iterate to V's fixed point
     instead of T steps, until no node changes (min_time) or ‖ΔV‖∞ <= `tol`, within `max_steps`
     (convergence.py). `threads`: how many threads a CPU step is split over (default
-    $GBE_THREADS, else every core this process may use; results are bit-identical)."""
+    $GBE_THREADS, else every core this process may use; results are bit-identical).
+    `comm` (an mpi4py communicator of several ranks): solve over its ranks, one slab of the grid
+    each (distributed.py; bit-identical to one process); the root rank gets the Solution, the
+    others None."""
+    if comm is not None and _ranks(comm) > 1:
+        from .distributed import solve_distributed
+
+        if until_converged or tol is not None or max_steps is not None:
+            raise ProblemError("until_converged", "a converging solve runs on one process; give a horizon to "
+                                                  "solve over MPI")
+        return solve_distributed(problem, comm, device, keep, memory_budget, progress, plan, checkpoint, every,
+                                 resume, threads)
     device = _warp.resolve_device(device)
     if until_converged is None:
         until_converged = problem.convergence is not None
@@ -198,6 +210,13 @@ def _sweep(problem: Problem, device: str, plan: StepPlan, memory, sweep: Sweep, 
         "threads": sweep.threads,
     }
     return Solution(problem, device, plan, memory, values, policy, sweep.args, timings)
+
+
+def _ranks(comm) -> int:
+    """How many ranks `comm` has (checked to be a communicator)."""
+    from .ranks import Ranks
+
+    return Ranks(comm).size
 
 
 def _scratch_bytes(problem: Problem, plan: StepPlan) -> int:

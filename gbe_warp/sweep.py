@@ -4,7 +4,7 @@ the finite-horizon solve (solver.py) and the fixed-point iteration (convergence.
 Building one compiles the kernels (`compile_s`), packs the problem for the device (args.py) and
 allocates what the plan's pieces need (axis tables, the obstacle mask, the split's partial
 results); `prepare()` fills them (part of the sweep's time); `step(t, value_next, value_out,
-policy_out)` launches one step: V(·, t) from V(·, t+1). On the CPU a step is split into slabs of
+policy_out)` launches one step: V(·, t) from V(·, t+1). On the CPU a step is split into pieces of
 nodes launched from a pool of threads (Warp runs one CPU launch on one thread, and ctypes
 releases the GIL while it runs); every node is computed as in one launch, so the result is
 bit-identical for any number of threads."""
@@ -25,7 +25,7 @@ from .plan import moving_axes
 from .problem import Problem
 
 
-#: Slabs per thread of a CPU step: more than one, so that a thread whose slab is mostly obstacle
+#: Pieces per thread of a CPU step: more than one, so that a thread whose piece is mostly obstacle
 #: nodes (cheap) takes another instead of idling.
 SLABS_PER_THREAD = 4
 #: A thread is worth its hand-off (about 0.1 ms a step) only with this many (node, input) pairs
@@ -52,10 +52,12 @@ def cpu_threads(threads: int | None = None) -> int:
 class Sweep:
     """The compiled step of `plan` for `problem` on `device`, with the objective maps `stage`,
     `terminal`, `empty` (default: the problem's own); `threads` for a CPU step (default: every
-    core, fewer when the grid is too small to pay for them)."""
+    core, fewer when the grid is too small to pay for them). With a slab's `window`
+    (slabs.Window, a `plan.slab` plan) the device holds that window's nodes and a step computes
+    the slab's own."""
 
     def __init__(self, problem: Problem, device: str, plan: StepPlan, memory: MemoryPlan, funcs=None,
-                 threads: int | None = None):
+                 threads: int | None = None, window=None):
         from .kernels.step import build_step_kernels, build_terminal_kernel
         from .kernels.tables import (
             build_axis_table_kernel,
@@ -81,11 +83,15 @@ class Sweep:
         for kernel in (*self.step_kernels, self.terminal_kernel, *self._setup_kernels()):
             wp.load_module(kernel.module, device=device)
         self.compile_s = time.perf_counter() - started
+        if (window is not None) != plan.slab or (plan.slab and plan.split):
+            raise ValueError(f"a slab's window goes with a slab plan, never split: {plan}")
+        # The nodes this device holds, and the range [first, first + count) of them a step computes.
+        nodes = problem.grid.size if window is None else window.nodes
+        self.nodes, (self.first, self.count) = nodes, ((0, nodes) if window is None else window.owned_nodes)
         try:
-            self.args = DeviceArgs(problem, device, plan)
+            self.args = DeviceArgs(problem, device, plan, window)
             self.words = mask_words(problem) if self.mask_kernel else 0
-            self.tables = axis_tables_args(problem, plan, device, self.words)
-            nodes = problem.grid.size
+            self.tables = axis_tables_args(problem, plan, device, self.words, nodes)
             self.partial = wp.empty(nodes * plan.input_blocks, dtype=wp.vec2, device=device) if plan.split else None
         except RuntimeError as exc:  # the device refused an allocation the plan thought would fit
             raise allocation_error(exc, memory, device) from None
@@ -95,20 +101,21 @@ class Sweep:
         if wp.get_device(device).is_cuda or plan.split:
             self.threads = 1
         elif threads is None:  # as many as the cores and the work pay for
-            self.threads = max(1, min(cpu_threads(), nodes * problem.input_count // MIN_PAIRS_PER_THREAD))
-        else:  # as many as asked for (a slab has at least one node)
-            self.threads = min(cpu_threads(threads), nodes)
+            self.threads = max(1, min(cpu_threads(), self.count * problem.input_count // MIN_PAIRS_PER_THREAD))
+        else:  # as many as asked for (a piece has at least one node)
+            self.threads = min(cpu_threads(threads), self.count)
         self.pool = ThreadPoolExecutor(self.threads, thread_name_prefix="gbe-step") if self.threads > 1 else None
-        self.slabs = _slabs(nodes, self.threads)
+        self.pieces = _pieces(self.count, self.threads, self.first)
 
-    def _launch_slabs(self, kernel, count: int, inputs: list, slabs=None) -> None:
-        """`kernel` over threads 0..count, its last argument the first thread: one launch, or on the
-        CPU slabs of them from the pool (every thread computes what it would in one launch)."""
+    def _launch_pieces(self, kernel, count: int, inputs: list, pieces=None, first: int = 0) -> None:
+        """`kernel` over threads first..first + count, its last argument the first thread: one
+        launch, or on the CPU pieces of them from the pool (every thread computes what it would in
+        one launch)."""
         if self.pool is None:
-            wp.launch(kernel, dim=count, inputs=[*inputs, 0], device=self.device)
+            wp.launch(kernel, dim=count, inputs=[*inputs, first], device=self.device)
             return
         launches = [self.pool.submit(wp.launch, kernel, dim=end - begin, inputs=[*inputs, begin], device=self.device)
-                    for begin, end in (slabs or _slabs(count, self.threads))]
+                    for begin, end in (pieces or _pieces(count, self.threads, first))]
         for launch in launches:
             launch.result()
 
@@ -130,7 +137,7 @@ class Sweep:
         step's obstacle tests), the tables of a time-invariant f, the input runs."""
         problem, device = self.problem, self.device
         if self.mask_kernel is not None:
-            self._launch_slabs(self.mask_kernel, self.words * problem.grid.size,
+            self._launch_pieces(self.mask_kernel, self.words * self.nodes,
                                [self.args.inputs, self.args.scene, self.tables])
         if self.table_kernel is not None and self.tables_once:
             self._launch_tables(0)
@@ -140,8 +147,8 @@ class Sweep:
                       inputs=[run_axis, problem.input_count, self.tables], device=device)
 
     def terminal(self, value_out, horizon: int) -> None:
-        """V(·, T) = φ_T, obstacle nodes at T."""
-        wp.launch(self.terminal_kernel, dim=self.problem.grid.size, inputs=[value_out, horizon, self.args.scene],
+        """V(·, T) = φ_T, obstacle nodes at T (at every node the device holds: a slab's halo too)."""
+        wp.launch(self.terminal_kernel, dim=self.nodes, inputs=[value_out, horizon, self.args.scene],
                   device=self.device)
 
     def step(self, t: int, value_next, value_out, policy_out) -> None:
@@ -150,9 +157,9 @@ class Sweep:
             self._launch_tables(t)
         nodes, plan, args = self.problem.grid.size, self.plan, self.args
         if not plan.split:
-            self._launch_slabs(self.step_kernels[0], nodes,
+            self._launch_pieces(self.step_kernels[0], self.count,
                                [value_next, value_out, policy_out, args.inputs, t, args.scene, self.tables],
-                               self.slabs)
+                               self.pieces, self.first)
             return
         wp.launch(self.step_kernels[0], dim=nodes * plan.input_blocks,
                   inputs=[value_next, self.partial, args.inputs, plan.block_size, t, args.scene, self.tables],
@@ -162,10 +169,11 @@ class Sweep:
                   device=self.device)
 
 
-def _slabs(count: int, threads: int) -> list[tuple[int, int]]:
-    """`count` threads in SLABS_PER_THREAD × `threads` contiguous slabs (fewer when count is small)."""
+def _pieces(count: int, threads: int, first: int = 0) -> list[tuple[int, int]]:
+    """Threads first..first + count in SLABS_PER_THREAD × `threads` contiguous pieces (fewer when
+    count is small)."""
     pieces = max(1, min(count, threads * SLABS_PER_THREAD))
-    return [(count * k // pieces, count * (k + 1) // pieces) for k in range(pieces)]
+    return [(first + count * k // pieces, first + count * (k + 1) // pieces) for k in range(pieces)]
 
 
 def allocation_error(exc: RuntimeError, memory: MemoryPlan, device: str) -> Exception:

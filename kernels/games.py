@@ -64,7 +64,7 @@ def game_funcs(n: int, m: int, dynamics, stage, plan: StepPlan) -> GameFuncs:
     Scene = scene_struct(n)
     wrap = wrap_func(n)
     locate = locate_func(n)
-    blend = blend_func(n)
+    blend = blend_func(n, plan.slab)
     contains = region_funcs(n, plan.meshes).contains
     WORST = plan.game is Game.WORST
     EACH = plan.obstacles is ObstacleTest.EACH

@@ -11,14 +11,20 @@ from .types import SNAP, grid_struct, index_type, state_type
 
 @functools.cache
 def node_index_func(n: int):
-    """Per-axis indices of grid node `i` (flat, row-major)."""
+    """Per-axis indices of the device's node `i` (flat, row-major): grid node i + grid.offset, which
+    wraps around the grid only for a slab's window over a periodic axis 0."""
     ivec = index_type(n)
     Grid = grid_struct(n)
 
     @wp.func
     def node_index(grid: Grid, i: int) -> ivec:
         j = ivec()
-        rest = i
+        rest = i + grid.offset
+        size = grid.points[0] * grid.strides[0]
+        if rest >= size:
+            rest = rest - size
+        elif rest < 0:
+            rest = rest + size
         for kk in range(n):
             k = n - 1 - kk
             j[k] = rest % grid.points[k]

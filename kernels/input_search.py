@@ -37,7 +37,7 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
     Scene = scene_struct(n)
     wrap = wrap_func(n)
     locate = locate_func(n)
-    blend = blend_func(n)
+    blend = blend_func(n, plan.slab)
     next_state, next_cell = move_funcs(n, m, dynamics, plan.free_axes, plan.table_axes)
     prepare, blocked = obstacle_test_funcs(plan.obstacles, n, m, dynamics, plan.free_axes, plan.table_axes,
                                            plan.meshes)
@@ -48,7 +48,7 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
     RUNS = plan.interpolation is Interpolation.RUNS
     AXIS = MOVING[-1] if LAYERS else 0
     OTHERS = axis_mask(MOVING[:-1]) if LAYERS else 0
-    empty_cache, cached_layer, lookup = layer_cache_func(n, AXIS, OTHERS)
+    empty_cache, cached_layer, lookup = layer_cache_func(n, AXIS, OTHERS, plan.slab)
     HOIST = plan.obstacles is ObstacleTest.HOIST
     HOISTED = plan.obstacles in (ObstacleTest.HOIST, ObstacleTest.NONE)
     PREPASS = FREE != 0 or plan.obstacles is ObstacleTest.HOIST

@@ -115,10 +115,31 @@ def locate_func(n: int):
 
 
 @functools.cache
-def blend_func(n: int):
+def window_layer_func(n: int):
+    """`window_layer(grid, j)`: where grid layer j of axis 0 is in a slab's window of layers
+    (gbe_warp/slabs.py), the one index a distributed step reads V through: j - window_start,
+    wrapped once around a periodic axis 0 (the window holds every layer the step reads)."""
+    Grid = grid_struct(n)
+
+    @wp.func
+    def window_layer(grid: Grid, j: int) -> int:
+        local = j - grid.window_start
+        if grid.periodic[0] != 0:
+            if local < 0:
+                local = local + grid.points[0]
+            elif local >= grid.points[0]:
+                local = local - grid.points[0]
+        return local
+
+    return window_layer
+
+
+@functools.cache
+def blend_func(n: int, slab: bool = False):
     """V at the cell (low, high, frac): Σ over the 2^n corners of weight · value, skipping zero
-    weights, renormalised over those that hold a value (module docstring)."""
-    corner_sum = _corner_sum_func(n, -1)
+    weights, renormalised over those that hold a value (module docstring). `slab`: V is a slab's
+    window (axis-0 layers read through window_layer)."""
+    corner_sum = _corner_sum_func(n, -1, slab)
     ivec = index_type(n)
     vec = state_type(n)
     Grid = grid_struct(n)
@@ -132,7 +153,7 @@ def blend_func(n: int):
 
 
 @functools.cache
-def layer_func(n: int, axis: int):
+def layer_func(n: int, axis: int, slab: bool = False):
     """`layer(value, offset, grid, low, high, frac) -> vec2(Σ w·v, Σ w)` over the 2^(n-1) corners
     of the other axes on one grid layer of `axis` (its index already in `offset`), as
     `_corner_sum_func` reads them; `combine_layers` mixes two layers.
@@ -140,11 +161,11 @@ def layer_func(n: int, axis: int):
     The sweep's layer cache uses it when only `axis` moves between consecutive inputs: the other
     axes' corners and weights stay the same, so a layer read for one input serves every
     following input whose next state falls in the same cell of `axis`."""
-    return _corner_sum_func(n, axis)
+    return _corner_sum_func(n, axis, slab)
 
 
 @functools.cache
-def _corner_sum_func(n: int, axis: int):
+def _corner_sum_func(n: int, axis: int, slab: bool = False):
     """vec2(Σ w·v, Σ w) over the corners (every axis but `axis`; -1: all axes) with nonzero weight
     that hold a value (not +inf); Σ w is exactly 1.0 when none was left out."""
     vec = state_type(n)
@@ -153,6 +174,8 @@ def _corner_sum_func(n: int, axis: int):
     corners = 2**n
     AXIS = int(axis)
     SKIP = 0 if AXIS < 0 else 1 << AXIS
+    SLAB = bool(slab) and AXIS != 0
+    window_layer = window_layer_func(n)
 
     @wp.func
     def corner_sum(value: wp.array(dtype=wp.float32), base: int, grid: Grid, low: ivec, high: ivec,
@@ -166,12 +189,16 @@ def _corner_sum_func(n: int, axis: int):
                 idx = base
                 for k in range(n):
                     if k != AXIS:
+                        j = low[k]
                         if (c >> k) & 1 != 0:
                             w = w * frac[k]
-                            idx = idx + high[k] * grid.strides[k]
+                            j = high[k]
                         else:
                             w = w * (1.0 - frac[k])
-                            idx = idx + low[k] * grid.strides[k]
+                        if wp.static(SLAB):
+                            if k == 0:
+                                j = window_layer(grid, j)
+                        idx = idx + j * grid.strides[k]
                 if w > 0.0:
                     v = value[idx]
                     if wp.isinf(v):
@@ -208,7 +235,7 @@ def layer_cache_type(n: int):
 
 
 @functools.cache
-def layer_cache_func(n: int, axis: int, others: int):
+def layer_cache_func(n: int, axis: int, others: int, slab: bool = False):
     """(`empty_cache() -> LayerCache`, `cached_layer`, `lookup`): V(y) on the cell (low, high, frac)
     through the cache of layers of `axis`. `others` (a bitmask) are the other axes that move with
     the input: a change of their cell or weight empties the cache. A hit costs one lerp instead of
@@ -217,9 +244,11 @@ def layer_cache_func(n: int, axis: int, others: int):
     ivec = index_type(n)
     Grid = grid_struct(n)
     Cache = layer_cache_type(n)
-    layer = layer_func(n, axis)
+    layer = layer_func(n, axis, slab)
     AXIS = int(axis)
     OTHERS = int(others)
+    SLAB_AXIS = bool(slab) and AXIS == 0  # the cached axis is the slabs' axis: its layers through the window
+    window_layer = window_layer_func(n)
 
     @wp.func
     def empty_cache() -> Cache:
@@ -237,6 +266,8 @@ def layer_cache_func(n: int, axis: int, others: int):
             return value_a
         if j == index_b:
             return value_b
+        if wp.static(SLAB_AXIS):
+            return layer(value_next, base + window_layer(grid, j) * grid.strides[AXIS], grid, low, high, frac)
         return layer(value_next, base + j * grid.strides[AXIS], grid, low, high, frac)
 
     @wp.func

@@ -39,6 +39,7 @@ def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes:
         if wp.static(TEST == ObstacleTest.HOIST):
             cand[0] = contains(scene.obstacles, y0, float(t + 1))
         if wp.static(TEST == ObstacleTest.MASK):
+            cand[0] = -scene.grid.offset  # the node's index in the device's nodes (a slab's window)
             for a in range(n):
                 cand[0] = cand[0] + node[a] * scene.grid.strides[a]
         if wp.static(TEST == ObstacleTest.CULL):

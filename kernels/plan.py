@@ -75,6 +75,9 @@ class StepPlan:
     distances: bool = False
     #: Some region holds a mesh: the region tests link the mesh queries.
     meshes: bool = False
+    #: The step runs on one slab of the grid (a distributed solve, gbe_warp/distributed.py): V is
+    #: read through the slab's window of axis-0 layers. Never split, never in CUDA graphs.
+    slab: bool = False
 
     @property
     def split(self) -> bool:
@@ -91,7 +94,12 @@ class StepPlan:
         obstacles = ObstacleTest.CULL if self.obstacles is ObstacleTest.MASK else self.obstacles
         interpolation = Interpolation.LAYERS if self.interpolation is Interpolation.RUNS else self.interpolation
         return dataclasses.replace(self, obstacles=obstacles, interpolation=interpolation, table_axes=(),
-                                   input_blocks=1, block_size=0, graph=False)
+                                   input_blocks=1, block_size=0, graph=False, slab=False)
+
+    def for_slab(self) -> "StepPlan":
+        """The plan of one rank's slab in a distributed solve: the same pieces, reading V through
+        the slab's window, one block, no graphs (halos are exchanged between the steps)."""
+        return dataclasses.replace(self, input_blocks=1, block_size=0, graph=False, slab=True)
 
     def describe(self) -> str:
         """What a person reads in a summary: 'obstacles hoisted, axis tables, input runs'."""
@@ -114,6 +122,8 @@ class StepPlan:
             parts.append("mesh queries")
         if self.split:
             parts.append(f"inputs split in {self.input_blocks}")
+        if self.slab:
+            parts.append("one slab of the grid")
         parts.append(f"{self.policy.value} policy")
         return ", ".join(parts)
 
@@ -123,4 +133,4 @@ class StepPlan:
                 "input_blocks": self.input_blocks, "block_size": self.block_size, "policy": self.policy.value,
                 "graph": self.graph, "game": self.game.value, "disturbance_dim": self.disturbance_dim,
                 "disturbed_dynamics": self.disturbed_dynamics, "distances": self.distances,
-                "meshes": self.meshes}
+                "meshes": self.meshes, **({"slab": True} if self.slab else {})}

@@ -29,7 +29,12 @@ def index_type(n: int):
 
 @functools.cache
 def grid_struct(n: int):
-    """Kernel view of a `Grid`: origin, spacing, node counts, row-major strides, periodic flags."""
+    """Kernel view of a `Grid`: origin, spacing, node counts, row-major strides, periodic flags.
+
+    `nodes` are the nodes this device holds: all of them, or one slab's window of axis-0 layers
+    in a distributed solve (gbe_warp/slabs.py), whose local node i is grid node i + `offset`
+    (mod the grid's size: a periodic axis 0 wraps) and whose local layer 0 is grid layer
+    `window_start`. Both are 0 for a whole grid."""
     vec = state_type(n)
     ivec = index_type(n)
 
@@ -44,6 +49,8 @@ def grid_struct(n: int):
         periodic: ivec
         clamped: ivec
         nodes: wp.int32
+        offset: wp.int32
+        window_start: wp.int32
 
     return GridArgs
 

@@ -1,0 +1,386 @@
+"""`solve_distributed`: the backward sweep over several MPI ranks, one slab of the grid each
+(slabs.py), the halo exchanged after every step (ranks.py), the result gathered on the root.
+
+Every rank runs the one-process step kernels of the same plan on its window (`plan.slab`), so
+each node's value and input are computed from the same numbers by the same code: the result is
+bit-identical to a one-process solve, for any number of ranks. The root rank returns the
+Solution (its arrays on the root's device, or on the host when they do not fit there); the
+other ranks return None. Design and the scaling model: docs/distributed.md."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+import warp as wp
+
+from . import _warp
+from .args import DeviceArgs, mask_words
+from .errors import GbeError, MemoryBudgetError, ProblemError
+from .kernels.plan import Interpolation, ObstacleTest, StepPlan
+from .kernels.status import MAX_INDEX
+from .memory import MemoryPlan, available_bytes, base_bytes, policy_bytes_per_entry
+from .plan import check_plan, plan_step
+from .problem import Problem
+from .ranks import Ranks, local_rank
+from .slabs import Window, slab_layers, transfers, window_of
+from .solution import Solution
+from .sweep import Sweep
+
+_KEEPS = ("values", "policy", "final")
+
+
+def solve_distributed(problem: Problem, comm, device: str = "auto", keep: str = "auto",
+                      memory_budget: int | None = None, progress=None, plan: StepPlan | None = None,
+                      checkpoint=None, every: int = 10, resume: bool = False, threads: int | None = None,
+                      timeout: float | None = None) -> Solution | None:
+    """`solve(problem, ..., comm=comm)` on each rank of `comm`: the same arguments as `solve`
+    (`memory_budget` and the memory plan per rank; `device` 'auto' or 'cuda' takes the GPU of
+    this rank's index on its host), plus `timeout`, the seconds any exchange may wait."""
+    ranks = Ranks(comm, timeout)
+    error, state = None, None
+    try:
+        state = _Setup(problem, ranks, device, keep, memory_budget, plan, threads)
+    except Exception as exc:  # noqa: BLE001 — every rank must hear of it, or the others wait for this one
+        error = exc
+    ranks.agree(error)
+    try:
+        return state.run(progress, checkpoint, every, resume)
+    finally:
+        state.sweep.close()
+
+
+def rank_device(device: str, ranks: Ranks) -> str:
+    """'auto' or 'cuda': the GPU of this rank's index on its host (round robin), else the CPU."""
+    _warp.init()
+    name = str(device)
+    if name in ("auto", "cuda") and wp.is_cuda_available():
+        return f"cuda:{local_rank(ranks) % wp.get_cuda_device_count()}"
+    return _warp.resolve_device(name)
+
+
+class _Setup:
+    """One rank's share of a distributed solve, planned and allocated (errors raised here are
+    agreed on by every rank before any step)."""
+
+    def __init__(self, problem: Problem, ranks: Ranks, device: str, keep: str, memory_budget, plan, threads):
+        if problem.grid.size > MAX_INDEX:
+            raise ProblemError("states.points", f"the grid has {problem.grid.size} nodes; at most {MAX_INDEX} "
+                                                "are supported")
+        if problem.convergence is not None:
+            raise ProblemError("horizon", "a converging solve runs on one process; give a horizon (steps) to "
+                                          "solve over MPI")
+        self.problem, self.ranks = problem, ranks
+        self.device = rank_device(device, ranks)
+        chosen = plan is None
+        plan = plan_step(problem, self.device) if chosen else check_plan(problem, plan)
+        self.plan = dataclasses.replace(plan, input_blocks=1, block_size=0)  # the one-process plan, unsplit
+        self.slabs = slab_layers(problem.grid.points[0], ranks.size)
+        begin, end = self.slabs[ranks.rank]
+        self.reach = layer_reach(problem, self.device, self.plan, window_of(problem.grid, begin, end, 0, 0))
+        reaches = ranks.allgather(self.reach, "halo width")
+        self.windows = [window_of(problem.grid, b, e, *reach) for (b, e), reach in zip(self.slabs, reaches)]
+        self.window = self.windows[ranks.rank]
+        self.transfers = transfers(problem.grid, self.slabs, self.windows)
+        free = available_bytes(self.device)
+        if self.plan.obstacles is ObstacleTest.MASK and _mask_bytes(problem, self.window) > free // 4:
+            if chosen:  # the mask is an optimisation: without it the results are the same
+                self.plan = dataclasses.replace(plan_step(problem, self.device, mask_fits=False), input_blocks=1,
+                                                block_size=0)
+        self.memory = _plan_memory(problem, self.window, self.plan, keep, memory_budget, free, self.device,
+                                   ranks)
+        self.sweep = None
+        # The root compiles first; the others then load its kernels from Warp's cache.
+        for turn in (0, 1):
+            if (ranks.rank == 0) == (turn == 0):
+                self.sweep = Sweep(problem, self.device, self.plan.for_slab(), self.memory, threads=threads,
+                                   window=self.window)
+            ranks.allgather(None, "compiled kernels")
+
+    def run(self, progress, checkpoint, every: int, resume: bool) -> Solution | None:
+        from . import checkpoint as checkpoints
+        from .kernels.step import policy_dtype
+
+        problem, ranks, window, memory, sweep = self.problem, self.ranks, self.window, self.memory, self.sweep
+        T, W = problem.horizon, window.nodes
+        started = time.perf_counter() - sweep.compile_s
+        values = wp.empty(((T + 1) if memory.keep_values else 2) * W, dtype=wp.float32, device=self.device)
+        slice_of = (lambda t: values[t * W:(t + 1) * W]) if memory.keep_values else \
+            (lambda t: values[(t % 2) * W:(t % 2 + 1) * W])
+        dtype = policy_dtype(self.plan.policy)
+        policy = wp.empty((T if memory.keep_policy else 1) * W, dtype=dtype, device=self.device)
+        policy_of = (lambda t: policy[t * W:(t + 1) * W]) if memory.keep_policy else (lambda t: policy)
+        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+            raise ProblemError("every", f"must be a whole number of steps >= 1, got {every!r}")
+        saves = _Checkpoints(checkpoint, ranks, checkpoints.fingerprint(problem, self.plan, memory) +
+                             f"/{self.slabs}") if checkpoint is not None else None
+        start = T
+        wp.synchronize_device(self.device)
+        prepared = time.perf_counter()
+        sweep.prepare()
+        if resume:
+            if saves is None:
+                raise ProblemError("resume", "needs a checkpoint folder")
+            error = None
+            try:
+                start = saves.restore(self, slice_of, policy_of, T)
+            except GbeError as exc:
+                error = exc
+            ranks.agree(error)
+            self.exchange(slice_of(start))  # the next step reads V(·, start) on the whole window
+        else:
+            sweep.terminal(slice_of(T), T)  # on the whole window: V(·, T) needs no exchange
+        exchange_s, since_saved = 0.0, 0
+        for t in range(start - 1, -1, -1):
+            sweep.step(t, slice_of(t + 1), slice_of(t), policy_of(t))
+            began = time.perf_counter()
+            self.exchange(slice_of(t))
+            exchange_s += time.perf_counter() - began
+            since_saved += 1
+            if saves is not None and since_saved >= every and t > 0:
+                since_saved = 0
+                saves.save(self, t, slice_of, policy_of, T)
+            if progress is not None and ranks.rank == 0:
+                progress(1)
+        wp.synchronize_device(self.device)
+        finished = time.perf_counter()
+        if saves is not None:
+            saves.remove()
+        timings = {"compile_s": sweep.compile_s, "prepare_s": prepared - started - sweep.compile_s,
+                   "sweep_s": finished - prepared, "step_s": (finished - prepared) / max(T, 1),
+                   "exchange_s": exchange_s, "threads": sweep.threads, "ranks": ranks.size,
+                   "halo_layers": list(self.reach), "halo_bytes_per_step": self.halo_bytes()}
+        return self.gather(values, policy, timings)
+
+    def halo_bytes(self) -> int:
+        """The V bytes this rank receives after each step."""
+        return sum(4 * m.layers * self.window.layer_nodes for m in self.transfers if m.dest == self.ranks.rank)
+
+    def exchange(self, value) -> None:
+        """Fill the window's halo of `value` (V at one t) from the ranks that own it: on the CPU
+        straight from and into the arrays, from a GPU through host buffers."""
+        mine, S = self.ranks.rank, self.window.layer_nodes
+        sends, receives, staged = [], [], []
+        for move in self.transfers:
+            if move.source == mine:
+                sends.append((move.dest, _read(value, move.source_layer * S, move.layers * S)))
+            elif move.dest == mine:
+                buffer = _receive_buffer(value, move.dest_layer * S, move.layers * S)
+                receives.append((move.source, buffer))
+                staged.append((move, buffer))
+        self.ranks.exchange(sends, receives, "halo")
+        for move, buffer in staged:
+            _write(value, move.dest_layer * S, buffer)
+
+    def gather(self, values, policy, timings: dict) -> Solution | None:
+        """The owned nodes of every kept slice to the root, assembled there into a Solution."""
+        problem, ranks, memory, window = self.problem, self.ranks, self.memory, self.window
+        T, N, W = problem.horizon, problem.grid.size, window.nodes
+        first, count = window.owned_nodes
+        value_slices = (T + 1) if memory.keep_values else 1
+        policy_slices = T if memory.keep_policy else 1
+        # V(·, 0) is slice 0 of the pair when only the last V is kept
+        mine_v = values.numpy().reshape(-1, W)[:value_slices, first:first + count]
+        mine_p = policy.numpy().reshape(policy_slices, W)[:, first:first + count]
+        timings = dict(timings)
+        reports = ranks.allgather({k: timings[k] for k in ("compile_s", "sweep_s", "exchange_s",
+                                                           "halo_bytes_per_step")}, "timings")
+        if ranks.rank != 0:
+            ranks.exchange([(0, np.ascontiguousarray(mine_v)), (0, np.ascontiguousarray(mine_p))], [], "result")
+            return None
+        all_v = np.empty((value_slices, N), dtype=np.float32)
+        all_p = np.empty((policy_slices, N), dtype=mine_p.dtype)
+        S = window.layer_nodes
+        receives = []
+        for r in range(1, ranks.size):
+            begin, end = self.slabs[r]
+            receives.append((r, np.empty((value_slices, (end - begin) * S), dtype=np.float32)))
+            receives.append((r, np.empty((policy_slices, (end - begin) * S), dtype=mine_p.dtype)))
+        ranks.exchange([], receives, "result")
+        pieces = [(mine_v, mine_p)] + [(receives[2 * i][1], receives[2 * i + 1][1]) for i in range(ranks.size - 1)]
+        for (begin, end), (v, p) in zip(self.slabs, pieces):
+            all_v[:, begin * S:end * S] = v
+            all_p[:, begin * S:end * S] = p
+        device = self.device if all_v.nbytes + all_p.nbytes <= available_bytes(self.device) // 2 else "cpu"
+        dtype = wp.uint8 if all_p.dtype == np.uint8 else wp.uint16
+        timings.update(compile_s=max(r["compile_s"] for r in reports), sweep_s=max(r["sweep_s"] for r in reports),
+                       exchange_s=max(r["exchange_s"] for r in reports),
+                       halo_bytes_per_step=[r["halo_bytes_per_step"] for r in reports])
+        timings["step_s"] = timings["sweep_s"] / max(T, 1)
+        return Solution(problem, device, self.plan, memory, wp.array(all_v.ravel(), dtype=wp.float32, device=device),
+                        wp.array(all_p.ravel(), dtype=dtype, device=device), DeviceArgs(problem, device, self.plan),
+                        timings)
+
+
+def layer_reach(problem: Problem, device: str, plan: StepPlan, window: Window) -> tuple[int, int]:
+    """(behind, ahead): how many axis-0 layers a step at the nodes of `window` reads beyond each
+    side of a node's own layer, at any t (f evaluated at every node, input and disturbance)."""
+    from .kernels.halo import build_layer_reach_kernel
+
+    dynamics = problem.dynamics
+    kernel = build_layer_reach_kernel(problem.state_dim, problem.input_dim, dynamics.func,
+                                      bool(plan.disturbed_dynamics), plan.disturbance_dim)
+    args = DeviceArgs(problem, device, dataclasses.replace(plan, slab=True), window)
+    reach = wp.zeros(2, dtype=wp.int32, device=device)
+    first, count = window.owned_nodes
+    for t in ([0] if dynamics.time_invariant else range(problem.horizon)):
+        wp.launch(kernel, dim=count, inputs=[args.inputs, t, args.scene, reach, first], device=device)
+    behind, ahead = (int(v) for v in reach.numpy())
+    return behind + 1, ahead + 1  # a margin of one layer each side, as the issue's ⌈max |Δx_0| / h⌉ + 1
+
+
+def _mask_bytes(problem: Problem, window: Window) -> int:
+    return (4 * mask_words(problem) + 1) * window.nodes
+
+
+def _rank_bytes(problem: Problem, window: Window, plan: StepPlan, keep: str) -> int:
+    """What one rank's window takes for `keep`: its V slices, policy slices, mask, tables, shapes."""
+    W, T = window.nodes, problem.horizon
+    pb = policy_bytes_per_entry(problem.input_count)
+    whole = base_bytes(problem) - problem.grid.size * (8 + pb)  # inputs, shapes, meshes, rollouts
+    values = (T + 1 if keep == "values" else 2) * W * 4
+    policy = (T if keep == "policy" else 1) * W * pb
+    mask = _mask_bytes(problem, window) if plan.obstacles is ObstacleTest.MASK else 0
+    points = max(problem.grid.points)
+    tables = 20 * problem.state_dim * problem.input_count * points if plan.table_axes else 0
+    if plan.interpolation is Interpolation.RUNS:
+        tables += 16 * problem.input_count * points + 4 * points
+    return whole + values + policy + mask + tables
+
+
+def _result_bytes(problem: Problem, keep: str) -> int:
+    """The gathered result on the root: V and the policy of every kept t, over the whole grid."""
+    N, T = problem.grid.size, problem.horizon
+    pb = policy_bytes_per_entry(problem.input_count)
+    return (T + 1 if keep == "values" else 1) * N * 4 + (T if keep == "policy" else 1) * N * pb
+
+
+def _plan_memory(problem: Problem, window: Window, plan: StepPlan, keep: str, budget, free: int, device: str,
+                 ranks: Ranks) -> MemoryPlan:
+    """The keep every rank can afford (for 'auto': the most any rank's budget allows, values then
+    policy then final), the root's gathered result included; refused per rank with its figure."""
+    if keep not in ("auto", *_KEEPS):
+        raise ProblemError("keep", f"must be 'auto', 'values', 'policy' or 'final', got {keep!r}")
+    budget = free // 2 if budget is None else int(budget)
+    T, N = problem.horizon, problem.grid.size
+    indexable = {"values": (T + 1) * N <= MAX_INDEX, "policy": T * N <= MAX_INDEX, "final": True}
+    host = available_bytes("cpu")
+
+    def need(k: str) -> int:
+        return _rank_bytes(problem, window, plan, k)
+
+    def fits(k: str) -> bool:
+        extra = need(k) - need("final")
+        root_ok = ranks.rank != 0 or _result_bytes(problem, k) <= max(host, free) // 2
+        return indexable[k] and need(k) <= free and extra <= budget and root_ok
+
+    mine = next((k for k in _KEEPS if fits(k)), None) if keep == "auto" else keep
+    error = None
+    if mine is None:
+        error = MemoryBudgetError(need("final"), free, f"{device} (rank {ranks.rank})")
+    elif keep != "auto" and not indexable[keep]:
+        error = ProblemError("keep", f"a {keep} history of {T} steps × {N:,} nodes exceeds {MAX_INDEX:,} "
+                                     "entries; use keep='final' (or 'auto')")
+    elif need(mine) > free:
+        error = MemoryBudgetError(need(mine), free, f"{device} (rank {ranks.rank})", f"keep={mine}")
+    choices = ranks.allgather(None if error else mine, "memory plan")
+    ranks.agree(error)
+    if keep == "auto":
+        mine = max(choices, key=_KEEPS.index)  # the least any rank can keep
+    return MemoryPlan(mine == "values", mine == "policy", need(mine), _result_bytes(problem, mine))
+
+
+def _read(array, start: int, count: int) -> np.ndarray:
+    """`count` entries of a Warp array from `start` as host memory: a view on the CPU, a copy from a GPU."""
+    return array[start:start + count].numpy()
+
+
+def _receive_buffer(array, start: int, count: int) -> np.ndarray:
+    """Where a message for `array[start:start + count]` lands: that memory itself on the CPU."""
+    if array.device.is_cpu:
+        return array[start:start + count].numpy()
+    return np.empty(count, dtype=np.float32)
+
+
+def _write(array, start: int, data: np.ndarray) -> None:
+    """Put `data` into `array` from `start` (nothing to do on the CPU when it landed there)."""
+    target = array[start:start + data.size]
+    if array.device.is_cpu:
+        host = target.numpy()
+        if not np.shares_memory(host, data):
+            host[:] = data
+    else:
+        target.assign(wp.array(data, dtype=array.dtype, device=array.device))
+
+
+class _Checkpoints:
+    """Each rank's owned V (and kept history) in two alternating files, so that a job killed while
+    ranks were saving resumes from the last step every rank saved."""
+
+    def __init__(self, folder, ranks: Ranks, digest: str):
+        from .checkpoint import path_in
+
+        self.ranks, self.digest = ranks, digest
+        base = path_in(folder)
+        self.paths = [base.with_name(f"gbe-checkpoint.rank{ranks.rank}of{ranks.size}.{k}.npz") for k in (0, 1)]
+        self.count = 0
+
+    def save(self, setup: _Setup, low: int, slice_of, policy_of, T: int) -> None:
+        from ._files import write_atomic
+
+        first, count = setup.window.owned_nodes
+        values = np.stack([slice_of(t).numpy()[first:first + count]
+                           for t in (range(low, T + 1) if setup.memory.keep_values else [low])])
+        arrays = {"fingerprint": np.asarray(self.digest), "t": np.asarray(low, dtype=np.int64), "values": values}
+        if setup.memory.keep_policy:
+            arrays["policy"] = np.stack([policy_of(t).numpy()[first:first + count] for t in range(low, T)])
+        write_atomic(self.paths[self.count % 2], lambda f: np.savez(f, **arrays))
+        self.count += 1
+
+    def _read(self, path, budget: int):
+        from ._npz import read_npz
+
+        if not path.is_file():
+            return None
+        try:
+            arrays = read_npz(path, budget, {"fingerprint": ("U",), "t": ("i",), "values": ("f",), "policy": ("u",)})
+        except GbeError:
+            return None
+        if str(arrays.get("fingerprint")) != self.digest or "t" not in arrays or "values" not in arrays:
+            return None
+        return arrays
+
+    def restore(self, setup: _Setup, slice_of, policy_of, T: int) -> int:
+        """The lowest t every rank saved, loaded into the slab's own nodes (the caller exchanges
+        the halo once every rank has loaded)."""
+        budget = 4 * setup.memory.device_bytes + (1 << 26)
+        found = [self._read(p, budget) for p in self.paths]
+        mine = sorted({int(a["t"]) for a in found if a is not None})
+        every = self.ranks.allgather(mine, "checkpoint steps")
+        common = set(every[0]).intersection(*map(set, every[1:]))
+        if not common:
+            raise ProblemError("checkpoint", f"{self.paths[0].parent}: no step that every one of the "
+                                             f"{self.ranks.size} ranks saved for this solve; solve without --resume")
+        low = min(common)
+        arrays = next(a for a in found if a is not None and int(a["t"]) == low)
+        first, count = setup.window.owned_nodes
+        kept = range(low, T + 1) if setup.memory.keep_values else [low]
+        if arrays["values"].shape != (len(kept), count):
+            raise ProblemError("checkpoint", f"{self.paths[0]}: its arrays do not fit this solve")
+        for row, t in zip(arrays["values"], kept):
+            _write(slice_of(t), first, row.astype(np.float32))
+        if setup.memory.keep_policy:
+            policy = arrays.get("policy")
+            if policy is None or policy.shape != (T - low, count):
+                raise ProblemError("checkpoint", f"{self.paths[0]}: its arrays do not fit this solve")
+            for row, t in zip(policy, range(low, T)):
+                _write(policy_of(t), first, row)
+        # The next save goes to the other file: the one restored from stays until it is written.
+        self.count = 1 + next(k for k, a in enumerate(found) if a is not None and int(a["t"]) == low)
+        return low
+
+    def remove(self) -> None:
+        for path in self.paths:
+            path.unlink(missing_ok=True)
+        self.ranks.allgather(None, "checkpoint removal")
