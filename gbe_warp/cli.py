@@ -172,6 +172,20 @@ def _error(message: str) -> None:
     print(f"{PROG}: error: {line}", file=sys.stderr, flush=True)
 
 
+def _mpi_error(exc: GbeError) -> None:
+    """An error of a job mpiexec started: said once, by rank 0, when every rank met it; said by
+    the rank that met it alone (a peer that went silent), which then ends the job."""
+    from .ranks import DistributedError, launched_rank
+
+    alone = isinstance(exc, DistributedError) and not exc.agreed
+    if launched_rank() == 0 or alone:
+        _error(exc)
+    if alone:
+        from mpi4py import MPI
+
+        MPI.COMM_WORLD.Abort(2)
+
+
 def _command_of(argv: list[str]) -> str | None:
     for arg in argv:
         if not arg.startswith("-"):
@@ -240,7 +254,12 @@ def _main(argv: list[str]) -> int:
             return 2
         return int(args.func(args) or 0)
     except GbeError as exc:
-        _error(exc)
+        from .ranks import launched_ranks
+
+        if launched_ranks() > 1:
+            _mpi_error(exc)
+        else:
+            _error(exc)
         return 2
     except KeyboardInterrupt:
         _error("interrupted; no result written")
@@ -271,7 +290,11 @@ def _cmd_solve(args) -> int:
     _init_warp()
     from .solver import solve
 
-    show = not args.quiet
+    from .ranks import world
+
+    comm = world()
+    root = comm is None or comm.Get_rank() == 0
+    show = not args.quiet and root
     # A converging solve has no known number of steps: no bar, the summary says how many it took.
     bar = _progress_bar(problem.horizon, problem.name or scene_path.stem) if show and not problem.convergence else None
     started = time.perf_counter()
@@ -279,13 +302,16 @@ def _cmd_solve(args) -> int:
         if args.resume and not args.checkpoint:
             raise UsageError("--resume needs --checkpoint DIR (the folder of the stopped solve's checkpoint)")
         solution = solve(problem, device=args.device, progress=bar.update if bar is not None else None,
-                         checkpoint=args.checkpoint, every=args.every, resume=args.resume, threads=args.threads)
+                         checkpoint=args.checkpoint, every=args.every, resume=args.resume, threads=args.threads,
+                         comm=comm)
     except ProblemError as exc:
         raise _located(exc, scene_path) from None
     finally:
         if bar is not None:
             bar.close()
     solved = time.perf_counter()
+    if not root:  # rank 0 holds the gathered result: it alone rolls out, writes and reports
+        return 0
 
     trajectories = []
     if problem.starts:
@@ -404,12 +430,19 @@ def summary(problem, solution, trajectories, scene_path: Path, out: Path, timing
     lines.append(f"  inputs   {problem.input_count:,} ({problem.input_dim}-D)")
     threads = solution.timings.get("threads", 1)
     lines.append(f"  device   {solution.device}" + (f" ({threads} threads)" if threads > 1 else ""))
+    ranks = solution.timings.get("ranks", 1)
+    if ranks > 1:
+        behind, ahead = solution.timings["halo_layers"]
+        halo = max(solution.timings["halo_bytes_per_step"])
+        lines.append(f"  ranks    {ranks} MPI ranks, a slab of axis 0 each; halo {behind} + {ahead} layers, at most "
+                     f"{format_bytes(halo)} a step per rank, exchange {solution.timings['exchange_s']:.2f} s")
     lines.append(f"  plan     {solution.plan.describe()}")
     memory = solution.memory
     kept = "V for every t" if memory.keep_values else ("the policy for every t" if memory.keep_policy else "V(.,0)")
     from .memory import host_copy_bytes
 
-    lines.append(f"  memory   {format_bytes(memory.device_bytes)} planned on {solution.device}, keeping {kept}; "
+    per_rank = " per rank" if ranks > 1 else ""
+    lines.append(f"  memory   {format_bytes(memory.device_bytes)} planned{per_rank} on {solution.device}, keeping {kept}; "
                  f"{format_bytes(host_copy_bytes(problem))} more on the host for the result")
     t = solution.timings
     lines.append(f"  time     {timings['solve_s']:.2f} s (compile {t.get('compile_s', 0):.2f} s, sweep "

@@ -23,7 +23,7 @@ from .kernels.status import MAX_INDEX
 from .memory import MemoryPlan, available_bytes, base_bytes, policy_bytes_per_entry
 from .plan import check_plan, plan_step
 from .problem import Problem
-from .ranks import Ranks, local_rank
+from .ranks import DistributedError, Ranks, local_rank
 from .slabs import Window, slab_layers, transfers, window_of
 from .solution import Solution
 from .sweep import Sweep
@@ -43,6 +43,8 @@ def solve_distributed(problem: Problem, comm, device: str = "auto", keep: str = 
     try:
         state = _Setup(problem, ranks, device, keep, memory_budget, plan, threads)
     except Exception as exc:  # noqa: BLE001 — every rank must hear of it, or the others wait for this one
+        if getattr(exc, "agreed", False) or isinstance(exc, DistributedError):  # all know, or a peer is silent
+            raise
         error = exc
     ranks.agree(error)
     try:
@@ -140,7 +142,12 @@ class _Setup:
             since_saved += 1
             if saves is not None and since_saved >= every and t > 0:
                 since_saved = 0
-                saves.save(self, t, slice_of, policy_of, T)
+                error = None
+                try:
+                    saves.save(self, t, slice_of, policy_of, T)
+                except (OSError, GbeError) as exc:  # a full disk on one rank ends every rank
+                    error = ProblemError("checkpoint", f"{saves.paths[0].parent}: cannot be written ({exc})")
+                ranks.agree(error)
             if progress is not None and ranks.rank == 0:
                 progress(1)
         wp.synchronize_device(self.device)
@@ -184,7 +191,7 @@ class _Setup:
         mine_v = values.numpy().reshape(-1, W)[:value_slices, first:first + count]
         mine_p = policy.numpy().reshape(policy_slices, W)[:, first:first + count]
         timings = dict(timings)
-        reports = ranks.allgather({k: timings[k] for k in ("compile_s", "sweep_s", "exchange_s",
+        reports = ranks.allgather({k: timings[k] for k in ("compile_s", "sweep_s", "exchange_s", "halo_layers",
                                                            "halo_bytes_per_step")}, "timings")
         if ranks.rank != 0:
             ranks.exchange([(0, np.ascontiguousarray(mine_v)), (0, np.ascontiguousarray(mine_p))], [], "result")
@@ -206,6 +213,7 @@ class _Setup:
         dtype = wp.uint8 if all_p.dtype == np.uint8 else wp.uint16
         timings.update(compile_s=max(r["compile_s"] for r in reports), sweep_s=max(r["sweep_s"] for r in reports),
                        exchange_s=max(r["exchange_s"] for r in reports),
+                       halo_layers=[max(r["halo_layers"][side] for r in reports) for side in (0, 1)],
                        halo_bytes_per_step=[r["halo_bytes_per_step"] for r in reports])
         timings["step_s"] = timings["sweep_s"] / max(T, 1)
         return Solution(problem, device, self.plan, memory, wp.array(all_v.ravel(), dtype=wp.float32, device=device),
@@ -284,8 +292,8 @@ def _plan_memory(problem: Problem, window: Window, plan: StepPlan, keep: str, bu
                                      "entries; use keep='final' (or 'auto')")
     elif need(mine) > free:
         error = MemoryBudgetError(need(mine), free, f"{device} (rank {ranks.rank})", f"keep={mine}")
-    choices = ranks.allgather(None if error else mine, "memory plan")
     ranks.agree(error)
+    choices = ranks.allgather(mine, "memory plan")
     if keep == "auto":
         mine = max(choices, key=_KEEPS.index)  # the least any rank can keep
     return MemoryPlan(mine == "values", mine == "policy", need(mine), _result_bytes(problem, mine))

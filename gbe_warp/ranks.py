@@ -24,8 +24,10 @@ _TAG_OBJECTS, _TAG_ARRAYS = 70, 71
 class DistributedError(GbeError, RuntimeError):
     """A distributed solve that cannot go on: a rank did not answer in time, or another rank failed."""
 
-    def __init__(self, message: str):
+    def __init__(self, message: str, agreed: bool = False):
         super().__init__(one_line(message))
+        #: Every rank of the job raised it (an error one rank met, reported to all by `agree`).
+        self.agreed = agreed
 
 
 def timeout_s(value: float | None = None) -> float:
@@ -80,24 +82,29 @@ class Ranks:
         return results
 
     def allgather(self, value, what: str = "answer") -> list:
-        """Every rank's `value` (small, picklable), in rank order."""
-        others = [r for r in range(self.size) if r != self.rank]
-        sends = [self.comm.isend(value, dest=r, tag=_TAG_OBJECTS) for r in others]
-        received = self._wait([self.comm.irecv(source=r, tag=_TAG_OBJECTS) for r in others], what, others)
-        self._wait(sends, what + " receipt", others)
-        out = dict(zip(others, received))
-        out[self.rank] = value
-        return [out[r] for r in range(self.size)]
+        """Every rank's `value` (small, picklable), in rank order. Each message also says whether
+        its rank failed (`agree`): then every rank raises here, whichever gather it was at."""
+        return self._gather(("ok", value), what, None)
 
     def agree(self, error: BaseException | None) -> None:
         """Raise on every rank when any rank met an error (its own, or the first rank's, named)."""
-        mine = None if error is None else (type(error).__name__, str(error))
-        reports = self.allgather(mine, "error report")
+        self._gather(("ok", None) if error is None else ("error", str(error)), "error report", error)
+
+    def _gather(self, message: tuple, what: str, error: BaseException | None) -> list:
+        others = [r for r in range(self.size) if r != self.rank]
+        sends = [self.comm.isend(message, dest=r, tag=_TAG_OBJECTS) for r in others]
+        received = self._wait([self.comm.irecv(source=r, tag=_TAG_OBJECTS) for r in others], what, others)
+        self._wait(sends, what + " receipt", others)
+        out = dict(zip(others, received))
+        out[self.rank] = message
         if error is not None:
+            error.agreed = True
             raise error
-        for rank, report in enumerate(reports):
-            if report is not None:
-                raise DistributedError(f"rank {rank}: {report[1]}")
+        for rank in range(self.size):
+            status, value = out[rank]
+            if status == "error":
+                raise DistributedError(f"rank {rank}: {value}", agreed=True)
+        return [out[r][1] for r in range(self.size)]
 
     def exchange(self, sends: list[tuple[int, np.ndarray]], receives: list[tuple[int, np.ndarray]],
                  what: str) -> None:
@@ -136,6 +143,15 @@ def launched_ranks() -> int:
         if value.isdigit():
             return int(value)
     return 1
+
+
+def launched_rank() -> int:
+    """This process's rank as mpiexec says (0 when it did not start this process)."""
+    for key in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK"):
+        value = os.environ.get(key, "").strip()
+        if value.isdigit():
+            return int(value)
+    return 0
 
 
 def local_rank(ranks: Ranks) -> int:

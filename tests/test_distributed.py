@@ -1,0 +1,164 @@
+"""Distributed solves (gbe_warp/distributed.py) on in-process ranks (tests/_thread_comm.py):
+values, policies and rollouts bit-identical to one process, for every piece of the step the
+slabs touch (each obstacle test, each interpolation, the layer cache on axis 0, a game), uneven
+slabs, a halo wider than a slab, a periodic axis 0, each keep, checkpoints, and the errors."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import gbe_warp as gbe
+from gbe_warp.distributed import solve_distributed
+from gbe_warp.ranks import DistributedError
+from gbe_warp.slabs import slab_layers, transfers, window_of
+
+from _distributed_cases import CASES, same_solution
+from _thread_comm import run_ranks
+
+_ONE: dict = {}
+
+
+def _one(name: str, plan=None) -> gbe.Solution:
+    key = (name, plan)
+    if key not in _ONE:
+        _ONE[key] = gbe.solve(CASES[name](), device="cpu", plan=plan, threads=1)
+    return _ONE[key]
+
+
+def _many(problem, ranks: int, **kwargs) -> list:
+    kwargs.setdefault("threads", 1)
+    return run_ranks(ranks, lambda comm: gbe.solve(problem, device="cpu", comm=comm, **kwargs))
+
+
+@pytest.mark.parametrize("name,ranks", [("dubins", 2), ("dubins", 3), ("point_mass_moving", 2),
+                                        ("point_mass_moving", 4), ("double_integrator_4d", 3), ("drift_line", 2),
+                                        ("drift_line", 5), ("ring", 2), ("ring", 3), ("air3d", 2)])
+def test_bit_identical_to_one_process(name, ranks):
+    one = _one(name)
+    results = _many(one.problem, ranks)
+    assert all(r is None for r in results[1:])
+    many = results[0]
+    assert same_solution(one, many) == []
+    assert many.timings["ranks"] == ranks and many.plan == dataclasses.replace(one.plan, input_blocks=1, block_size=0)
+    assert len(many.timings["halo_bytes_per_step"]) == ranks
+
+
+def _plan(name: str, **choices):
+    return gbe.plan_step(CASES[name](), "cpu", **choices)
+
+
+@pytest.mark.parametrize("name,choices", [
+    ("dubins", {"obstacles": "mask"}),                             # the mask's node index in a window
+    ("dubins", {"obstacles": "each", "interpolation": "blend", "tables": False}),
+    ("point_mass_moving", {"obstacles": "each", "interpolation": "layers"}),
+    ("drift_line", {"interpolation": "layers"}),                  # the layer cache on the slabs' axis
+    ("drift_line", {"interpolation": "blend"}),
+])
+def test_each_piece_the_slabs_touch(name, choices):
+    plan = _plan(name, **choices)
+    one = _one(name, plan)
+    assert same_solution(one, _many(one.problem, 3, plan=plan)[0]) == []
+
+
+def test_the_halo_is_what_the_step_reads():
+    problem = CASES["drift_line"]()  # |Δx| <= 0.02 + 0.5 = 0.52 = 2.6 cells of 0.2
+    many = _many(problem, 5)[0]
+    assert many.timings["halo_layers"] == [4, 4]  # ⌈2.6⌉ cells, its far corner, and one margin
+    slabs = slab_layers(11, 5)
+    assert [e - b for b, e in slabs] == [3, 2, 2, 2, 2]
+    windows = [window_of(problem.grid, b, e, 4, 4) for b, e in slabs]
+    moves = transfers(problem.grid, slabs, windows)
+    assert {(m.source, m.dest) for m in moves} >= {(0, 2), (2, 0), (4, 2)}  # beyond the neighbours
+    for dest, w in enumerate(windows):  # each non-owned window layer comes once, from its owner
+        got = sorted(w.start + m.dest_layer + i for m in moves if m.dest == dest for i in range(m.layers))
+        owned = range(w.start + w.owned_start, w.start + w.owned_start + w.owned)
+        assert got == [layer for layer in range(w.start, w.start + w.layers) if layer not in owned]
+
+
+def test_periodic_windows_wrap_and_a_wide_halo_holds_the_axis():
+    grid = CASES["ring"]().grid
+    w = window_of(grid, 0, 6, 2, 2)
+    assert (w.start, w.layers, w.owned_start) == (-2, 10, 2)
+    assert w.local_layer(11, 12) == 1 and w.local_layer(7, 12) == 9
+    whole = window_of(grid, 0, 6, 4, 3)
+    assert (whole.start, whole.layers, whole.owned_start) == (0, 12, 0)
+
+
+@pytest.mark.parametrize("keep", ["policy", "final"])
+def test_each_keep(keep):
+    problem = CASES["dubins"]()
+    one = gbe.solve(problem, device="cpu", keep=keep, threads=1)
+    assert same_solution(one, _many(problem, 2, keep=keep)[0]) == []
+
+
+def test_more_ranks_than_layers_is_refused():
+    problem = dataclasses.replace(CASES["drift_line"](), grid=gbe.Grid([-1], [1], [3]))
+    with pytest.raises(gbe.ProblemError, match="4 ranks for 3 layers of axis 0"):
+        _many(problem, 4)
+
+
+def test_an_error_on_one_rank_ends_every_rank_with_its_line():
+    problem = CASES["drift_line"]()
+    errors = {}
+
+    def body(comm):
+        try:
+            gbe.solve(problem, device="cpu", comm=comm, keep="bogus" if comm.Get_rank() == 1 else "auto")
+        except gbe.GbeError as exc:
+            errors[comm.Get_rank()] = exc
+
+    run_ranks(2, body)
+    assert isinstance(errors[0], DistributedError) and errors[0].agreed
+    assert str(errors[0]).startswith("rank 1: keep: must be 'auto'")
+    assert isinstance(errors[1], gbe.ProblemError) and errors[1].agreed
+
+
+def test_a_silent_rank_times_out_with_one_line():
+    problem = CASES["drift_line"]()
+
+    def body(comm):
+        if comm.Get_rank() == 1:
+            return None  # never joins the solve
+        return solve_distributed(problem, comm, device="cpu", timeout=0.5)
+
+    with pytest.raises(DistributedError, match=r"rank 0: no halo width from rank 1 within 0.5 s"):
+        run_ranks(2, body)
+
+
+def test_checkpoints_per_rank_resume_bit_identical(tmp_path):
+    problem = CASES["point_mass_moving"]()
+    one = _one("point_mass_moving")
+
+    class Stop(Exception):
+        pass
+
+    done = []
+
+    def stop_after_three(k):
+        done.append(k)
+        if len(done) == 3:
+            raise Stop()
+
+    def first(comm):
+        progress = stop_after_three if comm.Get_rank() == 0 else None
+        try:
+            return solve_distributed(problem, comm, device="cpu", checkpoint=tmp_path, every=1, progress=progress,
+                                     timeout=2.0, threads=1)
+        except (Stop, DistributedError) as exc:
+            return type(exc).__name__
+
+    assert sorted(run_ranks(2, first)) == ["DistributedError", "Stop"]
+    files = sorted(p.name for p in tmp_path.iterdir())
+    assert files[0].startswith("gbe-checkpoint.rank0of2.") and len(files) >= 3
+    # A job killed while rank 1 was saving: its newest file lost, both resume from the step both saved.
+    newest = max(tmp_path.glob("gbe-checkpoint.rank1of2.*.npz"), key=lambda p: p.stat().st_mtime_ns)
+    newest.unlink()
+    resumed = _many(problem, 2, checkpoint=tmp_path, every=1, resume=True)[0]
+    assert same_solution(one, resumed) == []
+    assert not list(tmp_path.iterdir())  # removed once the solve is done
+
+
+def test_a_communicator_is_checked():
+    with pytest.raises(gbe.ProblemError, match="expected an mpi4py communicator"):
+        gbe.solve(CASES["drift_line"](), device="cpu", comm=object())
