@@ -55,6 +55,12 @@ def drift_line() -> gbe.Problem:
                        objective=obj.additive(step_cost=0.1, state_weight=1.0, terminal_weight=2.0, reference=0.2))
 
 
+def drift_short() -> gbe.Problem:
+    """The drift on 5 nodes: on 2 ranks (slabs of 3 and 2 layers) a halo of 3 layers is wider
+    than the second slab."""
+    return dataclasses.replace(drift_line(), grid=gbe.Grid([-1], [1], [5]))
+
+
 def ring() -> gbe.Problem:
     """A periodic axis 0 (its windows wrap round) with a moving disc on it, axis 1 bounded."""
     return gbe.Problem(grid=gbe.Grid([0, -1], [1, 1], [12, 9], periodic=[True, False]),
@@ -70,7 +76,8 @@ def air3d() -> gbe.Problem:
 
 
 CASES = {"dubins": dubins, "point_mass_moving": point_mass_moving, "double_integrator_4d": double_integrator_4d,
-         "double_integrator_6d": double_integrator_6d, "drift_line": drift_line, "ring": ring, "air3d": air3d}
+         "double_integrator_6d": double_integrator_6d, "drift_line": drift_line, "drift_short": drift_short,
+         "ring": ring, "air3d": air3d}
 
 
 def same_solution(one: gbe.Solution, many: gbe.Solution) -> list[str]:

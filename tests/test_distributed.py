@@ -33,7 +33,7 @@ def _many(problem, ranks: int, **kwargs) -> list:
 
 @pytest.mark.parametrize("name,ranks", [("dubins", 2), ("dubins", 3), ("point_mass_moving", 2),
                                         ("point_mass_moving", 4), ("double_integrator_4d", 3), ("drift_line", 2),
-                                        ("drift_line", 5), ("ring", 2), ("ring", 3), ("air3d", 2)])
+                                        ("drift_line", 5), ("drift_short", 2), ("ring", 2), ("ring", 3), ("air3d", 2)])
 def test_bit_identical_to_one_process(name, ranks):
     one = _one(name)
     results = _many(one.problem, ranks)
