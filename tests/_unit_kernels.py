@@ -261,7 +261,8 @@ def geometry_kernels() -> dict:
 # -- arguments and launching ---------------------------------------------------------------------
 
 #: The fields of `grid_struct(n)` that `grid_args` fills; a field added there must be added here.
-GRID_FIELDS = ("lower", "upper", "spacing", "inv_spacing", "points", "strides", "periodic", "clamped", "nodes")
+GRID_FIELDS = ("lower", "upper", "spacing", "inv_spacing", "points", "strides", "periodic", "clamped", "nodes",
+               "offset", "window_start")
 
 
 def grid_args(grid):
@@ -281,6 +282,8 @@ def grid_args(grid):
     g.periodic = ivec(*[int(p) for p in grid.periodic])
     g.clamped = ivec(*[int(c) for c in grid.clamped])
     g.nodes = min(grid.size, 2**31 - 1)
+    g.offset = 0  # the whole grid (a distributed solve's window is tested in test_distributed.py)
+    g.window_start = 0
     return g
 
 

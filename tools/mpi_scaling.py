@@ -1,0 +1,63 @@
+"""Strong and weak scaling of a distributed solve on CPU ranks (issue 18, item 4). Run it as
+
+    mpiexec -n R python3 tools/mpi_scaling.py --workload dubins --horizon 20 [--weak]
+
+R = 1 runs without MPI. Each rank steps on one thread (GBE_THREADS=1 unless set), so R ranks use
+R cores; `--weak` grows axis 0 with R (the same nodes per rank). Rank 0 prints one JSON line:
+the sweep (the slowest rank's), the exchange's share, the halo, and that V matches a
+one-process solve bit for bit (checked unless --no-check).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("GBE_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import numpy as np  # noqa: E402
+
+from benchmarks import WORKLOADS  # noqa: E402
+
+import gbe_warp as gbe  # noqa: E402
+from gbe_warp.ranks import world  # noqa: E402
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--workload", default="dubins", choices=list(WORKLOADS))
+    parser.add_argument("--horizon", type=int, default=20)
+    parser.add_argument("--weak", action="store_true", help="axis 0 grows with the ranks")
+    parser.add_argument("--no-check", action="store_true")
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args(argv)
+    comm = world()
+    ranks = 1 if comm is None else comm.Get_size()
+    problem = WORKLOADS[args.workload].problem(False, args.horizon)
+    if args.weak:
+        g = problem.grid
+        problem = problem.replace(grid=gbe.Grid(g.lower, g.upper, (g.points[0] * ranks, *g.points[1:]), g.periodic,
+                                                g.clamped))
+    gbe.solve(problem, device="cpu", comm=comm, keep="final")  # compile (and warm the caches)
+    runs = [gbe.solve(problem, device="cpu", comm=comm, keep="final") for _ in range(args.repeats)]
+    if comm is not None and comm.Get_rank() != 0:
+        return 0
+    best = min(runs, key=lambda s: s.timings["sweep_s"])
+    record = {"workload": args.workload, "ranks": ranks, "weak": args.weak, "points": problem.grid.points,
+              "horizon": problem.horizon, "sweep_s": best.timings["sweep_s"],
+              "exchange_s": best.timings.get("exchange_s", 0.0), "halo_layers": best.timings.get("halo_layers"),
+              "halo_bytes_per_step": best.timings.get("halo_bytes_per_step"), "cores": os.cpu_count()}
+    if not args.no_check and ranks > 1:
+        one = gbe.solve(problem, device="cpu", keep="final")
+        record["bit_identical"] = bool(np.array_equal(one.values.numpy(), best.values.numpy()))
+    print(json.dumps(record), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
