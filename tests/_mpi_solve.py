@@ -11,10 +11,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import gbe_warp as gbe  # noqa: E402
+from _distributed_cases import CASES, same_solution  # noqa: E402
 from mpi4py import MPI  # noqa: E402
 
-from _distributed_cases import CASES, same_solution  # noqa: E402
+import gbe_warp as gbe  # noqa: E402
 
 
 def main() -> int:

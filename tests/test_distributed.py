@@ -5,16 +5,14 @@ slabs, a halo wider than a slab, a periodic axis 0, each keep, checkpoints, and 
 
 import dataclasses
 
-import numpy as np
 import pytest
+from _distributed_cases import CASES, same_solution
+from _thread_comm import run_ranks
 
 import gbe_warp as gbe
 from gbe_warp.distributed import solve_distributed
 from gbe_warp.ranks import DistributedError
 from gbe_warp.slabs import slab_layers, transfers, window_of
-
-from _distributed_cases import CASES, same_solution
-from _thread_comm import run_ranks
 
 _ONE: dict = {}
 

@@ -21,7 +21,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np  # noqa: E402
-
 from benchmarks import WORKLOADS  # noqa: E402
 
 import gbe_warp as gbe  # noqa: E402
