@@ -63,3 +63,16 @@ def test_every_plan_on_cuda_matches_the_cpu():
             for t in range(problem.horizon + 1):
                 _close(gpu.value(t), cpu.value(t))
     assert len(seen) >= 8
+
+
+@pytest.mark.parametrize("name", ["dubins", "point_mass_moving", "ring"])
+def test_a_distributed_solve_on_the_gpu_is_bit_identical_to_one_gpu_process(name):
+    """Ranks on one GPU (in-process, tests/_thread_comm.py): the halo goes through host buffers."""
+    from _distributed_cases import CASES, same_solution
+    from _thread_comm import run_ranks
+
+    problem = CASES[name]()
+    plan = gbe.plan_step(problem, "cuda:0", input_blocks=1)
+    one = gbe.solve(problem, device="cuda:0", plan=plan)
+    many = run_ranks(2, lambda comm: gbe.solve(problem, device="cuda:0", comm=comm, plan=plan))[0]
+    assert many.timings["ranks"] == 2 and same_solution(one, many) == []

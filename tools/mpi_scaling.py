@@ -34,6 +34,7 @@ def main(argv=None) -> int:
     parser.add_argument("--weak", action="store_true", help="axis 0 grows with the ranks")
     parser.add_argument("--no-check", action="store_true")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--device", default="cpu", help="cpu, or auto: each rank the GPU of its local index")
     args = parser.parse_args(argv)
     comm = world()
     ranks = 1 if comm is None else comm.Get_size()
@@ -42,17 +43,18 @@ def main(argv=None) -> int:
         g = problem.grid
         problem = problem.replace(grid=gbe.Grid(g.lower, g.upper, (g.points[0] * ranks, *g.points[1:]), g.periodic,
                                                 g.clamped))
-    gbe.solve(problem, device="cpu", comm=comm, keep="final")  # compile (and warm the caches)
-    runs = [gbe.solve(problem, device="cpu", comm=comm, keep="final") for _ in range(args.repeats)]
+    gbe.solve(problem, device=args.device, comm=comm, keep="final")  # compile (and warm the caches)
+    runs = [gbe.solve(problem, device=args.device, comm=comm, keep="final") for _ in range(args.repeats)]
     if comm is not None and comm.Get_rank() != 0:
         return 0
     best = min(runs, key=lambda s: s.timings["sweep_s"])
     record = {"workload": args.workload, "ranks": ranks, "weak": args.weak, "points": problem.grid.points,
               "horizon": problem.horizon, "sweep_s": best.timings["sweep_s"],
               "exchange_s": best.timings.get("exchange_s", 0.0), "halo_layers": best.timings.get("halo_layers"),
-              "halo_bytes_per_step": best.timings.get("halo_bytes_per_step"), "cores": os.cpu_count()}
+              "halo_bytes_per_step": best.timings.get("halo_bytes_per_step"), "cores": os.cpu_count(),
+              "device": best.device}
     if not args.no_check and ranks > 1:
-        one = gbe.solve(problem, device="cpu", keep="final")
+        one = gbe.solve(problem, device=args.device, keep="final", plan=best.plan)
         record["bit_identical"] = bool(np.array_equal(one.values.numpy(), best.values.numpy()))
     print(json.dumps(record), flush=True)
     return 0
