@@ -1,7 +1,8 @@
 #!/bin/bash
 # Issue 18 on several GPUs of one host (the device tool's nvidia-h100-x2/x4/x8 kinds), one call:
 # strong scaling of the 6-D 32⁶ double integrator and the 128³ Dubins car on 1, 2, 4, 8 ranks (one
-# GPU each, halo through host buffers), and weak scaling of the 6-D grid (32·R layers on axis 0).
+# GPU each, halo through host buffers), and weak scaling of the 6-D grid (6·R layers on axis 0: the
+# grid stays under 2³¹ nodes, the engine's index limit, up to R = 8).
 # Before the call: the MPI wheels in .devmpi/ (ignored; pip download mpich mpi4py), carried
 # with Warp (../shared/device/README.md). On the machine, after unpacking Warp into /tmp/site:
 #   SITE=/tmp/site bash tools/gpu_mpi.sh
@@ -20,5 +21,5 @@ for R in 1 2 4 8; do
   timeout ${STRONG_S:-150} mpiexec -n $R python3 tools/mpi_scaling.py --device auto --workload dubins_large \
       --horizon 50 --repeats 3 2>&1 | grep '^{' | tee -a "$OUT/strong.jsonl"
   timeout ${WEAK_S:-150} mpiexec -n $R python3 tools/mpi_scaling.py --device auto --workload double_integrator_6d \
-      --horizon 3 --repeats 1 --no-check --weak 2>&1 | grep '^{' | tee -a "$OUT/weak.jsonl"
+      --horizon 3 --repeats 1 --no-check --weak 6 2>&1 | grep '^{' | tee -a "$OUT/weak.jsonl"
 done

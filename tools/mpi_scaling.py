@@ -3,7 +3,7 @@
     mpiexec -n R python3 tools/mpi_scaling.py --workload dubins --horizon 20 [--weak]
 
 R = 1 runs without MPI. Each rank steps on one thread (GBE_THREADS=1 unless set), so R ranks use
-R cores; `--weak` grows axis 0 with R (the same nodes per rank). Rank 0 prints one JSON line:
+R cores; `--weak LAYERS` gives axis 0 LAYERS × R points (the same nodes per rank). Rank 0 prints one JSON line:
 the sweep (the slowest rank's), the exchange's share, the halo, and that V matches a
 one-process solve bit for bit (checked unless --no-check).
 """
@@ -31,7 +31,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workload", default="dubins", choices=list(WORKLOADS))
     parser.add_argument("--horizon", type=int, default=20)
-    parser.add_argument("--weak", action="store_true", help="axis 0 grows with the ranks")
+    parser.add_argument("--weak", type=int, metavar="LAYERS", help="weak scaling: axis 0 has LAYERS × ranks points")
     parser.add_argument("--no-check", action="store_true")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--device", default="cpu", help="cpu, or auto: each rank the GPU of its local index")
@@ -41,7 +41,7 @@ def main(argv=None) -> int:
     problem = WORKLOADS[args.workload].problem(False, args.horizon)
     if args.weak:
         g = problem.grid
-        problem = problem.replace(grid=gbe.Grid(g.lower, g.upper, (g.points[0] * ranks, *g.points[1:]), g.periodic,
+        problem = problem.replace(grid=gbe.Grid(g.lower, g.upper, (args.weak * ranks, *g.points[1:]), g.periodic,
                                                 g.clamped))
     gbe.solve(problem, device=args.device, comm=comm, keep="final")  # compile (and warm the caches)
     runs = [gbe.solve(problem, device=args.device, comm=comm, keep="final") for _ in range(args.repeats)]
