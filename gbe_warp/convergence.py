@@ -25,6 +25,7 @@ from .problem import Convergence, Problem
 from .solution import Solution
 from .sweep import Sweep, allocation_error
 
+
 def convergence_of(problem: Problem, tol: float | None, max_steps: int | None) -> Convergence:
     """The problem's convergence settings with `tol` / `max_steps` overriding them."""
     base = problem.convergence or Convergence()
@@ -54,31 +55,47 @@ def solve_until_converged(problem: Problem, device: str, convergence: Convergenc
     """Iterate the step to V's fixed point (module docstring). The Solution holds that V and its
     policy, `converged` = {"steps", "largest_change", "changed", "tol", "max_steps"}, and a problem
     whose horizon is the steps taken (what its rollouts run)."""
-    from .kernels.objectives import objective_funcs
-
     check_convergent(problem)
-    n, m, nodes = problem.state_dim, problem.input_dim, problem.grid.size
+    nodes = problem.grid.size
     min_time = problem.objective.kind == "min_time"
     plan = plan_step(problem, device, graph=False) if plan is None else check_plan(problem, plan)
     one_step = problem.with_horizon(1)
     memory = plan_memory(one_step, available_bytes(device), "final", memory_budget, device,
                          (4 * nodes if min_time else 0) + 8)
-    funcs = objective_funcs("min_time_to_go", n, m, plan.disturbance_dim) if min_time else None
+    funcs = converging_funcs(problem, plan)
     started = time.perf_counter()
     sweep = Sweep(problem, device, plan, memory, funcs, threads)
     try:
-        return _iterate(problem, device, convergence, plan, memory, sweep, started, progress)
+        value, policy, timings, converged = iterate_to_fixed_point(problem, device, convergence, memory, sweep,
+                                                                   started, progress)
     finally:
         sweep.close()
+    solved = problem.replace(horizon=max(converged["steps"], 1))
+    return Solution(solved, device, plan, memory, value, policy, sweep.args, timings, converged=converged)
 
 
-def _iterate(problem: Problem, device: str, convergence: Convergence, plan: StepPlan, memory, sweep: Sweep,
-             started: float, progress) -> Solution:
-    """The fixed-point iteration of `solve_until_converged` on a built Sweep."""
-    from .kernels.convergence import build_change_kernel, build_raise_cap_kernel, build_unreachable_kernel
+def converging_funcs(problem: Problem, plan: StepPlan):
+    """The objective maps a converging solve steps with (min_time counts steps to go), or None."""
+    from .kernels.objectives import objective_funcs
+
+    if problem.objective.kind != "min_time":
+        return None
+    return objective_funcs("min_time_to_go", problem.state_dim, problem.input_dim, plan.disturbance_dim)
+
+
+def iterate_to_fixed_point(problem: Problem, device: str, convergence: Convergence, memory, sweep: Sweep,
+                           started: float, progress, exchange=None, reduce=None):
+    """The fixed-point iteration of `solve_until_converged` on a built Sweep: (V, policy, timings,
+    converged). On a slab of a distributed solve, `exchange(value)` fills V's halo after each
+    step and `reduce(changed, largest)` gives the counts over every rank."""
+    from .kernels.convergence import (
+        build_change_kernel,
+        build_raise_cap_kernel,
+        build_unreachable_kernel,
+    )
     from .kernels.step import policy_dtype
 
-    nodes = problem.grid.size
+    nodes, (first, count_owned) = sweep.nodes, (sweep.first, sweep.count)
     min_time = problem.objective.kind == "min_time"
     cap = float(convergence.max_steps)
     compiled = started + sweep.compile_s
@@ -86,7 +103,7 @@ def _iterate(problem: Problem, device: str, convergence: Convergence, plan: Step
         sweep.args.scene.objective_params = wp.array([cap], dtype=wp.float32, device=device)
     try:
         values = [wp.empty(nodes, dtype=wp.float32, device=device) for _ in range(2)]
-        policy = wp.empty(nodes, dtype=policy_dtype(plan.policy), device=device)
+        policy = wp.empty(nodes, dtype=policy_dtype(sweep.plan.policy), device=device)
         first_cap = wp.empty(nodes, dtype=wp.float32, device=device) if min_time else None
         changed = wp.zeros(1, dtype=wp.int32, device=device)
         largest = wp.zeros(1, dtype=wp.float32, device=device)
@@ -107,12 +124,17 @@ def _iterate(problem: Problem, device: str, convergence: Convergence, plan: Step
             changed.zero_()
             largest.zero_()
             sweep.step(0, values[current], values[1 - current], policy)
-            wp.launch(change_kernel, dim=nodes, inputs=[values[current], values[1 - current], changed, largest],
-                      device=device)
+            owned = slice(first, first + count_owned)  # a slab's halo is another rank's to count
+            wp.launch(change_kernel, dim=count_owned, inputs=[values[current][owned], values[1 - current][owned],
+                                                              changed, largest], device=device)
             current, steps = 1 - current, steps + 1
+            if exchange is not None:
+                exchange(values[current])
             if progress is not None:
                 progress(1)
             count, big = int(changed.numpy()[0]), float(largest.numpy()[0])
+            if reduce is not None:
+                count, big = reduce(count, big)
             if count == 0 or (not exact and big <= convergence.tol):
                 return current, steps, big, count
         raise ProblemError("convergence.max_steps",
@@ -136,6 +158,5 @@ def _iterate(problem: Problem, device: str, convergence: Convergence, plan: Step
                "step_s": (finished - prepared) / max(total, 1), "threads": sweep.threads}
     converged = {"steps": steps, "steps_checked": total, "largest_change": big, "changed": count,
                  "tol": convergence.tol, "max_steps": convergence.max_steps}
-    solved = problem.replace(horizon=max(steps, 1))
-    return Solution(solved, device, plan, memory, values[current], policy, sweep.args, timings, converged=converged)
+    return values[current], policy, timings, converged
 

@@ -17,12 +17,13 @@ import warp as wp
 
 from . import _warp
 from .args import DeviceArgs, mask_words
+from .convergence import check_convergent, converging_funcs, iterate_to_fixed_point
 from .errors import GbeError, MemoryBudgetError, ProblemError
 from .kernels.plan import Interpolation, ObstacleTest, StepPlan
 from .kernels.status import MAX_INDEX
 from .memory import MemoryPlan, available_bytes, base_bytes, policy_bytes_per_entry
 from .plan import check_plan, plan_step
-from .problem import Problem
+from .problem import Convergence, Problem
 from .ranks import DistributedError, Ranks, local_rank
 from .slabs import Window, slab_layers, transfers, window_of
 from .solution import Solution
@@ -34,20 +35,25 @@ _KEEPS = ("values", "policy", "final")
 def solve_distributed(problem: Problem, comm, device: str = "auto", keep: str = "auto",
                       memory_budget: int | None = None, progress=None, plan: StepPlan | None = None,
                       checkpoint=None, every: int = 10, resume: bool = False, threads: int | None = None,
-                      timeout: float | None = None) -> Solution | None:
+                      timeout: float | None = None, convergence: Convergence | None = None) -> Solution | None:
     """`solve(problem, ..., comm=comm)` on each rank of `comm`: the same arguments as `solve`
     (`memory_budget` and the memory plan per rank; `device` 'auto' or 'cuda' takes the GPU of
-    this rank's index on its host), plus `timeout`, the seconds any exchange may wait."""
+    this rank's index on its host), plus `timeout`, the seconds any exchange may wait, and
+    `convergence` to iterate to V's fixed point (convergence.py) instead of T steps."""
     ranks = Ranks(comm, timeout)
     error, state = None, None
     try:
-        state = _Setup(problem, ranks, device, keep, memory_budget, plan, threads)
+        if convergence is not None and (checkpoint is not None or resume):
+            raise ProblemError("checkpoint", "a converging solve keeps no checkpoints (it holds one V)")
+        state = _Setup(problem, ranks, device, keep, memory_budget, plan, threads, convergence)
     except Exception as exc:  # noqa: BLE001 — every rank must hear of it, or the others wait for this one
         if getattr(exc, "agreed", False) or isinstance(exc, DistributedError):  # all know, or a peer is silent
             raise
         error = exc
     ranks.agree(error)
     try:
+        if convergence is not None:
+            return state.converge(progress)
         return state.run(progress, checkpoint, every, resume)
     finally:
         state.sweep.close()
@@ -66,18 +72,21 @@ class _Setup:
     """One rank's share of a distributed solve, planned and allocated (errors raised here are
     agreed on by every rank before any step)."""
 
-    def __init__(self, problem: Problem, ranks: Ranks, device: str, keep: str, memory_budget, plan, threads):
+    def __init__(self, problem: Problem, ranks: Ranks, device: str, keep: str, memory_budget, plan, threads,
+                 convergence: Convergence | None = None):
         if problem.grid.size > MAX_INDEX:
             raise ProblemError("states.points", f"the grid has {problem.grid.size} nodes; at most {MAX_INDEX} "
                                                 "are supported")
-        if problem.convergence is not None:
-            raise ProblemError("horizon", "a converging solve runs on one process; give a horizon (steps) to "
-                                          "solve over MPI")
-        self.problem, self.ranks = problem, ranks
+        if convergence is not None:
+            check_convergent(problem)
+            keep = "final"  # the fixed point holds one V
+        self.problem, self.ranks, self.convergence = problem, ranks, convergence
         self.device = rank_device(device, ranks)
         chosen = plan is None
         plan = plan_step(problem, self.device) if chosen else check_plan(problem, plan)
         self.plan = dataclasses.replace(plan, input_blocks=1, block_size=0)  # the one-process plan, unsplit
+        if convergence is not None:  # as a one-process fixed point plans it
+            self.plan = dataclasses.replace(self.plan, graph=False)
         self.slabs = slab_layers(problem.grid.points[0], ranks.size)
         begin, end = self.slabs[ranks.rank]
         self.reach = layer_reach(problem, self.device, self.plan, window_of(problem.grid, begin, end, 0, 0))
@@ -94,9 +103,10 @@ class _Setup:
                                    ranks)
         self.sweep = None
         # The root compiles first; the others then load its kernels from Warp's cache.
+        funcs = converging_funcs(problem, self.plan) if convergence is not None else None
         for turn in (0, 1):
             if (ranks.rank == 0) == (turn == 0):
-                self.sweep = Sweep(problem, self.device, self.plan.for_slab(), self.memory, threads=threads,
+                self.sweep = Sweep(problem, self.device, self.plan.for_slab(), self.memory, funcs, threads=threads,
                                    window=self.window)
             ranks.allgather(None, "compiled kernels")
 
@@ -160,6 +170,28 @@ class _Setup:
                    "halo_layers": list(self.reach), "halo_bytes_per_step": self.halo_bytes()}
         return self.gather(values, policy, timings)
 
+    def converge(self, progress) -> Solution | None:
+        """V's fixed point over the ranks: each step's halo exchanged, the changes summed over them."""
+        ranks = self.ranks
+        started = time.perf_counter() - self.sweep.compile_s
+        exchange_s = [0.0]
+
+        def exchange(value):
+            began = time.perf_counter()
+            self.exchange(value)
+            exchange_s[0] += time.perf_counter() - began
+
+        def reduce(changed: int, largest: float) -> tuple[int, float]:
+            counts = ranks.allgather((changed, largest), "change count")
+            return sum(c for c, _ in counts), max(b for _, b in counts)
+
+        value, policy, timings, converged = iterate_to_fixed_point(
+            self.problem, self.device, self.convergence, self.memory, self.sweep, started,
+            progress if ranks.rank == 0 else None, exchange, reduce)
+        timings.update(exchange_s=exchange_s[0], ranks=ranks.size, halo_layers=list(self.reach),
+                       halo_bytes_per_step=self.halo_bytes())
+        return self.gather(value, policy, timings, converged)
+
     def halo_bytes(self) -> int:
         """The V bytes this rank receives after each step."""
         return sum(4 * m.layers * self.window.layer_nodes for m in self.transfers if m.dest == self.ranks.rank)
@@ -180,8 +212,9 @@ class _Setup:
         for move, buffer in staged:
             _write(value, move.dest_layer * S, buffer)
 
-    def gather(self, values, policy, timings: dict) -> Solution | None:
-        """The owned nodes of every kept slice to the root, assembled there into a Solution."""
+    def gather(self, values, policy, timings: dict, converged: dict | None = None) -> Solution | None:
+        """The owned nodes of every kept slice to the root, assembled there into a Solution (of a
+        fixed point, `converged`: its problem's horizon the steps taken, as in one process)."""
         problem, ranks, memory, window = self.problem, self.ranks, self.memory, self.window
         T, N, W = problem.horizon, problem.grid.size, window.nodes
         first, count = window.owned_nodes
@@ -215,10 +248,13 @@ class _Setup:
                        exchange_s=max(r["exchange_s"] for r in reports),
                        halo_layers=[max(r["halo_layers"][side] for r in reports) for side in (0, 1)],
                        halo_bytes_per_step=[r["halo_bytes_per_step"] for r in reports])
-        timings["step_s"] = timings["sweep_s"] / max(T, 1)
+        steps = T if converged is None else max(converged["steps_checked"], 1)
+        timings["step_s"] = timings["sweep_s"] / steps
+        if converged is not None:
+            problem = problem.replace(horizon=max(converged["steps"], 1))
         return Solution(problem, device, self.plan, memory, wp.array(all_v.ravel(), dtype=wp.float32, device=device),
                         wp.array(all_p.ravel(), dtype=dtype, device=device), DeviceArgs(problem, device, self.plan),
-                        timings)
+                        timings, converged=converged)
 
 
 def layer_reach(problem: Problem, device: str, plan: StepPlan, window: Window) -> tuple[int, int]:

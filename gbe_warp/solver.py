@@ -59,13 +59,15 @@ def solve(
     each (distributed.py; bit-identical to one process); the root rank gets the Solution, the
     others None."""
     if comm is not None and _ranks(comm) > 1:
+        from .convergence import convergence_of
         from .distributed import solve_distributed
 
-        if until_converged or tol is not None or max_steps is not None:
-            raise ProblemError("until_converged", "a converging solve runs on one process; give a horizon to "
-                                                  "solve over MPI")
+        converging = problem.convergence is not None if until_converged is None else until_converged
+        if not converging and (tol is not None or max_steps is not None):
+            raise ProblemError("tol" if tol is not None else "max_steps", "only with until_converged=True")
         return solve_distributed(problem, comm, device, keep, memory_budget, progress, plan, checkpoint, every,
-                                 resume, threads)
+                                 resume, threads, convergence=convergence_of(problem, tol, max_steps)
+                                 if converging else None)
     device = _warp.resolve_device(device)
     if until_converged is None:
         until_converged = problem.convergence is not None

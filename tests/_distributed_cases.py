@@ -75,9 +75,21 @@ def air3d() -> gbe.Problem:
     return _smaller(gbe.load_scene(SCENES / "air3d.toml"), (13, 11, 10), 4)
 
 
+def pendulum_converge() -> gbe.Problem:
+    """The bundled pendulum, iterated to its fixed point: θ (periodic) is axis 0, 24 × 17 nodes."""
+    return _smaller(gbe.load_scene(SCENES / "pendulum.toml"), (24, 17), 1)
+
+
+def drift_discounted() -> gbe.Problem:
+    """The drift with a discounted additive cost, iterated until ‖ΔV‖∞ <= tol."""
+    return drift_line().replace(objective=obj.additive(step_cost=0.1, state_weight=1.0, discount=0.9),
+                                convergence=gbe.Convergence(tol=1e-5, max_steps=400))
+
+
 CASES = {"dubins": dubins, "point_mass_moving": point_mass_moving, "double_integrator_4d": double_integrator_4d,
          "double_integrator_6d": double_integrator_6d, "drift_line": drift_line, "drift_short": drift_short,
-         "ring": ring, "air3d": air3d}
+         "ring": ring, "air3d": air3d, "pendulum_converge": pendulum_converge,
+         "drift_discounted": drift_discounted}
 
 
 def same_solution(one: gbe.Solution, many: gbe.Solution) -> list[str]:
@@ -85,6 +97,8 @@ def same_solution(one: gbe.Solution, many: gbe.Solution) -> list[str]:
     problem, diffs = one.problem, []
     if (one.keeps_values, one.keeps_policy) != (many.keeps_values, many.keeps_policy):
         diffs.append(f"kept {one.memory} vs {many.memory}")
+    if one.converged != many.converged or one.problem.horizon != many.problem.horizon:
+        diffs.append(f"converged {one.converged} vs {many.converged}")
     for name in ("values", "policy_indices"):
         a, b = getattr(one, name).numpy(), getattr(many, name).numpy()
         if a.shape != b.shape or not np.array_equal(a, b):

@@ -1,7 +1,8 @@
 """Distributed solves (gbe_warp/distributed.py) on in-process ranks (tests/_thread_comm.py):
 values, policies and rollouts bit-identical to one process, for every piece of the step the
 slabs touch (each obstacle test, each interpolation, the layer cache on axis 0, a game), uneven
-slabs, a halo wider than a slab, a periodic axis 0, each keep, checkpoints, and the errors."""
+slabs, a halo wider than a slab, a periodic axis 0, fixed points (min_time exactly, a discounted
+cost to its tolerance), each keep, checkpoints, and the errors."""
 
 import dataclasses
 
@@ -31,7 +32,8 @@ def _many(problem, ranks: int, **kwargs) -> list:
 
 @pytest.mark.parametrize("name,ranks", [("dubins", 2), ("dubins", 3), ("point_mass_moving", 2),
                                         ("point_mass_moving", 4), ("double_integrator_4d", 3), ("drift_line", 2),
-                                        ("drift_line", 5), ("drift_short", 2), ("ring", 2), ("ring", 3), ("air3d", 2)])
+                                        ("drift_line", 5), ("drift_short", 2), ("ring", 2), ("ring", 3), ("air3d", 2),
+                                        ("pendulum_converge", 2), ("drift_discounted", 3)])
 def test_bit_identical_to_one_process(name, ranks):
     one = _one(name)
     results = _many(one.problem, ranks)

@@ -1,7 +1,7 @@
 """Distributed solves through real MPI ranks (`mpiexec -n 2`, MPICH or Open MPI with mpi4py; CI
 installs both): values, policies and rollouts bit-identical to one process on the issue's
 problems — Dubins (periodic heading), the point mass among moving spheres (uneven slabs), 4-D
-and 6-D double integrators, a halo wider than a slab, a periodic axis 0, a game — the CLI's
+and 6-D double integrators, a halo wider than a slab, a periodic axis 0, a game, a fixed point — the CLI's
 result file identical to one process's, and a rank that hangs ending the job with one line."""
 
 import json
@@ -40,7 +40,7 @@ def _mpiexec(ranks: int, *command: str, timeout: float = 400, env: dict | None =
 
 def test_two_ranks_bit_identical_to_one_process():
     cases = ["dubins", "point_mass_moving", "double_integrator_4d", "double_integrator_6d", "drift_short", "ring",
-             "air3d"]
+             "air3d", "pendulum_converge"]
     run = _mpiexec(2, sys.executable, str(HERE / "_mpi_solve.py"), *cases)
     assert run.returncode == 0, run.stderr[-2000:]
     lines = [json.loads(line) for line in run.stdout.splitlines() if line.startswith("{")]
