@@ -27,7 +27,7 @@ from .problem import Convergence, Problem
 from .ranks import DistributedError, Ranks, local_rank
 from .slabs import Window, slab_layers, transfers, window_of
 from .solution import Solution
-from .sweep import Sweep
+from .sweep import Sweep, allocation_error
 
 _KEEPS = ("values", "policy", "final")
 
@@ -109,19 +109,30 @@ class _Setup:
                 self.sweep = Sweep(problem, self.device, self.plan.for_slab(), self.memory, funcs, threads=threads,
                                    window=self.window)
             ranks.allgather(None, "compiled kernels")
+        if convergence is None:
+            self._allocate()
 
-    def run(self, progress, checkpoint, every: int, resume: bool) -> Solution | None:
-        from . import checkpoint as checkpoints
+    def _allocate(self) -> None:
+        """The window's V slices and policy slices for the kept history (a refusal is agreed on)."""
         from .kernels.step import policy_dtype
 
+        T, W, memory = self.problem.horizon, self.window.nodes, self.memory
+        try:
+            self.values = wp.empty(((T + 1) if memory.keep_values else 2) * W, dtype=wp.float32, device=self.device)
+            self.policy = wp.empty((T if memory.keep_policy else 1) * W, dtype=policy_dtype(self.plan.policy),
+                                   device=self.device)
+        except RuntimeError as exc:
+            raise allocation_error(exc, memory, self.device) from None
+
+    def run(self, progress, checkpoint, every: int, resume: bool) -> Solution | None:
+        """The T steps on this rank's slab, each followed by the halo exchange; then the gather."""
+        from . import checkpoint as checkpoints
+
         problem, ranks, window, memory, sweep = self.problem, self.ranks, self.window, self.memory, self.sweep
-        T, W = problem.horizon, window.nodes
+        T, W, values, policy = problem.horizon, window.nodes, self.values, self.policy
         started = time.perf_counter() - sweep.compile_s
-        values = wp.empty(((T + 1) if memory.keep_values else 2) * W, dtype=wp.float32, device=self.device)
         slice_of = (lambda t: values[t * W:(t + 1) * W]) if memory.keep_values else \
             (lambda t: values[(t % 2) * W:(t % 2 + 1) * W])
-        dtype = policy_dtype(self.plan.policy)
-        policy = wp.empty((T if memory.keep_policy else 1) * W, dtype=dtype, device=self.device)
         policy_of = (lambda t: policy[t * W:(t + 1) * W]) if memory.keep_policy else (lambda t: policy)
         if isinstance(every, bool) or not isinstance(every, int) or every < 1:
             raise ProblemError("every", f"must be a whole number of steps >= 1, got {every!r}")
