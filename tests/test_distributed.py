@@ -162,3 +162,29 @@ def test_checkpoints_per_rank_resume_bit_identical(tmp_path):
 def test_a_communicator_is_checked():
     with pytest.raises(gbe.ProblemError, match="expected an mpi4py communicator"):
         gbe.solve(CASES["drift_line"](), device="cpu", comm=object())
+
+
+def test_the_exchange_deadline_is_checked(monkeypatch):
+    from gbe_warp.ranks import timeout_s
+
+    monkeypatch.setenv("GBE_MPI_TIMEOUT_S", "soon")
+    with pytest.raises(gbe.ProblemError, match="GBE_MPI_TIMEOUT_S: expected a number of seconds, got 'soon'"):
+        timeout_s()
+    monkeypatch.setenv("GBE_MPI_TIMEOUT_S", "2.5")
+    assert timeout_s() == 2.5 and timeout_s(7) == 7.0
+    with pytest.raises(gbe.ProblemError, match="timeout_s: must be a positive number"):
+        timeout_s(0)
+
+
+def test_several_ranks_without_mpi4py_are_refused(monkeypatch):
+    """mpiexec started 3 ranks but mpi4py is missing: each would solve the whole grid alone."""
+    import sys
+
+    from gbe_warp.ranks import world
+
+    monkeypatch.setenv("PMI_SIZE", "3")
+    monkeypatch.setitem(sys.modules, "mpi4py", None)
+    with pytest.raises(gbe.ProblemError, match="started by mpiexec with 3 ranks but mpi4py is not installed"):
+        world()
+    monkeypatch.setenv("PMI_SIZE", "1")
+    assert world() is None
