@@ -44,10 +44,13 @@ examples:
   gbe-warp solve dubins                          bundled scene by name
   gbe-warp solve scenes/point_mass.toml -o pm.npz
   gbe-warp solve dubins --device cuda:0 --horizon 20 --quiet
+  mpiexec -n 4 gbe-warp solve dubins -o d.npz    over 4 MPI ranks, a slab of the grid each
 
 Prints a progress bar over the time steps (on a terminal) and a summary: the grid, the inputs,
 the device, timings, the range of V(., 0) and each rollout's steps. The result is written
-atomically: an interrupted or failed run leaves no partial file."""
+atomically: an interrupted or failed run leaves no partial file. Under mpiexec (mpi4py needed)
+the result is the one-process result, written by rank 0 (docs/distributed.md; the exchange
+deadline is $GBE_MPI_TIMEOUT_S seconds)."""
 
 
 class UsageError(GbeError):
