@@ -188,3 +188,37 @@ def test_several_ranks_without_mpi4py_are_refused(monkeypatch):
         world()
     monkeypatch.setenv("PMI_SIZE", "1")
     assert world() is None
+
+
+@settings(max_examples=300, deadline=None)
+@given(points=st.integers(2, 40), ranks=st.integers(1, 12), periodic=st.booleans(), data=st.data())
+def test_every_window_layer_comes_once_from_its_owner(points, ranks, periodic, data):
+    """For any axis, rank count and halos: the slabs tile the axis, each window holds its slab, and
+    the transfers fill each window's other layers exactly once, from the rank owning that layer,
+    into and out of the local layers window_layer maps them to."""
+    ranks = min(ranks, points)
+    grid = gbe.Grid([0.0, 0.0], [1.0, 1.0], [points, 3], periodic=[periodic, False])
+    slabs = slab_layers(points, ranks)
+    assert slabs[0][0] == 0 and slabs[-1][1] == points and all(a[1] == b[0] for a, b in zip(slabs, slabs[1:]))
+    assert max(e - b for b, e in slabs) - min(e - b for b, e in slabs) <= 1
+    halos = [(data.draw(st.integers(0, points)), data.draw(st.integers(0, points))) for _ in slabs]
+    windows = [window_of(grid, b, e, *h) for (b, e), h in zip(slabs, halos)]
+    moves = transfers(grid, slabs, windows)
+    owner = {layer: r for r, (b, e) in enumerate(slabs) for layer in range(b, e)}
+    for r, ((b, e), (behind, ahead), w) in enumerate(zip(slabs, halos, windows)):
+        assert w.layers <= points and w.owned == e - b
+        held = [(w.start + local) % points if periodic else w.start + local for local in range(w.layers)]
+        assert len(set(held)) == len(held) and held[w.owned_start:w.owned_start + w.owned] == list(range(b, e))
+        wanted = {(b - k) % points if periodic else b - k for k in range(1, behind + 1) if periodic or b - k >= 0}
+        wanted |= {(e - 1 + k) % points if periodic else e - 1 + k for k in range(1, ahead + 1)
+                   if periodic or e - 1 + k < points}
+        assert wanted <= set(held)  # the halo asked for is held
+        filled = []
+        for m in (m for m in moves if m.dest == r):
+            for i in range(m.layers):
+                layer = held[m.dest_layer + i]
+                assert owner[layer] == m.source != r
+                assert windows[m.source].local_layer(layer, points) == m.source_layer + i
+                filled.append(m.dest_layer + i)
+        others = [k for k in range(w.layers) if not w.owned_start <= k < w.owned_start + w.owned]
+        assert sorted(filled) == others
