@@ -9,6 +9,8 @@ import dataclasses
 import pytest
 from _distributed_cases import CASES, same_solution
 from _thread_comm import run_ranks
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import gbe_warp as gbe
 from gbe_warp.distributed import solve_distributed
