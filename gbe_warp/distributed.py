@@ -24,7 +24,7 @@ from .kernels.status import MAX_INDEX
 from .memory import MemoryPlan, available_bytes, base_bytes, policy_bytes_per_entry
 from .plan import check_plan, plan_step
 from .problem import Convergence, Problem
-from .ranks import DistributedError, Ranks, local_rank
+from .ranks import DistributedError, Ranks, host_share
 from .slabs import Window, slab_layers, transfers, window_of
 from .solution import Solution
 from .sweep import Sweep, allocation_error
@@ -59,13 +59,25 @@ def solve_distributed(problem: Problem, comm, device: str = "auto", keep: str = 
         state.sweep.close()
 
 
-def rank_device(device: str, ranks: Ranks) -> str:
+def rank_device(device: str, local_index: int) -> str:
     """'auto' or 'cuda': the GPU of this rank's index on its host (round robin), else the CPU."""
     _warp.init()
     name = str(device)
     if name in ("auto", "cuda") and wp.is_cuda_available():
-        return f"cuda:{local_rank(ranks) % wp.get_cuda_device_count()}"
+        return f"cuda:{local_index % wp.get_cuda_device_count()}"
     return _warp.resolve_device(name)
+
+
+def rank_threads(threads: int | None, ranks_on_host: int) -> int | None:
+    """A CPU rank's step threads: as asked ($GBE_THREADS or `threads`), else its share of the
+    cores this process may use, so that R ranks on a host do not start R × cores threads."""
+    import os
+
+    from .sweep import cpu_threads
+
+    if threads is not None or os.environ.get("GBE_THREADS", "").strip():
+        return threads
+    return max(1, cpu_threads() // ranks_on_host)
 
 
 class _Setup:
@@ -81,7 +93,9 @@ class _Setup:
             check_convergent(problem)
             keep = "final"  # the fixed point holds one V
         self.problem, self.ranks, self.convergence = problem, ranks, convergence
-        self.device = rank_device(device, ranks)
+        local_index, on_host = host_share(ranks)
+        self.device = rank_device(device, local_index)
+        threads = rank_threads(threads, on_host)
         chosen = plan is None
         plan = plan_step(problem, self.device) if chosen else check_plan(problem, plan)
         self.plan = dataclasses.replace(plan, input_blocks=1, block_size=0)  # the one-process plan, unsplit

@@ -138,7 +138,7 @@ def world():
 
 def launched_ranks() -> int:
     """How many ranks mpiexec says this job has (MPICH, Open MPI, Slurm's PMI), 1 when none."""
-    for key in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_SIZE", "MPI_LOCALNRANKS"):
+    for key in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_SIZE"):
         value = os.environ.get(key, "").strip()
         if value.isdigit():
             return int(value)
@@ -154,10 +154,12 @@ def launched_rank() -> int:
     return 0
 
 
-def local_rank(ranks: Ranks) -> int:
-    """This rank's index among the ranks on its host (which GPU it takes)."""
-    for key in ("MPI_LOCALRANKID", "OMPI_COMM_WORLD_LOCAL_RANK", "SLURM_LOCALID", "PMI_LOCAL_RANK"):
-        value = os.environ.get(key, "").strip()
-        if value.isdigit():
-            return int(value)
-    return ranks.rank
+def host_share(ranks: Ranks) -> tuple[int, int]:
+    """(this rank's index among the ranks on its host, how many ranks its host runs): which GPU
+    it takes, and how many of the host's cores are its own. From the ranks' host names, so it
+    holds for any launcher."""
+    import socket
+
+    hosts = ranks.allgather(socket.gethostname(), "host name")
+    mine = hosts[ranks.rank]
+    return hosts[:ranks.rank].count(mine), hosts.count(mine)

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 import gbe_warp as gbe
 from gbe_warp.distributed import solve_distributed
-from gbe_warp.ranks import DistributedError
+from gbe_warp.ranks import DistributedError, Ranks, host_share
 from gbe_warp.slabs import slab_layers, transfers, window_of
 
 _ONE: dict = {}
@@ -124,7 +124,7 @@ def test_a_silent_rank_times_out_with_one_line():
             return None  # never joins the solve
         return solve_distributed(problem, comm, device="cpu", timeout=0.5)
 
-    with pytest.raises(DistributedError, match=r"rank 0: no halo width from rank 1 within 0.5 s"):
+    with pytest.raises(DistributedError, match=r"rank 0: no host name from rank 1 within 0.5 s"):
         run_ranks(2, body)
 
 
@@ -224,3 +224,15 @@ def test_every_window_layer_comes_once_from_its_owner(points, ranks, periodic, d
                 filled.append(m.dest_layer + i)
         others = [k for k in range(w.layers) if not w.owned_start <= k < w.owned_start + w.owned]
         assert sorted(filled) == others
+
+
+def test_ranks_on_one_host_share_its_cores(monkeypatch):
+    from gbe_warp.distributed import rank_threads
+    from gbe_warp.sweep import cpu_threads
+
+    monkeypatch.delenv("GBE_THREADS", raising=False)
+    assert rank_threads(None, 1) == cpu_threads() and rank_threads(None, 64) == 1 and rank_threads(3, 64) == 3
+    monkeypatch.setenv("GBE_THREADS", "2")
+    assert rank_threads(None, 64) is None  # the Sweep reads $GBE_THREADS itself
+    shares = run_ranks(3, lambda comm: host_share(Ranks(comm)))
+    assert shares == [(0, 3), (1, 3), (2, 3)]  # one host: GPUs 0, 1, 2 and a third of the cores each

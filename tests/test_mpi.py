@@ -82,4 +82,4 @@ def test_a_rank_that_hangs_ends_the_job_with_one_line():
                    env={"GBE_MPI_TIMEOUT_S": "3"})
     assert run.returncode != 0
     errors = [line for line in run.stderr.splitlines() if line.startswith("gbe-warp: error:")]
-    assert len(errors) == 1 and "rank 0: no halo width from rank 1 within 3 s" in errors[0], run.stderr
+    assert len(errors) == 1 and "rank 0: no host name from rank 1 within 3 s" in errors[0], run.stderr
