@@ -45,24 +45,34 @@ def path_in(folder) -> Path:
     return folder / FILE
 
 
-def save(folder, digest: str, t: int, values: np.ndarray, policy: np.ndarray | None) -> None:
-    """Write the checkpoint atomically (a kill mid-write leaves the previous one)."""
+#: The members of a checkpoint and the dtype kinds each may have.
+KEYS = {"fingerprint": ("U",), "t": ("i",), "values": ("f",), "policy": ("u",)}
+
+
+def save(folder, digest: str, t: int, values: np.ndarray, policy: np.ndarray | None, path=None) -> None:
+    """Write the checkpoint (to `path`, default the folder's one file) atomically: a kill
+    mid-write leaves the previous one."""
     from ._files import write_atomic
 
     arrays = {"fingerprint": np.asarray(digest), "t": np.asarray(t, dtype=np.int64), "values": values}
     if policy is not None:
         arrays["policy"] = policy
-    write_atomic(path_in(folder), lambda f: np.savez(f, **arrays))  # uncompressed: written often
+    write_atomic(path or path_in(folder), lambda f: np.savez(f, **arrays))  # uncompressed: written often
+
+
+def read(path, budget_bytes: int) -> dict:
+    """A checkpoint file's arrays (ResultError for a file that is not one)."""
+    from ._npz import read_npz
+
+    return read_npz(path, budget_bytes, KEYS)
 
 
 def load(folder, digest: str, budget_bytes: int) -> tuple[int, np.ndarray, np.ndarray | None]:
     """(t, values, policy) of the checkpoint in `folder`, refused unless it is this solve's."""
-    from ._npz import read_npz
-
     path = path_in(folder)
     if not path.is_file():
         raise ProblemError("checkpoint", f"{path}: no checkpoint to resume from")
-    arrays = read_npz(path, budget_bytes, {"fingerprint": ("U",), "t": ("i",), "values": ("f",), "policy": ("u",)})
+    arrays = read(path, budget_bytes)
     for key in ("fingerprint", "t", "values"):
         if key not in arrays:
             raise ResultError(f"{path}: missing key {key!r}; not a gbe-warp checkpoint")

@@ -19,9 +19,15 @@ from . import _warp
 from .args import DeviceArgs, mask_words
 from .convergence import check_convergent, converging_funcs, iterate_to_fixed_point
 from .errors import GbeError, MemoryBudgetError, ProblemError
-from .kernels.plan import Interpolation, ObstacleTest, StepPlan
+from .kernels.plan import ObstacleTest, StepPlan
 from .kernels.status import MAX_INDEX
-from .memory import MemoryPlan, available_bytes, base_bytes, policy_bytes_per_entry
+from .memory import (
+    MemoryPlan,
+    available_bytes,
+    base_bytes,
+    policy_bytes_per_entry,
+    tables_bytes,
+)
 from .plan import check_plan, plan_step
 from .problem import Convergence, Problem
 from .ranks import DistributedError, Ranks, host_share
@@ -268,7 +274,9 @@ class _Setup:
             all_v[:, begin * S:end * S] = v
             all_p[:, begin * S:end * S] = p
         device = self.device if all_v.nbytes + all_p.nbytes <= available_bytes(self.device) // 2 else "cpu"
-        dtype = wp.uint8 if all_p.dtype == np.uint8 else wp.uint16
+        from .kernels.step import policy_dtype
+
+        dtype = policy_dtype(self.plan.policy)
         timings.update(compile_s=max(r["compile_s"] for r in reports), sweep_s=max(r["sweep_s"] for r in reports),
                        exchange_s=max(r["exchange_s"] for r in reports),
                        halo_layers=[max(r["halo_layers"][side] for r in reports) for side in (0, 1)],
@@ -311,11 +319,7 @@ def _rank_bytes(problem: Problem, window: Window, plan: StepPlan, keep: str) -> 
     values = (T + 1 if keep == "values" else 2) * W * 4
     policy = (T if keep == "policy" else 1) * W * pb
     mask = _mask_bytes(problem, window) if plan.obstacles is ObstacleTest.MASK else 0
-    points = max(problem.grid.points)
-    tables = 20 * problem.state_dim * problem.input_count * points if plan.table_axes else 0
-    if plan.interpolation is Interpolation.RUNS:
-        tables += 16 * problem.input_count * points + 4 * points
-    return whole + values + policy + mask + tables
+    return whole + values + policy + mask + tables_bytes(problem, plan)
 
 
 def _result_bytes(problem: Problem, keep: str) -> int:
@@ -396,24 +400,24 @@ class _Checkpoints:
         self.count = 0
 
     def save(self, setup: _Setup, low: int, slice_of, policy_of, T: int) -> None:
-        from ._files import write_atomic
+        from .checkpoint import save
 
         first, count = setup.window.owned_nodes
         values = np.stack([slice_of(t).numpy()[first:first + count]
                            for t in (range(low, T + 1) if setup.memory.keep_values else [low])])
-        arrays = {"fingerprint": np.asarray(self.digest), "t": np.asarray(low, dtype=np.int64), "values": values}
-        if setup.memory.keep_policy:
-            arrays["policy"] = np.stack([policy_of(t).numpy()[first:first + count] for t in range(low, T)])
-        write_atomic(self.paths[self.count % 2], lambda f: np.savez(f, **arrays))
+        policy = np.stack([policy_of(t).numpy()[first:first + count] for t in range(low, T)]) \
+            if setup.memory.keep_policy else None
+        save(None, self.digest, low, values, policy, path=self.paths[self.count % 2])
         self.count += 1
 
     def _read(self, path, budget: int):
-        from ._npz import read_npz
+        """This solve's checkpoint in `path`, or None (absent, unreadable, another solve's)."""
+        from .checkpoint import read
 
         if not path.is_file():
             return None
         try:
-            arrays = read_npz(path, budget, {"fingerprint": ("U",), "t": ("i",), "values": ("f",), "policy": ("u",)})
+            arrays = read(path, budget)
         except GbeError:
             return None
         if str(arrays.get("fingerprint")) != self.digest or "t" not in arrays or "values" not in arrays:

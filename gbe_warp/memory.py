@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .kernels.plan import Interpolation, StepPlan
 from .kernels.status import MAX_INDEX
 from .problem import Problem
 from .shapes import SHAPES
@@ -136,3 +137,12 @@ def plan_memory(
     if keep == "final":
         return MemoryPlan(False, False, base, 0)
     raise ProblemError("keep", f"must be 'auto', 'values', 'policy' or 'final', got {keep!r}")
+
+
+def tables_bytes(problem: Problem, plan: StepPlan) -> int:
+    """Axis tables (a vec4 cell and a coordinate per (axis, input, node index)) and input runs."""
+    if not plan.table_axes:
+        return 0
+    points = max(problem.grid.points)
+    runs = (16 * problem.input_count * points + 4 * points) if plan.interpolation is Interpolation.RUNS else 0
+    return 20 * problem.state_dim * problem.input_count * points + runs

@@ -16,9 +16,9 @@ import warp as wp
 from . import _warp
 from .args import mask_words
 from .errors import ProblemError
-from .kernels.plan import Interpolation, ObstacleTest, StepPlan
+from .kernels.plan import ObstacleTest, StepPlan
 from .kernels.status import MAX_INDEX
-from .memory import available_bytes, plan_memory
+from .memory import available_bytes, plan_memory, tables_bytes
 from .plan import check_plan, plan_step
 from .problem import Problem
 from .solution import Solution
@@ -91,12 +91,12 @@ def solve(
         # Tables and the mask are optimisations: together they take at most half of what the
         # memory plan leaves free (tables first), and never change what the solve keeps.
         spare = (free_bytes - memory.device_bytes) // 2
-        if plan.table_axes and _tables_bytes(problem, plan) > spare:
+        if plan.table_axes and tables_bytes(problem, plan) > spare:
             plan = plan_step(problem, device, tables=False)
-        spare -= _tables_bytes(problem, plan)
+        spare -= tables_bytes(problem, plan)
         if plan.obstacles is ObstacleTest.MASK and not _mask_fits(problem, spare):
             plan = plan_step(problem, device, tables=bool(plan.table_axes), mask_fits=False)
-        memory = dataclasses.replace(memory, device_bytes=memory.device_bytes + _tables_bytes(problem, plan)
+        memory = dataclasses.replace(memory, device_bytes=memory.device_bytes + tables_bytes(problem, plan)
                                      + _mask_bytes(problem, plan))
     else:
         plan = check_plan(problem, plan)
@@ -224,16 +224,7 @@ def _ranks(comm) -> int:
 def _scratch_bytes(problem: Problem, plan: StepPlan) -> int:
     """The split kernel's partial results — one (value, index) pair per (block, node) — and the
     plan's axis tables."""
-    return (8 * problem.grid.size * plan.input_blocks if plan.split else 0) + _tables_bytes(problem, plan)
-
-
-def _tables_bytes(problem: Problem, plan: StepPlan) -> int:
-    """Axis tables (a vec4 cell and a coordinate per (axis, input, node index)) and input runs."""
-    if not plan.table_axes:
-        return 0
-    points = max(problem.grid.points)
-    runs = (16 * problem.input_count * points + 4 * points) if plan.interpolation is Interpolation.RUNS else 0
-    return 20 * problem.state_dim * problem.input_count * points + runs
+    return (8 * problem.grid.size * plan.input_blocks if plan.split else 0) + tables_bytes(problem, plan)
 
 
 def _mask_bytes(problem: Problem, plan: StepPlan) -> int:
