@@ -29,6 +29,7 @@ from .objectives import Objective  # noqa: E402
 from .problem import Convergence, Problem, input_grid  # noqa: E402
 from .regions import Box, Mesh, Polygon, Region, Sphere  # noqa: E402
 from .results import read_result  # noqa: E402
+from .slab_solution import SlabSolution  # noqa: E402
 from .solution import Solution  # noqa: E402
 from .trajectory import Trajectory  # noqa: E402
 from .solver import solve  # noqa: E402
@@ -57,6 +58,7 @@ __all__ = [
     "Region",
     "ResultError",
     "SceneError",
+    "SlabSolution",
     "Solution",
     "Sphere",
     "StepPlan",

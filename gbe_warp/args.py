@@ -63,7 +63,6 @@ def grid_args(grid: Grid, window=None):
     g.periodic = ivec(*[1 if p else 0 for p in grid.periodic])
     g.clamped = ivec(*[1 if c else 0 for c in grid.clamped])
     g.nodes = min(grid.size, MAX_INDEX) if window is None else window.nodes
-    g.offset = 0 if window is None else window.offset
     g.window_start = 0 if window is None else window.start
     return g
 

@@ -49,8 +49,9 @@ examples:
 Prints a progress bar over the time steps (on a terminal) and a summary: the grid, the inputs,
 the device, timings, the range of V(., 0) and each rollout's steps. The result is written
 atomically: an interrupted or failed run leaves no partial file. Under mpiexec (mpi4py needed)
-the result is the one-process result, written by rank 0 (docs/distributed.md; the exchange
-deadline is $GBE_MPI_TIMEOUT_S seconds)."""
+the result is the one-process result, written by rank 0 — or, with --split-result or when rank 0
+cannot hold it, one part file per rank beside an index at OUT.npz (docs/distributed.md; the
+exchange deadline is $GBE_MPI_TIMEOUT_S seconds)."""
 
 
 class UsageError(GbeError):
@@ -122,6 +123,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                             "worst-case game, random in an expected one)")
     solve.add_argument("--seed", type=_non_negative_int, default=0, metavar="N",
                        help="the seed of --disturbance random (default 0)")
+    solve.add_argument("--split-result", action="store_true",
+                       help="under mpiexec: each rank writes its slab of V(.,0) to a part file beside OUT.npz, "
+                            "rank 0 the index (automatic when rank 0 cannot hold the result)")
     solve.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
     solve.add_argument("--view", action="store_true", help="open the result in the viewer afterwards")
     solve.set_defaults(func=_cmd_solve)
@@ -304,15 +308,21 @@ def _cmd_solve(args) -> int:
     try:
         if args.resume and not args.checkpoint:
             raise UsageError("--resume needs --checkpoint DIR (the folder of the stopped solve's checkpoint)")
+        if args.split_result and comm is None:
+            raise UsageError("--split-result: only under mpiexec with several ranks (one process writes one file)")
         solution = solve(problem, device=args.device, progress=bar.update if bar is not None else None,
                          checkpoint=args.checkpoint, every=args.every, resume=args.resume, threads=args.threads,
-                         comm=comm)
+                         comm=comm, gather="slabs" if args.split_result else "auto")
     except ProblemError as exc:
         raise _located(exc, scene_path) from None
     finally:
         if bar is not None:
             bar.close()
     solved = time.perf_counter()
+    from .slab_solution import SlabSolution
+
+    if isinstance(solution, SlabSolution):
+        return _finish_slabs(solution, args, scene_path, out, started, solved, show)
     if not root:  # rank 0 holds the gathered result: it alone rolls out, writes and reports
         return 0
 
@@ -332,6 +342,35 @@ def _cmd_solve(args) -> int:
     if show:
         print(summary(problem, solution, trajectories, scene_path, out, timings))
     if args.view:
+        return _view(out)
+    return 0
+
+
+def _finish_slabs(solution, args, scene_path: Path, out: Path, started: float, solved: float, show: bool) -> int:
+    """A result left on the slabs: every rank rolls out (each step on the slab holding the state),
+    writes its part file, and adds its V(.,0) figures to the summary rank 0 prints."""
+    problem = solution.problem
+    trajectories = []
+    if problem.starts:
+        try:
+            trajectories = solution.rollout(problem.starts, disturbance=args.disturbance, seed=args.seed)
+        except ProblemError as exc:  # the same on every rank: nothing was exchanged
+            if show:
+                print(f"{PROG}: warning: rollouts skipped: {exc.reason}", file=sys.stderr)
+    rolled = time.perf_counter()
+    timings = {"solve_s": solved - started, "rollout_s": rolled - solved}
+    try:
+        solution.save(out, trajectories, meta={"scene": str(scene_path), "wall": timings})
+    except OSError as exc:
+        raise UsageError(f"-o {out}: cannot be written ({exc.strerror or exc}); any previous result there is "
+                         f"untouched") from None
+    stats = merged_stats(solution.ranks.allgather(value_stats(problem, solution.value(0), solution.converged),
+                                                  "value figures"))
+    if show:
+        print(summary(problem, solution, trajectories, scene_path, out, timings, stats))
+        print(f"           V(.,0) in {solution.ranks.size} part files beside it (read_result and the viewer "
+              "read them through it)")
+    if args.view and solution.ranks.rank == 0:
         return _view(out)
     return 0
 
@@ -413,9 +452,32 @@ def _native_stderr_filtered(drop: str):
                 print("\n".join(kept), file=sys.stderr)
 
 
-def summary(problem, solution, trajectories, scene_path: Path, out: Path, timings: dict) -> str:
-    """The few lines `gbe-warp solve` prints at the end."""
+def value_stats(problem, value, converged) -> dict:
+    """The figures of the summary's V(.,0) line, over `value` (the grid, or one slab of it):
+    the range and count of the nodes that hold a value (below the cap for min_time), the
+    nodes, and how many have V < 0 and V <= 0 — sums and extremes, so slabs' figures merge."""
     import numpy as np
+
+    v = np.asarray(value, dtype=np.float64)
+    held = v < problem.horizon if problem.objective.kind == "min_time" and not converged else np.isfinite(v)
+    count = int(np.count_nonzero(held))
+    return {"low": float(v[held].min()) if count else None, "high": float(v[held].max()) if count else None,
+            "count": count, "size": int(v.size), "negative": int(np.count_nonzero(v < 0)),
+            "non_positive": int(np.count_nonzero(v <= 0))}
+
+
+def merged_stats(parts: list[dict]) -> dict:
+    """`value_stats` of the whole grid from those of its slabs."""
+    lows = [p["low"] for p in parts if p["count"]]
+    highs = [p["high"] for p in parts if p["count"]]
+    out = {key: sum(p[key] for p in parts) for key in ("count", "size", "negative", "non_positive")}
+    return {"low": min(lows) if lows else None, "high": max(highs) if highs else None, **out}
+
+
+def summary(problem, solution, trajectories, scene_path: Path, out: Path, timings: dict,
+            stats: dict | None = None) -> str:
+    """The few lines `gbe-warp solve` prints at the end (`stats`: value_stats of V(.,0), when
+    the solution holds one slab of it)."""
 
     g = problem.grid
     axes = []
@@ -445,44 +507,41 @@ def summary(problem, solution, trajectories, scene_path: Path, out: Path, timing
     from .memory import host_copy_bytes
 
     per_rank = " per rank" if ranks > 1 else ""
+    where = ("the result stays on the slabs" if stats is not None else
+             f"{format_bytes(host_copy_bytes(problem))} more on the host for the result")
     lines.append(f"  memory   {format_bytes(memory.device_bytes)} planned{per_rank} on {solution.device}, keeping {kept}; "
-                 f"{format_bytes(host_copy_bytes(problem))} more on the host for the result")
+                 f"{where}")
     t = solution.timings
     lines.append(f"  time     {timings['solve_s']:.2f} s (compile {t.get('compile_s', 0):.2f} s, sweep "
                  f"{t.get('sweep_s', 0):.2f} s = {1000 * t.get('step_s', 0):.1f} ms/step), rollouts "
                  f"{timings['rollout_s']:.2f} s")
-    v = np.asarray(solution.value(0), dtype=np.float64)
+    v = value_stats(problem, solution.value(0), converged) if stats is None else stats
     if problem.objective.kind == "min_time" and converged:
-        reach = np.isfinite(v)
-        lines.append(f"  V(.,0)   {_num(v[reach].min()) if reach.any() else '-'} .. "
-                     f"{_num(v[reach].max()) if reach.any() else '-'} steps to the target on {int(reach.sum()):,} "
-                     f"nodes; {int(v.size - reach.sum()):,} unreachable or infeasible (+inf)")
+        lines.append(f"  V(.,0)   {_num(v['low']) if v['count'] else '-'} .. "
+                     f"{_num(v['high']) if v['count'] else '-'} steps to the target on {v['count']:,} "
+                     f"nodes; {v['size'] - v['count']:,} unreachable or infeasible (+inf)")
     elif problem.objective.kind == "min_time":
         T = problem.horizon
-        reach = v < T
-        capped = int(v.size - np.count_nonzero(reach))
-        if reach.any():
-            lines.append(f"  V(.,0)   {_num(v[reach].min())} .. {_num_down(v[reach].max())} steps to the target "
-                         f"on {int(reach.sum()):,} nodes; {capped:,} at the cap {T} "
+        if v["count"]:
+            lines.append(f"  V(.,0)   {_num(v['low'])} .. {_num_down(v['high'])} steps to the target "
+                         f"on {v['count']:,} nodes; {v['size'] - v['count']:,} at the cap {T} "
                          "(not reached in time, or infeasible)")
         else:
             lines.append(f"  V(.,0)   the target is reached from no node within {T} steps")
     else:
-        finite = np.isfinite(v)
-        bad = int(v.size - np.count_nonzero(finite))
-        if finite.any():
-            lines.append(f"  V(.,0)   {_num(v[finite].min())} .. {_num(v[finite].max())} on {int(finite.sum()):,} "
-                         f"nodes; {bad:,} infeasible (+inf)")
+        if v["count"]:
+            lines.append(f"  V(.,0)   {_num(v['low'])} .. {_num(v['high'])} on {v['count']:,} "
+                         f"nodes; {v['size'] - v['count']:,} infeasible (+inf)")
         else:
             lines.append("  V(.,0)   +inf everywhere: no node has an admissible input sequence")
         if problem.objective.kind == "max":
-            lines.append(f"           {int(np.count_nonzero(v < 0)):,} nodes with V < 0 (in the invariant set)")
+            lines.append(f"           {v['negative']:,} nodes with V < 0 (in the invariant set)")
         if problem.objective.obstacles_are_levels:
             words = {"reach": "the target is reached by T", "avoid": "every obstacle is avoided until T",
                      "reach_avoid": "the target is reached by T, touching no obstacle"}[problem.objective.kind]
             against = " against every disturbance" if problem.disturbance is not None and \
                 problem.disturbance.mode == "worst" else ""
-            lines.append(f"           {int(np.count_nonzero(v <= 0)):,} nodes with V <= 0 ({words}{against})")
+            lines.append(f"           {v['non_positive']:,} nodes with V <= 0 ({words}{against})")
     for i, (start, tr) in enumerate(zip(problem.starts, trajectories)):
         where = "(" + ", ".join(_num(x) for x in start) + ")"
         if tr.reached_target:

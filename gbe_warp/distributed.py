@@ -1,11 +1,14 @@
 """`solve_distributed`: the backward sweep over several MPI ranks, one slab of the grid each
-(slabs.py), the halo exchanged after every step (ranks.py), the result gathered on the root.
+(slabs.py), the halo exchanged after every step (ranks.py), the result gathered on the root —
+or, when it is too large for one rank (or asked so), kept on the slabs (slab_solution.py).
 
 Every rank runs the one-process step kernels of the same plan on its window (`plan.slab`), so
 each node's value and input are computed from the same numbers by the same code: the result is
-bit-identical to a one-process solve, for any number of ranks. The root rank returns the
-Solution (its arrays on the root's device, or on the host when they do not fit there); the
-other ranks return None. Design and the scaling model: docs/distributed.md."""
+bit-identical to a one-process solve, for any number of ranks. Gathered, the root rank returns
+the Solution (its arrays on the root's device, or on the host when they do not fit there) and
+the other ranks None; kept on the slabs, every rank returns its SlabSolution. The kernels index
+a rank's window only, so the whole grid may have more than 2³¹ nodes when the result stays on
+the slabs. Design and the scaling model: docs/distributed.md."""
 
 from __future__ import annotations
 
@@ -31,27 +34,35 @@ from .memory import (
 from .plan import check_plan, plan_step
 from .problem import Convergence, Problem
 from .ranks import DistributedError, Ranks, host_share
+from .slab_solution import SlabSolution
 from .slabs import Window, slab_layers, transfers, window_of
 from .solution import Solution
 from .sweep import Sweep, allocation_error
 
 _KEEPS = ("values", "policy", "final")
+#: Where the result goes: 'root' gathers it on rank 0, 'slabs' leaves it on each rank's slab,
+#: 'auto' gathers it when rank 0 can hold it (and Warp can index it), else leaves it.
+GATHERS = ("auto", "root", "slabs")
 
 
 def solve_distributed(problem: Problem, comm, device: str = "auto", keep: str = "auto",
                       memory_budget: int | None = None, progress=None, plan: StepPlan | None = None,
                       checkpoint=None, every: int = 10, resume: bool = False, threads: int | None = None,
-                      timeout: float | None = None, convergence: Convergence | None = None) -> Solution | None:
+                      timeout: float | None = None, convergence: Convergence | None = None,
+                      gather: str = "auto") -> Solution | SlabSolution | None:
     """`solve(problem, ..., comm=comm)` on each rank of `comm`: the same arguments as `solve`
     (`memory_budget` and the memory plan per rank; `device` 'auto' or 'cuda' takes the GPU of
-    this rank's index on its host), plus `timeout`, the seconds any exchange may wait, and
-    `convergence` to iterate to V's fixed point (convergence.py) instead of T steps."""
+    this rank's index on its host), plus `timeout`, the seconds any exchange may wait,
+    `convergence` to iterate to V's fixed point (convergence.py) instead of T steps, and
+    `gather` (GATHERS): the Solution on the root, or a SlabSolution on every rank."""
     ranks = Ranks(comm, timeout)
     error, state = None, None
     try:
         if convergence is not None and (checkpoint is not None or resume):
             raise ProblemError("checkpoint", "a converging solve keeps no checkpoints (it holds one V)")
-        state = _Setup(problem, ranks, device, keep, memory_budget, plan, threads, convergence)
+        if gather not in GATHERS:
+            raise ProblemError("gather", f"must be 'auto', 'root' or 'slabs', got {gather!r}")
+        state = _Setup(problem, ranks, device, keep, memory_budget, plan, threads, convergence, gather)
     except Exception as exc:  # noqa: BLE001 — every rank must hear of it, or the others wait for this one
         if getattr(exc, "agreed", False) or isinstance(exc, DistributedError):  # all know, or a peer is silent
             raise
@@ -91,10 +102,7 @@ class _Setup:
     agreed on by every rank before any step)."""
 
     def __init__(self, problem: Problem, ranks: Ranks, device: str, keep: str, memory_budget, plan, threads,
-                 convergence: Convergence | None = None):
-        if problem.grid.size > MAX_INDEX:
-            raise ProblemError("states.points", f"the grid has {problem.grid.size} nodes; at most {MAX_INDEX} "
-                                                "are supported")
+                 convergence: Convergence | None = None, gather: str = "auto"):
         if convergence is not None:
             check_convergent(problem)
             keep = "final"  # the fixed point holds one V
@@ -119,8 +127,8 @@ class _Setup:
             if chosen:  # the mask is an optimisation: without it the results are the same
                 self.plan = dataclasses.replace(plan_step(problem, self.device, mask_fits=False), input_blocks=1,
                                                 block_size=0)
-        self.memory = _plan_memory(problem, self.window, self.plan, keep, memory_budget, free, self.device,
-                                   ranks)
+        self.memory, self.gathered = _plan_memory(problem, self.window, self.plan, keep, memory_budget, free,
+                                                  self.device, ranks, gather)
         self.sweep = None
         # The root compiles first; the others then load its kernels from Warp's cache.
         funcs = converging_funcs(problem, self.plan) if convergence is not None else None
@@ -243,20 +251,24 @@ class _Setup:
         for move, buffer in staged:
             _write(value, move.dest_layer * S, buffer)
 
-    def gather(self, values, policy, timings: dict, converged: dict | None = None) -> Solution | None:
-        """The owned nodes of every kept slice to the root, assembled there into a Solution (of a
-        fixed point, `converged`: its problem's horizon the steps taken, as in one process)."""
+    def gather(self, values, policy, timings: dict, converged: dict | None = None) -> Solution | SlabSolution | None:
+        """The result: the owned nodes of every kept slice gathered on the root into a Solution
+        (of a fixed point, `converged`: its problem's horizon the steps taken, as in one
+        process), or left on every rank as its SlabSolution."""
         problem, ranks, memory, window = self.problem, self.ranks, self.memory, self.window
         T, N, W = problem.horizon, problem.grid.size, window.nodes
+        timings = self._job_timings(timings, converged)
+        if converged is not None:
+            problem = problem.replace(horizon=max(converged["steps"], 1))
+        if not self.gathered:
+            return SlabSolution(problem, self.device, self.plan, memory, window, self.slabs, ranks, values, policy,
+                                DeviceArgs(problem, self.device, self.plan.for_slab(), window), timings, converged)
         first, count = window.owned_nodes
         value_slices = (T + 1) if memory.keep_values else 1
         policy_slices = T if memory.keep_policy else 1
         # V(·, 0) is slice 0 of the pair when only the last V is kept
         mine_v = values.numpy().reshape(-1, W)[:value_slices, first:first + count]
         mine_p = policy.numpy().reshape(policy_slices, W)[:, first:first + count]
-        timings = dict(timings)
-        reports = ranks.allgather({k: timings[k] for k in ("compile_s", "sweep_s", "exchange_s", "halo_layers",
-                                                           "halo_bytes_per_step")}, "timings")
         if ranks.rank != 0:
             ranks.exchange([(0, np.ascontiguousarray(mine_v)), (0, np.ascontiguousarray(mine_p))], [], "result")
             return None
@@ -277,17 +289,23 @@ class _Setup:
         from .kernels.step import policy_dtype
 
         dtype = policy_dtype(self.plan.policy)
+        return Solution(problem, device, self.plan, memory, wp.array(all_v.ravel(), dtype=wp.float32, device=device),
+                        wp.array(all_p.ravel(), dtype=dtype, device=device), DeviceArgs(problem, device, self.plan),
+                        timings, converged=converged)
+
+    def _job_timings(self, timings: dict, converged: dict | None) -> dict:
+        """This rank's timings with the job's figures: the slowest rank's compile, sweep and
+        exchange, the widest halo, every rank's halo bytes."""
+        reports = self.ranks.allgather({k: timings[k] for k in ("compile_s", "sweep_s", "exchange_s", "halo_layers",
+                                                                "halo_bytes_per_step")}, "timings")
+        timings = dict(timings)
         timings.update(compile_s=max(r["compile_s"] for r in reports), sweep_s=max(r["sweep_s"] for r in reports),
                        exchange_s=max(r["exchange_s"] for r in reports),
                        halo_layers=[max(r["halo_layers"][side] for r in reports) for side in (0, 1)],
                        halo_bytes_per_step=[r["halo_bytes_per_step"] for r in reports])
-        steps = T if converged is None else max(converged["steps_checked"], 1)
+        steps = self.problem.horizon if converged is None else max(converged["steps_checked"], 1)
         timings["step_s"] = timings["sweep_s"] / steps
-        if converged is not None:
-            problem = problem.replace(horizon=max(converged["steps"], 1))
-        return Solution(problem, device, self.plan, memory, wp.array(all_v.ravel(), dtype=wp.float32, device=device),
-                        wp.array(all_p.ravel(), dtype=dtype, device=device), DeviceArgs(problem, device, self.plan),
-                        timings, converged=converged)
+        return timings
 
 
 def layer_reach(problem: Problem, device: str, plan: StepPlan, window: Window) -> tuple[int, int]:
@@ -330,38 +348,56 @@ def _result_bytes(problem: Problem, keep: str) -> int:
 
 
 def _plan_memory(problem: Problem, window: Window, plan: StepPlan, keep: str, budget, free: int, device: str,
-                 ranks: Ranks) -> MemoryPlan:
+                 ranks: Ranks, gather: str = "auto") -> tuple[MemoryPlan, bool]:
     """The keep every rank can afford (for 'auto': the most any rank's budget allows, values then
-    policy then final), the root's gathered result included; refused per rank with its figure."""
+    policy then final) and whether the result is gathered on the root (`gather`: for 'root' the
+    root must hold the kept history; for 'auto' it is gathered when the root can hold it and
+    Warp can index it, else left on the slabs); refused per rank with its figure."""
     if keep not in ("auto", *_KEEPS):
         raise ProblemError("keep", f"must be 'auto', 'values', 'policy' or 'final', got {keep!r}")
     budget = free // 2 if budget is None else int(budget)
-    T, N = problem.horizon, problem.grid.size
-    indexable = {"values": (T + 1) * N <= MAX_INDEX, "policy": T * N <= MAX_INDEX, "final": True}
+    T, N, W = problem.horizon, problem.grid.size, window.nodes
+    indexable = {"values": (T + 1) * W <= MAX_INDEX, "policy": T * W <= MAX_INDEX, "final": 2 * W <= MAX_INDEX}
     host = available_bytes("cpu")
 
     def need(k: str) -> int:
         return _rank_bytes(problem, window, plan, k)
 
-    def fits(k: str) -> bool:
+    def root_holds(k: str) -> bool:
+        """The root can gather keep k's result: in its memory, and within Warp's array index."""
+        slices = {"values": (T + 1, 1), "policy": (1, T), "final": (1, 1)}[k]
+        return max(slices) * N <= MAX_INDEX and _result_bytes(problem, k) <= max(host, free) // 2
+
+    def fits(k: str, rooted: bool = True) -> bool:
         extra = need(k) - need("final")
-        root_ok = ranks.rank != 0 or _result_bytes(problem, k) <= max(host, free) // 2
+        root_ok = not rooted or gather != "root" or ranks.rank != 0 or root_holds(k)
         return indexable[k] and need(k) <= free and extra <= budget and root_ok
 
     mine = next((k for k in _KEEPS if fits(k)), None) if keep == "auto" else keep
     error = None
-    if mine is None:
+    if not indexable["final"]:
+        error = ProblemError("states.points", f"rank {ranks.rank}'s window of {W:,} nodes exceeds {MAX_INDEX:,} "
+                                              "indices for its two V slices; use more ranks")
+    elif mine is None and fits("final", rooted=False):
+        error = ProblemError("gather", f"rank 0 cannot hold the gathered result ({_result_bytes(problem, 'final'):,} "
+                                       f"bytes, {N:,} nodes); leave it on the slabs (gather='slabs')")
+    elif mine is None:
         error = MemoryBudgetError(need("final"), free, f"{device} (rank {ranks.rank})")
     elif keep != "auto" and not indexable[keep]:
-        error = ProblemError("keep", f"a {keep} history of {T} steps × {N:,} nodes exceeds {MAX_INDEX:,} "
-                                     "entries; use keep='final' (or 'auto')")
+        error = ProblemError("keep", f"a {keep} history of {T} steps × {W:,} nodes of rank {ranks.rank}'s window "
+                                     f"exceeds {MAX_INDEX:,} entries; use keep='final' (or 'auto')")
     elif need(mine) > free:
         error = MemoryBudgetError(need(mine), free, f"{device} (rank {ranks.rank})", f"keep={mine}")
+    elif gather == "root" and ranks.rank == 0 and not root_holds(mine):
+        error = ProblemError("gather", f"rank 0 cannot hold the gathered result ({_result_bytes(problem, mine):,} "
+                                       f"bytes, {N:,} nodes); leave it on the slabs (gather='slabs')")
     ranks.agree(error)
     choices = ranks.allgather(mine, "memory plan")
     if keep == "auto":
         mine = max(choices, key=_KEEPS.index)  # the least any rank can keep
-    return MemoryPlan(mine == "values", mine == "policy", need(mine), _result_bytes(problem, mine))
+    gathered = gather == "root" or (gather == "auto" and ranks.allgather(
+        root_holds(mine) if ranks.rank == 0 else None, "gather plan")[0])
+    return MemoryPlan(mine == "values", mine == "policy", need(mine), _result_bytes(problem, mine)), gathered
 
 
 def _read(array, start: int, count: int) -> np.ndarray:

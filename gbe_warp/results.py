@@ -8,7 +8,14 @@ admissible input, 3 infeasible start); the scene's shapes for viewers, one table
 registered shape kind — `obstacle_spheres`, `target_boxes`, `keep_in_spheres`, … (rows: each
 kind's `pack`, gbe_warp/shapes: spheres center(n) | velocity(n) | axis mask(n) | radius, boxes
 lower(n) | upper(n) | velocity(n) with ±inf on untested axes); and `meta`, a JSON string
-(scene, name, model, objective, horizon, device, timings, plan, version)."""
+(scene, name, model, objective, horizon, device, timings, plan, version).
+
+A distributed solve that keeps its result on its slabs (slab_solution.py) writes `value` as one
+part file per rank beside the index: the index holds every other key plus `value_parts` (the
+part files' names, in slab order), `value_part_layers` ([begin, end) of axis 0 per part) and
+`value_token` (the save's random token, also in each part: a part of another save is refused).
+`read_result` assembles `value` from the parts; the index and every part are written
+atomically, and the previous save's parts are removed only once the new index is in place."""
 
 from __future__ import annotations
 
@@ -88,15 +95,72 @@ def write_result(path, problem: Problem, value: np.ndarray, trajectories: Sequen
     return write_npz_atomic(path, result_arrays(problem, value, trajectories, info))
 
 
-def write_npz_atomic(path, arrays: dict) -> Path:
-    return write_atomic(path, lambda f: np.savez_compressed(f, **arrays))
+def write_npz_atomic(path, arrays: dict, compressed: bool = True) -> Path:
+    return write_atomic(path, lambda f: (np.savez_compressed if compressed else np.savez)(f, **arrays))
+
+
+def write_result_parts(path, problem: Problem, value_layers: np.ndarray, layers: tuple[int, int], ranks,
+                       trajectories: Sequence[Trajectory], info: dict) -> Path:
+    """Collective over `ranks`: this rank's V(·, 0) layers [begin, end) of axis 0 to its part
+    file (uncompressed: a part may hold gigabytes), then the index at `path` from rank 0. A
+    failure on any rank is raised on every rank, and leaves the previous result readable."""
+    import secrets
+
+    path = Path(path)
+    token = ranks.allgather(secrets.token_hex(8) if ranks.rank == 0 else None, "result token")[0]
+    name = f"{path.stem}.part{ranks.rank}of{ranks.size}.{token}.npz"
+    error = None
+    try:
+        write_npz_atomic(path.with_name(name), {"value": np.asarray(value_layers, dtype=np.float32),
+                                                "layers": np.asarray(layers, dtype=np.int64),
+                                                "points": np.asarray(problem.grid.points, dtype=np.int64),
+                                                "value_token": np.asarray(token)}, compressed=False)
+    except OSError as exc:
+        error = OSError(f"{path.with_name(name)}: {exc.strerror or exc}")
+    ranks.agree(error)
+    parts = ranks.allgather((name, tuple(int(v) for v in layers)), "result part")
+    error = None
+    if ranks.rank == 0:
+        try:
+            stale = _part_names(path)
+            arrays = result_arrays(problem, np.zeros(0, dtype=np.float32), trajectories, info)
+            del arrays["value"]
+            arrays.update(value_parts=np.asarray([p[0] for p in parts]),
+                          value_part_layers=np.asarray([p[1] for p in parts], dtype=np.int64),
+                          value_token=np.asarray(token))
+            write_npz_atomic(path, arrays)
+            for old in stale - {p[0] for p in parts}:
+                path.with_name(old).unlink(missing_ok=True)
+        except OSError as exc:
+            error = exc
+    ranks.agree(error)
+    return path
+
+
+def _part_names(index: Path) -> set[str]:
+    """The part files the result index at `index` names, if it is one (else none): the files a
+    new save replaces. Only names of the part pattern beside it, whatever the index says."""
+    import re
+
+    if not index.is_file():
+        return set()
+    try:
+        with np.load(index, allow_pickle=False) as archive:
+            names = [str(v) for v in archive["value_parts"].ravel()] if "value_parts" in archive.files else []
+    except Exception:  # noqa: BLE001 — not a readable index: nothing of ours to remove
+        return set()
+    pattern = re.compile(re.escape(index.stem) + r"\.part\d+of\d+\.[0-9a-f]{16}\.npz")
+    return {n for n in names if pattern.fullmatch(n)}
 
 
 #: dtype kinds each key of a result file may have ('*': a prefix).
 _KINDS = {"value": ("f", "i", "u"), "lower": ("f", "i"), "upper": ("f", "i"), "points": ("i", "u"),
           "periodic": ("b",), "horizon": ("i", "u"), "inputs": ("f", "i"), "meta": ("U",),
           "rollout_*": ("f", "i", "u"), "obstacle_*": ("f", "i"), "target_*": ("f", "i"), "keep_in_*": ("f", "i"),
-          "disturbances": ("f",), "disturbance_probabilities": ("f",)}
+          "disturbances": ("f",), "disturbance_probabilities": ("f",), "value_parts": ("U",),
+          "value_part_layers": ("i",), "value_token": ("U",)}
+#: dtype kinds of a part file's keys.
+_PART_KINDS = {"value": ("f",), "layers": ("i",), "points": ("i",), "value_token": ("U",)}
 #: The most state axes a result file may have, and the deepest `meta` JSON it may hold.
 MAX_AXES = MAX_STATE_DIM
 MAX_META_DEPTH = 64
@@ -112,6 +176,8 @@ def read_result(path, budget_bytes: int | None = None) -> dict:
 
     budget = host_available_bytes() // 2 if budget_bytes is None else int(budget_bytes)
     arrays = read_npz(path, budget, _KINDS)
+    if "value" not in arrays and "value_parts" in arrays and "points" in arrays:
+        arrays["value"] = _assembled_value(path, arrays, budget)
     for key in ("value", "lower", "upper", "points", "periodic", "meta"):
         if key not in arrays:
             raise ResultError(f"{path}: missing key {key!r}; is this a gbe-warp result file?")
@@ -153,6 +219,55 @@ def read_result(path, budget_bytes: int | None = None) -> dict:
         i += 1
     arrays["rollouts"] = rollouts
     return arrays
+
+
+def _assembled_value(path, index: dict, budget: int) -> np.ndarray:
+    """`value` of a result index from its part files, every part checked against the index (its
+    name, token, grid and layers) and the whole against `budget` before anything is allocated."""
+    import math
+
+    from ._npz import read_npz
+
+    points = index["points"]
+    if points.ndim != 1 or not 1 <= points.size <= MAX_AXES or np.any(points < 2) or np.any(points > 2**31 - 1):
+        raise ResultError(f"{path}: points must list 1 to {MAX_AXES} axes of at least 2 points")
+    shape = tuple(int(p) for p in points)
+    names, layers = index["value_parts"], index.get("value_part_layers")
+    token = index.get("value_token")
+    if names.ndim != 1 or not names.size or layers is None or layers.shape != (names.size, 2) or token is None \
+            or token.shape != ():
+        raise ResultError(f"{path}: value_parts, value_part_layers and value_token do not describe the part files")
+    if layers[0, 0] != 0 or layers[-1, 1] != shape[0] or np.any(layers[1:, 0] != layers[:-1, 1]) or \
+            np.any(layers[:, 1] <= layers[:, 0]):
+        raise ResultError(f"{path}: value_part_layers must cover axis 0's {shape[0]} layers in order")
+    nbytes = 4 * math.prod(shape)
+    budget -= sum(a.nbytes for a in index.values() if isinstance(a, np.ndarray))  # the index's own arrays
+    if nbytes > budget:
+        raise ResultError(f"{path}: value takes {nbytes:,} bytes from {names.size} part files, more than the "
+                          f"{max(budget, 0):,} bytes this reader may still use")
+    value = np.empty(shape, dtype=np.float32)
+    folder = Path(path).parent
+    for name, (begin, end) in zip((str(v) for v in names), layers):
+        if Path(name).name != name or not name.endswith(".npz"):
+            raise ResultError(f"{path}: value_parts: {name!r} is not a file name beside the index")
+        part = folder / name
+        if not part.is_file():
+            raise ResultError(f"{part}: missing (a part of {path}); were all the part files copied with it?")
+        # what is left after `value`, plus this part's share of it and its few small keys
+        arrays = read_npz(part, budget - nbytes + 4 * (end - begin) * math.prod(shape[1:]) + 1024, _PART_KINDS)
+        for key in _PART_KINDS:
+            if key not in arrays:
+                raise ResultError(f"{part}: missing key {key!r}; is this a part of {path}?")
+        if str(arrays["value_token"]) != str(token):
+            raise ResultError(f"{part}: value_token belongs to another save than {path}'s")
+        if arrays["points"].shape != points.shape or np.any(arrays["points"] != points) or \
+                arrays["layers"].shape != (2,) or np.any(arrays["layers"] != (begin, end)):
+            raise ResultError(f"{part}: points or layers do not match {path}")
+        if arrays["value"].shape != (int(end - begin), *shape[1:]):
+            raise ResultError(f"{part}: value has shape {arrays['value'].shape}, expected "
+                              f"{(int(end - begin), *shape[1:])}")
+        value[begin:end] = arrays["value"]
+    return value
 
 
 def _parse_meta(text: str, path) -> dict:

@@ -25,73 +25,109 @@ def rollout(problem: Problem, plan: StepPlan, args: DeviceArgs, device: str, sta
     'worst' (the maximiser for the chosen input), 'random' (by the probabilities, or uniformly in
     a worst-case game, reproducibly from `seed`), or indices into D, shape (T,) or (starts, T);
     'auto' is 'worst' in a worst-case game and 'random' in an expected one."""
-    from .kernels.rollout import (
-        GIVEN_DISTURBANCE,
-        RANDOM_DISTURBANCE,
-        WORST_DISTURBANCE,
-        build_policy_rollout_kernel,
-        build_rollout_kernel,
-    )
-    from .kernels.types import state_type
+    batch = Rollouts(problem, plan, args, device, starts, values, policy, stationary, disturbance, seed)
+    if batch.count:
+        batch.advance(np.arange(batch.count), 0, problem.horizon)
+    return batch.trajectories()
 
-    n, m, T = problem.state_dim, problem.input_dim, problem.horizon
+
+class Rollouts:
+    """A batch of closed-loop rollouts on the device: their arrays, and launches that advance
+    some of them over some steps (all of them over every step in one launch on one process;
+    step by step, each on the slab that holds its state, in a distributed solve — distributed.py).
+    `nodes`: the nodes one V(·, t) or policy slice spans in `values`/`policy` (the grid's, or a
+    slab's window)."""
+
+    def __init__(self, problem: Problem, plan: StepPlan, args: DeviceArgs, device: str, starts, values=None,
+                 policy=None, stationary: bool = False, disturbance="auto", seed: int = 0, nodes: int | None = None):
+        from .kernels.rollout import (
+            GIVEN_DISTURBANCE,
+            RANDOM_DISTURBANCE,
+            WORST_DISTURBANCE,
+            build_policy_rollout_kernel,
+            build_rollout_kernel,
+        )
+        from .kernels.types import state_type
+
+        n, m, T = problem.state_dim, problem.input_dim, problem.horizon
+        self.problem, self.device = problem, device
+        starts = _checked_starts(starts, n)
+        self.count = count = starts.shape[0]
+        if not count:
+            return
+        if values is None and policy is None:
+            raise ProblemError("rollouts", "rollouts need V(·, t) or the policy for every t; neither fitted the memory "
+                                           "budget")
+        how, given = _disturbance_policy(problem, disturbance, seed, count, T)
+        how = {"worst": WORST_DISTURBANCE, "random": RANDOM_DISTURBANCE, "given": GIVEN_DISTURBANCE}[how]
+        self.starts = wp.array(starts.astype(np.float32), dtype=state_type(n), device=device)
+        self.states = wp.zeros((count, T + 1), dtype=state_type(n), device=device)
+        self.inputs = wp.full((count, max(T, 1)), -1, dtype=wp.int32, device=device)
+        self.disturbances = wp.full((count, max(T, 1)), -1, dtype=wp.int32, device=device)
+        self.length = wp.zeros(count, dtype=wp.int32, device=device)
+        self.status = wp.zeros(count, dtype=wp.int32, device=device)
+        self.rng = wp.zeros(count, dtype=wp.uint32, device=device)
+        self.layer = wp.zeros(count, dtype=wp.int32, device=device)
+        stop = 1 if problem.objective.stops_at_target else 0
+        stride = 0 if stationary else (problem.grid.size if nodes is None else nodes)
+        if values is not None and (T + 1) * stride <= MAX_INDEX:
+            stage, _, _ = problem.objective.funcs(n, m, plan.disturbance_dim)
+            self.kernel = build_rollout_kernel(n, m, problem.dynamics.func, stage, plan.for_rollout().kernel_key)
+            self.head = [values, self.starts, args.inputs]
+            self.tail = [T, stride, stop, args.scene, axis_tables_args(problem, None, device), how, int(seed),
+                         wp.array(given, dtype=wp.int32, device=device), self.states, self.inputs, self.disturbances,
+                         self.length, self.status, self.rng, self.layer]
+        elif problem.disturbance is not None:
+            raise ProblemError("rollouts", "a game's rollouts need V(·, t) for every t (solve with keep='values')")
+        elif policy is not None and T * stride <= MAX_INDEX:
+            self.kernel = build_policy_rollout_kernel(n, m, problem.dynamics.func, policy.dtype, plan.meshes)
+            self.head = [policy, self.starts, args.inputs]
+            self.tail = [T, stride, stop, args.scene, self.states, self.inputs, self.length, self.status, self.layer]
+        else:
+            raise ProblemError("rollouts", "the kept history is too large to index for rollouts")
+
+    def advance(self, which: np.ndarray, t_begin: int, t_end: int) -> None:
+        """Trajectories `which` over steps t_begin..t_end − 1 (t_begin 0 starts them)."""
+        if len(which):
+            wp.launch(self.kernel, dim=len(which), device=self.device,
+                      inputs=[*self.head, wp.array(np.asarray(which, dtype=np.int32), dtype=wp.int32,
+                                                   device=self.device), int(t_begin), int(t_end), *self.tail])
+
+    def trajectories(self) -> list[Trajectory]:
+        if not self.count:
+            return []
+        problem, count = self.problem, self.count
+        states = self.states.numpy().reshape(count, problem.horizon + 1, problem.state_dim).astype(np.float64)
+        indices, met = self.inputs.numpy(), self.disturbances.numpy()
+        lengths, status = self.length.numpy(), self.status.numpy()
+        out = []
+        for s in range(count):
+            L = int(lengths[s])
+            idx = indices[s, :L].astype(np.int64)
+            if problem.disturbance is None:
+                out.append(Trajectory(states[s, : L + 1].copy(), problem.inputs[idx].copy(), idx, int(status[s])))
+                continue
+            jdx = met[s, :L].astype(np.int64)
+            out.append(Trajectory(states[s, : L + 1].copy(), problem.inputs[idx].copy(), idx, int(status[s]),
+                                  problem.disturbance.values[jdx].copy(), jdx))
+        return out
+
+
+def _checked_starts(starts, n: int) -> np.ndarray:
+    """Start states as (count, n) float64, each finite (one-line errors otherwise)."""
     try:
         starts = np.asarray(starts, dtype=np.float64)
     except (TypeError, ValueError):
         raise ProblemError("rollouts.start", "each start must be a list of numbers") from None
     if starts.size == 0:
-        return []
+        return np.zeros((0, n))
     if starts.ndim == 1:
         starts = starts[None, :]
     if starts.ndim != 2 or starts.shape[1] != n:
         raise ProblemError("rollouts.start", f"each start needs {n} coordinates, got shape {starts.shape}")
     if not np.all(np.isfinite(starts)):
         raise ProblemError("rollouts.start", f"start {int(np.argmin(np.isfinite(starts).all(axis=1)))} is not finite")
-    if values is None and policy is None:
-        raise ProblemError("rollouts", "rollouts need V(·, t) or the policy for every t; neither fitted the memory budget")
-    count = starts.shape[0]
-    how, given = _disturbance_policy(problem, disturbance, seed, count, T)
-    how = {"worst": WORST_DISTURBANCE, "random": RANDOM_DISTURBANCE, "given": GIVEN_DISTURBANCE}[how]
-    starts_arg = wp.array(starts.astype(np.float32), dtype=state_type(n), device=device)
-    states_out = wp.zeros((count, T + 1), dtype=state_type(n), device=device)
-    inputs_out = wp.full((count, max(T, 1)), -1, dtype=wp.int32, device=device)
-    disturbances_out = wp.full((count, max(T, 1)), -1, dtype=wp.int32, device=device)
-    length_out = wp.zeros(count, dtype=wp.int32, device=device)
-    status_out = wp.zeros(count, dtype=wp.int32, device=device)
-    stop = 1 if problem.objective.stops_at_target else 0
-    outputs = [states_out, inputs_out, length_out, status_out]
-    stride = 0 if stationary else problem.grid.size
-    if values is not None and (T + 1) * stride <= MAX_INDEX:
-        stage, _, _ = problem.objective.funcs(n, m, plan.disturbance_dim)
-        kernel = build_rollout_kernel(n, m, problem.dynamics.func, stage, plan.for_rollout().kernel_key)
-        inputs = [values, starts_arg, args.inputs, T, stride, stop, args.scene,
-                  axis_tables_args(problem, None, device), how, int(seed),
-                  wp.array(given, dtype=wp.int32, device=device), states_out, inputs_out, disturbances_out,
-                  length_out, status_out]
-    elif problem.disturbance is not None:
-        raise ProblemError("rollouts", "a game's rollouts need V(·, t) for every t (solve with keep='values')")
-    elif policy is not None and T * stride <= MAX_INDEX:
-        kernel = build_policy_rollout_kernel(n, m, problem.dynamics.func, policy.dtype, plan.meshes)
-        inputs = [policy, starts_arg, args.inputs, T, stride, stop, args.scene, *outputs]
-    else:
-        raise ProblemError("rollouts", "the kept history is too large to index for rollouts")
-    wp.launch(kernel, dim=count, inputs=inputs, device=device)
-    states = states_out.numpy().reshape(count, T + 1, n).astype(np.float64)
-    indices = inputs_out.numpy()
-    met = disturbances_out.numpy()
-    lengths = length_out.numpy()
-    status = status_out.numpy()
-    out = []
-    for s in range(count):
-        L = int(lengths[s])
-        idx = indices[s, :L].astype(np.int64)
-        if problem.disturbance is None:
-            out.append(Trajectory(states[s, : L + 1].copy(), problem.inputs[idx].copy(), idx, int(status[s])))
-            continue
-        jdx = met[s, :L].astype(np.int64)
-        out.append(Trajectory(states[s, : L + 1].copy(), problem.inputs[idx].copy(), idx, int(status[s]),
-                              problem.disturbance.values[jdx].copy(), jdx))
-    return out
+    return starts
 
 
 def _disturbance_policy(problem: Problem, disturbance, seed, count: int, T: int) -> tuple[str, np.ndarray]:

@@ -21,6 +21,7 @@ from .kernels.status import MAX_INDEX
 from .memory import available_bytes, plan_memory, tables_bytes
 from .plan import check_plan, plan_step
 from .problem import Problem
+from .slab_solution import SlabSolution
 from .solution import Solution
 from .sweep import Sweep, allocation_error
 
@@ -40,7 +41,8 @@ def solve(
     max_steps: int | None = None,
     threads: int | None = None,
     comm=None,
-) -> Solution | None:
+    gather: str = "auto",
+) -> Solution | SlabSolution | None:
     """Solve the GBE backwards from t = T to 0 on `device`: 'auto' (the first GPU if there is one,
     else the CPU; `solution.device` says which), 'cpu', 'cuda' or 'cuda:N'.
 
@@ -57,7 +59,8 @@ def solve(
     $GBE_THREADS, else every core this process may use; results are bit-identical).
     `comm` (an mpi4py communicator of several ranks): solve over its ranks, one slab of the grid
     each (distributed.py; bit-identical to one process); the root rank gets the Solution, the
-    others None."""
+    others None — or, when the result is too large for the root (or `gather='slabs'`), every
+    rank gets its SlabSolution (collective rollouts, one result part file per rank)."""
     if comm is not None and _ranks(comm) > 1:
         from .convergence import convergence_of
         from .distributed import solve_distributed
@@ -67,7 +70,7 @@ def solve(
             raise ProblemError("tol" if tol is not None else "max_steps", "only with until_converged=True")
         return solve_distributed(problem, comm, device, keep, memory_budget, progress, plan, checkpoint, every,
                                  resume, threads, convergence=convergence_of(problem, tol, max_steps)
-                                 if converging else None)
+                                 if converging else None, gather=gather)
     device = _warp.resolve_device(device)
     if until_converged is None:
         until_converged = problem.convergence is not None

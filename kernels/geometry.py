@@ -11,27 +11,49 @@ from .types import SNAP, grid_struct, index_type, state_type
 
 @functools.cache
 def node_index_func(n: int):
-    """Per-axis indices of the device's node `i` (flat, row-major): grid node i + grid.offset, which
-    wraps around the grid only for a slab's window over a periodic axis 0."""
+    """Per-axis indices of the device's node `i` (flat, row-major). In a slab's window its local
+    layer is grid layer + grid.window_start (wrapped round a periodic axis 0): the indices stay
+    within int32 however many nodes the whole grid has."""
     ivec = index_type(n)
     Grid = grid_struct(n)
 
     @wp.func
     def node_index(grid: Grid, i: int) -> ivec:
         j = ivec()
-        rest = i + grid.offset
-        size = grid.points[0] * grid.strides[0]
-        if rest >= size:
-            rest = rest - size
-        elif rest < 0:
-            rest = rest + size
+        rest = i
         for kk in range(n):
             k = n - 1 - kk
             j[k] = rest % grid.points[k]
             rest = rest / grid.points[k]
+        layer = j[0] + grid.window_start
+        if layer >= grid.points[0]:
+            layer = layer - grid.points[0]
+        elif layer < 0:
+            layer = layer + grid.points[0]
+        j[0] = layer
         return j
 
     return node_index
+
+
+@functools.cache
+def window_layer_func(n: int):
+    """`window_layer(grid, j)`: where grid layer j of axis 0 is in a slab's window of layers
+    (gbe_warp/slabs.py), the one index a distributed step reads V through: j - window_start,
+    wrapped once around a periodic axis 0 (the window holds every layer the step reads)."""
+    Grid = grid_struct(n)
+
+    @wp.func
+    def window_layer(grid: Grid, j: int) -> int:
+        local = j - grid.window_start
+        if grid.periodic[0] != 0:
+            if local < 0:
+                local = local + grid.points[0]
+            elif local >= grid.points[0]:
+                local = local - grid.points[0]
+        return local
+
+    return window_layer
 
 
 @functools.cache
@@ -93,3 +115,35 @@ def inside_bounds_func(n: int):
         return 1
 
     return inside_bounds
+
+
+@functools.cache
+def node_lookup_funcs(n: int):
+    """`nearest_node(grid, x)`: the per-axis indices of the grid node nearest x (rounded, wrapped
+    on periodic axes, clamped on the others); `local_index(grid, j)`: node j's flat index in the
+    device's nodes — in a slab's window its place there (axis 0 through window_layer)."""
+    vec = state_type(n)
+    ivec = index_type(n)
+    Grid = grid_struct(n)
+    window_layer = window_layer_func(n)
+
+    @wp.func
+    def nearest_node(grid: Grid, x: vec) -> ivec:
+        j = ivec()
+        for k in range(n):
+            i = int(wp.round((x[k] - grid.lower[k]) * grid.inv_spacing[k]))
+            if grid.periodic[k] != 0:
+                i = ((i % grid.points[k]) + grid.points[k]) % grid.points[k]
+            else:
+                i = wp.clamp(i, 0, grid.points[k] - 1)
+            j[k] = i
+        return j
+
+    @wp.func
+    def local_index(grid: Grid, j: ivec) -> int:
+        idx = window_layer(grid, j[0]) * grid.strides[0]
+        for k in range(1, n):
+            idx += j[k] * grid.strides[k]
+        return idx
+
+    return nearest_node, local_index

@@ -15,6 +15,7 @@ import functools
 
 import warp as wp
 
+from .geometry import window_layer_func
 from .types import SNAP, grid_struct, index_type, state_type
 
 
@@ -112,26 +113,6 @@ def locate_func(n: int):
         return wp.vec4(1.0, float(j), float(hi), f)
 
     return locate
-
-
-@functools.cache
-def window_layer_func(n: int):
-    """`window_layer(grid, j)`: where grid layer j of axis 0 is in a slab's window of layers
-    (gbe_warp/slabs.py), the one index a distributed step reads V through: j - window_start,
-    wrapped once around a periodic axis 0 (the window holds every layer the step reads)."""
-    Grid = grid_struct(n)
-
-    @wp.func
-    def window_layer(grid: Grid, j: int) -> int:
-        local = j - grid.window_start
-        if grid.periodic[0] != 0:
-            if local < 0:
-                local = local + grid.points[0]
-            elif local >= grid.points[0]:
-                local = local - grid.points[0]
-        return local
-
-    return window_layer
 
 
 @functools.cache

@@ -12,6 +12,7 @@ import functools
 
 import warp as wp
 
+from .geometry import node_lookup_funcs
 from .moves import move_funcs
 from .plan import ObstacleTest
 from .regions import candidate_type, region_funcs
@@ -30,6 +31,7 @@ def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes:
     regions = region_funcs(n, meshes)
     contains, candidates, in_candidates = regions.contains, regions.candidates, regions.in_candidates
     next_state, _ = move_funcs(n, m, dynamics, free_axes, table_axes)
+    _, local_index = node_lookup_funcs(n)
     TEST = test
 
     @wp.func
@@ -39,9 +41,7 @@ def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes:
         if wp.static(TEST == ObstacleTest.HOIST):
             cand[0] = contains(scene.obstacles, y0, float(t + 1))
         if wp.static(TEST == ObstacleTest.MASK):
-            cand[0] = -scene.grid.offset  # the node's index in the device's nodes (a slab's window)
-            for a in range(n):
-                cand[0] = cand[0] + node[a] * scene.grid.strides[a]
+            cand[0] = local_index(scene.grid, node)  # the node's index in the device's nodes (a slab's window)
         if wp.static(TEST == ObstacleTest.CULL):
             lo = vec()
             hi = vec()

@@ -90,11 +90,12 @@ class StepPlan:
 
     def for_rollout(self) -> "StepPlan":
         """The rollout re-optimises at off-grid states, one thread per start: no per-node tables,
-        mask or runs (a mask becomes the per-node cull), one block."""
+        mask or runs (a mask becomes the per-node cull), one block (a slab's rollout reads V
+        through the slab's window, as its step does)."""
         obstacles = ObstacleTest.CULL if self.obstacles is ObstacleTest.MASK else self.obstacles
         interpolation = Interpolation.LAYERS if self.interpolation is Interpolation.RUNS else self.interpolation
         return dataclasses.replace(self, obstacles=obstacles, interpolation=interpolation, table_axes=(),
-                                   input_blocks=1, block_size=0, graph=False, slab=False)
+                                   input_blocks=1, block_size=0, graph=False)
 
     def for_slab(self) -> "StepPlan":
         """The plan of one rank's slab in a distributed solve: the same pieces, reading V through

@@ -6,7 +6,7 @@ import functools
 
 import warp as wp
 
-from .geometry import inside_bounds_func, wrap_func
+from .geometry import inside_bounds_func, node_lookup_funcs, wrap_func
 from .games import game_funcs
 from .input_search import minimise_func
 from .levels import node_levels_func
@@ -28,13 +28,19 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
     the rollout's plan (`StepPlan.for_rollout`: off the grid, so without per-node tables).
     V(·, t) starts at t · stride in `values` (stride 0: one stationary V, a converged solve).
     In a game, each step's disturbance is the worst for the chosen input (the maximiser of φ,
-    lowest index on ties), drawn by the weights with `seed`, or `given[start, t]`."""
+    lowest index on ties), drawn by the weights with `seed`, or `given[start, t]`.
+
+    One thread per trajectory of `which`, steps t_begin..t_end − 1: t_begin = 0 starts it, a later
+    t_begin continues it from its state, status and random state (`rng_io`) — so that a
+    distributed rollout hands a trajectory from slab to slab, step by step, with the numbers of
+    one launch over every step. `layer_out`: the axis-0 layer of the node nearest its last state."""
     vec = state_type(n)
     ivec = index_type(n)
     uvec = input_type(m)
     Scene = scene_struct(n)
     wrap = wrap_func(n)
     inside_bounds = inside_bounds_func(n)
+    nearest_node, _ = node_lookup_funcs(n)
     plan = plan.for_rollout().kernel_key
     contains = region_funcs(n, plan.meshes).contains
     node_levels = node_levels_func(n, plan.distances, plan.meshes)
@@ -51,6 +57,9 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
         values: wp.array(dtype=wp.float32),
         starts: wp.array(dtype=vec),
         inputs: wp.array(dtype=uvec),
+        which: wp.array(dtype=wp.int32),
+        t_begin: int,
+        t_end: int,
         horizon: int,
         stride: int,
         stop_at_target: int,
@@ -64,18 +73,28 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
         disturbances_out: wp.array2d(dtype=wp.int32),
         length_out: wp.array(dtype=wp.int32),
         status_out: wp.array(dtype=wp.int32),
+        rng_io: wp.array(dtype=wp.uint32),
+        layer_out: wp.array(dtype=wp.int32),
     ):
-        s = wp.tid()
-        rng = wp.rand_init(seed, s)
-        x = wrap(scene.grid, starts[s])
-        states_out[s, 0] = x
-        length_out[s] = 0
-        status_out[s] = RAN_HORIZON
-        if contains(scene.obstacles, x, 0.0) != 0 or inside_bounds(scene.grid, x) == 0:
-            status_out[s] = START_INFEASIBLE
-            return
+        s = which[wp.tid()]
+        rng = wp.uint32(0)
+        x = vec()
+        if t_begin == 0:
+            rng = wp.rand_init(seed, s)
+            x = wrap(scene.grid, starts[s])
+            states_out[s, 0] = x
+            length_out[s] = 0
+            status_out[s] = RAN_HORIZON
+            if contains(scene.obstacles, x, 0.0) != 0 or inside_bounds(scene.grid, x) == 0:
+                status_out[s] = START_INFEASIBLE
+                return
+        else:
+            if status_out[s] != RAN_HORIZON or length_out[s] != t_begin:
+                return
+            rng = rng_io[s]
+            x = states_out[s, t_begin]
         off_grid = ivec()
-        for t in range(horizon):
+        for t in range(t_begin, t_end):
             now = float(t)
             in_target = contains(scene.target, x, now)
             if stop_at_target != 0 and in_target != 0:
@@ -112,7 +131,9 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
             inputs_out[s, t] = k
             states_out[s, t + 1] = x
             length_out[s] = t + 1
-        if stop_at_target != 0 and contains(scene.target, x, float(horizon)) != 0:
+        rng_io[s] = rng
+        layer_out[s] = nearest_node(scene.grid, x)[0]
+        if t_end == horizon and stop_at_target != 0 and contains(scene.target, x, float(horizon)) != 0:
             status_out[s] = REACHED_TARGET
 
     return gbe_rollout
@@ -121,12 +142,15 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
 @functools.cache
 def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype, meshes: bool = False):
     """Rollout from a stored policy (when V for every t did not fit): the input of the nearest
-    grid node at each step. An approximation of the re-optimising rollout, for huge grids."""
+    grid node at each step. An approximation of the re-optimising rollout, for huge grids.
+    Launched as `gbe_rollout` is (`which`, steps t_begin..t_end − 1); in a slab's window the
+    nearest node is read at its place there (the slab that owns it advances the trajectory)."""
     vec = state_type(n)
     uvec = input_type(m)
     Scene = scene_struct(n)
     wrap = wrap_func(n)
     inside_bounds = inside_bounds_func(n)
+    nearest_node, local_index = node_lookup_funcs(n)
     contains = region_funcs(n, meshes).contains
 
     @wp.kernel(**KERNEL_OPTIONS)
@@ -134,6 +158,9 @@ def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype, meshes: 
         policy: wp.array(dtype=policy_dtype),
         starts: wp.array(dtype=vec),
         inputs: wp.array(dtype=uvec),
+        which: wp.array(dtype=wp.int32),
+        t_begin: int,
+        t_end: int,
         horizon: int,
         stride: int,
         stop_at_target: int,
@@ -142,29 +169,28 @@ def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype, meshes: 
         inputs_out: wp.array2d(dtype=wp.int32),
         length_out: wp.array(dtype=wp.int32),
         status_out: wp.array(dtype=wp.int32),
+        layer_out: wp.array(dtype=wp.int32),
     ):
-        s = wp.tid()
+        s = which[wp.tid()]
         grid = scene.grid
-        x = wrap(grid, starts[s])
-        states_out[s, 0] = x
-        length_out[s] = 0
-        status_out[s] = RAN_HORIZON
-        if contains(scene.obstacles, x, 0.0) != 0 or inside_bounds(scene.grid, x) == 0:
-            status_out[s] = START_INFEASIBLE
-            return
-        for t in range(horizon):
+        x = vec()
+        if t_begin == 0:
+            x = wrap(grid, starts[s])
+            states_out[s, 0] = x
+            length_out[s] = 0
+            status_out[s] = RAN_HORIZON
+            if contains(scene.obstacles, x, 0.0) != 0 or inside_bounds(scene.grid, x) == 0:
+                status_out[s] = START_INFEASIBLE
+                return
+        else:
+            if status_out[s] != RAN_HORIZON or length_out[s] != t_begin:
+                return
+            x = states_out[s, t_begin]
+        for t in range(t_begin, t_end):
             if stop_at_target != 0 and contains(scene.target, x, float(t)) != 0:
                 status_out[s] = REACHED_TARGET
                 return
-            idx = int(0)
-            for k in range(n):
-                j = int(wp.round((x[k] - grid.lower[k]) * grid.inv_spacing[k]))
-                if grid.periodic[k] != 0:
-                    j = ((j % grid.points[k]) + grid.points[k]) % grid.points[k]
-                else:
-                    j = wp.clamp(j, 0, grid.points[k] - 1)
-                idx += j * grid.strides[k]
-            k_best = int(policy[t * stride + idx])
+            k_best = int(policy[t * stride + local_index(grid, nearest_node(grid, x))])
             if k_best == scene.no_input:
                 status_out[s] = NO_ADMISSIBLE_INPUT
                 return
@@ -176,7 +202,8 @@ def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype, meshes: 
             inputs_out[s, t] = k_best
             states_out[s, t + 1] = x
             length_out[s] = t + 1
-        if stop_at_target != 0 and contains(scene.target, x, float(horizon)) != 0:
+        layer_out[s] = nearest_node(grid, x)[0]
+        if t_end == horizon and stop_at_target != 0 and contains(scene.target, x, float(horizon)) != 0:
             status_out[s] = REACHED_TARGET
 
     return gbe_policy_rollout

@@ -32,9 +32,9 @@ def grid_struct(n: int):
     """Kernel view of a `Grid`: origin, spacing, node counts, row-major strides, periodic flags.
 
     `nodes` are the nodes this device holds: all of them, or one slab's window of axis-0 layers
-    in a distributed solve (gbe_warp/slabs.py), whose local node i is grid node i + `offset`
-    (mod the grid's size: a periodic axis 0 wraps) and whose local layer 0 is grid layer
-    `window_start`. Both are 0 for a whole grid."""
+    in a distributed solve (gbe_warp/slabs.py), whose local layer 0 is grid layer `window_start`
+    (mod the axis: a periodic axis 0 wraps), 0 for a whole grid. Only window-local flat indices
+    appear in the kernels, so a grid of more than 2³¹ nodes runs when each window has fewer."""
     vec = state_type(n)
     ivec = index_type(n)
 
@@ -49,7 +49,6 @@ def grid_struct(n: int):
         periodic: ivec
         clamped: ivec
         nodes: wp.int32
-        offset: wp.int32
         window_start: wp.int32
 
     return GridArgs

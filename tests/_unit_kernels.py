@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 import warp as wp
 
-from gbe_warp.kernels.geometry import node_index_func, node_state_func, wrap_func
+from gbe_warp.kernels.geometry import node_index_func, node_lookup_funcs, node_state_func, wrap_func
 from gbe_warp.kernels.interpolation import blend_func, layer_func, locate_func
 from gbe_warp.kernels.objectives import objective_funcs
 from gbe_warp.kernels.types import disturbance_type, grid_struct, index_type, input_type, state_type
@@ -236,6 +236,7 @@ def _geometry_kernels(n: int) -> SimpleNamespace:
     node_index = node_index_func(n)
     node_state = node_state_func(n)
     wrap = wrap_func(n)
+    nearest_node, local_index = node_lookup_funcs(n)
 
     @wp.kernel(name=f"unit_node_{n}", module=GEOMETRY)
     def node_kernel(grid: Grid, index: I32, index_out: wp.array(dtype=ivec), state_out: wp.array(dtype=vec)):
@@ -248,7 +249,14 @@ def _geometry_kernels(n: int) -> SimpleNamespace:
         i = wp.tid()
         y_out[i] = wrap(grid, y[i])
 
-    return SimpleNamespace(node=node_kernel, wrap=wrap_kernel)
+    @wp.kernel(name=f"unit_nearest_{n}", module=GEOMETRY)
+    def nearest_kernel(grid: Grid, x: wp.array(dtype=vec), index_out: wp.array(dtype=ivec), local_out: I32):
+        i = wp.tid()
+        j = nearest_node(grid, x[i])
+        index_out[i] = j
+        local_out[i] = local_index(grid, j)
+
+    return SimpleNamespace(node=node_kernel, wrap=wrap_kernel, nearest=nearest_kernel)
 
 
 @functools.cache
@@ -262,10 +270,10 @@ def geometry_kernels() -> dict:
 
 #: The fields of `grid_struct(n)` that `grid_args` fills; a field added there must be added here.
 GRID_FIELDS = ("lower", "upper", "spacing", "inv_spacing", "points", "strides", "periodic", "clamped", "nodes",
-               "offset", "window_start")
+               "window_start")
 
 
-def grid_args(grid):
+def grid_args(grid, window_start: int = 0, nodes: int | None = None):
     """The kernels' `GridArgs` of a `gbe_warp.Grid`, filled here from the Grid's own definitions
     (spacing, row-major strides) so that these tests need the kernels and the Grid only."""
     n = grid.ndim
@@ -281,9 +289,8 @@ def grid_args(grid):
     g.strides = ivec(*grid.strides)
     g.periodic = ivec(*[int(p) for p in grid.periodic])
     g.clamped = ivec(*[int(c) for c in grid.clamped])
-    g.nodes = min(grid.size, 2**31 - 1)
-    g.offset = 0  # the whole grid (a distributed solve's window is tested in test_distributed.py)
-    g.window_start = 0
+    g.nodes = min(grid.size, 2**31 - 1) if nodes is None else nodes
+    g.window_start = window_start  # a distributed solve's window of axis-0 layers, else 0
     return g
 
 

@@ -146,3 +146,34 @@ def test_wrap_stays_in_lower_upper_at_float32_edges(device):
     got = run_wrap(device, grid, y)
     check_wrap(grid, y, got)
     assert not outside_the_period(grid, got)
+
+
+@pytest.mark.parametrize("points,periodic", [((40000, 300, 300), False), ((40000, 300, 300), True),
+                                             ((3000, 100, 100, 100), True)])
+def test_a_window_of_a_grid_beyond_int32_indices(device, points, periodic):
+    """A slab's window in a grid of 3.6e9 or 3e9 nodes (more than int32 flat indices): its
+    local nodes decode to the right grid layers, near the axis's end and wrapped round a
+    periodic axis 0; the nearest node of a state maps to its place in the window."""
+    n = len(points)
+    grid = Grid([0.0] * n, [1.0] * n, points, [periodic] + [False] * (n - 1))
+    assert grid.size > 2**31
+    layer_nodes = grid.size // points[0]
+    for start, layers in ([points[0] - 5, 5], [points[0] - 2, 5] if periodic else [0, 4]):
+        args = uk.grid_args(grid, start, layers * layer_nodes)
+        rng = np.random.default_rng(start)
+        local = np.unique(np.concatenate([[0, layer_nodes - 1, layer_nodes, layers * layer_nodes - 1],
+                                          rng.integers(0, layers * layer_nodes, 64)]))
+        got_index, got_state = uk.launch(uk.geometry_kernels()[n].node, device,
+                                         [args, (local.astype(np.int32), wp.int32)],
+                                         [(index_type(n), len(local)), (state_type(n), len(local))])
+        want = np.stack(np.unravel_index(local, (layers, *points[1:])), axis=1)
+        want[:, 0] = (want[:, 0] + start) % points[0]
+        np.testing.assert_array_equal(got_index, want)
+        np.testing.assert_allclose(got_state, want * spacing(grid), rtol=0, atol=1e-6)
+        # states at those nodes, nudged by under half a cell: the same nodes, at the same local places
+        x = (want + rng.uniform(-0.45, 0.45, want.shape)) * spacing(grid)
+        x = np.where(want == 0, np.abs(x), x).astype(np.float32)
+        near, place = uk.launch(uk.geometry_kernels()[n].nearest, device, [args, (x, state_type(n))],
+                                [(index_type(n), len(x)), (wp.int32, len(x))])
+        np.testing.assert_array_equal(near, want)
+        np.testing.assert_array_equal(place, local)

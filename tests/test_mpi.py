@@ -67,6 +67,33 @@ def test_the_cli_under_mpiexec_writes_the_one_process_result(tmp_path):
         assert np.array_equal(a[key], b[key]), key
 
 
+def test_the_cli_splits_the_result_into_part_files_read_as_one(tmp_path):
+    """--split-result: each rank writes its slab of V(., 0), rank 0 the index; rollouts handed
+    between the ranks; read_result gives the one-process result file's arrays."""
+    import gbe_warp as gbe
+
+    scene = HERE.parent / "scenes" / "dubins.toml"
+    one, many = tmp_path / "one.npz", tmp_path / "many.npz"
+    single = subprocess.run([sys.executable, "-m", "gbe_warp", "solve", str(scene), "--horizon", "4", "-q",
+                             "-o", str(one)], capture_output=True, text=True, timeout=300)
+    assert single.returncode == 0, single.stderr
+    run = _mpiexec(2, sys.executable, "-m", "gbe_warp", "solve", str(scene), "--horizon", "4", "--split-result",
+                   "-o", str(many))
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.stdout.count("wrote") == 1 and "in 2 part files beside it" in run.stdout
+    assert len(list(tmp_path.glob("many.part*of2.*.npz"))) == 2
+    a, b = gbe.read_result(one), gbe.read_result(many)
+    assert np.array_equal(a["value"], b["value"])
+    assert len(a["rollouts"]) == len(b["rollouts"]) > 0
+    for p, q in zip(a["rollouts"], b["rollouts"]):
+        assert np.array_equal(p["states"], q["states"]) and np.array_equal(p["inputs"], q["inputs"])
+    # the same summary as one process's (but for the ranks and where the result is)
+    single_summary = subprocess.run([sys.executable, "-m", "gbe_warp", "solve", str(scene), "--horizon", "4",
+                                     "-o", str(one)], capture_output=True, text=True, timeout=300).stdout
+    assert [line for line in single_summary.splitlines() if "V(.,0)" in line] == \
+        [line for line in run.stdout.splitlines() if line.startswith("  V(.,0)")]
+
+
 def test_a_bad_scene_under_mpiexec_is_one_line_from_rank_0(tmp_path):
     scene = tmp_path / "bad.toml"
     scene.write_text((HERE.parent / "scenes" / "dubins.toml").read_text().replace("points = [60, 60, 60]",
