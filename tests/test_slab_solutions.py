@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from _distributed_cases import CASES
 from _thread_comm import run_ranks
+from gbe_warp.kernels.status import RAN_HORIZON
 
 import gbe_warp as gbe
-from gbe_warp.kernels.status import RAN_HORIZON
 
 
 def _starts(problem: gbe.Problem, count: int = 12) -> np.ndarray:
@@ -121,6 +121,13 @@ def test_part_files_and_index_read_as_one_result(tmp_path):
         assert p["status"] == q["status"]
     assert got["meta"]["ranks"] == 3
     assert got["meta"]["plan"] == {**want["meta"]["plan"], "input_blocks": 1, "block_size": 0}  # unsplit
+    from gbe_warp.viewer._data import (
+        load,  # the viewer reads the parts through the index
+    )
+
+    view = load(tmp_path / "d.npz")
+    np.testing.assert_array_equal(view.value, want["value"].astype(np.float64))
+    assert len(view.rollouts) == len(problem.starts) and view.heading_axis == 2
     # a second save on 2 ranks replaces the first: its parts are gone once the new index is in place
     _save_slabs(problem, 2, tmp_path / "d.npz")
     assert len(list(tmp_path.glob("d.part*.npz"))) == 2
@@ -211,3 +218,31 @@ def test_gather_is_checked_and_root_refuses_what_it_cannot_hold(monkeypatch):
     assert kinds == ["SlabSolution", "SlabSolution"]
     with pytest.raises(gbe.GbeError, match="rank 0 cannot hold the gathered result"):
         run_ranks(2, lambda comm: gbe.solve(problem, device="cpu", comm=comm, gather="root", threads=1))
+
+
+def test_a_grid_beyond_int32_indices_is_planned_on_the_slabs():
+    """3.6e9 nodes (more than Warp's int32 indices): planned per rank on a window of 5 layers,
+    its result left on the slabs by 'auto', refused by 'root' (nothing is allocated here; the
+    kernels' window indices are tested in test_grid_geometry.py)."""
+    import dataclasses
+
+    from gbe_warp.distributed import _plan_memory
+    from gbe_warp.memory import available_bytes
+    from gbe_warp.ranks import Ranks
+    from gbe_warp.slabs import window_of
+
+    p = CASES["point_mass_moving"]()
+    problem = dataclasses.replace(p, grid=dataclasses.replace(p.grid, points=(40000, 300, 300)))
+    assert problem.grid.size > 2**31
+    plan = gbe.plan_step(problem, "cpu", obstacles="cull")
+    window = window_of(problem.grid, 39995, 40000, 2, 0)
+    free = available_bytes("cpu")
+
+    def planned(gather):
+        return run_ranks(2, lambda comm: _plan_memory(problem, window, plan, "auto", None, free, "cpu",
+                                                      Ranks(comm), gather))
+
+    (memory, gathered), _ = planned("auto")
+    assert not gathered and memory.keep_values  # (T + 1) slices of a 7-layer window fit easily
+    with pytest.raises(gbe.ProblemError, match="rank 0 cannot hold the gathered result"):
+        planned("root")
