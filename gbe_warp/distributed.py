@@ -49,12 +49,15 @@ def solve_distributed(problem: Problem, comm, device: str = "auto", keep: str = 
                       memory_budget: int | None = None, progress=None, plan: StepPlan | None = None,
                       checkpoint=None, every: int = 10, resume: bool = False, threads: int | None = None,
                       timeout: float | None = None, convergence: Convergence | None = None,
-                      gather: str = "auto") -> Solution | SlabSolution | None:
+                      gather: str = "auto", overlap: bool = True) -> Solution | SlabSolution | None:
     """`solve(problem, ..., comm=comm)` on each rank of `comm`: the same arguments as `solve`
     (`memory_budget` and the memory plan per rank; `device` 'auto' or 'cuda' takes the GPU of
     this rank's index on its host), plus `timeout`, the seconds any exchange may wait,
-    `convergence` to iterate to V's fixed point (convergence.py) instead of T steps, and
-    `gather` (GATHERS): the Solution on the root, or a SlabSolution on every rank."""
+    `convergence` to iterate to V's fixed point (convergence.py) instead of T steps,
+    `gather` (GATHERS): the Solution on the root, or a SlabSolution on every rank, and
+    `overlap`: step the slab's boundary layers first and exchange them while its interior is
+    stepped (on a GPU the interior kernel runs while the host exchanges; on CPU ranks it
+    measured 3–7 % faster on Dubins, the same on the point mass — BENCHMARKS.md)."""
     ranks = Ranks(comm, timeout)
     error, state = None, None
     try:
@@ -62,7 +65,7 @@ def solve_distributed(problem: Problem, comm, device: str = "auto", keep: str = 
             raise ProblemError("checkpoint", "a converging solve keeps no checkpoints (it holds one V)")
         if gather not in GATHERS:
             raise ProblemError("gather", f"must be 'auto', 'root' or 'slabs', got {gather!r}")
-        state = _Setup(problem, ranks, device, keep, memory_budget, plan, threads, convergence, gather)
+        state = _Setup(problem, ranks, device, keep, memory_budget, plan, threads, convergence, gather, overlap)
     except Exception as exc:  # noqa: BLE001 — every rank must hear of it, or the others wait for this one
         if getattr(exc, "agreed", False) or isinstance(exc, DistributedError):  # all know, or a peer is silent
             raise
@@ -102,7 +105,7 @@ class _Setup:
     agreed on by every rank before any step)."""
 
     def __init__(self, problem: Problem, ranks: Ranks, device: str, keep: str, memory_budget, plan, threads,
-                 convergence: Convergence | None = None, gather: str = "auto"):
+                 convergence: Convergence | None = None, gather: str = "auto", overlap: bool = True):
         if convergence is not None:
             check_convergent(problem)
             keep = "final"  # the fixed point holds one V
@@ -122,6 +125,10 @@ class _Setup:
         self.windows = [window_of(problem.grid, b, e, *reach) for (b, e), reach in zip(self.slabs, reaches)]
         self.window = self.windows[ranks.rank]
         self.transfers = transfers(problem.grid, self.slabs, self.windows)
+        if not isinstance(overlap, bool):
+            raise ProblemError("overlap", f"must be True or False, got {overlap!r}")
+        self.overlap = overlap
+        self.boundary, self.interior = _boundary_and_interior(self.window, self.transfers, ranks.rank)
         free = available_bytes(self.device)
         if self.plan.obstacles is ObstacleTest.MASK and _mask_bytes(problem, self.window) > free // 4:
             if chosen:  # the mask is an optimisation: without it the results are the same
@@ -183,10 +190,23 @@ class _Setup:
         else:
             sweep.terminal(slice_of(T), T)  # on the whole window: V(·, T) needs no exchange
         exchange_s, since_saved = 0.0, 0
+        overlap = self.overlap and bool(self.interior)
         for t in range(start - 1, -1, -1):
-            sweep.step(t, slice_of(t + 1), slice_of(t), policy_of(t))
-            began = time.perf_counter()
-            self.exchange(slice_of(t))
+            step = (slice_of(t + 1), slice_of(t), policy_of(t))
+            if overlap:  # the layers others read, their exchange posted, the rest meanwhile
+                for nodes in self.boundary:
+                    sweep.step(t, *step, nodes=nodes)
+                began = time.perf_counter()
+                finish = self.start_exchange(slice_of(t))
+                exchange_s += time.perf_counter() - began
+                for nodes in self.interior:
+                    sweep.step(t, *step, nodes=nodes)
+                began = time.perf_counter()
+                finish()
+            else:
+                sweep.step(t, *step)
+                began = time.perf_counter()
+                self.exchange(slice_of(t))
             exchange_s += time.perf_counter() - began
             since_saved += 1
             if saves is not None and since_saved >= every and t > 0:
@@ -238,6 +258,10 @@ class _Setup:
     def exchange(self, value) -> None:
         """Fill the window's halo of `value` (V at one t) from the ranks that own it: on the CPU
         straight from and into the arrays, from a GPU through host buffers."""
+        self.start_exchange(value)()
+
+    def start_exchange(self, value):
+        """`exchange` posted (the layers to send read now), finished by calling what it returns."""
         mine, S = self.ranks.rank, self.window.layer_nodes
         sends, receives, staged = [], [], []
         for move in self.transfers:
@@ -247,9 +271,14 @@ class _Setup:
                 buffer = _receive_buffer(value, move.dest_layer * S, move.layers * S)
                 receives.append((move.source, buffer))
                 staged.append((move, buffer))
-        self.ranks.exchange(sends, receives, "halo")
-        for move, buffer in staged:
-            _write(value, move.dest_layer * S, buffer)
+        wait = self.ranks.start_exchange(sends, receives, "halo")
+
+        def finish() -> None:
+            wait()
+            for move, buffer in staged:
+                _write(value, move.dest_layer * S, buffer)
+
+        return finish
 
     def gather(self, values, policy, timings: dict, converged: dict | None = None) -> Solution | SlabSolution | None:
         """The result: the owned nodes of every kept slice gathered on the root into a Solution
@@ -323,6 +352,27 @@ def layer_reach(problem: Problem, device: str, plan: StepPlan, window: Window) -
         wp.launch(kernel, dim=count, inputs=[args.inputs, t, args.scene, reach, first], device=device)
     behind, ahead = (int(v) for v in reach.numpy())
     return behind + 1, ahead + 1  # a margin of one layer each side, as the issue's ⌈max |Δx_0| / h⌉ + 1
+
+
+def _boundary_and_interior(window: Window, moves: list, rank: int) -> tuple[list, list]:
+    """The owned nodes other ranks read (the sources of this rank's transfers), and the rest, as
+    (first, count) runs of window nodes: what an overlapped step computes before and after
+    posting the exchange."""
+    S, begin, end = window.layer_nodes, window.owned_start, window.owned_start + window.owned
+    sent = [False] * window.layers
+    for move in moves:
+        if move.source == rank:
+            for layer in range(move.source_layer, move.source_layer + move.layers):
+                sent[layer] = True
+    runs: dict[bool, list] = {True: [], False: []}
+    layer = begin
+    while layer < end:
+        stop = layer
+        while stop < end and sent[stop] == sent[layer]:
+            stop += 1
+        runs[sent[layer]].append((layer * S, (stop - layer) * S))
+        layer = stop
+    return runs[True], runs[False]
 
 
 def _mask_bytes(problem: Problem, window: Window) -> int:

@@ -110,9 +110,16 @@ class Ranks:
                  what: str) -> None:
         """Send each (rank, array) and fill each (rank, array) in place; messages between a pair
         match in list order. Arrays are contiguous host memory."""
+        self.start_exchange(sends, receives, what)()
+
+    def start_exchange(self, sends: list[tuple[int, np.ndarray]], receives: list[tuple[int, np.ndarray]],
+                       what: str):
+        """`exchange` posted now, finished by calling what it returns (work may run between:
+        the buffers must stay untouched until then)."""
         requests = [self.comm.Irecv(buffer, source=source, tag=_TAG_ARRAYS) for source, buffer in receives]
         requests += [self.comm.Isend(buffer, dest=dest, tag=_TAG_ARRAYS) for dest, buffer in sends]
-        self._wait(requests, what, [source for source, _ in receives] + [dest for dest, _ in sends])
+        peers = [source for source, _ in receives] + [dest for dest, _ in sends]
+        return lambda: self._wait(requests, what, peers)
 
     def abort(self, code: int = 2) -> None:
         """End every rank of the job (after an error this rank reported)."""

@@ -42,6 +42,7 @@ def solve(
     threads: int | None = None,
     comm=None,
     gather: str = "auto",
+    overlap: bool = True,
 ) -> Solution | SlabSolution | None:
     """Solve the GBE backwards from t = T to 0 on `device`: 'auto' (the first GPU if there is one,
     else the CPU; `solution.device` says which), 'cpu', 'cuda' or 'cuda:N'.
@@ -60,7 +61,12 @@ def solve(
     `comm` (an mpi4py communicator of several ranks): solve over its ranks, one slab of the grid
     each (distributed.py; bit-identical to one process); the root rank gets the Solution, the
     others None — or, when the result is too large for the root (or `gather='slabs'`), every
-    rank gets its SlabSolution (collective rollouts, one result part file per rank)."""
+    rank gets its SlabSolution (collective rollouts, one result part file per rank); `overlap`:
+    exchange each step's halo while the slab's interior is stepped (default)."""
+    if gather not in ("auto", "root", "slabs"):
+        raise ProblemError("gather", f"must be 'auto', 'root' or 'slabs', got {gather!r}")
+    if not isinstance(overlap, bool):
+        raise ProblemError("overlap", f"must be True or False, got {overlap!r}")
     if comm is not None and _ranks(comm) > 1:
         from .convergence import convergence_of
         from .distributed import solve_distributed
@@ -70,7 +76,7 @@ def solve(
             raise ProblemError("tol" if tol is not None else "max_steps", "only with until_converged=True")
         return solve_distributed(problem, comm, device, keep, memory_budget, progress, plan, checkpoint, every,
                                  resume, threads, convergence=convergence_of(problem, tol, max_steps)
-                                 if converging else None, gather=gather)
+                                 if converging else None, gather=gather, overlap=overlap)
     device = _warp.resolve_device(device)
     if until_converged is None:
         until_converged = problem.convergence is not None

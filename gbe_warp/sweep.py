@@ -98,6 +98,7 @@ class Sweep:
         self.table_axes = sum(1 << a for a in plan.table_axes)
         # Tables of a time-invariant f are the same every step: built once, in prepare().
         self.tables_once = problem.dynamics.time_invariant
+        self._tables_t = None  # the t the tables of a time-varying f were last built for
         if wp.get_device(device).is_cuda or plan.split:
             self.threads = 1
         elif threads is None:  # as many as the cores and the work pay for
@@ -151,20 +152,25 @@ class Sweep:
         wp.launch(self.terminal_kernel, dim=self.nodes, inputs=[value_out, horizon, self.args.scene],
                   device=self.device)
 
-    def step(self, t: int, value_next, value_out, policy_out) -> None:
-        """V(·, t) and the policy at t from V(·, t+1): one fused launch, or the split's two."""
-        if self.table_kernel is not None and not self.tables_once:
+    def step(self, t: int, value_next, value_out, policy_out, nodes: tuple[int, int] | None = None) -> None:
+        """V(·, t) and the policy at t from V(·, t+1): one fused launch, or the split's two.
+        `nodes` (first, count): only those of the owned nodes (a slab's boundary layers before
+        its interior, so that the halo exchange overlaps the interior; never split)."""
+        if self.table_kernel is not None and not self.tables_once and self._tables_t != t:
             self._launch_tables(t)
-        nodes, plan, args = self.problem.grid.size, self.plan, self.args
+            self._tables_t = t
+        nodes_all, plan, args = self.problem.grid.size, self.plan, self.args
         if not plan.split:
-            self._launch_pieces(self.step_kernels[0], self.count,
+            first, count = (self.first, self.count) if nodes is None else nodes
+            pieces = self.pieces if nodes is None else _pieces(count, self.threads, first)
+            self._launch_pieces(self.step_kernels[0], count,
                                [value_next, value_out, policy_out, args.inputs, t, args.scene, self.tables],
-                               self.pieces, self.first)
+                               pieces, first)
             return
-        wp.launch(self.step_kernels[0], dim=nodes * plan.input_blocks,
+        wp.launch(self.step_kernels[0], dim=nodes_all * plan.input_blocks,
                   inputs=[value_next, self.partial, args.inputs, plan.block_size, t, args.scene, self.tables],
                   device=self.device)
-        wp.launch(self.step_kernels[1], dim=nodes,
+        wp.launch(self.step_kernels[1], dim=nodes_all,
                   inputs=[self.partial, value_out, policy_out, plan.input_blocks, t, args.scene, self.tables],
                   device=self.device)
 

@@ -46,6 +46,35 @@ def test_bit_identical_to_one_process(name, ranks):
     assert len(many.timings["halo_bytes_per_step"]) == ranks
 
 
+@pytest.mark.parametrize("name,ranks", [("dubins", 3), ("point_mass_moving", 4), ("ring", 3), ("drift_line", 5),
+                                        ("double_integrator_4d", 2)])
+def test_the_exchange_after_the_whole_step_is_bit_identical(name, ranks):
+    """overlap=False: the whole slab stepped, then the halo exchanged (the default, tested
+    everywhere else, steps the boundary layers first and exchanges them during the interior; a
+    halo wider than the slabs leaves no interior, so it is this path too)."""
+    one = _one(name)
+    many = _many(one.problem, ranks, overlap=False)[0]
+    assert same_solution(one, many) == []
+
+
+def test_boundary_and_interior_split_the_owned_layers():
+    from gbe_warp.distributed import _boundary_and_interior
+
+    problem = CASES["dubins"]()  # 17 layers on axis 0, 12 × 16 nodes a layer
+    slabs = slab_layers(17, 3)
+    windows = [window_of(problem.grid, b, e, 2, 1) for b, e in slabs]
+    moves = transfers(problem.grid, slabs, windows)
+    S = 12 * 16
+    # rank 1 owns grid layers 6..11 = local 2..7 of its window 4..12; rank 0 reads layer 6 (its one
+    # layer ahead), rank 2 layers 10 and 11 (its two behind)
+    boundary, interior = _boundary_and_interior(windows[1], moves, 1)
+    assert [(f // S, c // S) for f, c in boundary] == [(2, 1), (6, 2)]
+    assert [(f // S, c // S) for f, c in interior] == [(3, 3)]
+    boundary, interior = _boundary_and_interior(windows[0], moves, 0)
+    covered = sorted(f // S + k for f, c in boundary + interior for k in range(c // S))
+    assert covered == list(range(windows[0].owned_start, windows[0].owned_start + windows[0].owned))
+
+
 def _plan(name: str, **choices):
     return gbe.plan_step(CASES[name](), "cpu", **choices)
 
