@@ -57,7 +57,7 @@ def solve_distributed(problem: Problem, comm, device: str = "auto", keep: str = 
     `gather` (GATHERS): the Solution on the root, or a SlabSolution on every rank, and
     `overlap`: step the slab's boundary layers first and exchange them while its interior is
     stepped (on a GPU the interior kernel runs while the host exchanges; on CPU ranks it
-    measured 3–7 % faster on Dubins, the same on the point mass — BENCHMARKS.md)."""
+    measured within the noise of the plain order — BENCHMARKS.md)."""
     ranks = Ranks(comm, timeout)
     error, state = None, None
     try:
