@@ -128,6 +128,8 @@ class _Setup:
         if not isinstance(overlap, bool):
             raise ProblemError("overlap", f"must be True or False, got {overlap!r}")
         self.overlap = overlap
+        # A CUDA-aware MPI sends the halo straight between device arrays; else through host buffers.
+        self.direct = ranks.cuda_aware and wp.get_device(self.device).is_cuda
         self.boundary, self.interior = _boundary_and_interior(self.window, self.transfers, ranks.rank)
         free = available_bytes(self.device)
         if self.plan.obstacles is ObstacleTest.MASK and _mask_bytes(problem, self.window) > free // 4:
@@ -257,13 +259,22 @@ class _Setup:
 
     def exchange(self, value) -> None:
         """Fill the window's halo of `value` (V at one t) from the ranks that own it: on the CPU
-        straight from and into the arrays, from a GPU through host buffers."""
+        straight from and into the arrays; from a GPU device to device when MPI is CUDA-aware,
+        else through host buffers."""
         self.start_exchange(value)()
 
     def start_exchange(self, value):
         """`exchange` posted (the layers to send read now), finished by calling what it returns."""
         mine, S = self.ranks.rank, self.window.layer_nodes
         sends, receives, staged = [], [], []
+        if self.direct:  # device memory to device memory, once the layers sent are written
+            wp.synchronize_device(self.device)
+            for move in self.transfers:
+                if move.source == mine:
+                    sends.append((move.dest, value[move.source_layer * S:(move.source_layer + move.layers) * S]))
+                elif move.dest == mine:
+                    receives.append((move.source, value[move.dest_layer * S:(move.dest_layer + move.layers) * S]))
+            return self.ranks.start_exchange(sends, receives, "halo")
         for move in self.transfers:
             if move.source == mine:
                 sends.append((move.dest, _read(value, move.source_layer * S, move.layers * S)))

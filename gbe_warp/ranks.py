@@ -56,6 +56,8 @@ class Ranks:
         self.rank = int(comm.Get_rank())
         self.size = int(comm.Get_size())
         self.timeout = timeout_s(timeout)
+        #: MPI takes device (CUDA) memory as buffers: a GPU's halo goes without host staging.
+        self.cuda_aware = cuda_aware(comm)
 
     def _wait(self, requests: list, what: str, peers: list[int]) -> list:
         """Poll `requests` until all are done, or raise naming the first peer still silent."""
@@ -109,7 +111,8 @@ class Ranks:
     def exchange(self, sends: list[tuple[int, np.ndarray]], receives: list[tuple[int, np.ndarray]],
                  what: str) -> None:
         """Send each (rank, array) and fill each (rank, array) in place; messages between a pair
-        match in list order. Arrays are contiguous host memory."""
+        match in list order. Arrays are contiguous host memory, or device arrays when
+        `cuda_aware` (whose writer has synchronised its device)."""
         self.start_exchange(sends, receives, what)()
 
     def start_exchange(self, sends: list[tuple[int, np.ndarray]], receives: list[tuple[int, np.ndarray]],
@@ -126,6 +129,37 @@ class Ranks:
         abort = getattr(self.comm, "Abort", None)
         if callable(abort):
             abort(code)
+
+
+def cuda_aware(comm) -> bool:
+    """Whether `comm` takes CUDA device memory as buffers: $GBE_MPI_CUDA_AWARE (1 or 0) if set,
+    else a stand-in communicator's own `cuda_aware`, else what the MPI library in this process
+    says (`MPIX_Query_cuda_support`, which MPICH and Open MPI export; False without it)."""
+    env = os.environ.get("GBE_MPI_CUDA_AWARE", "").strip()
+    if env:
+        if env not in ("0", "1"):
+            raise ProblemError("GBE_MPI_CUDA_AWARE", f"expected 1 or 0, got {env!r}")
+        return env == "1"
+    if hasattr(comm, "cuda_aware"):
+        return bool(comm.cuda_aware)
+    return bool(_mpi_cuda_support())
+
+
+def _mpi_cuda_support() -> bool | None:
+    """MPIX_Query_cuda_support() of the MPI library mpi4py loaded (mpi4py does not wrap it);
+    None when no loaded MPI library exports it."""
+    import ctypes
+
+    try:
+        with open("/proc/self/maps") as maps:
+            libraries = sorted({line.split()[-1] for line in maps if "/libmpi" in line and ".so" in line})
+        for path in libraries:
+            query = getattr(ctypes.CDLL(path), "MPIX_Query_cuda_support", None)
+            if query is not None:
+                return bool(query())
+    except (OSError, ValueError):  # no /proc (not Linux) or an unloadable library: stage through the host
+        pass
+    return None
 
 
 def world():

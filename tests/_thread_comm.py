@@ -38,7 +38,9 @@ class _Receive:
                 box = self.post.boxes[self.key]
                 if box:
                     message = box.popleft()
-                    if self.buffer is not None:
+                    if self.buffer is not None and hasattr(self.buffer, "assign"):  # a device array (CUDA-aware)
+                        self.buffer.assign(message.reshape(self.buffer.shape))
+                    elif self.buffer is not None:
                         np.copyto(self.buffer, message.reshape(self.buffer.shape))
                     else:
                         self.value = message
@@ -47,10 +49,12 @@ class _Receive:
 
 
 class ThreadComm:
-    """Rank `rank` of `post`'s ranks."""
+    """Rank `rank` of `post`'s ranks; `cuda_aware`: it takes Warp device arrays as buffers, as a
+    CUDA-aware MPI takes device memory (gbe_warp/ranks.py asks `cuda_aware` of a communicator
+    that is not mpi4py's)."""
 
-    def __init__(self, post: _Post, rank: int):
-        self.post, self.rank = post, rank
+    def __init__(self, post: _Post, rank: int, cuda_aware: bool = False):
+        self.post, self.rank, self.cuda_aware = post, rank, cuda_aware
 
     def Get_rank(self) -> int:
         return self.rank
@@ -70,13 +74,14 @@ class ThreadComm:
         return _Receive(self.post, (source, self.rank, tag))
 
     def Isend(self, buffer, dest: int, tag: int = 0):
-        return self._put(dest, tag, np.array(buffer, copy=True))
+        host = buffer.numpy() if hasattr(buffer, "assign") else buffer  # a device array: copied now
+        return self._put(dest, tag, np.array(host, copy=True))
 
     def Irecv(self, buffer, source: int, tag: int = 0):
         return _Receive(self.post, (source, self.rank, tag), buffer)
 
 
-def run_ranks(size: int, body):
+def run_ranks(size: int, body, cuda_aware: bool = False):
     """body(comm) on `size` threads, one ThreadComm each; their results in rank order (the first
     exception any raised is raised again)."""
     post = _Post(size)
@@ -84,7 +89,7 @@ def run_ranks(size: int, body):
 
     def run(rank: int):
         try:
-            results[rank] = body(ThreadComm(post, rank))
+            results[rank] = body(ThreadComm(post, rank, cuda_aware))
         except BaseException as exc:  # noqa: BLE001 — handed to the caller below
             errors[rank] = exc
 

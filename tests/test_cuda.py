@@ -66,13 +66,28 @@ def test_every_plan_on_cuda_matches_the_cpu():
 
 
 @pytest.mark.parametrize("name", ["dubins", "point_mass_moving", "ring"])
-def test_a_distributed_solve_on_the_gpu_is_bit_identical_to_one_gpu_process(name):
-    """Ranks on one GPU (in-process, tests/_thread_comm.py): the halo goes through host buffers."""
+@pytest.mark.parametrize("cuda_aware", [False, True])
+def test_a_distributed_solve_on_the_gpu_is_bit_identical_to_one_gpu_process(name, cuda_aware):
+    """Ranks on one GPU (in-process, tests/_thread_comm.py): the halo through host buffers, or
+    (a communicator that says it is CUDA-aware) straight from and into the device arrays; and
+    the result left on the slabs, its rollouts handed between them on the GPU."""
     from _distributed_cases import CASES, same_solution
     from _thread_comm import run_ranks
 
     problem = CASES[name]()
     plan = gbe.plan_step(problem, "cuda:0", input_blocks=1)
-    one = gbe.solve(problem, device="cuda:0", plan=plan)
-    many = run_ranks(2, lambda comm: gbe.solve(problem, device="cuda:0", comm=comm, plan=plan))[0]
+    one = gbe.solve(problem, device="cuda:0", plan=plan, keep="values")
+    many = run_ranks(2, lambda comm: gbe.solve(problem, device="cuda:0", comm=comm, plan=plan, keep="values"),
+                     cuda_aware=cuda_aware)[0]
     assert many.timings["ranks"] == 2 and same_solution(one, many) == []
+    starts = problem.starts or [[0.5 * (lo + hi) for lo, hi in zip(problem.grid.lower, problem.grid.upper)]]
+
+    def slabs(comm):
+        s = gbe.solve(problem, device="cuda:0", comm=comm, plan=plan, keep="values", gather="slabs")
+        return s.layers, s.value(0), s.rollout(starts)
+
+    want = one.rollout(starts)
+    for (begin, end), value, got in run_ranks(2, slabs, cuda_aware=cuda_aware):
+        np.testing.assert_array_equal(value, one.value(0)[begin:end])
+        assert all(np.array_equal(p.states, q.states) and np.array_equal(p.input_indices, q.input_indices)
+                   for p, q in zip(want, got))

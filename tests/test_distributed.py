@@ -265,3 +265,24 @@ def test_ranks_on_one_host_share_its_cores(monkeypatch):
     assert rank_threads(None, 64) is None  # the Sweep reads $GBE_THREADS itself
     shares = run_ranks(3, lambda comm: host_share(Ranks(comm)))
     assert shares == [(0, 3), (1, 3), (2, 3)]  # one host: GPUs 0, 1, 2 and a third of the cores each
+
+
+def test_cuda_awareness_is_asked_of_mpi_or_set(monkeypatch):
+    """$GBE_MPI_CUDA_AWARE overrides what MPI says; a stand-in communicator says it itself; on the
+    CPU the halo goes through the arrays whatever MPI can do (tests/test_cuda.py: the GPU's
+    device-to-device path)."""
+    from _thread_comm import ThreadComm, _Post
+
+    from gbe_warp.ranks import cuda_aware
+
+    comm = ThreadComm(_Post(1), 0, cuda_aware=True)
+    assert cuda_aware(comm) is True
+    monkeypatch.setenv("GBE_MPI_CUDA_AWARE", "0")
+    assert cuda_aware(comm) is False
+    monkeypatch.setenv("GBE_MPI_CUDA_AWARE", "yes")
+    with pytest.raises(gbe.ProblemError, match="GBE_MPI_CUDA_AWARE: expected 1 or 0, got 'yes'"):
+        cuda_aware(comm)
+    monkeypatch.delenv("GBE_MPI_CUDA_AWARE")
+    one = _one("ring")
+    many = run_ranks(2, lambda c: gbe.solve(one.problem, device="cpu", comm=c, threads=1), cuda_aware=True)[0]
+    assert same_solution(one, many) == []

@@ -110,3 +110,14 @@ def test_a_rank_that_hangs_ends_the_job_with_one_line():
     assert run.returncode != 0
     errors = [line for line in run.stderr.splitlines() if line.startswith("gbe-warp: error:")]
     assert len(errors) == 1 and "rank 0: no host name from rank 1 within 3 s" in errors[0], run.stderr
+
+
+def test_mpi_is_asked_whether_it_is_cuda_aware():
+    """The pip MPICH is built without CUDA: MPIX_Query_cuda_support (found in the loaded library,
+    not None) says so, and the halo of a GPU rank goes through host buffers."""
+    from mpi4py import MPI
+
+    from gbe_warp.ranks import _mpi_cuda_support, cuda_aware
+
+    assert MPI.Get_library_version()  # MPI is loaded in this process
+    assert _mpi_cuda_support() is False and cuda_aware(MPI.COMM_WORLD) is False
