@@ -35,7 +35,7 @@ from .plan import check_plan, plan_step
 from .problem import Convergence, Problem
 from .ranks import DistributedError, Ranks, host_share
 from .slab_solution import SlabSolution
-from .slabs import Window, slab_layers, transfers, window_of
+from .slabs import Window, slab_layers, step_transfers, transfers, window_of
 from .solution import Solution
 from .sweep import Sweep, allocation_error
 
@@ -120,11 +120,16 @@ class _Setup:
             self.plan = dataclasses.replace(self.plan, graph=False)
         self.slabs = slab_layers(problem.grid.points[0], ranks.size)
         begin, end = self.slabs[ranks.rank]
-        self.reach = layer_reach(problem, self.device, self.plan, window_of(problem.grid, begin, end, 0, 0))
-        reaches = ranks.allgather(self.reach, "halo width")
-        self.windows = [window_of(problem.grid, b, e, *reach) for (b, e), reach in zip(self.slabs, reaches)]
+        by_step = layer_reach(problem, self.device, self.plan, window_of(problem.grid, begin, end, 0, 0))
+        self.reach = tuple(max(r[side] for r in by_step) for side in (0, 1))
+        # Every rank's reach at every step (one entry when f does not vary with t): a window is as
+        # wide as its widest step; each step's exchange sends only what the next step reads.
+        self.reaches = ranks.allgather(by_step, "halo width")
+        self.windows = [window_of(problem.grid, b, e, *(max(r[side] for r in steps) for side in (0, 1)))
+                        for (b, e), steps in zip(self.slabs, self.reaches)]
         self.window = self.windows[ranks.rank]
         self.transfers = transfers(problem.grid, self.slabs, self.windows)
+        self._step_transfers: dict = {}
         if not isinstance(overlap, bool):
             raise ProblemError("overlap", f"must be True or False, got {overlap!r}")
         self.overlap = overlap
@@ -188,28 +193,32 @@ class _Setup:
             except GbeError as exc:
                 error = exc
             ranks.agree(error)
-            self.exchange(slice_of(start))  # the next step reads V(·, start) on the whole window
+            if start > 0:  # the next step reads V(·, start) on its window
+                self.exchange(slice_of(start), start - 1)
         else:
             sweep.terminal(slice_of(T), T)  # on the whole window: V(·, T) needs no exchange
         exchange_s, since_saved = 0.0, 0
         overlap = self.overlap and bool(self.interior)
         for t in range(start - 1, -1, -1):
             step = (slice_of(t + 1), slice_of(t), policy_of(t))
-            if overlap:  # the layers others read, their exchange posted, the rest meanwhile
+            if t == 0:  # no later step reads V(·, 0): no exchange
+                sweep.step(t, *step)
+            elif overlap:  # the layers others read, their exchange posted, the rest meanwhile
                 for nodes in self.boundary:
                     sweep.step(t, *step, nodes=nodes)
                 began = time.perf_counter()
-                finish = self.start_exchange(slice_of(t))
+                finish = self.start_exchange(slice_of(t), t - 1)
                 exchange_s += time.perf_counter() - began
                 for nodes in self.interior:
                     sweep.step(t, *step, nodes=nodes)
                 began = time.perf_counter()
                 finish()
+                exchange_s += time.perf_counter() - began
             else:
                 sweep.step(t, *step)
                 began = time.perf_counter()
-                self.exchange(slice_of(t))
-            exchange_s += time.perf_counter() - began
+                self.exchange(slice_of(t), t - 1)
+                exchange_s += time.perf_counter() - began
             since_saved += 1
             if saves is not None and since_saved >= every and t > 0:
                 since_saved = 0
@@ -257,25 +266,36 @@ class _Setup:
         """The V bytes this rank receives after each step."""
         return sum(4 * m.layers * self.window.layer_nodes for m in self.transfers if m.dest == self.ranks.rank)
 
-    def exchange(self, value) -> None:
-        """Fill the window's halo of `value` (V at one t) from the ranks that own it: on the CPU
-        straight from and into the arrays; from a GPU device to device when MPI is CUDA-aware,
-        else through host buffers."""
-        self.start_exchange(value)()
+    def exchange(self, value, reader: int | None = None) -> None:
+        """Fill the window's halo of `value` (V at one t) from the ranks that own it — the layers
+        the step at t = `reader` reads (None: the whole halo): on the CPU straight from and into
+        the arrays; from a GPU device to device when MPI is CUDA-aware, else through host buffers."""
+        self.start_exchange(value, reader)()
 
-    def start_exchange(self, value):
+    def moves_for(self, reader: int | None) -> list:
+        """The transfers the step at t = `reader` needs (None, or f time-invariant: all of them)."""
+        if reader is None or all(len(steps) == 1 for steps in self.reaches):
+            return self.transfers
+        key = tuple(steps[reader] for steps in self.reaches)
+        if key not in self._step_transfers:
+            self._step_transfers[key] = step_transfers(self.problem.grid, self.slabs, self.windows, self.transfers,
+                                                       list(key))
+        return self._step_transfers[key]
+
+    def start_exchange(self, value, reader: int | None = None):
         """`exchange` posted (the layers to send read now), finished by calling what it returns."""
         mine, S = self.ranks.rank, self.window.layer_nodes
         sends, receives, staged = [], [], []
+        moves = self.moves_for(reader)
         if self.direct:  # device memory to device memory, once the layers sent are written
             wp.synchronize_device(self.device)
-            for move in self.transfers:
+            for move in moves:
                 if move.source == mine:
                     sends.append((move.dest, value[move.source_layer * S:(move.source_layer + move.layers) * S]))
                 elif move.dest == mine:
                     receives.append((move.source, value[move.dest_layer * S:(move.dest_layer + move.layers) * S]))
             return self.ranks.start_exchange(sends, receives, "halo")
-        for move in self.transfers:
+        for move in moves:
             if move.source == mine:
                 sends.append((move.dest, _read(value, move.source_layer * S, move.layers * S)))
             elif move.dest == mine:
@@ -348,21 +368,24 @@ class _Setup:
         return timings
 
 
-def layer_reach(problem: Problem, device: str, plan: StepPlan, window: Window) -> tuple[int, int]:
-    """(behind, ahead): how many axis-0 layers a step at the nodes of `window` reads beyond each
-    side of a node's own layer, at any t (f evaluated at every node, input and disturbance)."""
+def layer_reach(problem: Problem, device: str, plan: StepPlan, window: Window) -> list[tuple[int, int]]:
+    """(behind, ahead) of each step (one entry when f does not vary with t): how many axis-0
+    layers the step at t, at the nodes of `window`, reads beyond each side of a node's own layer
+    (f evaluated at every node, input and disturbance), plus one layer of margin each side."""
     from .kernels.halo import build_layer_reach_kernel
 
     dynamics = problem.dynamics
     kernel = build_layer_reach_kernel(problem.state_dim, problem.input_dim, dynamics.func,
                                       bool(plan.disturbed_dynamics), plan.disturbance_dim)
     args = DeviceArgs(problem, device, dataclasses.replace(plan, slab=True), window)
-    reach = wp.zeros(2, dtype=wp.int32, device=device)
     first, count = window.owned_nodes
-    for t in ([0] if dynamics.time_invariant else range(problem.horizon)):
+    out = []
+    for t in ([0] if dynamics.time_invariant else range(max(problem.horizon, 1))):
+        reach = wp.zeros(2, dtype=wp.int32, device=device)
         wp.launch(kernel, dim=count, inputs=[args.inputs, t, args.scene, reach, first], device=device)
-    behind, ahead = (int(v) for v in reach.numpy())
-    return behind + 1, ahead + 1  # a margin of one layer each side, as the issue's ⌈max |Δx_0| / h⌉ + 1
+        behind, ahead = (int(v) for v in reach.numpy())
+        out.append((behind + 1, ahead + 1))  # a margin of one layer each side, as the issue's ⌈max |Δx_0| / h⌉ + 1
+    return out
 
 
 def _boundary_and_interior(window: Window, moves: list, rank: int) -> tuple[list, list]:

@@ -109,3 +109,27 @@ def transfers(grid: Grid, slabs: list[tuple[int, int]], windows: list[Window]) -
             else:
                 out.append(Transfer(source, dest, source_layer, local, 1))
     return out
+
+
+def step_transfers(grid: Grid, slabs: list[tuple[int, int]], windows: list[Window], moves: list[Transfer],
+                   reaches: list[tuple[int, int]]) -> list[Transfer]:
+    """The part of `moves` (the transfers that fill every window) one step needs, when rank d's
+    step reads only `reaches[d]` = (behind, ahead) layers beyond its slab — fewer than its window
+    holds when f varies with t (the window is as wide as the widest step)."""
+    points, periodic = grid.points[0], grid.periodic[0]
+    needed = []
+    for (begin, end), window, (behind, ahead) in zip(slabs, windows, reaches):
+        layers = range(begin - behind, end + ahead)
+        layers = [layer % points for layer in layers] if periodic else [k for k in layers if 0 <= k < points]
+        needed.append({window.local_layer(layer, points) for layer in layers})
+    out: list[Transfer] = []
+    for move in moves:
+        run = None
+        for i in range(move.layers + 1):
+            if i < move.layers and move.dest_layer + i in needed[move.dest]:
+                run = (i, 1) if run is None else (run[0], run[1] + 1)
+            elif run is not None:
+                first, count = run
+                out.append(Transfer(move.source, move.dest, move.source_layer + first, move.dest_layer + first, count))
+                run = None
+    return out

@@ -86,10 +86,21 @@ def drift_discounted() -> gbe.Problem:
                                 convergence=gbe.Convergence(tol=1e-5, max_steps=400))
 
 
+def drift_varying() -> gbe.Problem:
+    """x + u·(1 + 0.3 t) on 41 nodes (tests/_funcs.py): the step at t reads 5 to 11 cells away, so
+    each step's exchange sends fewer layers than the window (sized for the widest step) holds."""
+    from _funcs import drifting_integrator
+
+    return gbe.Problem(grid=gbe.Grid([-1], [1], [41]), inputs=gbe.input_grid([-0.2], [0.2], [5]),
+                       dynamics=dyn.custom(drifting_integrator, 1, 1, params=[0.3], separable_axes=(0,)),
+                       objective=obj.additive(state_weight=1.0, input_weight=0.5), horizon=6,
+                       obstacles=gbe.Region(spheres=(gbe.Sphere([0.3], 0.1),)), starts=((-0.7,), (0.9,)))
+
+
 CASES = {"dubins": dubins, "point_mass_moving": point_mass_moving, "double_integrator_4d": double_integrator_4d,
          "double_integrator_6d": double_integrator_6d, "drift_line": drift_line, "drift_short": drift_short,
          "ring": ring, "air3d": air3d, "pendulum_converge": pendulum_converge,
-         "drift_discounted": drift_discounted}
+         "drift_discounted": drift_discounted, "drift_varying": drift_varying}
 
 
 def same_solution(one: gbe.Solution, many: gbe.Solution) -> list[str]:

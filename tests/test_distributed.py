@@ -75,6 +75,31 @@ def test_boundary_and_interior_split_the_owned_layers():
     assert covered == list(range(windows[0].owned_start, windows[0].owned_start + windows[0].owned))
 
 
+@pytest.mark.parametrize("ranks,overlap", [(3, True), (4, False)])
+def test_each_step_exchanges_only_what_the_next_step_reads(ranks, overlap):
+    """f varies with t: the window is as wide as the widest step, each step's exchange narrower
+    (kernels/halo.py measured per t); bit-identical, rollouts and the kept history included."""
+    one = _one("drift_varying")
+    many = _many(one.problem, ranks, overlap=overlap, keep="values")[0]
+    assert same_solution(one, many) == []
+    slabs_of = run_ranks(ranks, lambda comm: _setup_reaches(one.problem, comm))
+    reaches = slabs_of[0]
+    assert len(reaches[0]) == one.problem.horizon and len({r for steps in reaches for r in steps}) > 1
+
+
+def _setup_reaches(problem, comm):
+    from gbe_warp.distributed import _Setup
+
+    setup = _Setup(problem, Ranks(comm), "cpu", "final", None, None, 1)
+    try:
+        moves = [setup.moves_for(t) for t in range(problem.horizon)]
+        sent = [sum(m.layers for m in step) for step in moves]
+        assert sent[0] < sent[-1] <= sum(m.layers for m in setup.transfers)  # t = 0 reads least
+        return setup.reaches
+    finally:
+        setup.sweep.close()
+
+
 def _plan(name: str, **choices):
     return gbe.plan_step(CASES[name](), "cpu", **choices)
 
@@ -253,6 +278,32 @@ def test_every_window_layer_comes_once_from_its_owner(points, ranks, periodic, d
                 filled.append(m.dest_layer + i)
         others = [k for k in range(w.layers) if not w.owned_start <= k < w.owned_start + w.owned]
         assert sorted(filled) == others
+
+
+@settings(max_examples=200, deadline=None)
+@given(points=st.integers(2, 30), ranks=st.integers(1, 8), periodic=st.booleans(), data=st.data())
+def test_a_step_exchanges_exactly_the_layers_it_reads(points, ranks, periodic, data):
+    """Windows sized for the widest step, a step reading (behind, ahead) <= them: step_transfers
+    fill exactly the layers of each window that step reads beyond its slab, once each, from
+    the transfers that fill the whole window (so from the owner, at the right local layers)."""
+    from gbe_warp.slabs import step_transfers
+
+    ranks = min(ranks, points)
+    grid = gbe.Grid([0.0, 0.0], [1.0, 1.0], [points, 3], periodic=[periodic, False])
+    slabs = slab_layers(points, ranks)
+    halos = [(data.draw(st.integers(0, points)), data.draw(st.integers(0, points))) for _ in slabs]
+    windows = [window_of(grid, b, e, *h) for (b, e), h in zip(slabs, halos)]
+    moves = transfers(grid, slabs, windows)
+    reads = [(data.draw(st.integers(0, h[0])), data.draw(st.integers(0, h[1]))) for h in halos]
+    some = step_transfers(grid, slabs, windows, moves, reads)
+    whole = {(m.dest, m.dest_layer + i): (m.source, m.source_layer + i) for m in moves for i in range(m.layers)}
+    for r, ((b, e), (behind, ahead), w) in enumerate(zip(slabs, reads, windows)):
+        layers = range(b - behind, e + ahead)
+        wanted = {w.local_layer(k % points, points) for k in layers if periodic or 0 <= k < points}
+        wanted -= set(range(w.owned_start, w.owned_start + w.owned))
+        filled = [(m.dest_layer + i, m.source, m.source_layer + i) for m in some if m.dest == r for i in range(m.layers)]
+        assert sorted(f[0] for f in filled) == sorted(wanted)
+        assert all(whole[(r, local)] == (source, at) for local, source, at in filled)
 
 
 def test_ranks_on_one_host_share_its_cores(monkeypatch):

@@ -38,8 +38,8 @@ def halo(problem: gbe.Problem) -> tuple[int, int]:
     """(behind, ahead) layers: the widest reach over the sample layers, its margin included."""
     grid, plan = problem.grid, gbe.plan_step(problem, "cpu")
     points = grid.points[0]
-    reaches = [layer_reach(problem, "cpu", plan, window_of(grid, j, j + 1, 0, 0))
-               for j in sorted({0, points // 2, points - 1})]
+    reaches = [step for j in sorted({0, points // 2, points - 1})
+               for step in layer_reach(problem, "cpu", plan, window_of(grid, j, j + 1, 0, 0))]
     return max(r[0] for r in reaches), max(r[1] for r in reaches)
 
 
