@@ -120,7 +120,8 @@ class _Setup:
             self.plan = dataclasses.replace(self.plan, graph=False)
         self.slabs = slab_layers(problem.grid.points[0], ranks.size)
         begin, end = self.slabs[ranks.rank]
-        by_step = layer_reach(problem, self.device, self.plan, window_of(problem.grid, begin, end, 0, 0))
+        reach_kernel = ranks.root_first(lambda: _reach_kernel(problem, self.plan, self.device), "halo kernel")
+        by_step = layer_reach(problem, self.device, self.plan, window_of(problem.grid, begin, end, 0, 0), reach_kernel)
         self.reach = tuple(max(r[side] for r in by_step) for side in (0, 1))
         # Every rank's reach at every step (one entry when f does not vary with t): a window is as
         # wide as its widest step; each step's exchange sends only what the next step reads.
@@ -144,13 +145,13 @@ class _Setup:
         self.memory, self.gathered = _plan_memory(problem, self.window, self.plan, keep, memory_budget, free,
                                                   self.device, ranks, gather)
         self.sweep = None
-        # The root compiles first; the others then load its kernels from Warp's cache.
-        funcs = converging_funcs(problem, self.plan) if convergence is not None else None
-        for turn in (0, 1):
-            if (ranks.rank == 0) == (turn == 0):
-                self.sweep = Sweep(problem, self.device, self.plan.for_slab(), self.memory, funcs, threads=threads,
-                                   window=self.window)
-            ranks.allgather(None, "compiled kernels")
+
+        def build() -> Sweep:
+            funcs = converging_funcs(problem, self.plan) if convergence is not None else None
+            return Sweep(problem, self.device, self.plan.for_slab(), self.memory, funcs, threads=threads,
+                         window=self.window)
+
+        self.sweep = ranks.root_first(build, "compiled kernels")
         if convergence is None:
             self._allocate()
 
@@ -368,15 +369,22 @@ class _Setup:
         return timings
 
 
-def layer_reach(problem: Problem, device: str, plan: StepPlan, window: Window) -> list[tuple[int, int]]:
+def _reach_kernel(problem: Problem, plan: StepPlan, device: str):
+    """kernels/halo.py's kernel for this problem, compiled for `device`."""
+    from .kernels.halo import build_layer_reach_kernel
+
+    kernel = build_layer_reach_kernel(problem.state_dim, problem.input_dim, problem.dynamics.func,
+                                      bool(plan.disturbed_dynamics), plan.disturbance_dim)
+    wp.load_module(kernel.module, device=device)
+    return kernel
+
+
+def layer_reach(problem: Problem, device: str, plan: StepPlan, window: Window, kernel=None) -> list[tuple[int, int]]:
     """(behind, ahead) of each step (one entry when f does not vary with t): how many axis-0
     layers the step at t, at the nodes of `window`, reads beyond each side of a node's own layer
     (f evaluated at every node, input and disturbance), plus one layer of margin each side."""
-    from .kernels.halo import build_layer_reach_kernel
-
     dynamics = problem.dynamics
-    kernel = build_layer_reach_kernel(problem.state_dim, problem.input_dim, dynamics.func,
-                                      bool(plan.disturbed_dynamics), plan.disturbance_dim)
+    kernel = _reach_kernel(problem, plan, device) if kernel is None else kernel
     args = DeviceArgs(problem, device, dataclasses.replace(plan, slab=True), window)
     first, count = window.owned_nodes
     out = []

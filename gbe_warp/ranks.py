@@ -108,6 +108,22 @@ class Ranks:
                 raise DistributedError(f"rank {rank}: {value}", agreed=True)
         return [out[r][1] for r in range(self.size)]
 
+    def root_first(self, build, what: str):
+        """`build()` on rank 0, then on the others: Warp kernels compile once, on rank 0, and the
+        others load them from Warp's cache; ranks that are threads of one process (tests) never
+        build kernels at once (CPython's parser is not safe across threads). An error any rank
+        meets is raised on every rank."""
+        result = None
+        for turn in (0, 1):
+            error = None
+            if (self.rank == 0) == (turn == 0):
+                try:
+                    result = build()
+                except Exception as exc:  # noqa: BLE001 — reported to every rank by agree
+                    error = exc
+            self.agree(error)
+        return result
+
     def exchange(self, sends: list[tuple[int, np.ndarray]], receives: list[tuple[int, np.ndarray]],
                  what: str) -> None:
         """Send each (rank, array) and fill each (rank, array) in place; messages between a pair

@@ -51,14 +51,11 @@ class Rollouts:
 
         n, m, T = problem.state_dim, problem.input_dim, problem.horizon
         self.problem, self.device = problem, device
-        starts = _checked_starts(starts, n)
+        starts, how, given, stride, source = checked_rollouts(problem, starts, values, policy, stationary, disturbance,
+                                                              seed, nodes)
         self.count = count = starts.shape[0]
         if not count:
             return
-        if values is None and policy is None:
-            raise ProblemError("rollouts", "rollouts need V(·, t) or the policy for every t; neither fitted the memory "
-                                           "budget")
-        how, given = _disturbance_policy(problem, disturbance, seed, count, T)
         how = {"worst": WORST_DISTURBANCE, "random": RANDOM_DISTURBANCE, "given": GIVEN_DISTURBANCE}[how]
         self.starts = wp.array(starts.astype(np.float32), dtype=state_type(n), device=device)
         self.states = wp.zeros((count, T + 1), dtype=state_type(n), device=device)
@@ -69,22 +66,18 @@ class Rollouts:
         self.rng = wp.zeros(count, dtype=wp.uint32, device=device)
         self.layer = wp.zeros(count, dtype=wp.int32, device=device)
         stop = 1 if problem.objective.stops_at_target else 0
-        stride = 0 if stationary else (problem.grid.size if nodes is None else nodes)
-        if values is not None and (T + 1) * stride <= MAX_INDEX:
+        if source == "values":
             stage, _, _ = problem.objective.funcs(n, m, plan.disturbance_dim)
             self.kernel = build_rollout_kernel(n, m, problem.dynamics.func, stage, plan.for_rollout().kernel_key)
             self.head = [values, self.starts, args.inputs]
             self.tail = [T, stride, stop, args.scene, axis_tables_args(problem, None, device), how, int(seed),
                          wp.array(given, dtype=wp.int32, device=device), self.states, self.inputs, self.disturbances,
                          self.length, self.status, self.rng, self.layer]
-        elif problem.disturbance is not None:
-            raise ProblemError("rollouts", "a game's rollouts need V(·, t) for every t (solve with keep='values')")
-        elif policy is not None and T * stride <= MAX_INDEX:
+        else:
             self.kernel = build_policy_rollout_kernel(n, m, problem.dynamics.func, policy.dtype, plan.meshes)
             self.head = [policy, self.starts, args.inputs]
             self.tail = [T, stride, stop, args.scene, self.states, self.inputs, self.length, self.status, self.layer]
-        else:
-            raise ProblemError("rollouts", "the kept history is too large to index for rollouts")
+        wp.load_module(self.kernel.module, device=device)  # compiled now (in a distributed solve: rank 0 first)
 
     def advance(self, which: np.ndarray, t_begin: int, t_end: int) -> None:
         """Trajectories `which` over steps t_begin..t_end − 1 (t_begin 0 starts them)."""
@@ -111,6 +104,29 @@ class Rollouts:
             out.append(Trajectory(states[s, : L + 1].copy(), problem.inputs[idx].copy(), idx, int(status[s]),
                                   problem.disturbance.values[jdx].copy(), jdx))
         return out
+
+
+def checked_rollouts(problem: Problem, starts, values, policy, stationary: bool, disturbance, seed,
+                     nodes: int | None) -> tuple[np.ndarray, str, np.ndarray, int, str | None]:
+    """What a batch of rollouts would run, checked without building anything: (the starts,
+    the disturbance policy and its given indices, the stride of V or policy slices, whether
+    they follow 'values' or the 'policy'; None without starts). Raises the batch's ProblemError."""
+    T = problem.horizon
+    starts = _checked_starts(starts, problem.state_dim)
+    if not starts.shape[0]:
+        return starts, "worst", np.zeros((1, 1), dtype=np.int32), 0, None
+    if values is None and policy is None:
+        raise ProblemError("rollouts", "rollouts need V(·, t) or the policy for every t; neither fitted the memory "
+                                       "budget")
+    how, given = _disturbance_policy(problem, disturbance, seed, starts.shape[0], T)
+    stride = 0 if stationary else (problem.grid.size if nodes is None else nodes)
+    if values is not None and (T + 1) * stride <= MAX_INDEX:
+        return starts, how, given, stride, "values"
+    if problem.disturbance is not None:
+        raise ProblemError("rollouts", "a game's rollouts need V(·, t) for every t (solve with keep='values')")
+    if policy is not None and T * stride <= MAX_INDEX:
+        return starts, how, given, stride, "policy"
+    raise ProblemError("rollouts", "the kept history is too large to index for rollouts")
 
 
 def _checked_starts(starts, n: int) -> np.ndarray:

@@ -22,7 +22,7 @@ from .kernels.status import RAN_HORIZON
 from .memory import MemoryPlan
 from .problem import Problem
 from .ranks import Ranks
-from .rollout import Rollouts
+from .rollout import Rollouts, checked_rollouts
 from .slabs import Window
 from .trajectory import Trajectory
 
@@ -92,8 +92,11 @@ class SlabSolution:
         stationary = self.converged is not None
         values = self.values if (self.memory.keep_values or stationary) else None
         policy = self.policy_indices if self.memory.keep_policy and not stationary else None
-        batch = Rollouts(problem, self.plan.for_slab(), self.args, self.device, starts, values, policy, stationary,
-                         disturbance, seed, nodes=self.window.nodes)
+        # Checked on every rank first (the same error everywhere), then built rank 0 first.
+        checked_rollouts(problem, starts, values, policy, stationary, disturbance, seed, self.window.nodes)
+        batch = ranks.root_first(lambda: Rollouts(problem, self.plan.for_slab(), self.args, self.device, starts, values,
+                                                  policy, stationary, disturbance, seed, nodes=self.window.nodes),
+                                 "rollout kernel")
         if not batch.count:
             return []
         owner = np.empty(problem.grid.points[0], dtype=np.int64)

@@ -246,3 +246,22 @@ def test_a_grid_beyond_int32_indices_is_planned_on_the_slabs():
     assert not gathered and memory.keep_values  # (T + 1) slices of a 7-layer window fit easily
     with pytest.raises(gbe.ProblemError, match="rank 0 cannot hold the gathered result"):
         planned("root")
+
+
+def test_a_rollout_that_cannot_run_is_the_same_error_on_every_rank():
+    """keep='final' holds neither V(·, t) nor the policy for every t: every rank raises the
+    ProblemError one process raises (checked before anything is built or exchanged)."""
+    problem = CASES["drift_line"]()
+    errors = {}
+
+    def body(comm):
+        s = gbe.solve(problem, device="cpu", comm=comm, gather="slabs", keep="final", threads=1)
+        try:
+            s.rollout([[0.1]])
+        except gbe.GbeError as exc:
+            errors[comm.Get_rank()] = exc
+
+    run_ranks(2, body)
+    assert sorted(errors) == [0, 1] and all(type(e) is gbe.ProblemError for e in errors.values())
+    assert {str(e) for e in errors.values()} == {"rollouts: rollouts need V(·, t) or the policy for every t; neither "
+                                                 "fitted the memory budget"}
