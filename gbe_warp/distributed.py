@@ -147,7 +147,13 @@ class _Setup:
         self.sweep = None
 
         def build() -> Sweep:
-            funcs = converging_funcs(problem, self.plan) if convergence is not None else None
+            funcs = None
+            if convergence is not None:
+                from .kernels.convergence import build_change_kernel, build_raise_cap_kernel, build_unreachable_kernel
+
+                funcs = converging_funcs(problem, self.plan)
+                for kernel in (build_change_kernel(), build_raise_cap_kernel(), build_unreachable_kernel()):
+                    wp.load_module(kernel.module, device=self.device)  # iterate_to_fixed_point's
             return Sweep(problem, self.device, self.plan.for_slab(), self.memory, funcs, threads=threads,
                          window=self.window)
 
