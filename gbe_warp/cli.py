@@ -321,17 +321,26 @@ def _cmd_solve(args) -> int:
     solved = time.perf_counter()
     from .slab_solution import SlabSolution
 
-    if isinstance(solution, SlabSolution):
-        return _finish_slabs(solution, args, scene_path, out, started, solved, show)
-    if not root:  # rank 0 holds the gathered result: it alone rolls out, writes and reports
+    if not root and not isinstance(solution, SlabSolution):  # rank 0 holds the gathered result
         return 0
+    return _finish(solution, args, scene_path, out, started, solved, show, root)
 
+
+def _finish(solution, args, scene_path: Path, out: Path, started: float, solved: float, show: bool,
+            root: bool) -> int:
+    """Roll out the scene's starts, write the result and report: on the one process or rank 0 of a
+    gathered solve, or on every rank of a result left on the slabs (then each step collective:
+    rollouts handed between the slabs, one part file per rank, V(.,0)'s figures merged)."""
+    from .slab_solution import SlabSolution
+
+    problem, slabs = solution.problem, isinstance(solution, SlabSolution)
     trajectories = []
     if problem.starts:
         try:
             trajectories = solution.rollout(problem.starts, disturbance=args.disturbance, seed=args.seed)
-        except ProblemError as exc:
-            print(f"{PROG}: warning: rollouts skipped: {exc.reason}", file=sys.stderr)
+        except ProblemError as exc:  # on slabs the same on every rank, before anything was exchanged
+            if root:
+                print(f"{PROG}: warning: rollouts skipped: {exc.reason}", file=sys.stderr)
     rolled = time.perf_counter()
     timings = {"solve_s": solved - started, "rollout_s": rolled - solved}
     try:
@@ -339,38 +348,16 @@ def _cmd_solve(args) -> int:
     except OSError as exc:
         raise UsageError(f"-o {out}: cannot be written ({exc.strerror or exc}); any previous file there is "
                          f"untouched") from None
-    if show:
-        print(summary(problem, solution, trajectories, scene_path, out, timings))
-    if args.view:
-        return _view(out)
-    return 0
-
-
-def _finish_slabs(solution, args, scene_path: Path, out: Path, started: float, solved: float, show: bool) -> int:
-    """A result left on the slabs: every rank rolls out (each step on the slab holding the state),
-    writes its part file, and adds its V(.,0) figures to the summary rank 0 prints."""
-    problem = solution.problem
-    trajectories = []
-    if problem.starts:
-        try:
-            trajectories = solution.rollout(problem.starts, disturbance=args.disturbance, seed=args.seed)
-        except ProblemError as exc:  # the same on every rank: nothing was exchanged
-            if show:
-                print(f"{PROG}: warning: rollouts skipped: {exc.reason}", file=sys.stderr)
-    rolled = time.perf_counter()
-    timings = {"solve_s": solved - started, "rollout_s": rolled - solved}
-    try:
-        solution.save(out, trajectories, meta={"scene": str(scene_path), "wall": timings})
-    except OSError as exc:
-        raise UsageError(f"-o {out}: cannot be written ({exc.strerror or exc}); any previous result there is "
-                         f"untouched") from None
-    stats = merged_stats(solution.ranks.allgather(value_stats(problem, solution.value(0), solution.converged),
-                                                  "value figures"))
+    stats = None
+    if slabs:
+        stats = merged_stats(solution.ranks.allgather(value_stats(problem, solution.value(0), solution.converged),
+                                                      "value figures"))
     if show:
         print(summary(problem, solution, trajectories, scene_path, out, timings, stats))
-        print(f"           V(.,0) in {solution.ranks.size} part files beside it (read_result and the viewer "
-              "read them through it)")
-    if args.view and solution.ranks.rank == 0:
+        if slabs:
+            print(f"           V(.,0) in {solution.ranks.size} part files beside it (read_result and the viewer "
+                  "read them through it)")
+    if args.view and root:
         return _view(out)
     return 0
 
