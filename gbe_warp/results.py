@@ -117,24 +117,37 @@ def write_result_parts(path, problem: Problem, value_layers: np.ndarray, layers:
                                                 "value_token": np.asarray(token)}, compressed=False)
     except OSError as exc:
         error = OSError(f"{path.with_name(name)}: {exc.strerror or exc}")
-    ranks.agree(error)
-    parts = ranks.allgather((name, tuple(int(v) for v in layers)), "result part")
-    error = None
+    try:
+        ranks.agree(error)
+        parts = ranks.allgather((name, tuple(int(v) for v in layers)), "result part")
+        _write_index(path, problem, ranks, parts, token, trajectories, info)
+    except BaseException:  # this save failed somewhere: its parts are of no index
+        path.with_name(name).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _write_index(path: Path, problem: Problem, ranks, parts: list, token: str, trajectories, info: dict) -> None:
+    """Rank 0 writes the index of `parts` (name, layers) at `path`, then removes the parts of the
+    index it replaced; a failure is raised on every rank."""
+    error, stale = None, set()
     if ranks.rank == 0:
         try:
-            stale = _part_names(path)
+            stale = _part_names(path) - {p[0] for p in parts}
             arrays = result_arrays(problem, np.zeros(0, dtype=np.float32), trajectories, info)
             del arrays["value"]
             arrays.update(value_parts=np.asarray([p[0] for p in parts]),
                           value_part_layers=np.asarray([p[1] for p in parts], dtype=np.int64),
                           value_token=np.asarray(token))
             write_npz_atomic(path, arrays)
-            for old in stale - {p[0] for p in parts}:
-                path.with_name(old).unlink(missing_ok=True)
         except OSError as exc:
             error = exc
     ranks.agree(error)
-    return path
+    for old in stale:  # the new index is in place: the old parts are nobody's (best effort)
+        try:
+            path.with_name(old).unlink(missing_ok=True)
+        except OSError:
+            pass
 
 
 def _part_names(index: Path) -> set[str]:

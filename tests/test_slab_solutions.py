@@ -265,3 +265,39 @@ def test_a_rollout_that_cannot_run_is_the_same_error_on_every_rank():
     assert sorted(errors) == [0, 1] and all(type(e) is gbe.ProblemError for e in errors.values())
     assert {str(e) for e in errors.values()} == {"rollouts: rollouts need V(·, t) or the policy for every t; neither "
                                                  "fitted the memory budget"}
+
+
+def test_a_full_disk_on_one_rank_fails_the_save_everywhere_and_keeps_the_old_result(saved, tmp_path, monkeypatch):
+    """Rank 1 cannot write its part: every rank raises (rank 1 its OSError, rank 0 naming rank 1),
+    no index is written over the previous result, which still reads."""
+    import threading
+
+    import gbe_warp.results as results
+
+    index, _ = _copy(saved, tmp_path)
+    before, files = gbe.read_result(index)["value"], sorted(tmp_path.iterdir())
+    real = results.write_npz_atomic
+    local = threading.local()
+
+    def flaky(path, arrays, compressed=True):
+        if getattr(local, "rank", None) == 1:
+            raise OSError(28, "No space left on device")
+        return real(path, arrays, compressed)
+
+    monkeypatch.setattr(results, "write_npz_atomic", flaky)
+    problem = CASES["drift_line"]()
+    errors = {}
+
+    def body(comm):
+        local.rank = comm.Get_rank()
+        s = gbe.solve(problem.replace(horizon=3), device="cpu", comm=comm, gather="slabs", threads=1)
+        try:
+            s.save(index)
+        except (OSError, gbe.GbeError) as exc:
+            errors[comm.Get_rank()] = exc
+
+    run_ranks(2, body)
+    assert isinstance(errors[1], OSError) and "No space left on device" in str(errors[1])
+    assert isinstance(errors[0], gbe.GbeError) and str(errors[0]).startswith("rank 1: ")
+    np.testing.assert_array_equal(gbe.read_result(index)["value"], before)  # the previous save, intact
+    assert sorted(tmp_path.iterdir()) == files  # and rank 0's new part removed
