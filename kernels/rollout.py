@@ -23,6 +23,37 @@ WORST_DISTURBANCE, RANDOM_DISTURBANCE, GIVEN_DISTURBANCE = 0, 1, 2
 
 
 @functools.cache
+def begin_func(n: int, meshes: bool):
+    """`begin(s, t_begin, starts, scene, states_out, length_out, status_out) -> 1 | 0`: whether
+    trajectory s takes steps from t_begin — at 0 it starts (its start wrapped into
+    states_out[s, 0]; an infeasible one marked and stopped), later it goes on if it is still
+    running at t_begin. Its state is then states_out[s, t_begin]."""
+    vec = state_type(n)
+    Scene = scene_struct(n)
+    wrap = wrap_func(n)
+    inside_bounds = inside_bounds_func(n)
+    contains = region_funcs(n, meshes).contains
+
+    @wp.func
+    def begin(s: int, t_begin: int, starts: wp.array(dtype=vec), scene: Scene, states_out: wp.array2d(dtype=vec),
+              length_out: wp.array(dtype=wp.int32), status_out: wp.array(dtype=wp.int32)) -> int:
+        if t_begin == 0:
+            x = wrap(scene.grid, starts[s])
+            states_out[s, 0] = x
+            length_out[s] = 0
+            status_out[s] = RAN_HORIZON
+            if contains(scene.obstacles, x, 0.0) != 0 or inside_bounds(scene.grid, x) == 0:
+                status_out[s] = START_INFEASIBLE
+                return 0
+            return 1
+        if status_out[s] != RAN_HORIZON or length_out[s] != t_begin:
+            return 0
+        return 1
+
+    return begin
+
+
+@functools.cache
 def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
     """Kernel `gbe_rollout`: the sweep's own `minimise` at the true state, step after step, with
     the rollout's plan (`StepPlan.for_rollout`: off the grid, so without per-node tables).
@@ -39,10 +70,10 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
     uvec = input_type(m)
     Scene = scene_struct(n)
     wrap = wrap_func(n)
-    inside_bounds = inside_bounds_func(n)
     nearest_node, _ = node_lookup_funcs(n)
     plan = plan.for_rollout().kernel_key
     contains = region_funcs(n, plan.meshes).contains
+    begin = begin_func(n, plan.meshes)
     node_levels = node_levels_func(n, plan.distances, plan.meshes)
     minimise = minimise_func(n, m, dynamics, stage, plan)
     GAME = plan.game is not Game.NONE
@@ -77,22 +108,12 @@ def build_rollout_kernel(n: int, m: int, dynamics, stage, plan: StepPlan):
         layer_out: wp.array(dtype=wp.int32),
     ):
         s = which[wp.tid()]
-        rng = wp.uint32(0)
-        x = vec()
+        if begin(s, t_begin, starts, scene, states_out, length_out, status_out) == 0:
+            return
+        x = states_out[s, t_begin]
+        rng = rng_io[s]
         if t_begin == 0:
             rng = wp.rand_init(seed, s)
-            x = wrap(scene.grid, starts[s])
-            states_out[s, 0] = x
-            length_out[s] = 0
-            status_out[s] = RAN_HORIZON
-            if contains(scene.obstacles, x, 0.0) != 0 or inside_bounds(scene.grid, x) == 0:
-                status_out[s] = START_INFEASIBLE
-                return
-        else:
-            if status_out[s] != RAN_HORIZON or length_out[s] != t_begin:
-                return
-            rng = rng_io[s]
-            x = states_out[s, t_begin]
         off_grid = ivec()
         for t in range(t_begin, t_end):
             now = float(t)
@@ -149,9 +170,9 @@ def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype, meshes: 
     uvec = input_type(m)
     Scene = scene_struct(n)
     wrap = wrap_func(n)
-    inside_bounds = inside_bounds_func(n)
     nearest_node, local_index = node_lookup_funcs(n)
     contains = region_funcs(n, meshes).contains
+    begin = begin_func(n, meshes)
 
     @wp.kernel(**KERNEL_OPTIONS)
     def gbe_policy_rollout(
@@ -173,19 +194,9 @@ def build_policy_rollout_kernel(n: int, m: int, dynamics, policy_dtype, meshes: 
     ):
         s = which[wp.tid()]
         grid = scene.grid
-        x = vec()
-        if t_begin == 0:
-            x = wrap(grid, starts[s])
-            states_out[s, 0] = x
-            length_out[s] = 0
-            status_out[s] = RAN_HORIZON
-            if contains(scene.obstacles, x, 0.0) != 0 or inside_bounds(scene.grid, x) == 0:
-                status_out[s] = START_INFEASIBLE
-                return
-        else:
-            if status_out[s] != RAN_HORIZON or length_out[s] != t_begin:
-                return
-            x = states_out[s, t_begin]
+        if begin(s, t_begin, starts, scene, states_out, length_out, status_out) == 0:
+            return
+        x = states_out[s, t_begin]
         for t in range(t_begin, t_end):
             if stop_at_target != 0 and contains(scene.target, x, float(t)) != 0:
                 status_out[s] = REACHED_TARGET
