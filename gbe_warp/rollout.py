@@ -178,13 +178,8 @@ def _disturbance_policy(problem: Problem, disturbance, seed, count: int, T: int)
     return "given", np.ascontiguousarray(given, dtype=np.int32) if given.size else placeholder
 
 
-def input_values(problem: Problem, plan: StepPlan, args: DeviceArgs, device: str, states, values, base: int,
-                 t: int) -> np.ndarray:
-    """Solution.input_values: one (state, input) pair per thread (kernels/rollout.py)."""
-    from .kernels.rollout import build_input_values_kernel
-    from .kernels.types import state_type
-
-    n, m = problem.state_dim, problem.input_dim
+def checked_states(states, n: int) -> tuple[np.ndarray, bool]:
+    """States for input_values as (rows, n) float64, and whether one state (not rows) was given."""
     try:
         x = np.asarray(states, dtype=np.float64)
     except (TypeError, ValueError):
@@ -195,11 +190,30 @@ def input_values(problem: Problem, plan: StepPlan, args: DeviceArgs, device: str
         raise ProblemError("states", f"each state needs {n} coordinates, got shape {np.shape(states)}")
     if not np.all(np.isfinite(x)):
         raise ProblemError("states", "must be finite numbers")
-    stage, _, _ = problem.objective.funcs(n, m, plan.disturbance_dim)
-    kernel = build_input_values_kernel(n, m, problem.dynamics.func, stage, plan.for_rollout().kernel_key)
+    return x, one
+
+
+def input_values_kernel(problem: Problem, plan: StepPlan, device: str):
+    """kernels/rollout.py's input-values kernel of the problem and plan, compiled for `device`."""
+    from .kernels.rollout import build_input_values_kernel
+
+    stage, _, _ = problem.objective.funcs(problem.state_dim, problem.input_dim, plan.disturbance_dim)
+    kernel = build_input_values_kernel(problem.state_dim, problem.input_dim, problem.dynamics.func, stage,
+                                       plan.for_rollout().kernel_key)
+    wp.load_module(kernel.module, device=device)
+    return kernel
+
+
+def input_values(problem: Problem, plan: StepPlan, args: DeviceArgs, device: str, states, values, base: int,
+                 t: int) -> np.ndarray:
+    """Solution.input_values: one (state, input) pair per thread (kernels/rollout.py)."""
+    from .kernels.types import state_type
+
+    x, one = checked_states(states, problem.state_dim)
+    kernel = input_values_kernel(problem, plan, device)
     out = wp.empty((x.shape[0], problem.input_count), dtype=wp.float32, device=device)
     wp.launch(kernel, dim=(x.shape[0], problem.input_count),
-              inputs=[values, base, wp.array(x.astype(np.float32), dtype=state_type(n), device=device), args.inputs,
-                      t, args.scene, axis_tables_args(problem, None, device), out], device=device)
+              inputs=[values, base, wp.array(x.astype(np.float32), dtype=state_type(problem.state_dim), device=device),
+                      args.inputs, t, args.scene, axis_tables_args(problem, None, device), out], device=device)
     q = out.numpy()
     return q[0] if one else q

@@ -24,6 +24,7 @@ from .problem import Problem
 from .ranks import Ranks
 from .rollout import Rollouts, checked_rollouts
 from .slabs import Window
+from .solution import Solution
 from .trajectory import Trajectory
 
 __all__ = ["SlabSolution"]
@@ -115,6 +116,37 @@ class SlabSolution:
                 if r != ranks.rank:
                     _set_rows(batch, theirs, t)
         return batch.trajectories()
+
+    def input_values(self, states, t: int = 0) -> np.ndarray:
+        """Collective: `Solution.input_values` on every rank, each state evaluated by the rank
+        whose slab holds the node nearest it (its window holds every V the query reads)."""
+        from .rollout import checked_states, input_values, input_values_kernel
+
+        problem, ranks = self.problem, self.ranks
+        T = problem.horizon
+        if isinstance(t, bool) or not isinstance(t, numbers.Integral) or not 0 <= t < T:
+            raise ProblemError("t", f"must be a whole number in 0..{T - 1}, got {t!r}")
+        stationary = self.converged is not None
+        if not (self.memory.keep_values or stationary):
+            raise ProblemError("t", "input values need V(·, t + 1): solve with keep='values'")
+        x, one = checked_states(states, problem.state_dim)
+        plan = self.plan.for_slab()
+        ranks.root_first(lambda: input_values_kernel(problem, plan, self.device), "input values kernel")
+        g = problem.grid
+        s = (x[:, 0].astype(np.float32).astype(np.float64) - g.lower[0]) / g.spacing[0]
+        nearest = np.floor(s + 0.5).astype(np.int64)
+        nearest = nearest % g.points[0] if g.periodic[0] else np.clip(nearest, 0, g.points[0] - 1)
+        begin, end = self.layers
+        mine = np.flatnonzero((nearest >= begin) & (nearest < end))
+        base = 0 if stationary else (t + 1) * self.window.nodes
+        q = input_values(problem, plan, self.args, self.device, x[mine], self.values, base, t) if mine.size else \
+            np.zeros((0, problem.input_count), dtype=np.float32)
+        out = np.empty((x.shape[0], problem.input_count), dtype=np.float32)
+        for which, rows in ranks.allgather((mine, q), "input values"):
+            out[which] = rows
+        return out[0] if one else out
+
+    safe_inputs = Solution.safe_inputs  # collective, through input_values
 
     def save(self, path, trajectories: Sequence[Trajectory] | None = None, meta: dict | None = None) -> None:
         """Collective: each rank writes its layers of V(·, 0) to a part file beside `path`, then

@@ -301,3 +301,24 @@ def test_a_full_disk_on_one_rank_fails_the_save_everywhere_and_keeps_the_old_res
     assert isinstance(errors[0], gbe.GbeError) and str(errors[0]).startswith("rank 1: ")
     np.testing.assert_array_equal(gbe.read_result(index)["value"], before)  # the previous save, intact
     assert sorted(tmp_path.iterdir()) == files  # and rank 0's new part removed
+
+
+def test_the_safety_filter_on_the_slabs_is_one_process_s():
+    """input_values and safe_inputs of a SlabSolution (collective; each state on the slab nearest
+    it) equal one process's, bit for bit, at states spread over every slab."""
+    problem = CASES["air3d"]()
+    one = gbe.solve(problem, device="cpu", keep="values", threads=1)
+    states = _starts(problem, 20)
+    want_q = [one.input_values(states, t) for t in (0, problem.horizon - 1)]
+    want_safe = [one.safe_inputs(x) for x in states[:4]]
+
+    def body(comm):
+        s = gbe.solve(problem, device="cpu", comm=comm, gather="slabs", keep="values", threads=1)
+        return [s.input_values(states, t) for t in (0, problem.horizon - 1)], [s.safe_inputs(x) for x in states[:4]]
+
+    for q, safe in run_ranks(3, body):
+        for a, b in zip(want_q, q):
+            np.testing.assert_array_equal(a, b)
+        for a, b in zip(want_safe, safe):
+            np.testing.assert_array_equal(a, b)
+    assert any(len(s) for s in want_safe) and np.isfinite(want_q[0]).any()
