@@ -319,10 +319,6 @@ def _cmd_solve(args) -> int:
         if bar is not None:
             bar.close()
     solved = time.perf_counter()
-    from .slab_solution import SlabSolution
-
-    if not root and not isinstance(solution, SlabSolution):  # rank 0 holds the gathered result
-        return 0
     return _finish(solution, args, scene_path, out, started, solved, show, root)
 
 
@@ -333,7 +329,10 @@ def _finish(solution, args, scene_path: Path, out: Path, started: float, solved:
     rollouts handed between the slabs, one part file per rank, V(.,0)'s figures merged)."""
     from .slab_solution import SlabSolution
 
-    problem, slabs = solution.problem, isinstance(solution, SlabSolution)
+    slabs = isinstance(solution, SlabSolution)
+    if not root and not slabs:  # rank 0 holds the gathered result: it alone rolls out, writes, reports
+        return 0
+    problem = solution.problem
     trajectories = []
     if problem.starts:
         try:

@@ -466,6 +466,10 @@ def _plan_memory(problem: Problem, window: Window, plan: StepPlan, keep: str, bu
         slices = {"values": (T + 1, 1), "policy": (1, T), "final": (1, 1)}[k]
         return max(slices) * N <= MAX_INDEX and _result_bytes(problem, k) <= max(host, free) // 2
 
+    def root_refusal(k: str) -> ProblemError:
+        return ProblemError("gather", f"rank 0 cannot hold the gathered result ({_result_bytes(problem, k):,} bytes, "
+                                      f"{N:,} nodes); leave it on the slabs (gather='slabs')")
+
     def fits(k: str, rooted: bool = True) -> bool:
         extra = need(k) - need("final")
         root_ok = not rooted or gather != "root" or ranks.rank != 0 or root_holds(k)
@@ -477,8 +481,7 @@ def _plan_memory(problem: Problem, window: Window, plan: StepPlan, keep: str, bu
         error = ProblemError("states.points", f"rank {ranks.rank}'s window of {W:,} nodes exceeds {MAX_INDEX:,} "
                                               "indices for its two V slices; use more ranks")
     elif mine is None and fits("final", rooted=False):
-        error = ProblemError("gather", f"rank 0 cannot hold the gathered result ({_result_bytes(problem, 'final'):,} "
-                                       f"bytes, {N:,} nodes); leave it on the slabs (gather='slabs')")
+        error = root_refusal("final")
     elif mine is None:
         error = MemoryBudgetError(need("final"), free, f"{device} (rank {ranks.rank})")
     elif keep != "auto" and not indexable[keep]:
@@ -487,8 +490,7 @@ def _plan_memory(problem: Problem, window: Window, plan: StepPlan, keep: str, bu
     elif need(mine) > free:
         error = MemoryBudgetError(need(mine), free, f"{device} (rank {ranks.rank})", f"keep={mine}")
     elif gather == "root" and ranks.rank == 0 and not root_holds(mine):
-        error = ProblemError("gather", f"rank 0 cannot hold the gathered result ({_result_bytes(problem, mine):,} "
-                                       f"bytes, {N:,} nodes); leave it on the slabs (gather='slabs')")
+        error = root_refusal(mine)
     ranks.agree(error)
     choices = ranks.allgather(mine, "memory plan")
     if keep == "auto":
