@@ -7,12 +7,14 @@ checked against the exact references. What each strategy does: docs/kernels.md."
 from __future__ import annotations
 
 import itertools
+import numbers
 
 import numpy as np
 
 from .errors import ProblemError
 from .kernels.plan import Game, Interpolation, ObstacleTest, PolicyType, StepPlan
 from .kernels.status import MAX_INDEX
+from .kernels.stencil import MAX_VALUES as STENCIL_VALUES
 from .problem import Problem
 
 __all__ = ["Game", "Interpolation", "ObstacleTest", "PolicyType", "StepPlan", "all_plans", "plan_step"]
@@ -48,23 +50,31 @@ def plan_step(
     if test is None:
         test = next(c for c in (ObstacleTest.HOIST, ObstacleTest.MASK, ObstacleTest.CULL, ObstacleTest.NONE)
                     if c in choices and (c is not ObstacleTest.MASK or mask_fits))
+    if input_blocks is not None and (isinstance(input_blocks, bool) or not isinstance(input_blocks, numbers.Real)
+                                     or int(input_blocks) != input_blocks or input_blocks < 1):
+        raise ProblemError("plan.input_blocks", f"must be a whole number >= 1, got {input_blocks!r}")
     ways = interpolations(problem, test, table_axes)
     way = _pick(interpolation, Interpolation, ways, "interpolation")
     if way is None:
         if Interpolation.RUNS in ways:
             way = Interpolation.RUNS
+        elif Interpolation.STENCIL in ways and not _is_cuda(device) and not (input_blocks or 1) > 1:
+            way = Interpolation.STENCIL  # CUDA: not yet timed on a GPU (BENCHMARKS.md), the layer cache stays
         elif Interpolation.LAYERS in ways and layers_pay(problem):
             way = Interpolation.LAYERS
         else:
             way = Interpolation.BLEND
-    if input_blocks is not None and (isinstance(input_blocks, bool) or int(input_blocks) != input_blocks
-                                     or input_blocks < 1):
-        raise ProblemError("plan.input_blocks", f"must be a whole number >= 1, got {input_blocks!r}")
+    if way is Interpolation.STENCIL:
+        if input_blocks is not None and input_blocks > 1:
+            raise ProblemError("plan.input_blocks", "the stencil's passes serve all of a node's inputs: it takes "
+                                                    "one block")
+        input_blocks = 1
     blocks, size = split_blocks(problem, problem.input_count, device, input_blocks, input_run(problem.inputs))
     return StepPlan(obstacles=test, interpolation=way, free_axes=free, table_axes=table_axes, input_blocks=blocks,
                     block_size=size, policy=PolicyType.for_inputs(problem.input_count),
                     graph=True if graph is None else bool(graph), distances=problem.objective.obstacles_are_levels,
-                    meshes=problem.has_meshes)
+                    meshes=problem.has_meshes,
+                    input_points=cartesian_points(problem.inputs) if way is Interpolation.STENCIL else ())
 
 
 def _game_plan(problem: Problem, device: str, obstacles, interpolation, tables, input_blocks, graph) -> StepPlan:
@@ -93,6 +103,8 @@ def all_plans(problem: Problem, input_blocks=(1, 2)) -> list[StepPlan]:
     for tables, test, blocks in itertools.product((False, True), obstacle_tests(problem), input_blocks):
         table_axes = tabulable_axes(problem) if tables else ()
         for way in interpolations(problem, test, table_axes):
+            if way is Interpolation.STENCIL and blocks > 1:
+                continue
             plans.add(plan_step(problem, "cpu", obstacles=test, interpolation=way, tables=tables,
                                 input_blocks=blocks).kernel_key)
     return sorted(plans, key=lambda p: str(p.as_dict()))
@@ -119,6 +131,8 @@ def check_plan(problem: Problem, plan: StepPlan) -> StepPlan:
     elif plan.interpolation not in interpolations(problem, plan.obstacles, plan.table_axes):
         raise ProblemError("plan.interpolation",
                            _unfit(plan.interpolation, interpolations(problem, plan.obstacles, plan.table_axes)))
+    if plan.input_points != (cartesian_points(problem.inputs) if plan.interpolation is Interpolation.STENCIL else ()):
+        raise ProblemError("plan.input_points", "must be the input grid's values per axis for the stencil, () otherwise")
     if plan.policy is not PolicyType.for_inputs(problem.input_count):
         raise ProblemError("plan.policy", f"{problem.input_count} inputs take a "
                                           f"{PolicyType.for_inputs(problem.input_count).value} policy")
@@ -161,7 +175,8 @@ def obstacle_tests(problem: Problem) -> list[ObstacleTest]:
 
 def interpolations(problem: Problem, test: ObstacleTest, table_axes: tuple[int, ...]) -> list[Interpolation]:
     """Blend always; layers with an axis that moves; runs with exactly one, tabulated, no
-    per-input obstacle test, f ignoring t and φ ignoring u (docs/kernels.md: why that is exact)."""
+    per-input obstacle test, f ignoring t and φ ignoring u (docs/kernels.md: why that is exact);
+    the stencil where `stencil_fits`."""
     moving = moving_axes(problem)
     ways = [Interpolation.BLEND]
     if moving:
@@ -169,7 +184,36 @@ def interpolations(problem: Problem, test: ObstacleTest, table_axes: tuple[int, 
     if (len(moving) == 1 and moving[0] in table_axes and test in (ObstacleTest.HOIST, ObstacleTest.NONE)
             and problem.dynamics.time_invariant and problem.objective.ignores_input):
         ways.append(Interpolation.RUNS)
+    if stencil_fits(problem, table_axes):
+        ways.append(Interpolation.STENCIL)
     return ways
+
+
+def stencil_fits(problem: Problem, table_axes: tuple[int, ...]) -> bool:
+    """The stencil (kernels/stencil.py): 2 or 3 state axes, every one tabulated and driven by the
+    input axis of the same number, the inputs a Cartesian grid of at most 16 (2-D) or 8 (3-D)
+    values an axis."""
+    n = problem.state_dim
+    dynamics = problem.dynamics
+    if n not in (2, 3) or problem.input_dim != n or tuple(table_axes) != tuple(range(n)):
+        return False
+    if dynamics.input_free_axes or tuple(dynamics.axis_inputs) != tuple(range(n)):
+        return False
+    points = cartesian_points(problem.inputs)
+    return points is not None and max(points) <= STENCIL_VALUES[n]
+
+
+def cartesian_points(inputs: np.ndarray) -> tuple[int, ...] | None:
+    """The values per axis when `inputs` are the Cartesian product of per-axis values, the last
+    axis fastest (gbe_warp.input_grid's order); else None."""
+    inputs = np.asarray(inputs)
+    axes = [np.unique(inputs[:, c]) for c in range(inputs.shape[1])]
+    if int(np.prod([a.size for a in axes])) != inputs.shape[0]:
+        return None
+    mesh = np.meshgrid(*axes, indexing="ij")
+    if not np.array_equal(np.stack([a.reshape(-1) for a in mesh], axis=1), inputs):
+        return None
+    return tuple(int(a.size) for a in axes)
 
 
 def layers_pay(problem: Problem) -> bool:

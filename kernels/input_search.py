@@ -12,12 +12,20 @@ import functools
 
 import warp as wp
 
-from .interpolation import blend_func, combine_layers, layer_cache_func, locate_func, reads_a_value
+from .geometry import wrap_func
+from .interpolation import (
+    blend_func,
+    combine_layers,
+    layer_cache_func,
+    locate_func,
+    reads_a_value,
+)
 from .moves import axis_mask, move_funcs
 from .obstacle_tests import obstacle_test_funcs
 from .plan import Game, Interpolation, ObstacleTest, StepPlan
+from .regions import candidate_type
 from .scene import scene_struct
-from .geometry import wrap_func
+from .stencil import stencil_search_func
 from .types import AxisTables, disturbance_type, index_type, input_type, state_type
 
 
@@ -35,6 +43,7 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
     ivec = index_type(n)
     uvec = input_type(m)
     Scene = scene_struct(n)
+    cvec = candidate_type()
     wrap = wrap_func(n)
     locate = locate_func(n)
     blend = blend_func(n, plan.slab)
@@ -44,8 +53,10 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
     FREE = axis_mask(plan.free_axes)
     TABLE = axis_mask(plan.table_axes) & ~FREE
     MOVING = [a for a in range(n) if (FREE >> a) & 1 == 0]
-    LAYERS = plan.interpolation in (Interpolation.LAYERS, Interpolation.RUNS) and len(MOVING) >= 1
+    # The stencil's nodes whose window is too wide take the layer cache.
+    LAYERS = plan.interpolation in (Interpolation.LAYERS, Interpolation.RUNS, Interpolation.STENCIL) and len(MOVING) >= 1
     RUNS = plan.interpolation is Interpolation.RUNS
+    STENCIL = plan.interpolation is Interpolation.STENCIL
     AXIS = MOVING[-1] if LAYERS else 0
     OTHERS = axis_mask(MOVING[:-1]) if LAYERS else 0
     empty_cache, cached_layer, lookup = layer_cache_func(n, AXIS, OTHERS, plan.slab)
@@ -122,6 +133,22 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
         return wp.vec2(best, float(best_input))
 
     @wp.func
+    def consider(best: wp.vec2, k: int, z: float, x: vec, y0: vec, node: ivec, t: int, in_target: int,
+                 levels: wp.vec3, scene: Scene, tables: AxisTables, inputs: wp.array(dtype=uvec), cand: cvec) -> wp.vec2:
+        """The stencil's per-input part: input k, whose next state reads V = z, if admissible and better."""
+        y = y0
+        if wp.static(NEED_Y):
+            y = next_state(x, y0, node, k, t, inputs, scene, tables)
+        if blocked(cand, k, y, t, scene, tables) != 0:
+            return best
+        c = stage(x, inputs[k], dvec(), t, z, in_target, levels, scene.objective_params)
+        if c < best[0]:
+            return wp.vec2(c, float(k))
+        return best
+
+    stencil_search = stencil_search_func(n, plan.input_points, plan.slab, consider) if STENCIL else None
+
+    @wp.func
     def minimise(value_next: wp.array(dtype=wp.float32), base: int, inputs: wp.array(dtype=uvec), k_begin: int,
                  k_end: int, x: vec, node: ivec, t: int, in_target: int, levels: wp.vec3, scene: Scene,
                  tables: AxisTables) -> wp.vec2:
@@ -149,6 +176,11 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
         if wp.static(RUNS):
             return input_runs(value_next, base, inputs, k_begin, k_end, x, node, t, in_target, levels, scene,
                               tables, low, high, frac)
+        if wp.static(STENCIL):
+            found = stencil_search(value_next, base, inputs, k_begin, k_end, x, y0, node, t, in_target, levels, scene,
+                                   tables, cand)
+            if found[0] != 0.0:
+                return wp.vec2(found[1], found[2])
         cache = empty_cache()
         for k in range(k_begin, k_end):
             y = y0

@@ -27,6 +27,7 @@ class Interpolation(Enum):
     BLEND = "blend"    # the 2^n-corner multilinear blend per input
     LAYERS = "layers"  # blend the other axes once per layer of the last moving axis, keep two layers
     RUNS = "runs"      # one moving axis: two evaluations per run of inputs sharing its cell
+    STENCIL = "stencil"  # every axis driven by its own input axis: one pass per axis over the node's window
 
 
 class Game(Enum):
@@ -75,6 +76,8 @@ class StepPlan:
     distances: bool = False
     #: Some region holds a mesh: the region tests link the mesh queries.
     meshes: bool = False
+    #: The stencil's values per input axis (kernels/stencil.py: its loops unroll on them); () otherwise.
+    input_points: tuple[int, ...] = ()
     #: The step runs on one slab of the grid (a distributed solve, gbe_warp/distributed.py): V is
     #: read through the slab's window of axis-0 layers. Never split, never in CUDA graphs.
     slab: bool = False
@@ -90,12 +93,13 @@ class StepPlan:
 
     def for_rollout(self) -> "StepPlan":
         """The rollout re-optimises at off-grid states, one thread per start: no per-node tables,
-        mask or runs (a mask becomes the per-node cull), one block (a slab's rollout reads V
-        through the slab's window, as its step does)."""
+        mask, runs or stencil (a mask becomes the per-node cull, runs and the stencil the layer
+        cache), one block (a slab's rollout reads V through the slab's window, as its step does)."""
         obstacles = ObstacleTest.CULL if self.obstacles is ObstacleTest.MASK else self.obstacles
-        interpolation = Interpolation.LAYERS if self.interpolation is Interpolation.RUNS else self.interpolation
+        interpolation = (Interpolation.LAYERS if self.interpolation in (Interpolation.RUNS, Interpolation.STENCIL)
+                         else self.interpolation)
         return dataclasses.replace(self, obstacles=obstacles, interpolation=interpolation, table_axes=(),
-                                   input_blocks=1, block_size=0, graph=False)
+                                   input_blocks=1, block_size=0, graph=False, input_points=())
 
     def for_slab(self) -> "StepPlan":
         """The plan of one rank's slab in a distributed solve: the same pieces, reading V through
@@ -113,7 +117,7 @@ class StepPlan:
         if self.table_axes:
             parts.append("axis tables")
         parts.append({Interpolation.BLEND: "corner blend", Interpolation.LAYERS: "layer cache",
-                      Interpolation.RUNS: "input runs"}[self.interpolation])
+                      Interpolation.RUNS: "input runs", Interpolation.STENCIL: "axis stencil"}[self.interpolation])
         if self.game is not Game.NONE:
             parts.append(f"{self.game.value}-case game over {self.disturbance_dim}-D disturbances"
                          if self.game is Game.WORST else f"expectation over {self.disturbance_dim}-D disturbances")
@@ -134,4 +138,5 @@ class StepPlan:
                 "input_blocks": self.input_blocks, "block_size": self.block_size, "policy": self.policy.value,
                 "graph": self.graph, "game": self.game.value, "disturbance_dim": self.disturbance_dim,
                 "disturbed_dynamics": self.disturbed_dynamics, "distances": self.distances,
-                "meshes": self.meshes, **({"slab": True} if self.slab else {})}
+                "meshes": self.meshes, **({"input_points": list(self.input_points)} if self.input_points else {}),
+                **({"slab": True} if self.slab else {})}

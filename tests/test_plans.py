@@ -29,8 +29,9 @@ def _dubins():
 
 
 def _point_mass():
-    """Every axis moves (a product of per-axis inputs): mask, cull and each; layers over z."""
-    grid = gbe.Grid(lower=[-1, -1, -1], upper=[1, 1, 1], points=[7, 6, 8], periodic=[False, True, False],
+    """Every axis moves (a product of per-axis inputs): mask, cull and each; layers over z; the
+    stencil (its 3-cell windows fit except across the periodic axis's seam)."""
+    grid = gbe.Grid(lower=[-1, -1, -1], upper=[1, 1, 1], points=[7, 6, 7], periodic=[False, True, False],
                     clamped=[True, False, False])
     obstacles = gbe.Region(spheres=(gbe.Sphere([0.2, 0.1, 0.0], 0.35),), boxes=(gbe.Box([-0.8, 0.3], [-0.3, 0.9]),))
     problem = gbe.Problem(grid=grid, inputs=gbe.input_grid([-0.3] * 3, [0.3] * 3, [3, 3, 3]),

@@ -666,7 +666,7 @@ def test_layer_cache_changes_only_rounding(device):
                                 obstacles=gbe.Region(spheres=(gbe.Sphere([0.2, 0.1, 0.0], 0.4),)),
                                 target=gbe.Region(boxes=(gbe.Box([0.5, -1, -1], [1, -0.5, -0.5]),))))
     for problem in problems:
-        assert gbe.plan_step(problem).interpolation in (Interpolation.LAYERS, Interpolation.RUNS)
+        assert gbe.plan_step(problem).interpolation in (Interpolation.LAYERS, Interpolation.RUNS, Interpolation.STENCIL)
         plain = gbe.solve(problem, device=device, plan=gbe.plan_step(problem, device, interpolation="blend"))
         for tables in (False, True):
             for split in (1, 4):

@@ -20,9 +20,11 @@ _TOOLS = Path(__file__).resolve().parent
 if str(_TOOLS) not in sys.path:
     sys.path.insert(0, str(_TOOLS))
 
-import gbe_warp as gbe  # noqa: E402
 from benchmarks import WORKLOADS  # noqa: E402
 from benchmarks.workloads import pairs  # noqa: E402
+
+import gbe_warp as gbe  # noqa: E402
+from gbe_warp.plan import stencil_fits  # noqa: E402
 
 
 def median_sweep(problem, device, repeats, plan):
@@ -39,10 +41,13 @@ def plain_plan(problem, device):
                          tables=False)
 
 
-def ablations(plan) -> dict:
-    """name -> plan_step overrides that switch one optimisation of `plan` off."""
+def ablations(plan, problem=None) -> dict:
+    """name -> plan_step overrides that switch one optimisation of `plan` off (and, for a
+    `problem` the stencil fits where the device's default is another, the stencil on)."""
     out = {}
     own = plan.as_dict()
+    if problem is not None and own["interpolation"] != "stencil" and stencil_fits(problem, plan.table_axes):
+        out["interpolation_stencil"] = {"interpolation": "stencil"}
     if own["obstacles"] not in ("none", "each"):
         out["obstacles_each"] = {"obstacles": "each"}
     if own["obstacles"] == "mask":
@@ -80,7 +85,7 @@ def main(argv=None):
         if args.ablation:
             plain_s, _ = median_sweep(problem, args.device, args.repeats, plain_plan(problem, args.device))
             row.update(plain_sweep_s=plain_s, plain_pairs_per_s=work / plain_s, hoisting_speedup=plain_s / gpu_s)
-            for variant, overrides in ablations(plan).items():
+            for variant, overrides in ablations(plan, problem).items():
                 try:
                     changed = gbe.plan_step(problem, args.device, **overrides)
                 except gbe.ProblemError as exc:  # an override this problem does not take

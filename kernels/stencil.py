@@ -1,0 +1,282 @@
+"""The `STENCIL` interpolation of the step plan: V(·, t + 1) read one axis at a time over the
+node's window of cells, for every input of the node at once.
+
+When every state axis is separable and driven by the input axis of the same number, and the
+inputs are the Cartesian product of per-axis values (the integrator: the paper's point mass),
+the cell and weight of axis a depend on x_a and on the value of input axis a alone (the axis
+tables). A node's next states then read V on a small window of cells (at most WINDOW per axis),
+and the multilinear blends of all its inputs factor into one pass per axis, the fastest input
+axis first: for 5³ inputs and a 3-cell window, 3·3·5 + 3·5·5 + 125 one-axis lerps a node instead
+of 125 eight-corner blends.
+
+Corners without a value (+inf, docs/semantics.md) are left out as the blend leaves them out:
+where the window holds such a cell, each pass also carries Σ w, the weight of the corners that
+hold a value, and the value is divided by it only where some corner was left out (Σ w is then
+below 1; it is exactly 1 otherwise, since weights are snapped away from 0 and 1, types.SNAP). A
+node whose window is wider than WINDOW on some axis (a large input, a periodic seam) returns
+ok = 0 and takes the layer cache instead (input_search.py). The sums are the blend's in another
+order: float32 rounding only (tests/test_plans.py, against the float64 reference).
+
+The loops over the values of an input axis run to the plan's `input_points`, compile-time
+constants, as `while` loops: Warp leaves them alone and the C++ compiler unrolls them and keeps
+the partial sums in registers (2.7× faster on the CPU backend than the same loops over a count
+read at run time, BENCHMARKS.md). So a new input grid shape compiles a new kernel; new values
+of the inputs do not."""
+
+import functools
+
+import warp as wp
+
+from .geometry import window_layer_func
+from .interpolation import between_layers
+from .regions import candidate_type
+from .scene import scene_struct
+from .types import AxisTables, grid_struct, index_type, input_type, state_type
+
+#: Cells per axis a node's next states may span for the stencil (wider: the layer cache).
+WINDOW = 4
+
+#: The most values an input axis may have for the stencil (its partial sums are
+#: WINDOW · values^(n − 1) floats a node: 1 KB at 3 axes of 8 values).
+MAX_VALUES = {2: 16, 3: 8}
+
+
+@functools.cache
+def stencil_search_func(n: int, points: tuple, slab: bool, consider):
+    """`stencil_search(value_next, base, inputs, k_begin, k_end, x, y0, node, t, in_target, levels,
+    scene, tables, cand) -> vec3(ok, best value, best input or -1)` over the inputs k_begin..k_end − 1,
+    `points[c]` values of input axis c (the last fastest in the input index), each driving state
+    axis c. `consider(best, k, z, x, y0, node, t, in_target, levels, scene, tables, inputs, cand)
+    -> best` is the plan's per-input part (obstacle test, φ_t, the strict < that keeps the lowest
+    index); it sees only inputs whose next state reads a value. ok = 0: a window is too wide and
+    nothing was searched. One function, so that the node's partial sums stay in its frame (a
+    wp.func takes its arguments by value)."""
+    if n not in MAX_VALUES or len(points) != n or max(points) > MAX_VALUES[n]:
+        raise ValueError(f"the stencil takes 2 or 3 axes of at most {MAX_VALUES.get(n)} values, got {points}")
+    THREE = n == 3
+    M0, M1 = int(points[0]), int(points[1])
+    M2 = int(points[2]) if THREE else 1
+    MLAST = M2 if THREE else M1
+    LAST = n - 1
+    CAP = MAX_VALUES[n]
+    Cells = wp.types.vector(length=n * CAP, dtype=wp.int32)
+    Weights = wp.types.vector(length=n * CAP, dtype=wp.float32)
+    FirstSums = wp.types.vector(length=WINDOW * WINDOW * CAP if THREE else WINDOW * CAP, dtype=wp.float32)
+    SecondSums = wp.types.vector(length=WINDOW * CAP * CAP if THREE else 1, dtype=wp.float32)
+    POINTS = wp.constant(wp.vec3i(M0, M1, M2))
+    vec = state_type(n)
+    ivec = index_type(n)
+    uvec = input_type(n)
+    Scene = scene_struct(n)
+    Grid = grid_struct(n)
+    cvec = candidate_type()
+    window_layer = window_layer_func(n)
+    SLAB = bool(slab)
+
+    @wp.func
+    def layer_offset(grid: Grid, j: int) -> int:
+        """Where layer j of axis 0 is in V: a slab reads it through its window of layers."""
+        if wp.static(SLAB):
+            return window_layer(grid, j) * grid.strides[0]
+        return j * grid.strides[0]
+
+    @wp.func
+    def pass_value(s_low: float, s_high: float, f: float) -> float:
+        if f <= 0.0:
+            return s_low
+        if f >= 1.0:
+            return s_high
+        return between_layers(s_low, s_high, f)
+
+    @wp.func
+    def stencil_search(value_next: wp.array(dtype=wp.float32), base: int, inputs: wp.array(dtype=uvec), k_begin: int,
+                       k_end: int, x: vec, y0: vec, node: ivec, t: int, in_target: int, levels: wp.vec3,
+                       scene: Scene, tables: AxisTables, cand: cvec) -> wp.vec3:
+        grid = scene.grid
+        count = inputs.shape[0]
+        low = Cells()
+        high = Cells()
+        frac = Weights()
+        start = wp.vec3i()
+        width = wp.vec3i()
+        # Per input axis c: each value's cells relative to the window (frac −1: it leaves the grid).
+        stride = count
+        for c in range(n):
+            m = POINTS[c]
+            stride = stride / m
+            first = int(2147483647)
+            last = int(-1)
+            v = int(0)
+            while v < m:
+                cell = tables.cells[(c * count + v * stride) * tables.points + node[c]]
+                q = c * CAP + v
+                frac[q] = -1.0
+                if cell[0] != 0.0:
+                    f = cell[3]
+                    if f < 1.0:
+                        first = wp.min(first, int(cell[1]))
+                        last = wp.max(last, int(cell[1]))
+                    if f > 0.0:
+                        first = wp.min(first, int(cell[2]))
+                        last = wp.max(last, int(cell[2]))
+                    low[q] = int(cell[1])
+                    high[q] = int(cell[2])
+                    frac[q] = f
+                v = v + 1
+            if last < first:  # every value of this input axis leaves the grid: no input is admissible
+                return wp.vec3(1.0, wp.inf, -1.0)
+            if last - first + 1 > WINDOW:
+                return wp.vec3(0.0, wp.inf, -1.0)
+            start[c] = first
+            width[c] = last - first + 1
+            v = int(0)
+            while v < m:
+                low[c * CAP + v] = low[c * CAP + v] - first
+                high[c * CAP + v] = high[c * CAP + v] - first
+                v = v + 1
+        # Does a window cell hold no value? Then the passes carry Σ w as well; none holds one: no
+        # next state reads a value.
+        holes = int(0)
+        values = int(0)
+        stride_1 = grid.strides[1]
+        stride_last = grid.strides[LAST]
+        for i0 in range(width[0]):
+            row0 = base + layer_offset(grid, start[0] + i0) + start[1] * stride_1
+            for i1 in range(width[1]):
+                row = row0 + i1 * stride_1
+                if wp.static(THREE):
+                    for i2 in range(width[2]):
+                        if wp.isinf(value_next[row + (start[2] + i2) * stride_last]):
+                            holes = 1
+                        else:
+                            values = 1
+                elif wp.isinf(value_next[row]):
+                    holes = 1
+                else:
+                    values = 1
+        if values == 0:
+            return wp.vec3(1.0, wp.inf, -1.0)
+        # First pass, over the fastest input axis: part[(i0 · WINDOW + i1) · CAP + v] (three axes)
+        # or part[i0 · CAP + v] (two).
+        part = FirstSums()
+        part_w = FirstSums()
+        rows = 1
+        if wp.static(THREE):
+            rows = width[1]
+        for i0 in range(width[0]):
+            for i1 in range(rows):
+                row = base + layer_offset(grid, start[0] + i0) + start[LAST] * stride_last
+                slot = i0 * CAP
+                if wp.static(THREE):
+                    row = row + (start[1] + i1) * stride_1
+                    slot = (i0 * WINDOW + i1) * CAP
+                v = int(0)
+                while v < MLAST:
+                    q = LAST * CAP + v
+                    f = frac[q]
+                    if f >= 0.0:
+                        z_low = float(0.0)
+                        z_high = float(0.0)
+                        w_low = float(1.0)
+                        w_high = float(1.0)
+                        if f < 1.0:
+                            z_low = value_next[row + low[q] * stride_last]
+                            if holes != 0 and wp.isinf(z_low):
+                                z_low = 0.0
+                                w_low = 0.0
+                        if f > 0.0:
+                            z_high = value_next[row + high[q] * stride_last]
+                            if holes != 0 and wp.isinf(z_high):
+                                z_high = 0.0
+                                w_high = 0.0
+                        part[slot + v] = pass_value(z_low, z_high, f)
+                        if holes != 0:
+                            part_w[slot + v] = pass_value(w_low, w_high, f)
+                    v = v + 1
+        # Second pass (three axes), over the middle input axis: sums[(i0 · CAP + v1) · CAP + v2].
+        sums = SecondSums()
+        sums_w = SecondSums()
+        if wp.static(THREE):
+            for i0 in range(width[0]):
+                v1 = int(0)
+                while v1 < M1:
+                    f = frac[CAP + v1]
+                    if f >= 0.0:
+                        at_low = (i0 * WINDOW + low[CAP + v1]) * CAP
+                        at_high = (i0 * WINDOW + high[CAP + v1]) * CAP
+                        out = (i0 * CAP + v1) * CAP
+                        v2 = int(0)
+                        while v2 < M2:
+                            if frac[2 * CAP + v2] >= 0.0:
+                                z_low = float(0.0)
+                                z_high = float(0.0)
+                                if f < 1.0:
+                                    z_low = part[at_low + v2]
+                                if f > 0.0:
+                                    z_high = part[at_high + v2]
+                                sums[out + v2] = pass_value(z_low, z_high, f)
+                                if holes != 0:
+                                    w_low = float(0.0)
+                                    w_high = float(0.0)
+                                    if f < 1.0:
+                                        w_low = part_w[at_low + v2]
+                                    if f > 0.0:
+                                        w_high = part_w[at_high + v2]
+                                    sums_w[out + v2] = pass_value(w_low, w_high, f)
+                            v2 = v2 + 1
+                    v1 = v1 + 1
+        # The last pass, over the slowest input axis, input by input in index order.
+        best = wp.vec2(wp.inf, -1.0)
+        SIZE = CAP
+        if wp.static(THREE):
+            SIZE = CAP * CAP
+        v0 = int(0)
+        while v0 < M0:
+            f = frac[v0]
+            rest = int(0)
+            while rest < M1 * M2:
+                k = v0 * (M1 * M2) + rest
+                slot = rest
+                valid = int(1)
+                if wp.static(THREE):
+                    v1 = rest / M2
+                    v2 = rest - v1 * M2
+                    slot = v1 * CAP + v2
+                    if frac[CAP + v1] < 0.0 or frac[2 * CAP + v2] < 0.0:
+                        valid = 0
+                elif frac[CAP + rest] < 0.0:
+                    valid = 0
+                if f >= 0.0 and valid != 0 and k >= k_begin and k < k_end:
+                    at_low = low[v0] * SIZE + slot
+                    at_high = high[v0] * SIZE + slot
+                    z_low = float(0.0)
+                    z_high = float(0.0)
+                    w_low = float(0.0)
+                    w_high = float(0.0)
+                    if wp.static(THREE):
+                        if f < 1.0:
+                            z_low = sums[at_low]
+                            w_low = sums_w[at_low]
+                        if f > 0.0:
+                            z_high = sums[at_high]
+                            w_high = sums_w[at_high]
+                    else:
+                        if f < 1.0:
+                            z_low = part[at_low]
+                            w_low = part_w[at_low]
+                        if f > 0.0:
+                            z_high = part[at_high]
+                            w_high = part_w[at_high]
+                    z = pass_value(z_low, z_high, f)
+                    weight = float(1.0)
+                    if holes != 0:
+                        weight = pass_value(w_low, w_high, f)
+                    if weight > 0.0:  # else every corner of this next state holds no value
+                        if weight != 1.0:
+                            z = z / weight
+                        best = consider(best, k, z, x, y0, node, t, in_target, levels, scene, tables, inputs, cand)
+                rest = rest + 1
+            v0 = v0 + 1
+        return wp.vec3(1.0, best[0], best[1])
+
+    return stencil_search
