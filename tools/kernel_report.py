@@ -2,7 +2,7 @@
 without a GPU: each workload's kernels are compiled ahead of time by Warp's bundled NVRTC and
 the attributes are read from the cubin's `.nv.info` section.
 
-    PYTHONPATH=$PWD python3 tools/kernel_report.py [--arch 90] [--only dubins,point_mass]
+    PYTHONPATH=$PWD python3 tools/kernel_report.py [--arch 90] [--only dubins,point_mass] [--interpolation stencil]
 
 The kernels are those of the plan `gbe.plan_step(problem, "cuda:0")` chooses (input blocks
 included), which needs no GPU to be chosen.
@@ -79,14 +79,15 @@ def cubin_report(path: Path) -> list[dict]:
     return rows
 
 
-def workload_kernels(problem, device: str = "cuda:0"):
-    """(plan, step kernels) that `solve` would launch for `problem` on `device`."""
+def workload_kernels(problem, device: str = "cuda:0", interpolation: str | None = None):
+    """(plan, step kernels) that `solve` would launch for `problem` on `device` (with the
+    `interpolation` override of plan_step, if given)."""
     import gbe_warp as gbe
     from gbe_warp.kernels.step import build_step_kernels
 
     n, m = problem.state_dim, problem.input_dim
     stage, _, empty = problem.objective.funcs(n, m)
-    plan = gbe.plan_step(problem, device)
+    plan = gbe.plan_step(problem, device, interpolation=interpolation)
     return plan, build_step_kernels(n, m, problem.dynamics.func, stage, empty, plan)
 
 
@@ -96,6 +97,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--arch", type=int, default=90)
     ap.add_argument("--only", default="dubins,point_mass,point_mass_moving,dubins_large,double_integrator_6d")
+    ap.add_argument("--interpolation", default=None, help="override the plan's interpolation (e.g. stencil)")
     args = ap.parse_args(argv)
     wp.config.quiet = True
     wp.init()
@@ -103,7 +105,7 @@ def main(argv=None) -> int:
     print("|---|---|---:|---:|---:|")
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.only.split(","):
-            plan, kernels = workload_kernels(WORKLOADS[name].problem())
+            plan, kernels = workload_kernels(WORKLOADS[name].problem(), interpolation=args.interpolation)
             for kernel in kernels:
                 out = Path(tmp) / f"{name}_{kernel.key}"
                 wp.compile_aot_module(kernel.module, arch=args.arch, module_dir=out, use_ptx=False)
