@@ -50,9 +50,7 @@ def plan_step(
     if test is None:
         test = next(c for c in (ObstacleTest.HOIST, ObstacleTest.MASK, ObstacleTest.CULL, ObstacleTest.NONE)
                     if c in choices and (c is not ObstacleTest.MASK or mask_fits))
-    if input_blocks is not None and (isinstance(input_blocks, bool) or not isinstance(input_blocks, numbers.Real)
-                                     or int(input_blocks) != input_blocks or input_blocks < 1):
-        raise ProblemError("plan.input_blocks", f"must be a whole number >= 1, got {input_blocks!r}")
+    _check_blocks(input_blocks)
     ways = interpolations(problem, test, table_axes)
     way = _pick(interpolation, Interpolation, ways, "interpolation")
     if way is None:
@@ -82,9 +80,7 @@ def _game_plan(problem: Problem, device: str, obstacles, interpolation, tables, 
     _pick(interpolation, Interpolation, [Interpolation.BLEND], "interpolation")
     if tables:
         raise ProblemError("plan.tables", "a game's step reads no axis tables")
-    if input_blocks is not None and (isinstance(input_blocks, bool) or int(input_blocks) != input_blocks
-                                     or input_blocks < 1):
-        raise ProblemError("plan.input_blocks", f"must be a whole number >= 1, got {input_blocks!r}")
+    _check_blocks(input_blocks)
     blocks, size = split_blocks(problem, problem.input_count, device, input_blocks)
     D = problem.disturbance
     return StepPlan(obstacles=test, interpolation=Interpolation.BLEND, input_blocks=blocks, block_size=size,
@@ -258,6 +254,12 @@ def _is_cuda(device: str) -> bool:
 
         device = _warp.resolve_device("auto")
     return str(device).startswith("cuda")
+
+
+def _check_blocks(input_blocks) -> None:
+    if input_blocks is not None and (isinstance(input_blocks, bool) or not isinstance(input_blocks, numbers.Real)
+                                     or int(input_blocks) != input_blocks or input_blocks < 1):
+        raise ProblemError("plan.input_blocks", f"must be a whole number >= 1, got {input_blocks!r}")
 
 
 def _pick(value, enum, choices: list, key: str):

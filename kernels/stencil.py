@@ -251,25 +251,31 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider):
                     at_high = high[v0] * SIZE + slot
                     z_low = float(0.0)
                     z_high = float(0.0)
-                    w_low = float(0.0)
-                    w_high = float(0.0)
                     if wp.static(THREE):
                         if f < 1.0:
                             z_low = sums[at_low]
-                            w_low = sums_w[at_low]
                         if f > 0.0:
                             z_high = sums[at_high]
-                            w_high = sums_w[at_high]
                     else:
                         if f < 1.0:
                             z_low = part[at_low]
-                            w_low = part_w[at_low]
                         if f > 0.0:
                             z_high = part[at_high]
-                            w_high = part_w[at_high]
                     z = pass_value(z_low, z_high, f)
                     weight = float(1.0)
-                    if holes != 0:
+                    if holes != 0:  # Σ w only where the window holds a cell without a value
+                        w_low = float(0.0)
+                        w_high = float(0.0)
+                        if wp.static(THREE):
+                            if f < 1.0:
+                                w_low = sums_w[at_low]
+                            if f > 0.0:
+                                w_high = sums_w[at_high]
+                        else:
+                            if f < 1.0:
+                                w_low = part_w[at_low]
+                            if f > 0.0:
+                                w_high = part_w[at_high]
                         weight = pass_value(w_low, w_high, f)
                     if weight > 0.0:  # else every corner of this next state holds no value
                         if weight != 1.0:
