@@ -57,6 +57,7 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider):
     M0, M1 = int(points[0]), int(points[1])
     M2 = int(points[2]) if THREE else 1
     MLAST = M2 if THREE else M1
+    MID, INNER = (M1, M2) if THREE else (1, M1)
     LAST = n - 1
     CAP = MAX_VALUES[n]
     Cells = wp.types.vector(length=n * CAP, dtype=wp.int32)
@@ -94,6 +95,8 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider):
                        scene: Scene, tables: AxisTables, cand: cvec) -> wp.vec3:
         grid = scene.grid
         count = inputs.shape[0]
+        if k_begin != 0 or k_end != count:  # the stencil searches every input of a node (one block)
+            return wp.vec3(0.0, wp.inf, -1.0)
         low = Cells()
         high = Cells()
         frac = Weights()
@@ -119,8 +122,13 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider):
                     if f > 0.0:
                         first = wp.min(first, int(cell[2]))
                         last = wp.max(last, int(cell[2]))
+                    # Both cells in the window: the one a weight of 0 or 1 leaves out is the other.
                     low[q] = int(cell[1])
                     high[q] = int(cell[2])
+                    if f >= 1.0:
+                        low[q] = high[q]
+                    if f <= 0.0:
+                        high[q] = low[q]
                     frac[q] = f
                 v = v + 1
             if last < first:  # every value of this input axis leaves the grid: no input is admissible
@@ -225,64 +233,78 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider):
                                     sums_w[out + v2] = pass_value(w_low, w_high, f)
                             v2 = v2 + 1
                     v1 = v1 + 1
-        # The last pass, over the slowest input axis, input by input in index order.
+        # The last pass, over the slowest input axis, input by input in index order; the fastest
+        # input axis innermost, its loop unrolled (its values' cells are then constant offsets).
         best = wp.vec2(wp.inf, -1.0)
         SIZE = CAP
         if wp.static(THREE):
             SIZE = CAP * CAP
-        v0 = int(0)
-        while v0 < M0:
-            f = frac[v0]
-            rest = int(0)
-            while rest < M1 * M2:
-                k = v0 * (M1 * M2) + rest
-                slot = rest
-                valid = int(1)
-                if wp.static(THREE):
-                    v1 = rest / M2
-                    v2 = rest - v1 * M2
-                    slot = v1 * CAP + v2
-                    if frac[CAP + v1] < 0.0 or frac[2 * CAP + v2] < 0.0:
-                        valid = 0
-                elif frac[CAP + rest] < 0.0:
-                    valid = 0
-                if f >= 0.0 and valid != 0 and k >= k_begin and k < k_end:
-                    at_low = low[v0] * SIZE + slot
-                    at_high = high[v0] * SIZE + slot
-                    z_low = float(0.0)
-                    z_high = float(0.0)
-                    if wp.static(THREE):
-                        if f < 1.0:
-                            z_low = sums[at_low]
-                        if f > 0.0:
-                            z_high = sums[at_high]
-                    else:
-                        if f < 1.0:
-                            z_low = part[at_low]
-                        if f > 0.0:
-                            z_high = part[at_high]
-                    z = pass_value(z_low, z_high, f)
-                    weight = float(1.0)
-                    if holes != 0:  # Σ w only where the window holds a cell without a value
-                        w_low = float(0.0)
-                        w_high = float(0.0)
+        inner_ok = int(0)  # bit vi: value vi of the fastest input axis keeps the next state on the grid
+        vi = int(0)
+        while vi < INNER:
+            if frac[LAST * CAP + vi] >= 0.0:
+                inner_ok = inner_ok | (1 << vi)
+            vi = vi + 1
+        if holes == 0:  # two copies of the loop: one test of `holes` a node, not one an input
+            v0 = int(0)
+            while v0 < M0:
+                f = frac[v0]
+                if f >= 0.0:
+                    base_low = low[v0] * SIZE
+                    base_high = high[v0] * SIZE
+                    v1 = int(0)
+                    while v1 < MID:
+                        slot = int(0)
                         if wp.static(THREE):
-                            if f < 1.0:
-                                w_low = sums_w[at_low]
-                            if f > 0.0:
-                                w_high = sums_w[at_high]
-                        else:
-                            if f < 1.0:
-                                w_low = part_w[at_low]
-                            if f > 0.0:
-                                w_high = part_w[at_high]
-                        weight = pass_value(w_low, w_high, f)
-                    if weight > 0.0:  # else every corner of this next state holds no value
-                        if weight != 1.0:
-                            z = z / weight
-                        best = consider(best, k, z, x, y0, node, t, in_target, levels, scene, tables, inputs, cand)
-                rest = rest + 1
-            v0 = v0 + 1
+                            slot = v1 * CAP
+                        if not wp.static(THREE) or frac[CAP + v1] >= 0.0:
+                            k = (v0 * MID + v1) * INNER
+                            for vi in range(INNER):  # unrolled by Warp
+                                if (inner_ok >> vi) & 1 != 0:
+                                    at_low = base_low + slot + vi
+                                    at_high = base_high + slot + vi
+                                    z = float(0.0)
+                                    if wp.static(THREE):
+                                        z = pass_value(sums[at_low], sums[at_high], f)
+                                    else:
+                                        z = pass_value(part[at_low], part[at_high], f)
+                                    best = consider(best, k + vi, z, x, y0, node, t, in_target, levels, scene,
+                                                    tables, inputs, cand)
+                        v1 = v1 + 1
+                v0 = v0 + 1
+        else:  # Σ w only where the window holds a cell without a value
+            v0 = int(0)
+            while v0 < M0:
+                f = frac[v0]
+                if f >= 0.0:
+                    base_low = low[v0] * SIZE
+                    base_high = high[v0] * SIZE
+                    v1 = int(0)
+                    while v1 < MID:
+                        slot = int(0)
+                        if wp.static(THREE):
+                            slot = v1 * CAP
+                        if not wp.static(THREE) or frac[CAP + v1] >= 0.0:
+                            k = (v0 * MID + v1) * INNER
+                            for vi in range(INNER):  # unrolled by Warp
+                                if (inner_ok >> vi) & 1 != 0:
+                                    at_low = base_low + slot + vi
+                                    at_high = base_high + slot + vi
+                                    z = float(0.0)
+                                    weight = float(0.0)
+                                    if wp.static(THREE):
+                                        z = pass_value(sums[at_low], sums[at_high], f)
+                                        weight = pass_value(sums_w[at_low], sums_w[at_high], f)
+                                    else:
+                                        z = pass_value(part[at_low], part[at_high], f)
+                                        weight = pass_value(part_w[at_low], part_w[at_high], f)
+                                    if weight > 0.0:  # else every corner of this next state holds no value
+                                        if weight != 1.0:
+                                            z = z / weight
+                                        best = consider(best, k + vi, z, x, y0, node, t, in_target, levels, scene,
+                                                        tables, inputs, cand)
+                        v1 = v1 + 1
+                v0 = v0 + 1
         return wp.vec3(1.0, best[0], best[1])
 
     return stencil_search

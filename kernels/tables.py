@@ -11,7 +11,7 @@ from .interpolation import locate_func
 from .options import KERNEL_OPTIONS as _OPTIONS, module_options as _module_options
 from .regions import region_funcs
 from .scene import scene_struct
-from .types import AxisTables, input_type
+from .types import AxisTables, input_type, state_type
 
 
 @functools.cache
@@ -100,7 +100,9 @@ def build_feasible_mask_kernel(n: int, m: int, dynamics, meshes: bool = False):
     Scene = scene_struct(n)
     node_state = node_state_func(n)
     wrap = wrap_func(n)
-    contains = region_funcs(n, meshes).contains
+    regions = region_funcs(n, meshes)
+    contains, candidates, in_candidates = regions.contains, regions.candidates, regions.in_candidates
+    vec = state_type(n)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
     def gbe_feasible_mask(inputs: wp.array(dtype=uvec), scene: Scene, tables: AxisTables, first: int):
@@ -108,13 +110,24 @@ def build_feasible_mask_kernel(n: int, m: int, dynamics, meshes: bool = False):
         word = tid / scene.grid.nodes
         i = tid - word * scene.grid.nodes
         x = node_state(scene.grid, i)
+        k_end = wp.min(word * 32 + 32, inputs.shape[0])
+        # The word's next states' box culls the obstacles (the cull's exact candidate list).
+        lo = vec()
+        hi = vec()
+        for a in range(n):
+            lo[a] = wp.inf
+            hi[a] = -wp.inf
+        for k in range(word * 32, k_end):
+            y = wrap(scene.grid, dynamics(x, inputs[k], 0, scene.dynamics_params))
+            for a in range(n):
+                lo[a] = wp.min(lo[a], y[a])
+                hi[a] = wp.max(hi[a], y[a])
+        cand = candidates(scene.obstacles, lo, hi, 1.0)
         bits = int(0)
-        for b in range(32):
-            k = word * 32 + b
-            if k < inputs.shape[0]:
-                y = wrap(scene.grid, dynamics(x, inputs[k], 0, scene.dynamics_params))
-                if contains(scene.obstacles, y, 1.0) == 0:
-                    bits = bits | (1 << b)
+        for k in range(word * 32, k_end):
+            y = wrap(scene.grid, dynamics(x, inputs[k], 0, scene.dynamics_params))
+            if in_candidates(scene.obstacles, cand, y, 1.0) == 0:
+                bits = bits | (1 << (k - word * 32))
         tables.feasible[tid] = bits
         if word == 0:
             tables.blocked[i] = wp.uint8(contains(scene.obstacles, x, 0.0))
