@@ -21,7 +21,7 @@ from .interpolation import (
     reads_a_value,
 )
 from .moves import axis_mask, move_funcs
-from .obstacle_tests import obstacle_test_funcs
+from .obstacle_tests import axis_shares, obstacle_test_funcs
 from .plan import Game, Interpolation, ObstacleTest, StepPlan
 from .regions import candidate_type
 from .scene import scene_struct
@@ -134,19 +134,24 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
 
     @wp.func
     def consider(best: wp.vec2, k: int, z: float, x: vec, y0: vec, node: ivec, t: int, in_target: int,
-                 levels: wp.vec3, scene: Scene, tables: AxisTables, inputs: wp.array(dtype=uvec), cand: cvec) -> wp.vec2:
-        """The stencil's per-input part: input k, whose next state reads V = z, if admissible and better."""
-        y = y0
-        if wp.static(NEED_Y):
-            y = next_state(x, y0, node, k, t, inputs, scene, tables)
-        if blocked(cand, k, y, t, scene, tables) != 0:
-            return best
+                 levels: wp.vec3, scene: Scene, tables: AxisTables, inputs: wp.array(dtype=uvec), cand: cvec,
+                 test: int) -> wp.vec2:
+        """The stencil's per-input part: input k, whose next state reads V = z, if admissible and
+        better; `test` 0: the stencil has tested its next state against the obstacles already."""
+        if test != 0:
+            y = y0
+            if wp.static(NEED_Y):
+                y = next_state(x, y0, node, k, t, inputs, scene, tables)
+            if blocked(cand, k, y, t, scene, tables) != 0:
+                return best
         c = stage(x, inputs[k], dvec(), t, z, in_target, levels, scene.objective_params)
         if c < best[0]:
             return wp.vec2(c, float(k))
         return best
 
-    stencil_search = stencil_search_func(n, plan.input_points, plan.slab, consider) if STENCIL else None
+    shares = axis_shares(n, m, plan.input_points, plan.meshes) \
+        if STENCIL and plan.obstacles is ObstacleTest.CULL else None
+    stencil_search = stencil_search_func(n, plan.input_points, plan.slab, consider, shares) if STENCIL else None
 
     @wp.func
     def minimise(value_next: wp.array(dtype=wp.float32), base: int, inputs: wp.array(dtype=uvec), k_begin: int,

@@ -15,7 +15,7 @@ import warp as wp
 from .geometry import node_lookup_funcs
 from .moves import move_funcs
 from .plan import ObstacleTest
-from .regions import candidate_type, region_funcs
+from .regions import CANDIDATES, candidate_type, region_funcs
 from .scene import scene_struct
 from .types import AxisTables, index_type, input_type, state_type
 
@@ -84,3 +84,64 @@ def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes:
         return 0
 
     return prepare, blocked
+
+
+class AxisShares:
+    """The cull's separable test for the stencil (`input_points`: input axis a drives state axis a
+    through the axis tables). For each candidate shape c of a node, `shares(cand, node, t, inputs,
+    scene, tables)` returns its share at every value v of every axis a, at
+    `c * stride + offsets[a] + v`, its bound at `bounds + c`, and at `flag` 1 when every candidate
+    has such a test (spheres, boxes; shapes/base.py) — 0 (test each next state instead) otherwise
+    or when the candidate list overflowed. The next state of input (v_0, v_1, …) is then inside
+    candidate c exactly when ((s_0[v_0] + s_1[v_1]) + …) < bound: the shape's own sum, bit for bit;
+    a node's V^n next states cost n · V shares a candidate instead of V^n tests."""
+
+    def __init__(self, n: int, m: int, input_points: tuple, meshes: bool):
+        ivec = index_type(n)
+        uvec = input_type(m)
+        regions = region_funcs(n, meshes)
+        axis_term_row, term_bound_row = regions.axis_term_row, regions.term_bound_row
+        Scene = scene_struct(n)
+        cvec = candidate_type()
+        points = [int(p) for p in input_points]
+        self.offsets = tuple(sum(points[:a]) for a in range(n))
+        self.stride = sum(points)
+        self.bounds = CANDIDATES * self.stride
+        self.flag = self.bounds + CANDIDATES
+        Shares = wp.types.vector(length=self.flag + 1, dtype=wp.float32)
+        POINTS = wp.constant(wp.vec4i(*(points + [1] * 4)[:4]))
+        OFFSETS = wp.constant(wp.vec4i(*(list(self.offsets) + [0] * 4)[:4]))
+        STRIDE, BOUNDS, FLAG = self.stride, self.bounds, self.flag
+
+        @wp.func
+        def shares(cand: cvec, node: ivec, t: int, inputs: wp.array(dtype=uvec), scene: Scene,
+                   tables: AxisTables) -> Shares:
+            out = Shares()
+            count = cand[1]
+            if count < 0:
+                return out
+            at = float(t + 1)
+            for c in range(count):
+                bound = term_bound_row(scene.obstacles, cand[2 + c], at)
+                if bound == -wp.inf:
+                    return out
+                out[BOUNDS + c] = bound
+            n_inputs = inputs.shape[0]
+            stride = n_inputs
+            for a in range(n):
+                stride = stride / POINTS[a]
+                v = int(0)
+                while v < POINTS[a]:
+                    ya = tables.states[(a * n_inputs + v * stride) * tables.points + node[a]]
+                    for c in range(count):
+                        out[c * STRIDE + OFFSETS[a] + v] = axis_term_row(scene.obstacles, cand[2 + c], a, ya, at)
+                    v = v + 1
+            out[FLAG] = 1.0
+            return out
+
+        self.shares = shares
+
+
+@functools.cache
+def axis_shares(n: int, m: int, input_points: tuple, meshes: bool = False) -> AxisShares:
+    return AxisShares(n, m, input_points, meshes)

@@ -66,7 +66,17 @@ def region_funcs(n: int, meshes: bool = False):
     def no_row(region: Regions, r: int, y: vec, t: float) -> int:
         return 0
 
+    @wp.func
+    def no_term(region: Regions, r: int, a: int, ya: float, t: float) -> float:
+        return 0.0
+
+    @wp.func
+    def no_bound(region: Regions, r: int, t: float) -> float:
+        """-inf: the row's kind has no separable test."""
+        return -wp.inf
+
     contains, keep_in_value, signed_distance, inside_row = nothing, no_level, far, no_row
+    axis_term_row, term_bound_row = no_term, no_bound
     kinds = [_on_region(n, k, SHAPES[j].reads_meshes) for j, k in enumerate(kinds)]
     for j in reversed(range(len(kinds))):
         if SHAPES[j].reads_meshes and not meshes:
@@ -75,7 +85,32 @@ def region_funcs(n: int, meshes: bool = False):
         keep_in_value = _fold_link(n, keep_in_value, kinds[j].level, j, largest=True)
         signed_distance = _fold_link(n, signed_distance, kinds[j].signed_distance, j, largest=False)
         inside_row = _row_link(n, inside_row, kinds[j].inside, j)
-    return RegionFuncs(contains, keep_in_value, signed_distance, *_cull_funcs(n, kinds, contains, inside_row))
+        if kinds[j].axis_term is not None:
+            axis_term_row, term_bound_row = _term_links(axis_term_row, term_bound_row, kinds[j], j)
+    funcs = RegionFuncs(contains, keep_in_value, signed_distance, *_cull_funcs(n, kinds, contains, inside_row))
+    funcs.axis_term_row, funcs.term_bound_row = axis_term_row, term_bound_row
+    return funcs
+
+
+def _term_links(rest_term, rest_bound, kind, J):
+    """axis_term_row(region, r, a, ya, t) and term_bound_row(region, r, t): row r's separable test
+    when it is of kind J (rows of kinds without one: no_bound's -inf)."""
+    Regions = regions_struct()
+    term, bound = kind.axis_term, kind.term_bound
+
+    @wp.func
+    def axis_term_row(region: Regions, r: int, a: int, ya: float, t: float) -> float:
+        if r >= region.starts[J] and r < region.starts[J + 1]:
+            return term(region, r, a, ya, t)
+        return rest_term(region, r, a, ya, t)
+
+    @wp.func
+    def term_bound_row(region: Regions, r: int, t: float) -> float:
+        if r >= region.starts[J] and r < region.starts[J + 1]:
+            return bound(region, r, t)
+        return rest_bound(region, r, t)
+
+    return axis_term_row, term_bound_row
 
 
 def _on_region(n: int, funcs, reads_meshes: bool):
@@ -84,6 +119,19 @@ def _on_region(n: int, funcs, reads_meshes: bool):
     vec = state_type(n)
     Regions = regions_struct()
     inside, level, distance, meets = funcs.inside, funcs.level, funcs.signed_distance, funcs.meets
+    separable = None
+    if funcs.axis_term is not None and not reads_meshes:
+        axis_term, term_bound = funcs.axis_term, funcs.term_bound
+
+        @wp.func
+        def axis_term_r(region: Regions, r: int, a: int, ya: float, t: float) -> float:
+            return axis_term(region.rows, r, a, ya, t)
+
+        @wp.func
+        def term_bound_r(region: Regions, r: int, t: float) -> float:
+            return term_bound(region.rows, r, t)
+
+        separable = (axis_term_r, term_bound_r)
     if reads_meshes:
 
         @wp.func
@@ -119,14 +167,16 @@ def _on_region(n: int, funcs, reads_meshes: bool):
         def meets_r(region: Regions, r: int, lo: vec, hi: vec, t: float) -> int:
             return meets(region.rows, r, lo, hi, t)
 
-    return KernelFuncs(inside_r, level_r, distance_r, meets_r)
+    return KernelFuncs(inside_r, level_r, distance_r, meets_r, *(separable or (None, None)))
 
 
 class RegionFuncs:
     """contains(region, y, t) -> int; keep_in_value(region, y, t) -> float (max of the shapes'
     levels: g_t, negative inside every shape); signed_distance(region, y, t) -> float (min);
     candidates(region, lo, hi, t) -> cvec and in_candidates(region, cand, y, t) -> int: a cull
-    that answers as `contains` does for any y in the box [lo, hi]."""
+    that answers as `contains` does for any y in the box [lo, hi]; axis_term_row(region, r, a, ya,
+    t) and term_bound_row(region, r, t): row r's separable test (shapes/base.py; bound -inf: the
+    row's kind has none)."""
 
     def __init__(self, contains, keep_in_value, signed_distance, candidates, in_candidates):
         self.contains = contains
@@ -134,6 +184,8 @@ class RegionFuncs:
         self.signed_distance = signed_distance
         self.candidates = candidates
         self.in_candidates = in_candidates
+        self.axis_term_row = None
+        self.term_bound_row = None
 
 
 def _contains_link(n, rest, inside, J):

@@ -29,7 +29,7 @@ import warp as wp
 
 from .geometry import window_layer_func
 from .interpolation import between_layers
-from .regions import candidate_type
+from .regions import CANDIDATES, candidate_type
 from .scene import scene_struct
 from .types import AxisTables, grid_struct, index_type, input_type, state_type
 
@@ -42,7 +42,7 @@ MAX_VALUES = {2: 16, 3: 8}
 
 
 @functools.cache
-def stencil_search_func(n: int, points: tuple, slab: bool, consider):
+def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares=None):
     """`stencil_search(value_next, base, inputs, k_begin, k_end, x, y0, node, t, in_target, levels,
     scene, tables, cand) -> vec3(ok, best value, best input or -1)` over the inputs k_begin..k_end − 1,
     `points[c]` values of input axis c (the last fastest in the input index), each driving state
@@ -50,7 +50,9 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider):
     -> best` is the plan's per-input part (obstacle test, φ_t, the strict < that keeps the lowest
     index); it sees only inputs whose next state reads a value. ok = 0: a window is too wide and
     nothing was searched. One function, so that the node's partial sums stay in its frame (a
-    wp.func takes its arguments by value)."""
+    wp.func takes its arguments by value). `axis_shares` (obstacle_tests.AxisShares, the cull's
+    separable test): where a node's candidate shapes all have one, its next states are tested from
+    the shapes' per-axis shares here, and `consider` is told not to test (its last argument 0)."""
     if n not in MAX_VALUES or len(points) != n or max(points) > MAX_VALUES[n]:
         raise ValueError(f"the stencil takes 2 or 3 axes of at most {MAX_VALUES.get(n)} values, got {points}")
     THREE = n == 3
@@ -73,6 +75,14 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider):
     cvec = candidate_type()
     window_layer = window_layer_func(n)
     SLAB = bool(slab)
+    SHARED = axis_shares is not None
+    Partial = wp.types.vector(length=CANDIDATES, dtype=wp.float32)
+    shares = axis_shares.shares if SHARED else None
+    S_STRIDE = axis_shares.stride if SHARED else 0
+    S_BOUNDS = axis_shares.bounds if SHARED else 0
+    S_FLAG = axis_shares.flag if SHARED else 0
+    S_FIRST, S_MID = (axis_shares.offsets[0], axis_shares.offsets[1]) if SHARED else (0, 0)
+    S_LAST = axis_shares.offsets[LAST] if SHARED else 0
 
     @wp.func
     def layer_offset(grid: Grid, j: int) -> int:
@@ -239,6 +249,15 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider):
         SIZE = CAP
         if wp.static(THREE):
             SIZE = CAP * CAP
+        # The candidate shapes' per-axis shares: a next state's test is a sum and a compare each.
+        separable = int(0)
+        n_shapes = int(0)
+        if wp.static(SHARED):
+            sh = shares(cand, node, t, inputs, scene, tables)
+            if sh[S_FLAG] != 0.0:
+                separable = 1
+                n_shapes = cand[1]
+        partial = Partial()
         inner_ok = int(0)  # bit vi: value vi of the fastest input axis keeps the next state on the grid
         vi = int(0)
         while vi < INNER:
@@ -259,6 +278,12 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider):
                             slot = v1 * CAP
                         if not wp.static(THREE) or frac[CAP + v1] >= 0.0:
                             k = (v0 * MID + v1) * INNER
+                            if wp.static(SHARED):
+                                for c in range(n_shapes):
+                                    share = sh[c * S_STRIDE + S_FIRST + v0]
+                                    if wp.static(THREE):
+                                        share = share + sh[c * S_STRIDE + S_MID + v1]
+                                    partial[c] = share
                             for vi in range(INNER):  # unrolled by Warp
                                 if (inner_ok >> vi) & 1 != 0:
                                     at_low = base_low + slot + vi
@@ -268,8 +293,14 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider):
                                         z = pass_value(sums[at_low], sums[at_high], f)
                                     else:
                                         z = pass_value(part[at_low], part[at_high], f)
-                                    best = consider(best, k + vi, z, x, y0, node, t, in_target, levels, scene,
-                                                    tables, inputs, cand)
+                                    clear = int(1)
+                                    if wp.static(SHARED):
+                                        for c in range(n_shapes):
+                                            if partial[c] + sh[c * S_STRIDE + S_LAST + vi] < sh[S_BOUNDS + c]:
+                                                clear = 0
+                                    if clear != 0:
+                                        best = consider(best, k + vi, z, x, y0, node, t, in_target, levels, scene,
+                                                        tables, inputs, cand, 1 - separable)
                         v1 = v1 + 1
                 v0 = v0 + 1
         else:  # Σ w only where the window holds a cell without a value
@@ -286,6 +317,12 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider):
                             slot = v1 * CAP
                         if not wp.static(THREE) or frac[CAP + v1] >= 0.0:
                             k = (v0 * MID + v1) * INNER
+                            if wp.static(SHARED):
+                                for c in range(n_shapes):
+                                    share = sh[c * S_STRIDE + S_FIRST + v0]
+                                    if wp.static(THREE):
+                                        share = share + sh[c * S_STRIDE + S_MID + v1]
+                                    partial[c] = share
                             for vi in range(INNER):  # unrolled by Warp
                                 if (inner_ok >> vi) & 1 != 0:
                                     at_low = base_low + slot + vi
@@ -301,8 +338,14 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider):
                                     if weight > 0.0:  # else every corner of this next state holds no value
                                         if weight != 1.0:
                                             z = z / weight
-                                        best = consider(best, k + vi, z, x, y0, node, t, in_target, levels, scene,
-                                                        tables, inputs, cand)
+                                        clear = int(1)
+                                        if wp.static(SHARED):
+                                            for c in range(n_shapes):
+                                                if partial[c] + sh[c * S_STRIDE + S_LAST + vi] < sh[S_BOUNDS + c]:
+                                                    clear = 0
+                                        if clear != 0:
+                                            best = consider(best, k + vi, z, x, y0, node, t, in_target, levels,
+                                                            scene, tables, inputs, cand, 1 - separable)
                         v1 = v1 + 1
                 v0 = v0 + 1
         return wp.vec3(1.0, best[0], best[1])

@@ -3,7 +3,8 @@
 A shape over the first `ndim` state axes, possibly moving at `velocity` per step, gives
 - NumPy membership (`contains`) and signed distance, for masks, references and reports;
 - one row of floats (`pack`, `from_row`): its kernel data, also stored in result files;
-- `wp.func`s (`kernel_funcs(n)`): inside, level, signed distance and the cull's box test;
+- `wp.func`s (`kernel_funcs(n)`): inside, level, signed distance and the cull's box test, and
+  where the test is separable over the axes its per-axis shares (for the stencil's cull);
 - its bounding box at t, for the cull;
 - its meshcat geometry (`view_geometry`), for the viewer.
 
@@ -47,12 +48,23 @@ class KernelFuncs:
     level(rows, r, y, t) -> float           negative inside, >= 0 outside (keep-in g_t)
     signed_distance(rows, r, y, t) -> float Euclidean, negative inside
     meets(rows, r, lo, hi, t) -> int        0 only if no point of the box [lo, hi] is inside
+
+    and, for a kind whose test is separable over the axes (sphere, box; None otherwise):
+
+    axis_term(rows, r, a, ya, t) -> float   axis a's share of the test at coordinate ya
+    term_bound(rows, r, t) -> float         inside exactly when the shares summed in axis order,
+                                            ((s_0 + s_1) + s_2) …, are below it
+
+    With them the stencil's cull tests a node's V^n next states from n · V shares a shape
+    (kernels/obstacle_tests.py); `inside` must compute the same sum, so that both agree bit for bit.
     """
 
     inside: Any
     level: Any
     signed_distance: Any
     meets: Any
+    axis_term: Any = None
+    term_bound: Any = None
 
 
 class Shape(abc.ABC):

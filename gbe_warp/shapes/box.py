@@ -124,6 +124,18 @@ def _box_funcs(n: int) -> KernelFuncs:
         return 1
 
     @wp.func
+    def axis_term(rows: wp.array2d(dtype=wp.float32), r: int, a: int, ya: float, t: float) -> float:
+        """0 inside the box's slab of axis a, else 1: inside the box when the sum is below 1/2."""
+        shift = t * rows[r, 2 * n + a]
+        if ya > rows[r, a] + shift and ya < rows[r, n + a] + shift:
+            return 0.0
+        return 1.0
+
+    @wp.func
+    def term_bound(rows: wp.array2d(dtype=wp.float32), r: int, t: float) -> float:
+        return 0.5
+
+    @wp.func
     def signed_distance(rows: wp.array2d(dtype=wp.float32), r: int, y: vec, t: float) -> float:
         outside = float(0.0)
         deepest = float(-wp.inf)
@@ -143,4 +155,4 @@ def _box_funcs(n: int) -> KernelFuncs:
                 return 0
         return 1
 
-    return KernelFuncs(inside, signed_distance, signed_distance, meets)
+    return KernelFuncs(inside, signed_distance, signed_distance, meets, axis_term, term_bound)

@@ -127,20 +127,44 @@ def _sphere_funcs(n: int) -> KernelFuncs:
     RADIUS = 3 * n
 
     @wp.func
+    def axis_term(rows: wp.array2d(dtype=wp.float32), r: int, a: int, ya: float, t: float) -> float:
+        """(y_a - c_a(t))² where axis a is tested (mask 1), else 0."""
+        d = ya - (rows[r, a] + t * rows[r, n + a])
+        return rows[r, 2 * n + a] * d * d
+
+    @wp.func
     def distance2(rows: wp.array2d(dtype=wp.float32), r: int, y: vec, t: float) -> float:
-        """|y - c(t)|² over the tested axes (mask 1): the one sphere distance of the kernels."""
-        d2 = float(0.0)
-        for k in range(n):
-            d = y[k] - (rows[r, k] + t * rows[r, n + k])
-            d2 += rows[r, 2 * n + k] * d * d
+        """|y - c(t)|² over the tested axes: the one sphere distance of the kernels."""
+        d2 = axis_term(rows, r, 0, y[0], t)
+        for k in range(1, n):
+            d2 = d2 + axis_term(rows, r, k, y[k], t)
         return d2
 
     @wp.func
-    def inside(rows: wp.array2d(dtype=wp.float32), r: int, y: vec, t: float) -> int:
+    def term_bound(rows: wp.array2d(dtype=wp.float32), r: int, t: float) -> float:
         radius = rows[r, RADIUS]
-        if distance2(rows, r, y, t) < radius * radius:
+        return radius * radius
+
+    @wp.func
+    def below(rows: wp.array2d(dtype=wp.float32), r: int, y: vec, t: float, bound: float) -> int:
+        """distance2 < bound, stopping at the first axis whose share alone reaches the bound (the
+        sum of non-negative shares, rounded, is at least each share: the same answer)."""
+        d2 = float(0.0)
+        for k in range(n):
+            share = axis_term(rows, r, k, y[k], t)
+            if share >= bound:
+                return 0
+            if k == 0:
+                d2 = share
+            else:
+                d2 = d2 + share
+        if d2 < bound:
             return 1
         return 0
+
+    @wp.func
+    def inside(rows: wp.array2d(dtype=wp.float32), r: int, y: vec, t: float) -> int:
+        return below(rows, r, y, t, term_bound(rows, r, t))
 
     @wp.func
     def level(rows: wp.array2d(dtype=wp.float32), r: int, y: vec, t: float) -> float:
@@ -158,8 +182,6 @@ def _sphere_funcs(n: int) -> KernelFuncs:
         for k in range(n):
             p[k] = wp.clamp(rows[r, k] + t * rows[r, n + k], lo[k], hi[k])
         radius = rows[r, RADIUS]
-        if distance2(rows, r, p, t) < radius * radius * 1.0001 + 1.0e-12:
-            return 1
-        return 0
+        return below(rows, r, p, t, radius * radius * 1.0001 + 1.0e-12)
 
-    return KernelFuncs(inside, level, signed_distance, meets)
+    return KernelFuncs(inside, level, signed_distance, meets, axis_term, term_bound)
