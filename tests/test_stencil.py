@@ -145,12 +145,13 @@ def test_the_stencil_is_the_cpu_default_where_it_fits_and_never_split():
     assert not stencil_fits(coupled, tuple(range(2)))
 
 
-def _cull_against_each(problem, device):
+def _cull_against_each(problem, far_away, device):
     """V at every t from the stencil with the cull (per-axis shares where the candidates allow)
-    and with every next state tested: bit for bit, and the obstacles change V."""
+    and with every next state tested: bit for bit, and the obstacles change V (against the same
+    shapes `far_away`, off the grid: the same kernels)."""
     cull = _values(problem, "stencil", device, "cull")
     each = _values(problem, "stencil", device, "each")
-    free = _values(problem.replace(obstacles=gbe.Region()), "stencil", device, "none")
+    free = _values(problem.replace(obstacles=far_away), "stencil", device, "cull")
     for t in range(problem.horizon + 1):
         assert np.array_equal(cull[t], each[t], equal_nan=True), t
     assert any(not np.array_equal(cull[t], free[t]) for t in range(problem.horizon))
@@ -161,18 +162,25 @@ def test_the_stencils_cull_tests_next_states_from_per_axis_shares_bit_for_bit(de
     box's slabs summed per axis, in the shapes' own order) decide every input as the per-input
     test does; next states on a sphere's surface and on a box's faces (x ± 0.3 on these axes)."""
     problem = _point_mass()[0]
-    obstacles = gbe.Region(
-        spheres=(gbe.Sphere([0.0, 0.2, 1 / 3], 0.3, velocity=[0.05, 0.0, -0.05]),
-                 gbe.Sphere([-2 / 3, -0.6, 0.0], 0.45), gbe.Sphere([0.5, 0.5], 0.3, velocity=[0.0, 0.1])),
-        boxes=(gbe.Box([-0.7, 0.2, -1 / 3], [0.3, 0.6, 0.3], velocity=[0.1, 0.0, 0.0]),
-               gbe.Box([1 / 3 + 0.3, -1.0], [1.0, -0.2])))
-    _cull_against_each(problem.replace(obstacles=obstacles), device)
+
+    def obstacles(shift):
+        return gbe.Region(
+            spheres=(gbe.Sphere([shift, 0.2, 1 / 3], 0.3, velocity=[0.05, 0.0, -0.05]),
+                     gbe.Sphere([shift - 2 / 3, -0.6, 0.0], 0.45),
+                     gbe.Sphere([shift + 0.5, 0.5], 0.3, velocity=[0.0, 0.1])),
+            boxes=(gbe.Box([shift - 0.7, 0.2, -1 / 3], [shift + 0.3, 0.6, 0.3], velocity=[0.1, 0.0, 0.0]),
+                   gbe.Box([shift + 1 / 3 + 0.3, -1.0], [shift + 1.0, -0.2])))
+
+    _cull_against_each(problem.replace(obstacles=obstacles(0.0)), obstacles(10.0), device)
 
 
 def test_the_stencils_cull_falls_back_to_each_next_state_where_a_candidate_has_no_shares(device):
     """A polygon among a node's candidates (no per-axis test): that node's inputs are tested one
     by one; the disc's nodes elsewhere still take the shares."""
     problem = _plane()
-    polygon = gbe.Polygon(points=((-0.9, -0.9), (-0.1, -0.8), (-0.5, 0.1)))
-    obstacles = gbe.Region(spheres=problem.obstacles.spheres, polygons=(polygon,))
-    _cull_against_each(problem.replace(obstacles=obstacles), device)
+
+    def obstacles(shift):
+        polygon = gbe.Polygon(points=((shift - 0.9, -0.9), (shift - 0.1, -0.8), (shift - 0.5, 0.1)))
+        return gbe.Region(spheres=(gbe.Sphere([shift + 0.1, 0.3], 0.3),), polygons=(polygon,))
+
+    _cull_against_each(problem.replace(obstacles=obstacles(0.0)), obstacles(10.0), device)
