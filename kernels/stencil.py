@@ -20,8 +20,12 @@ order: float32 rounding only (tests/test_plans.py, against the float64 reference
 The loops over the values of an input axis run to the plan's `input_points`, compile-time
 constants, as `while` loops: Warp leaves them alone and the C++ compiler unrolls them and keeps
 the partial sums in registers (2.7× faster on the CPU backend than the same loops over a count
-read at run time, BENCHMARKS.md). So a new input grid shape compiles a new kernel; new values
-of the inputs do not."""
+read at run time, BENCHMARKS.md); the last pass's innermost loop, over the fastest input axis,
+is unrolled by Warp itself, so that its values' cells are constant offsets (1.7× on that pass).
+So a new input grid shape compiles a new kernel; new values of the inputs do not.
+
+With the cull, a node's next states are tested against its candidate shapes from their per-axis
+shares (obstacle_tests.AxisShares) inside the last pass."""
 
 import functools
 
