@@ -21,7 +21,7 @@ The loops over the values of an input axis run to the plan's `input_points`, com
 constants, as `while` loops: Warp leaves them alone and the C++ compiler unrolls them and keeps
 the partial sums in registers (2.7× faster on the CPU backend than the same loops over a count
 read at run time, BENCHMARKS.md); the last pass's innermost loop, over the fastest input axis,
-is unrolled by Warp itself, so that its values' cells are constant offsets (1.7× on that pass).
+is unrolled by Warp itself, so that its values' cells are constant offsets.
 So a new input grid shape compiles a new kernel; new values of the inputs do not.
 
 With the cull, a node's next states are tested against its candidate shapes from their per-axis
