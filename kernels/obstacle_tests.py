@@ -120,6 +120,9 @@ class AxisShares:
             count = cand[1]
             if count < 0:
                 return out
+            if count == 0:  # most nodes: nothing to test
+                out[FLAG] = 1.0
+                return out
             at = float(t + 1)
             for c in range(count):
                 bound = term_bound_row(scene.obstacles, cand[2 + c], at)
