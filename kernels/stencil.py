@@ -192,29 +192,25 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                 if wp.static(THREE):
                     row = row + (start[1] + i1) * stride_1
                     slot = (i0 * WINDOW + i1) * CAP
-                v = int(0)
-                while v < MLAST:
-                    q = LAST * CAP + v
-                    f = frac[q]
+                # Unrolled; a value that leaves the grid reads nothing (its cells are not set).
+                for v in range(MLAST):
+                    f = frac[LAST * CAP + v]
                     if f >= 0.0:
-                        z_low = float(0.0)
-                        z_high = float(0.0)
-                        w_low = float(1.0)
-                        w_high = float(1.0)
-                        if f < 1.0:
-                            z_low = value_next[row + low[q] * stride_last]
-                            if holes != 0 and wp.isinf(z_low):
+                        z_low = value_next[row + low[LAST * CAP + v] * stride_last]
+                        z_high = value_next[row + high[LAST * CAP + v] * stride_last]
+                        if holes == 0:
+                            part[slot + v] = pass_value(z_low, z_high, f)
+                        else:
+                            w_low = float(1.0)
+                            w_high = float(1.0)
+                            if wp.isinf(z_low):
                                 z_low = 0.0
                                 w_low = 0.0
-                        if f > 0.0:
-                            z_high = value_next[row + high[q] * stride_last]
-                            if holes != 0 and wp.isinf(z_high):
+                            if wp.isinf(z_high):
                                 z_high = 0.0
                                 w_high = 0.0
-                        part[slot + v] = pass_value(z_low, z_high, f)
-                        if holes != 0:
+                            part[slot + v] = pass_value(z_low, z_high, f)
                             part_w[slot + v] = pass_value(w_low, w_high, f)
-                    v = v + 1
         # Second pass (three axes), over the middle input axis: sums[(i0 · CAP + v1) · CAP + v2].
         sums = SecondSums()
         sums_w = SecondSums()
@@ -227,25 +223,13 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                         at_low = (i0 * WINDOW + low[CAP + v1]) * CAP
                         at_high = (i0 * WINDOW + high[CAP + v1]) * CAP
                         out = (i0 * CAP + v1) * CAP
-                        v2 = int(0)
-                        while v2 < M2:
-                            if frac[2 * CAP + v2] >= 0.0:
-                                z_low = float(0.0)
-                                z_high = float(0.0)
-                                if f < 1.0:
-                                    z_low = part[at_low + v2]
-                                if f > 0.0:
-                                    z_high = part[at_high + v2]
-                                sums[out + v2] = pass_value(z_low, z_high, f)
-                                if holes != 0:
-                                    w_low = float(0.0)
-                                    w_high = float(0.0)
-                                    if f < 1.0:
-                                        w_low = part_w[at_low + v2]
-                                    if f > 0.0:
-                                        w_high = part_w[at_high + v2]
-                                    sums_w[out + v2] = pass_value(w_low, w_high, f)
-                            v2 = v2 + 1
+                        # Every value of the fastest axis (unrolled): both cells are in the
+                        # window, and the last pass reads only the values that stay on the grid.
+                        for v2 in range(M2):
+                            sums[out + v2] = pass_value(part[at_low + v2], part[at_high + v2], f)
+                        if holes != 0:
+                            for v2 in range(M2):
+                                sums_w[out + v2] = pass_value(part_w[at_low + v2], part_w[at_high + v2], f)
                     v1 = v1 + 1
         # The last pass, over the slowest input axis, input by input in index order; the fastest
         # input axis innermost, its loop unrolled (its values' cells are then constant offsets).
