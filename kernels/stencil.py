@@ -192,7 +192,7 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                 if wp.static(THREE):
                     row = row + (start[1] + i1) * stride_1
                     slot = (i0 * WINDOW + i1) * CAP
-                # Unrolled; a value that leaves the grid reads nothing (its cells are not set).
+                # Unrolled; a value that leaves the grid reads nothing (its cells mean nothing).
                 for v in range(MLAST):
                     f = frac[LAST * CAP + v]
                     if f >= 0.0:
