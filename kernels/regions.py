@@ -87,9 +87,8 @@ def region_funcs(n: int, meshes: bool = False):
         inside_row = _row_link(n, inside_row, kinds[j].inside, j)
         if kinds[j].axis_term is not None:
             axis_term_row, term_bound_row = _term_links(axis_term_row, term_bound_row, kinds[j], j)
-    funcs = RegionFuncs(contains, keep_in_value, signed_distance, *_cull_funcs(n, kinds, contains, inside_row))
-    funcs.axis_term_row, funcs.term_bound_row = axis_term_row, term_bound_row
-    return funcs
+    return RegionFuncs(contains, keep_in_value, signed_distance, *_cull_funcs(n, kinds, contains, inside_row),
+                       axis_term_row, term_bound_row)
 
 
 def _term_links(rest_term, rest_bound, kind, J):
@@ -178,14 +177,15 @@ class RegionFuncs:
     t) and term_bound_row(region, r, t): row r's separable test (shapes/base.py; bound -inf: the
     row's kind has none)."""
 
-    def __init__(self, contains, keep_in_value, signed_distance, candidates, in_candidates):
+    def __init__(self, contains, keep_in_value, signed_distance, candidates, in_candidates, axis_term_row,
+                 term_bound_row):
         self.contains = contains
         self.keep_in_value = keep_in_value
         self.signed_distance = signed_distance
         self.candidates = candidates
         self.in_candidates = in_candidates
-        self.axis_term_row = None
-        self.term_bound_row = None
+        self.axis_term_row = axis_term_row
+        self.term_bound_row = term_bound_row
 
 
 def _contains_link(n, rest, inside, J):

@@ -135,8 +135,8 @@ def _sphere_funcs(n: int) -> KernelFuncs:
     @wp.func
     def distance2(rows: wp.array2d(dtype=wp.float32), r: int, y: vec, t: float) -> float:
         """|y - c(t)|² over the tested axes: the one sphere distance of the kernels."""
-        d2 = axis_term(rows, r, 0, y[0], t)
-        for k in range(1, n):
+        d2 = float(0.0)
+        for k in range(n):
             d2 = d2 + axis_term(rows, r, k, y[k], t)
         return d2
 
@@ -154,10 +154,7 @@ def _sphere_funcs(n: int) -> KernelFuncs:
             share = axis_term(rows, r, k, y[k], t)
             if share >= bound:
                 return 0
-            if k == 0:
-                d2 = share
-            else:
-                d2 = d2 + share
+            d2 = d2 + share
         if d2 < bound:
             return 1
         return 0
