@@ -69,3 +69,14 @@ def float_array(values, device: str):
     if values.size == 0:
         values = np.zeros(1, dtype=np.float32)
     return wp.array(values, dtype=wp.float32, device=device)
+
+
+def load_kernels(kernels, device: str) -> None:
+    """Compile (or read from Warp's cache) and load the modules of `kernels` on `device`, several
+    at once: each kernel has a module of its own, and the native compile of one overlaps the
+    others' (Warp's code generation, in Python, takes turns). Put the largest first."""
+    import os
+
+    modules = list({kernel.module.name: kernel.module for kernel in kernels if kernel is not None}.values())
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    wp.force_load(device=device, modules=modules, max_workers=min(len(modules), cores, 4) if len(modules) > 1 else 0)

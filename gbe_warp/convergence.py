@@ -64,7 +64,7 @@ def solve_until_converged(problem: Problem, device: str, convergence: Convergenc
                          (4 * nodes if min_time else 0) + 8)
     funcs = converging_funcs(problem, plan)
     started = time.perf_counter()
-    sweep = Sweep(problem, device, plan, memory, funcs, threads)
+    sweep = Sweep(problem, device, plan, memory, funcs, threads, companions=_companions(problem, plan))
     try:
         value, policy, timings, converged = iterate_to_fixed_point(problem, device, convergence, memory, sweep,
                                                                    started, progress)
@@ -72,6 +72,18 @@ def solve_until_converged(problem: Problem, device: str, convergence: Convergenc
         sweep.close()
     solved = problem.replace(horizon=max(converged["steps"], 1))
     return Solution(solved, device, plan, memory, value, policy, sweep.args, timings, converged=converged)
+
+
+def _companions(problem: Problem, plan: StepPlan) -> tuple:
+    """The iteration's own kernels and the rollout kernel of the problem's listed starts, compiled
+    with the step's."""
+    from .kernels.convergence import build_change_kernel, build_raise_cap_kernel, build_unreachable_kernel
+    from .rollout import rollout_kernel
+
+    own = (build_change_kernel(),)
+    if problem.objective.kind == "min_time":
+        own += (build_raise_cap_kernel(), build_unreachable_kernel())
+    return own + ((rollout_kernel(problem, plan, "values"),) if problem.starts else ())
 
 
 def converging_funcs(problem: Problem, plan: StepPlan):

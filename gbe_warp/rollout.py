@@ -31,6 +31,20 @@ def rollout(problem: Problem, plan: StepPlan, args: DeviceArgs, device: str, sta
     return batch.trajectories()
 
 
+def rollout_kernel(problem: Problem, plan: StepPlan, source: str, dtype=None):
+    """The kernel that rolls out from a solve of `plan` that kept `source`: 'values' (V for every
+    t: it re-optimises, with the rollout's plan) or 'policy' (it follows the stored indices, of
+    `dtype`, default the plan's)."""
+    from .kernels.rollout import build_policy_rollout_kernel, build_rollout_kernel
+    from .kernels.step import policy_dtype
+
+    n, m = problem.state_dim, problem.input_dim
+    if source == "values":
+        stage, _, _ = problem.objective.funcs(n, m, plan.disturbance_dim)
+        return build_rollout_kernel(n, m, problem.dynamics.func, stage, plan.for_rollout().kernel_key)
+    return build_policy_rollout_kernel(n, m, problem.dynamics.func, dtype or policy_dtype(plan.policy), plan.meshes)
+
+
 class Rollouts:
     """A batch of closed-loop rollouts on the device: their arrays, and launches that advance
     some of them over some steps (all of them over every step in one launch on one process;
@@ -40,16 +54,10 @@ class Rollouts:
 
     def __init__(self, problem: Problem, plan: StepPlan, args: DeviceArgs, device: str, starts, values=None,
                  policy=None, stationary: bool = False, disturbance="auto", seed: int = 0, nodes: int | None = None):
-        from .kernels.rollout import (
-            GIVEN_DISTURBANCE,
-            RANDOM_DISTURBANCE,
-            WORST_DISTURBANCE,
-            build_policy_rollout_kernel,
-            build_rollout_kernel,
-        )
+        from .kernels.rollout import GIVEN_DISTURBANCE, RANDOM_DISTURBANCE, WORST_DISTURBANCE
         from .kernels.types import state_type
 
-        n, m, T = problem.state_dim, problem.input_dim, problem.horizon
+        n, T = problem.state_dim, problem.horizon
         self.problem, self.device = problem, device
         starts, how, given, stride, source = checked_rollouts(problem, starts, values, policy, stationary, disturbance,
                                                               seed, nodes)
@@ -66,15 +74,13 @@ class Rollouts:
         self.rng = wp.zeros(count, dtype=wp.uint32, device=device)
         self.layer = wp.zeros(count, dtype=wp.int32, device=device)
         stop = 1 if problem.objective.stops_at_target else 0
+        self.kernel = rollout_kernel(problem, plan, source, None if policy is None else policy.dtype)
         if source == "values":
-            stage, _, _ = problem.objective.funcs(n, m, plan.disturbance_dim)
-            self.kernel = build_rollout_kernel(n, m, problem.dynamics.func, stage, plan.for_rollout().kernel_key)
             self.head = [values, self.starts, args.inputs]
             self.tail = [T, stride, stop, args.scene, axis_tables_args(problem, None, device), how, int(seed),
                          wp.array(given, dtype=wp.int32, device=device), self.states, self.inputs, self.disturbances,
                          self.length, self.status, self.rng, self.layer]
         else:
-            self.kernel = build_policy_rollout_kernel(n, m, problem.dynamics.func, policy.dtype, plan.meshes)
             self.head = [policy, self.starts, args.inputs]
             self.tail = [T, stride, stop, args.scene, self.states, self.inputs, self.length, self.status, self.layer]
         wp.load_module(self.kernel.module, device=device)  # compiled now (in a distributed solve: rank 0 first)

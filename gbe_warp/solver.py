@@ -112,11 +112,21 @@ def solve(
         memory = plan_memory(problem, free_bytes, keep, memory_budget, device,
                              _scratch_bytes(problem, plan) + _mask_bytes(problem, plan))
     started = time.perf_counter()
-    sweep = Sweep(problem, device, plan, memory, threads=threads)
+    sweep = Sweep(problem, device, plan, memory, threads=threads, companions=_rollout_kernels(problem, plan, memory))
     try:
         return _sweep(problem, device, plan, memory, sweep, started, progress, checkpoint, every, resume)
     finally:
         sweep.close()
+
+
+def _rollout_kernels(problem: Problem, plan: StepPlan, memory) -> tuple:
+    """The rollout kernel of the problem's listed starts (the CLI rolls them out, and so does
+    `Solution.rollout()` by default), compiled with the step's; none without starts."""
+    from .rollout import rollout_kernel
+
+    if not problem.starts or not (memory.keep_values or memory.keep_policy):
+        return ()
+    return (rollout_kernel(problem, plan, "values" if memory.keep_values else "policy"),)
 
 
 def _sweep(problem: Problem, device: str, plan: StepPlan, memory, sweep: Sweep, started: float, progress,

@@ -17,6 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import warp as wp
 
+from ._warp import load_kernels
 from .args import DeviceArgs, axis_tables_args, mask_words
 from .errors import MemoryBudgetError, ProblemError
 from .kernels.plan import Interpolation, ObstacleTest, StepPlan
@@ -54,10 +55,11 @@ class Sweep:
     `terminal`, `empty` (default: the problem's own); `threads` for a CPU step (default: every
     core, fewer when the grid is too small to pay for them). With a slab's `window`
     (slabs.Window, a `plan.slab` plan) the device holds that window's nodes and a step computes
-    the slab's own."""
+    the slab's own. `companions`: kernels the solve will launch later (a rollout's), compiled
+    with the step's, in parallel."""
 
     def __init__(self, problem: Problem, device: str, plan: StepPlan, memory: MemoryPlan, funcs=None,
-                 threads: int | None = None, window=None):
+                 threads: int | None = None, window=None, companions=()):
         from .kernels.step import build_step_kernels, build_terminal_kernel
         from .kernels.tables import (
             build_axis_table_kernel,
@@ -80,8 +82,7 @@ class Sweep:
         self.mask_kernel = (build_feasible_mask_kernel(n, m, dynamics, plan.meshes)
                             if plan.obstacles is ObstacleTest.MASK else None)
         self.runs_kernel = build_input_runs_kernel() if plan.interpolation is Interpolation.RUNS else None
-        for kernel in (*self.step_kernels, self.terminal_kernel, *self._setup_kernels()):
-            wp.load_module(kernel.module, device=device)
+        load_kernels((*self.step_kernels, *companions, self.terminal_kernel, *self._setup_kernels()), device)
         self.compile_s = time.perf_counter() - started
         if (window is not None) != plan.slab or (plan.slab and plan.split):
             raise ValueError(f"a slab's window goes with a slab plan, never split: {plan}")
