@@ -15,6 +15,7 @@ import functools
 
 import warp as wp
 
+from .floats import infinite
 from .geometry import wrap_func
 from .interpolation import blend_func, locate_func
 from .plan import Game, ObstacleTest, StepPlan
@@ -105,7 +106,7 @@ def game_funcs(n: int, m: int, dynamics, stage, plan: StepPlan) -> GameFuncs:
         z = float(0.0)
         if wp.static(not DISTURBED):
             z = value_at(value_next, base, next_state(x, u, dvec(), t, scene), t, scene)
-            if wp.isinf(z):
+            if infinite(z):
                 return wp.vec2(wp.inf, 0.0)
         for j in range(scene.disturbance_count):
             w = scene.disturbance_weights[j]
@@ -114,7 +115,7 @@ def game_funcs(n: int, m: int, dynamics, stage, plan: StepPlan) -> GameFuncs:
             d = disturbance(scene, j)
             if wp.static(DISTURBED):
                 z = value_at(value_next, base, next_state(x, u, d, t, scene), t, scene)
-                if wp.isinf(z):
+                if infinite(z):
                     return wp.vec2(wp.inf, float(j))
             c = stage(x, u, d, t, z, in_target, levels, scene.objective_params)
             if c > worst or worst_j < 0:

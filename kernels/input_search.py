@@ -12,6 +12,7 @@ import functools
 
 import warp as wp
 
+from .floats import infinite
 from .geometry import wrap_func
 from .interpolation import (
     blend_func,
@@ -210,7 +211,7 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
                 z = cache.z
             else:
                 z = blend(value_next, base, grid, low, high, frac)
-            if wp.isinf(z):
+            if infinite(z):
                 continue
             c = stage(x, inputs[k], dvec(), t, z, in_target, levels, scene.objective_params)
             if c < best:

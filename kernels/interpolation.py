@@ -15,6 +15,7 @@ import functools
 
 import warp as wp
 
+from .floats import infinite
 from .geometry import window_layer_func
 from .types import SNAP, grid_struct, index_type, state_type
 
@@ -182,7 +183,7 @@ def _corner_sum_func(n: int, axis: int, slab: bool = False):
                         idx = idx + j * grid.strides[k]
                 if w > 0.0:
                     v = value[idx]
-                    if wp.isinf(v):
+                    if infinite(v):
                         left_out = 1
                     else:
                         total = total + w * v

@@ -31,6 +31,7 @@ import functools
 
 import warp as wp
 
+from .floats import infinite
 from .geometry import window_layer_func
 from .interpolation import between_layers
 from .regions import CANDIDATES, candidate_type
@@ -168,11 +169,11 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                 row = row0 + i1 * stride_1
                 if wp.static(THREE):
                     for i2 in range(width[2]):
-                        if wp.isinf(value_next[row + (start[2] + i2) * stride_last]):
+                        if infinite(value_next[row + (start[2] + i2) * stride_last]):
                             holes = 1
                         else:
                             values = 1
-                elif wp.isinf(value_next[row]):
+                elif infinite(value_next[row]):
                     holes = 1
                 else:
                     values = 1
@@ -203,10 +204,10 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                         else:
                             w_low = float(1.0)
                             w_high = float(1.0)
-                            if wp.isinf(z_low):
+                            if infinite(z_low):
                                 z_low = 0.0
                                 w_low = 0.0
-                            if wp.isinf(z_high):
+                            if infinite(z_high):
                                 z_high = 0.0
                                 w_high = 0.0
                             part[slot + v] = pass_value(z_low, z_high, f)
