@@ -9,3 +9,9 @@ import warp as wp
 def infinite(v: float) -> bool:
     """wp.isinf(v), bit for bit: +inf or -inf (NaN is neither)."""
     return v == wp.inf or v == -wp.inf
+
+
+@wp.func
+def not_a_number(v: float) -> bool:
+    """wp.isnan(v), bit for bit (out of line on the CPU backend too): only NaN differs from itself."""
+    return v != v

@@ -205,6 +205,7 @@ class Polygon(Shape):
 def _polygon_funcs(n: int) -> KernelFuncs:
     import warp as wp
 
+    from ..kernels.floats import not_a_number
     from ..kernels.types import state_type
 
     vec = state_type(n)
@@ -225,7 +226,7 @@ def _polygon_funcs(n: int) -> KernelFuncs:
             y0 = rows[r, H + 2 * e + 1]
             x1 = rows[r, H + 2 * e + 2]
             y1 = rows[r, H + 2 * e + 3]
-            if wp.isnan(x0) or wp.isnan(x1):
+            if not_a_number(x0) or not_a_number(x1):  # a NaN pair ends a ring
                 continue
             if (y0 > py) != (y1 > py):
                 if px < x0 + (py - y0) * (x1 - x0) / (y1 - y0):
