@@ -4,7 +4,7 @@
 # then the CUDA-only tests (graphs, the automatic split) and the ablation of the new plan; then
 # issue 13's 7-D ≥ 10⁹-state solve, issue 16's CPU threads and the engine against JAX on the same
 # CPU cores, issue 14's Air3D game at 101³ and 201³ and issue 15's mesh scene (steps 4–8, each
-# capped by its *_S).
+# capped by its *_S), and issue 16's first solve on the GPU, cold and warm (step 9, FIRST_S).
 # Before the call, here: mkdir _baseline && git archive 3996ba8 | tar -x -C _baseline (untracked,
 # not ignored, so it travels with the working tree; never commit it). AFTER_ROOT=_issue11 times
 # another checkout as "after" (e.g. git archive bcd2627, issue 11's last commit, before issue 13). Then, on the GPU machine,
@@ -41,3 +41,5 @@ PYTHONPATH=$SITE:$PWD timeout ${AIR3D_S:-120} python3 tools/bench_air3d.py --dev
 # 8. issue 15: the warehouse mesh scene's sweep next to the same scene as boxes and discs
 PYTHONPATH=$SITE:$PWD timeout ${MESHES_S:-60} python3 tools/bench_meshes.py --device cuda:0 --points 81,65,25 2>&1 \
     | tee "$OUT/meshes.jsonl"
+# 9. issue 16, item 5: `gbe-warp solve dubins --device cuda` end to end, cold (empty kernel cache) and warm
+PYTHONPATH=$SITE:$PWD timeout ${FIRST_S:-60} python3 tools/readme_figures.py --device cuda 2>&1 | tee "$OUT/first_solve.log"
