@@ -20,6 +20,7 @@ import warp as wp
 from ._warp import load_kernels
 from .args import DeviceArgs, axis_tables_args, mask_words
 from .errors import MemoryBudgetError, ProblemError
+from .layer_lists import LayerLists, layer_lists_apply
 from .kernels.plan import Interpolation, ObstacleTest, StepPlan
 from .memory import MemoryPlan, available_bytes
 from .plan import moving_axes
@@ -93,6 +94,10 @@ class Sweep:
             self.args = DeviceArgs(problem, device, plan, window)
             self.words = mask_words(problem) if self.mask_kernel else 0
             self.tables = axis_tables_args(problem, plan, device, self.words, nodes)
+            self.lists = LayerLists(problem, self.tables, device) if layer_lists_apply(problem, plan, device,
+                                                                                       window) else None
+            if self.lists is not None:
+                self.tables.listed, self.tables.layers = self.lists.array, self.lists.layers
             self.partial = wp.empty(nodes * plan.input_blocks, dtype=wp.vec2, device=device) if plan.split else None
         except RuntimeError as exc:  # the device refused an allocation the plan thought would fit
             raise allocation_error(exc, memory, device) from None
@@ -143,6 +148,8 @@ class Sweep:
                                [self.args.inputs, self.args.scene, self.tables])
         if self.table_kernel is not None and self.tables_once:
             self._launch_tables(0)
+        if self.lists is not None:
+            self.lists.read_next_states()
         if self.runs_kernel is not None:
             run_axis = moving_axes(problem)[-1]
             wp.launch(self.runs_kernel, dim=problem.grid.points[run_axis],
@@ -160,6 +167,8 @@ class Sweep:
         if self.table_kernel is not None and not self.tables_once and self._tables_t != t:
             self._launch_tables(t)
             self._tables_t = t
+        if self.lists is not None:
+            self.lists.fill(t)
         nodes_all, plan, args = self.problem.grid.size, self.plan, self.args
         if not plan.split:
             first, count = (self.first, self.count) if nodes is None else nodes

@@ -33,6 +33,7 @@ def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes:
     cvec = candidate_type()
     regions = region_funcs(n, meshes)
     contains, candidates, in_candidates = regions.contains, regions.candidates, regions.in_candidates
+    candidates_listed = regions.candidates_listed
     next_state, _ = move_funcs(n, m, dynamics, free_axes, table_axes)
     _, local_index = node_lookup_funcs(n)
     TEST = test
@@ -70,7 +71,11 @@ def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes:
                     for a in range(n):
                         lo[a] = wp.min(lo[a], y[a])
                         hi[a] = wp.max(hi[a], y[a])
-            cand = candidates(scene.obstacles, lo, hi, float(t + 1))
+            if tables.layers > 0:  # the rows that can meet this layer's next states (the same list)
+                cand = candidates_listed(scene.obstacles, tables.listed, tables.layers + node[0], lo, hi,
+                                         float(t + 1))
+            else:
+                cand = candidates(scene.obstacles, lo, hi, float(t + 1))
         return cand
 
     @wp.func

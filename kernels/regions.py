@@ -175,15 +175,20 @@ class RegionFuncs:
     candidates(region, lo, hi, t) -> cvec and in_candidates(region, cand, y, t) -> int: a cull
     that answers as `contains` does for any y in the box [lo, hi]; axis_term_row(region, r, a, ya,
     t) and term_bound_row(region, r, t): row r's separable test (shapes/base.py; bound -inf: the
-    row's kind has none)."""
+    row's kind has none). contains_listed(region, listed, at, y, t) and candidates_listed(region,
+    listed, at, lo, hi, t): `contains` and `candidates` over the rows listed in row `at` of
+    `listed` (count, rows ascending) — the same answers when the list holds every row that can
+    contain y or meet the box (gbe_warp/layer_lists.py)."""
 
-    def __init__(self, contains, keep_in_value, signed_distance, candidates, in_candidates, axis_term_row,
-                 term_bound_row):
+    def __init__(self, contains, keep_in_value, signed_distance, candidates, in_candidates, contains_listed,
+                 candidates_listed, axis_term_row, term_bound_row):
         self.contains = contains
         self.keep_in_value = keep_in_value
         self.signed_distance = signed_distance
         self.candidates = candidates
         self.in_candidates = in_candidates
+        self.contains_listed = contains_listed
+        self.candidates_listed = candidates_listed
         self.axis_term_row = axis_term_row
         self.term_bound_row = term_bound_row
 
@@ -274,7 +279,30 @@ def _cull_funcs(n, kinds, contains, inside_row):
                 return 1
         return 0
 
-    return candidates, in_candidates
+    @wp.func
+    def contains_listed(region: Regions, listed: wp.array2d(dtype=wp.int32), at: int, y: vec, t: float) -> int:
+        for j in range(listed[at, 0]):
+            if inside_row(region, listed[at, 1 + j], y, t) != 0:
+                return 1
+        return 0
+
+    @wp.func
+    def candidates_listed(region: Regions, listed: wp.array2d(dtype=wp.int32), at: int, lo: vec, hi: vec,
+                          t: float) -> cvec:
+        cand = cvec()
+        count = int(0)
+        for j in range(listed[at, 0]):
+            r = listed[at, 1 + j]
+            if meets_row(region, r, lo, hi, t) != 0:
+                if count >= 0 and count < CANDIDATES:
+                    cand[2 + count] = r
+                    count = count + 1
+                else:
+                    count = -1
+        cand[1] = count
+        return cand
+
+    return candidates, in_candidates, contains_listed, candidates_listed
 
 
 def _meets_link(n, rest, meets, J):

@@ -33,18 +33,24 @@ def _node_funcs(n: int, empty, policy: PolicyType, obstacles: ObstacleTest, mesh
     """What every step kernel does at a node before and after the minimisation."""
     vec = state_type(n)
     Scene = scene_struct(n)
-    contains = region_funcs(n, meshes).contains
+    regions = region_funcs(n, meshes)
+    contains, contains_listed = regions.contains, regions.contains_listed
     dtype = policy_dtype(policy)
     MASK = obstacles is ObstacleTest.MASK
     NONE = obstacles is ObstacleTest.NONE
+    CULL = obstacles is ObstacleTest.CULL
 
     @wp.func
     def blocked(i: int, x: vec, t: int, scene: Scene, tables: AxisTables) -> int:
-        """1 when node i is inside an obstacle at t: from the solve's mask when there is one."""
+        """1 when node i is inside an obstacle at t: from the solve's mask when there is one, from
+        the rows listed for its axis-0 layer when a cull lists them."""
         if wp.static(MASK):
             return int(tables.blocked[i])
         if wp.static(NONE):
             return 0
+        if wp.static(CULL):
+            if tables.layers > 0:
+                return contains_listed(scene.obstacles, tables.listed, i / scene.grid.strides[0], x, float(t))
         return contains(scene.obstacles, x, float(t))
 
     @wp.func

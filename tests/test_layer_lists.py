@@ -1,0 +1,94 @@
+"""The per-layer sphere lists of a CPU cull (gbe_warp/layer_lists.py): the same V and policy bit
+for bit as scanning every sphere, lists that hold every sphere the kernels' tests could accept,
+and only where they are exact as built."""
+
+import numpy as np
+import pytest
+
+import gbe_warp as gbe
+import gbe_warp.layer_lists as layer_lists
+import gbe_warp.sweep as sweep_module
+from gbe_warp.plan import ObstacleTest, plan_step
+
+from test_plans import PROBLEMS
+
+
+def _moving_spheres():
+    """test_plans' point mass (its cull + stencil kernel) among four moving spheres, one of them
+    grazing layer boundaries, one leaving the grid."""
+    problem = PROBLEMS["point_mass"]()[0]
+    spheres = (gbe.Sphere([0.2, 0.1, 0.0], 0.35, velocity=[0.1, 0.0, -0.05]),
+               gbe.Sphere([-0.6, -0.5, 0.4], 1 / 3, velocity=[0.0, 0.05, 0.0]),
+               gbe.Sphere([0.9, 0.6, -0.7], 0.2, velocity=[-0.2, 0.0, 0.1]),
+               gbe.Sphere([-1.1, 0.0, 0.0], 0.25, velocity=[-0.1, 0.0, 0.0]))
+    return problem.replace(obstacles=gbe.Region(spheres=spheres), horizon=6)
+
+
+def test_listed_spheres_give_the_full_scan_bit_for_bit(monkeypatch):
+    problem = _moving_spheres()
+    plan = plan_step(problem, "cpu")
+    assert plan.obstacles is ObstacleTest.CULL and layer_lists.layer_lists_apply(problem, plan, "cpu", None)
+    fills = []
+    real_fill = layer_lists.LayerLists.fill
+    monkeypatch.setattr(layer_lists.LayerLists, "fill", lambda self, t: (fills.append(t), real_fill(self, t)))
+    listed = gbe.solve(problem, device="cpu", keep="values", threads=1)
+    assert fills == list(range(problem.horizon - 1, -1, -1))  # every step read its lists
+    monkeypatch.setattr(sweep_module, "layer_lists_apply", lambda *args: False)
+    scanned = gbe.solve(problem, device="cpu", keep="values", threads=1)
+    for t in range(problem.horizon + 1):
+        assert np.array_equal(listed.value(t), scanned.value(t)), t
+    assert np.array_equal(listed.policy(0), scanned.policy(0))
+    assert np.isfinite(listed.value(0)).any() and not np.isfinite(listed.value(0)).all()
+
+
+def test_the_lists_hold_every_sphere_that_can_touch_a_layer():
+    """Against float64 geometry: a sphere meeting a layer's nodes at t, or the range of their
+    next states at t + 1, is listed for that layer, in row order."""
+    problem = _moving_spheres()
+    plan = plan_step(problem, "cpu")
+    from gbe_warp.args import axis_tables_args
+
+    tables = axis_tables_args(problem, plan, "cpu")
+    lists = layer_lists.LayerLists(problem, tables, "cpu")
+    steps = problem.inputs[:, 0]
+    x0 = problem.grid.axis(0)
+    lists.next_low, lists.next_high = x0 + steps.min(), x0 + steps.max()  # the integrator's axis-0 range
+    spheres = problem.obstacles.spheres
+    kept_somewhere = 0
+    for t in range(problem.horizon):
+        lists.fill(t)
+        out = lists.array.numpy()
+        for half, (time, low, high) in enumerate(((t, x0, x0), (t + 1, lists.next_low, lists.next_high))):
+            for j in range(lists.layers):
+                count, rows = out[half * lists.layers + j, 0], out[half * lists.layers + j, 1:]
+                listed = list(rows[:count])
+                assert listed == sorted(listed)
+                for r, s in enumerate(spheres):
+                    c = s.center[0] + time * s.velocity[0]
+                    if abs(np.clip(c, low[j], high[j]) - c) <= s.radius:
+                        assert r in listed, (t, half, j, r)
+                kept_somewhere += count
+    possible = 2 * problem.horizon * lists.layers * len(spheres)
+    assert 0 < kept_somewhere < possible / 2  # the lists leave out the far spheres
+
+
+def test_the_lists_apply_only_where_built_exact():
+    problem = _moving_spheres()
+    plan = plan_step(problem, "cpu")
+    assert layer_lists.layer_lists_apply(problem, plan, "cpu", None)
+    assert not layer_lists.layer_lists_apply(problem, plan, "cpu", window=object())  # a slab
+    with_box = problem.replace(obstacles=gbe.Region(spheres=problem.obstacles.spheres,
+                                                    boxes=(gbe.Box([-0.8, 0.3], [-0.3, 0.9]),)))
+    assert not layer_lists.layer_lists_apply(with_box, plan_step(with_box, "cpu", obstacles="cull"), "cpu", None)
+    one = problem.replace(obstacles=gbe.Region(spheres=problem.obstacles.spheres[:1]))
+    assert not layer_lists.layer_lists_apply(one, plan_step(one, "cpu"), "cpu", None)
+    each = plan_step(problem, "cpu", obstacles="each")
+    assert not layer_lists.layer_lists_apply(problem, each, "cpu", None)
+
+
+@pytest.mark.parametrize("threads", [2, 3])
+def test_listed_spheres_over_threads(threads):
+    problem = _moving_spheres()
+    one = gbe.solve(problem, device="cpu", keep="final", threads=1)
+    many = gbe.solve(problem, device="cpu", keep="final", threads=threads)
+    assert np.array_equal(one.value(0), many.value(0))
