@@ -40,7 +40,6 @@ class LayerLists:
 
     def __init__(self, problem: Problem, tables, device: str):
         spheres = problem.obstacles.spheres
-        n = problem.state_dim
         self.layers = problem.grid.points[0]
         # Row order of the packed region table: the spheres in the problem's order (the only kind here).
         self.center = np.array([s.center[0] for s in spheres], dtype=np.float64)
@@ -49,7 +48,6 @@ class LayerLists:
         self.nodes = problem.grid.axis(0)
         self.tables = tables
         self.count = problem.input_count
-        self.n = n
         self.array = wp.zeros((2 * self.layers, 1 + len(spheres)), dtype=wp.int32, device=device)
         self.next_low = self.next_high = None
 
