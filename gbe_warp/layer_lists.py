@@ -50,6 +50,8 @@ class LayerLists:
         self.count = problem.input_count
         self.array = wp.zeros((2 * self.layers, 1 + len(spheres)), dtype=wp.int32, device=device)
         self.next_low = self.next_high = None
+        self.moving = bool(np.any(self.velocity))
+        self.filled = False  # static spheres: the lists of one step serve every step
 
     def read_next_states(self) -> None:
         """The range of axis 0's next coordinate per layer, over every input (the axis table)."""
@@ -60,6 +62,9 @@ class LayerLists:
 
     def fill(self, t: int) -> None:
         """Rows for step t: layer j's spheres at t (its nodes' test), then at t + 1 (its next states)."""
+        if self.filled and not self.moving:
+            return
+        self.filled = True
         out = self.array.numpy()
         for half, (time, low, high) in enumerate(((t, self.nodes, self.nodes),
                                                    (t + 1, self.next_low, self.next_high))):

@@ -92,3 +92,17 @@ def test_listed_spheres_over_threads(threads):
     one = gbe.solve(problem, device="cpu", keep="final", threads=1)
     many = gbe.solve(problem, device="cpu", keep="final", threads=threads)
     assert np.array_equal(one.value(0), many.value(0))
+
+
+def test_listed_static_spheres_give_the_full_scan_bit_for_bit(monkeypatch):
+    """Static spheres keep the lists of their first step (LayerLists.fill returns early after it)."""
+    moving = _moving_spheres()
+    problem = moving.replace(obstacles=gbe.Region(spheres=tuple(
+        gbe.Sphere(s.center, s.radius) for s in moving.obstacles.spheres)))
+    plan = plan_step(problem, "cpu", obstacles="cull")
+    assert layer_lists.layer_lists_apply(problem, plan, "cpu", None)
+    listed = gbe.solve(problem, device="cpu", keep="values", plan=plan, threads=1)
+    monkeypatch.setattr(sweep_module, "layer_lists_apply", lambda *args: False)
+    scanned = gbe.solve(problem, device="cpu", keep="values", plan=plan, threads=1)
+    for t in range(problem.horizon + 1):
+        assert np.array_equal(listed.value(t), scanned.value(t)), t
