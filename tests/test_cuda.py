@@ -1,6 +1,6 @@
 """CUDA-only paths: graph capture and replay, and the automatic input split of small grids.
 
-Skipped without a GPU (CI); run on the device machine with `python3 -m pytest tests/test_cuda.py`
+Skipped without a GPU (CI); run on the device machine with `python3 -m pytest -n0 tests/test_cuda.py`
 (tools/gpu_arch.sh). Each case is checked against the CPU backend's solve of the same plan, which
 tests/test_plans.py checks against the float64 reference."""
 

@@ -3,7 +3,13 @@
 on Warp's CPU backend for 1, 2, 4, … threads up to the cores this process may use, median of
 `--repeats` solves after a warm-up, and whether V(·, 0) is bit-identical to one thread.
 
-    python3 tools/cpu_threads.py [--horizon 5] [--repeats 3] [--only dubins,point_mass]
+    python3 tools/cpu_threads.py [--horizon 5] [--repeats 3] [--only dubins,point_mass] [--trace]
+
+`--trace` times every launch inside the solves (the C call, from the launching thread) and adds
+to each row where the threads' time goes: `busy_s` (launches' time summed over threads: if it
+grows with the threads, the cores themselves slow down — shared caches, memory, hyper-threads,
+clocks), `utilisation` (busy ÷ threads × sweep: the rest is hand-offs and waiting) and `lscpu`'s
+cores and threads per core once.
 
 Imports only numpy, warp and gbe_warp (it runs on the GPU machine's CPU cores too)."""
 
@@ -11,6 +17,8 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -26,26 +34,67 @@ def main() -> None:
     ap.add_argument("--horizon", type=int, default=5)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--only", default="dubins,point_mass")
+    ap.add_argument("--trace", action="store_true", help="time each launch (see the docstring)")
     args = ap.parse_args()
     cores = cpu_threads()
+    busy = _trace_launches() if args.trace else None
+    if args.trace:
+        print(json.dumps({"lscpu": _lscpu()}), flush=True)
     counts = sorted({1, cores} | {2**k for k in range(1, 8) if 2**k < cores})
     for name in args.only.split(","):
         problem = gbe.load_scene(SCENES / f"{name}.toml", horizon=args.horizon)
         gbe.solve(problem.with_horizon(1), device="cpu", keep="final", threads=1)  # compile
         base, base_v = None, None
         for threads in counts:
-            sweeps, v = [], None
+            sweeps, busies, v = [], [], None
             for _ in range(args.repeats):
+                if busy is not None:
+                    busy.clear()
                 solution = gbe.solve(problem, device="cpu", keep="final", threads=threads)
                 sweeps.append(solution.timings["sweep_s"])
+                if busy is not None:
+                    busies.append(sum(busy))
                 v = solution.value(0)
             sweep = statistics.median(sweeps)
             if base is None:
                 base, base_v = sweep, v
-            print(json.dumps({"workload": name, "horizon": args.horizon, "threads": threads, "cores": cores,
-                              "cpu_count": os.cpu_count(), "sweep_s": round(sweep, 4),
-                              "speedup": round(base / sweep, 2), "identical": bool(np.array_equal(v, base_v))}),
-                  flush=True)
+            row = {"workload": name, "horizon": args.horizon, "threads": threads, "cores": cores,
+                   "cpu_count": os.cpu_count(), "sweep_s": round(sweep, 4),
+                   "speedup": round(base / sweep, 2), "identical": bool(np.array_equal(v, base_v))}
+            if busies:  # launches outside the sweep (compile, terminal) are in busy too: they are small
+                row["busy_s"] = round(statistics.median(busies), 4)
+                row["utilisation"] = round(row["busy_s"] / (threads * sweep), 3)
+            print(json.dumps(row), flush=True)
+
+
+def _trace_launches() -> list[float]:
+    """Wrap wp.launch (sweep.py calls it through the module, from its pool's threads) so that each
+    launch's seconds land in the returned list (list.append is atomic under the GIL)."""
+    import warp as wp
+
+    busy, launch = [], wp.launch
+
+    def timed(*args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return launch(*args, **kwargs)
+        finally:
+            busy.append(time.perf_counter() - start)
+
+    wp.launch = timed
+    return busy
+
+
+def _lscpu() -> dict:
+    """Sockets, cores and threads per core, and the model, as lscpu reports them ({} without lscpu)."""
+    try:
+        text = subprocess.run(["lscpu"], capture_output=True, text=True, timeout=10).stdout
+    except (OSError, subprocess.SubprocessError):
+        return {}
+    keys = ("Model name", "Socket(s)", "Core(s) per socket", "Thread(s) per core", "CPU(s)", "CPU max MHz",
+            "L2 cache", "L3 cache", "NUMA node(s)")
+    fields = dict(line.split(":", 1) for line in text.splitlines() if ":" in line)
+    return {k: fields[k].strip() for k in keys if k in fields}
 
 
 if __name__ == "__main__":

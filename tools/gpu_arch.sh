@@ -22,7 +22,7 @@ for label in ${LABELS:-before after}; do
       --variants axis_passes 2>&1 | grep '^{' | tee -a "$OUT/compare.jsonl"
 done
 # 2. the CUDA-only tests
-(cd tests && PYTHONPATH=$SITE:$PWD/.. timeout ${TESTS_S:-100} python3 -m pytest -q -p no:cacheprovider test_cuda.py 2>&1 | tail -15) \
+(cd tests && PYTHONPATH=$SITE:$PWD/.. timeout ${TESTS_S:-100} python3 -m pytest -o addopts="" -q -p no:cacheprovider test_cuda.py 2>&1 | tail -15) \
     | tee "$OUT/tests.log"
 # 3. each optimisation of the new plan off alone
 PYTHONPATH=$SITE:$PWD timeout ${ABLATION_S:-90} python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --skip-cpu \

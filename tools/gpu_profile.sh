@@ -12,7 +12,7 @@ mkdir -p "$OUT"
 SECTIONS="--section SpeedOfLight --section Occupancy --section LaunchStats --section WarpStateStats \
  --section SchedulerStats --section ComputeWorkloadAnalysis --section MemoryWorkloadAnalysis --section InstructionStats"
 for workload in ${WORKLOADS:-dubins point_mass}; do
-    timeout ${CAP_S:-120} ncu --target-processes all --kernel-name regex:gbe_step --launch-skip 4 --launch-count 2 \
+    timeout ${CAP_S:-120} ncu --clock-control none --target-processes all --kernel-name regex:gbe_step --launch-skip 4 --launch-count 2 \
         $SECTIONS python3 -c "
 import sys
 sys.path.insert(0, 'tools')

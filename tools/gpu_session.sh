@@ -43,5 +43,5 @@ print(f"6-D {problem.grid.size:,} states x {problem.input_count} inputs, T={prob
       f"plan: {solution.plan.describe()}; memory {solution.memory}; device memory in use {wp.get_device('cuda:0').total_memory - wp.get_device('cuda:0').free_memory:,} B")
 PY
 # 5. the solver tests on CUDA (what time is left)
-(cd tests && GBE_TEST_DEVICE=cuda:0 timeout 60 python3 -m pytest -p no:cacheprovider -q -p no:warnings \
+(cd tests && GBE_TEST_DEVICE=cuda:0 timeout 60 python3 -m pytest -o addopts="" -p no:cacheprovider -q -p no:warnings \
     test_solver.py 2>&1 | tail -15) > "$OUT/tests.log"; cat "$OUT/tests.log"

@@ -1,0 +1,29 @@
+#!/bin/bash
+# Session 27's GPU calls, steps chosen by STEPS (default "tests threads"; each capped by its *_S):
+#   tests    issue 11's last item: the whole of tests/test_cuda.py (graphs, the automatic split)
+#   threads  issue 16 item 4: CPU step threads on this machine's cores with --trace (where the time
+#            goes) on the three paper workloads, and lscpu
+#   ncu      issue 16 item 1: Nsight Compute on the step kernels (tools/gpu_profile.sh)
+#   first    issue 16 item 5: `gbe-warp solve dubins --device cuda`, cold and warm
+#   peers    issue 16 item 3: the paper workloads against every peer on this card
+# Run from the repository root after unpacking Warp (../shared/device/README.md), with PYTHONPATH
+# holding Warp and the checkout.
+set -u
+OUT=${OUT:-gpu-out}
+mkdir -p "$OUT"
+nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv | tee "$OUT/gpu.txt"
+for step in ${STEPS:-tests threads}; do
+  echo "== $step $(date +%T)"
+  case $step in
+    tests) (cd tests && timeout ${TESTS_S:-300} python3 -m pytest -o addopts="" -q -p no:cacheprovider -rA test_cuda.py 2>&1 \
+               | tail -40) | tee "$OUT/tests.log" ;;
+    threads) timeout ${THREADS_S:-150} python3 tools/cpu_threads.py --trace --horizon 5 --repeats 3 \
+               --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/threads.jsonl" ;;
+    ncu) WORKLOADS=${NCU_WORKLOADS:-dubins point_mass} CAP_S=${NCU_S:-100} bash tools/gpu_profile.sh ;;
+    first) timeout ${FIRST_S:-60} python3 tools/readme_figures.py --device cuda 2>&1 | tee "$OUT/first_solve.log" ;;
+    peers) timeout ${PEERS_S:-280} python3 tools/bench.py --device cuda:0 --workloads paper --repeats 5 \
+               --budget-s 20 --case-timeout 60 --format markdown -o "$OUT/peers.md" 2>&1 | tail -30 \
+               | tee "$OUT/peers.log" ;;
+    *) echo "gpu_wave2: unknown step $step" >&2 ;;
+  esac
+done
