@@ -20,7 +20,7 @@ for step in ${STEPS:-tests threads}; do
     threads) timeout ${THREADS_S:-150} python3 tools/cpu_threads.py --trace --horizon 5 --repeats 3 \
                --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/threads.jsonl" ;;
     ncu) WORKLOADS=${NCU_WORKLOADS:-dubins point_mass} CAP_S=${NCU_S:-100} bash tools/gpu_profile.sh ;;
-    first) timeout ${FIRST_S:-60} python3 tools/readme_figures.py --device cuda 2>&1 | tee "$OUT/first_solve.log" ;;
+    first) timeout ${FIRST_S:-60} python3 tools/readme_figures.py --device cuda --phases 2>&1 | tee "$OUT/first_solve.log" ;;
     peers) timeout ${PEERS_S:-280} python3 tools/bench.py --device cuda:0 --workloads paper --repeats 5 \
                --budget-s 20 --case-timeout 60 --format markdown -o "$OUT/peers.md" 2>&1 | tail -30 \
                | tee "$OUT/peers.log" ;;

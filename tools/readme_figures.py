@@ -3,9 +3,12 @@
 end in a fresh process, cold (an empty Warp kernel cache: the first run compiles) and warm, with
 its compile and sweep seconds (from the result file's meta), on every core and on one thread.
 
-    python3 tools/readme_figures.py [--scene dubins] [--device cpu]
+    python3 tools/readme_figures.py [--scene dubins] [--device cpu] [--phases]
 
-Prints one JSON line per run and a summary to paste into README.md ("The two commands")."""
+Prints one JSON line per run and a summary to paste into README.md ("The two commands").
+`--phases` adds where a warm run's wall goes: fresh processes that only start Python, import
+gbe_warp, and import and initialise Warp on the device (median of 3 each), and the warm solve's
+hottest calls under cProfile."""
 
 import argparse
 import json
@@ -36,10 +39,31 @@ def solve(scene: str, device: str, cache: str, threads: int | None, out: Path) -
             "threads": t.get("threads", 1)}
 
 
+def phases(scene: str, device: str, cache: str, tmp: Path) -> None:
+    """The warm run's wall, piece by piece (one JSON line each), then its cProfile top 25."""
+    env = dict(os.environ, WARP_CACHE_PATH=cache)
+    steps = {"python": "pass", "import gbe_warp": "import gbe_warp",
+             "import and init warp": f"import warp; warp.init(); warp.get_device({device!r})"}
+    for label, code in steps.items():
+        walls = []
+        for _ in range(3):
+            started = time.perf_counter()
+            subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, check=True)
+            walls.append(time.perf_counter() - started)
+        print(json.dumps({"phase": label, "wall_s": round(sorted(walls)[1], 3)}), flush=True)
+    stats = tmp / "solve.prof"
+    subprocess.run([sys.executable, "-m", "cProfile", "-o", str(stats), "-m", "gbe_warp", "solve", scene,
+                    "--device", device, "-o", str(tmp / "out.npz"), "-q"], env=env, capture_output=True, check=True)
+    import pstats
+
+    pstats.Stats(str(stats)).sort_stats("cumulative").print_stats(25)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scene", default="dubins")
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--phases", action="store_true", help="also time the warm run's phases (see the docstring)")
     args = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -49,6 +73,8 @@ def main() -> None:
                    **solve(args.scene, args.device, cache, threads, Path(tmp) / "out.npz")}
             rows.append(row)
             print(json.dumps(row), flush=True)
+        if args.phases:
+            phases(args.scene, args.device, cache, Path(tmp))
     cold, warm, one = rows
     print(f"\n{args.scene} on {args.device} ({os.cpu_count()} CPUs): first run {cold['wall_s']:.0f} s end to end "
           f"({cold['compile_s']:.0f} s compiling, {cold['sweep_s']:.0f} s solving); later runs {warm['wall_s']:.0f} s "
