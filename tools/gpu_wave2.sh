@@ -5,6 +5,7 @@
 #            goes) on the three paper workloads, and lscpu
 #   ncu      issue 16 item 1: Nsight Compute on the step kernels (tools/gpu_profile.sh)
 #   first    issue 16 item 5: `gbe-warp solve dubins --device cuda`, cold and warm
+#   ablation each choice of the plan off alone (CUDA graphs among them) on this card
 #   peers    issue 16 item 3: the paper workloads against every peer on this card
 # Run from the repository root after unpacking Warp (../shared/device/README.md), with PYTHONPATH
 # holding Warp and the checkout.
@@ -21,6 +22,8 @@ for step in ${STEPS:-tests threads}; do
                --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/threads.jsonl" ;;
     ncu) WORKLOADS=${NCU_WORKLOADS:-dubins point_mass} CAP_S=${NCU_S:-100} bash tools/gpu_profile.sh ;;
     first) timeout ${FIRST_S:-60} python3 tools/readme_figures.py --device cuda --phases 2>&1 | tee "$OUT/first_solve.log" ;;
+    ablation) timeout ${ABLATION_S:-90} python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --skip-cpu \
+               --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/ablation.jsonl" ;;
     peers) timeout ${PEERS_S:-280} python3 tools/bench.py --device cuda:0 --workloads paper --repeats 5 \
                --budget-s 20 --case-timeout 60 --format markdown -o "$OUT/peers.md" 2>&1 | tail -30 \
                | tee "$OUT/peers.log" ;;
