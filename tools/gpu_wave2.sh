@@ -3,6 +3,7 @@
 #   tests    issue 11's last item: the whole of tests/test_cuda.py (graphs, the automatic split)
 #   threads  issue 16 item 4: CPU step threads on this machine's cores with --trace (where the time
 #            goes) on the three paper workloads, and lscpu
+#   cpubench issue 16 item 4: the engine against JAX on this machine's CPU cores, the paper workloads
 #   ncu      issue 16 item 1: Nsight Compute on the step kernels (tools/gpu_profile.sh)
 #   first    issue 16 item 5: `gbe-warp solve dubins --device cuda`, cold and warm
 #   ablation each choice of the plan off alone (CUDA graphs among them) on this card
@@ -20,11 +21,15 @@ for step in ${STEPS:-tests threads}; do
                | tail -40) | tee "$OUT/tests.log" ;;
     threads) timeout ${THREADS_S:-150} python3 tools/cpu_threads.py --trace --horizon 5 --repeats 3 \
                --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/threads.jsonl" ;;
+    cpubench) JAX_PLATFORMS=cpu timeout ${CPUBENCH_S:-120} python3 tools/bench.py --device cpu --no-isolate \
+               --workloads paper --solvers engine,jax_scan --horizon 5 --repeats 3 --budget-s 20 --format json \
+               -o "$OUT/cpubench.json" 2>&1 | tail -30 | tee "$OUT/cpubench.log" ;;
     ncu) WORKLOADS=${NCU_WORKLOADS:-dubins point_mass} CAP_S=${NCU_S:-100} bash tools/gpu_profile.sh ;;
     first) timeout ${FIRST_S:-60} python3 tools/readme_figures.py --device cuda --phases 2>&1 | tee "$OUT/first_solve.log" ;;
     ablation) timeout ${ABLATION_S:-90} python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --skip-cpu \
                --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/ablation.jsonl" ;;
     peers) timeout ${PEERS_S:-280} python3 tools/bench.py --device cuda:0 --workloads paper --repeats 5 \
+               --solvers ${PEER_SOLVERS:-engine,jax_scan,torch_compile,torch_sparse,torch_eager} \
                --budget-s 20 --case-timeout 60 --format markdown -o "$OUT/peers.md" 2>&1 | tail -30 \
                | tee "$OUT/peers.log" ;;
     *) echo "gpu_wave2: unknown step $step" >&2 ;;
