@@ -7,7 +7,7 @@
 #   ncu      issue 16 item 1: Nsight Compute on the step kernels (tools/gpu_profile.sh)
 #   first    issue 16 item 5: `gbe-warp solve dubins --device cuda`, cold and warm
 #   ablation each choice of the plan off alone (CUDA graphs among them) on this card
-#   blocks   threads per block of the step kernels (tools/gpu_block_dim.py)
+#   options  threads per block and a register cap of the step kernels (tools/gpu_launch_options.py)
 #   peers    issue 16 item 3: the paper workloads against every peer on this card
 # Run from the repository root after unpacking Warp (../shared/device/README.md), with PYTHONPATH
 # holding Warp and the checkout.
@@ -29,7 +29,8 @@ for step in ${STEPS:-tests threads}; do
     first) timeout ${FIRST_S:-60} python3 tools/readme_figures.py --device cuda --phases 2>&1 | tee "$OUT/first_solve.log" ;;
     ablation) timeout ${ABLATION_S:-90} python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --skip-cpu \
                --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/ablation.jsonl" ;;
-    blocks) (cd tools && timeout ${BLOCKS_S:-120} python3 gpu_block_dim.py --repeats 5 2>&1 | tee "$OUT/blocks.jsonl") ;;
+    options) (cd tools && timeout ${OPTIONS_S:-150} python3 gpu_launch_options.py --repeats 5 2>&1 \
+               | tee "$OUT/options.jsonl") ;;
     peers) timeout ${PEERS_S:-280} python3 tools/bench.py --device cuda:0 --workloads paper --repeats 5 \
                --solvers ${PEER_SOLVERS:-engine,jax_scan,torch_compile,torch_sparse,torch_eager} \
                --budget-s 20 --case-timeout 60 --format markdown -o "$OUT/peers.md" 2>&1 | tail -30 \
