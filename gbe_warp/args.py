@@ -114,6 +114,7 @@ def axis_tables_args(problem: Problem, plan: StepPlan | None, device: str, mask_
     tables.run_counts = wp.zeros(max(1, points if run_inputs else 0), dtype=wp.int32, device=device)
     tables.listed = wp.zeros((1, 1), dtype=wp.int32, device=device)  # layer_lists.LayerLists replaces it
     tables.layers = 0
+    tables.list_stride = 0
     return tables
 
 

@@ -1,15 +1,19 @@
-"""Per-step lists of the obstacle rows that can matter in each axis-0 layer of the grid, for a
-cull of spheres on the CPU (kernels/obstacle_tests.py's `prepare`, kernels/step.py's `blocked`).
+"""Lists of the obstacle rows that can matter in each axis-0 layer of the grid at each step, for a
+cull of spheres (kernels/obstacle_tests.py's `prepare`, kernels/step.py's `blocked`).
 
 A node of a moving-sphere scene tests every sphere twice a step — is the node inside one at t,
 which ones meet the box of its next states at t + 1 — though a sphere far from the node's layer
-along axis 0 can do neither. Before each step the host lists, per layer j, the spheres whose
-axis-0 share alone stays below the radius there (in float64, with a margin far above float32's
+along axis 0 can do neither. The host lists, per step t and layer j, the spheres whose axis-0
+share alone stays below the radius there (in float64, with a margin far above float32's
 rounding), in row order; the kernels then scan only those rows. A row left out would fail the
 kernel's own test at its first axis (a sphere's test stops at the first share that reaches the
 bound), so the answers — the node's test and the candidate list, order and overflow included —
-are those of the full scan bit for bit (tests/test_layer_lists.py). On the CPU backend the
-device array is host memory: the lists are written in place, no copy."""
+are those of the full scan bit for bit (tests/test_layer_lists.py).
+
+Every step's lists are built once, before the sweep, and copied to the device with it (so they
+serve a GPU's captured graphs too), where they fit `WHOLE_SWEEP_BYTES`; static spheres need one
+block for every step; otherwise, on the CPU only, one block is refilled before each step (the
+device array is host memory there: written in place, no copy)."""
 
 from __future__ import annotations
 
@@ -25,18 +29,45 @@ RELATIVE_MARGIN = 1e-3
 ABSOLUTE_MARGIN = 1e-5
 
 
+#: The most bytes every step's lists may take together; beyond, the CPU refills one block a step
+#: and a GPU scans every sphere.
+WHOLE_SWEEP_BYTES = 64 << 20
+
+
 def layer_lists_apply(problem: Problem, plan: StepPlan, device: str, window) -> bool:
-    """Where the lists pay and are exact as built here: a CPU cull of two or more obstacles, all
+    """Where the lists pay and are exact as built here: a cull of two or more obstacles, all
     spheres, with axis 0 tabulated (its next states' range per layer is read off the axis
-    tables) and f time-invariant; not a slab's window."""
+    tables) and f time-invariant; not a slab's window; on a GPU, only where every step's lists
+    fit `WHOLE_SWEEP_BYTES` (or one block serves every step)."""
+    return lists_fit(problem, plan, wp.get_device(device).is_cuda, window)
+
+
+def lists_fit(problem: Problem, plan: StepPlan, cuda: bool, window) -> bool:
+    """`layer_lists_apply` for a device that is (`cuda`) or is not a GPU."""
     obstacles = problem.obstacles
-    return (not wp.get_device(device).is_cuda and plan.obstacles is ObstacleTest.CULL and window is None
-            and 0 in plan.table_axes and problem.dynamics.time_invariant and not plan.split
-            and len(obstacles.spheres) >= 2 and len(obstacles.spheres) == len(obstacles.shapes))
+    if not (plan.obstacles is ObstacleTest.CULL and window is None and 0 in plan.table_axes
+            and problem.dynamics.time_invariant and len(obstacles.spheres) >= 2
+            and len(obstacles.spheres) == len(obstacles.shapes)):
+        return False
+    return not cuda or _steps_held(problem) > 0
+
+
+def _moving(problem: Problem) -> bool:
+    """Whether a sphere moves along axis 0 (the only axis the lists look at)."""
+    return any(s.velocity[0] != 0 for s in problem.obstacles.spheres)
+
+
+def _steps_held(problem: Problem) -> int:
+    """Steps whose lists the array holds: every step's (T) where they fit, one block for static
+    spheres (1), else 0 (one block, refilled each step)."""
+    if not _moving(problem):
+        return 1
+    rows = 2 * problem.grid.points[0] * max(problem.horizon, 1)
+    return problem.horizon if rows * (1 + len(problem.obstacles.spheres)) * 4 <= WHOLE_SWEEP_BYTES else 0
 
 
 class LayerLists:
-    """The `listed` array of the step's AxisTables and how to fill it for a step."""
+    """The `listed` array of the step's AxisTables (`stride` rows a step) and how to fill it."""
 
     def __init__(self, problem: Problem, tables, device: str):
         spheres = problem.obstacles.spheres
@@ -48,10 +79,12 @@ class LayerLists:
         self.nodes = problem.grid.axis(0)
         self.tables = tables
         self.count = problem.input_count
-        self.array = wp.zeros((2 * self.layers, 1 + len(spheres)), dtype=wp.int32, device=device)
+        held = _steps_held(problem)
+        self.per_step = held == 0  # one block, refilled before each step (CPU only)
+        self.steps = max(held, 1)
+        self.stride = 2 * self.layers if held > 1 else 0
+        self.array = wp.zeros((2 * self.layers * self.steps, 1 + len(spheres)), dtype=wp.int32, device=device)
         self.next_low = self.next_high = None
-        self.moving = bool(np.any(self.velocity))
-        self.filled = False  # static spheres: the lists of one step serve every step
 
     def read_next_states(self) -> None:
         """The range of axis 0's next coordinate per layer, over every input (the axis table)."""
@@ -60,18 +93,29 @@ class LayerLists:
         self.next_low = states.min(axis=0).astype(np.float64)
         self.next_high = states.max(axis=0).astype(np.float64)
 
-    def fill(self, t: int) -> None:
-        """Rows for step t: layer j's spheres at t (its nodes' test), then at t + 1 (its next states)."""
-        if self.filled and not self.moving:
+    def fill_held(self) -> None:
+        """Before the sweep: every step's block (or the one block of static spheres), copied to the
+        device in one go. Nothing to do when the block is refilled each step."""
+        if self.per_step:
             return
-        self.filled = True
-        out = self.array.numpy()
+        host = np.zeros(self.array.shape, dtype=np.int32)
+        for t in range(self.steps):
+            self._fill_block(host[2 * self.layers * t:2 * self.layers * (t + 1)], t)
+        self.array.assign(host)
+
+    def fill(self, t: int) -> None:
+        """Before step t, where one block is refilled each step (on the CPU: in place)."""
+        if self.per_step:
+            self._fill_block(self.array.numpy(), t)
+
+    def _fill_block(self, block: np.ndarray, t: int) -> None:
+        """Step t's rows: layer j's spheres at t (its nodes' test), then at t + 1 (its next states)."""
         for half, (time, low, high) in enumerate(((t, self.nodes, self.nodes),
                                                    (t + 1, self.next_low, self.next_high))):
             c = self.center + time * self.velocity
             nearest = np.clip(c[None, :], low[:, None], high[:, None])
             scale = 1.0 + np.abs(c)[None, :] + np.abs(low)[:, None] + np.abs(high)[:, None]
             keep = np.abs(nearest - c[None, :]) <= self.radius[None, :] * (1 + RELATIVE_MARGIN) + ABSOLUTE_MARGIN * scale
-            block = out[half * self.layers:(half + 1) * self.layers]
-            block[:, 0] = keep.sum(axis=1)
-            block[:, 1:] = np.argsort(~keep, axis=1, kind="stable")  # the kept rows first, ascending
+            rows = block[half * self.layers:(half + 1) * self.layers]
+            rows[:, 0] = keep.sum(axis=1)
+            rows[:, 1:] = np.argsort(~keep, axis=1, kind="stable")  # the kept rows first, ascending

@@ -98,6 +98,7 @@ class Sweep:
                                                                                        window) else None
             if self.lists is not None:
                 self.tables.listed, self.tables.layers = self.lists.array, self.lists.layers
+                self.tables.list_stride = self.lists.stride
             self.partial = wp.empty(nodes * plan.input_blocks, dtype=wp.vec2, device=device) if plan.split else None
         except RuntimeError as exc:  # the device refused an allocation the plan thought would fit
             raise allocation_error(exc, memory, device) from None
@@ -150,6 +151,7 @@ class Sweep:
             self._launch_tables(0)
         if self.lists is not None:
             self.lists.read_next_states()
+            self.lists.fill_held()
         if self.runs_kernel is not None:
             run_axis = moving_axes(problem)[-1]
             wp.launch(self.runs_kernel, dim=problem.grid.points[run_axis],

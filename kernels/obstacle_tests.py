@@ -72,8 +72,8 @@ def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes:
                         lo[a] = wp.min(lo[a], y[a])
                         hi[a] = wp.max(hi[a], y[a])
             if tables.layers > 0:  # the rows that can meet this layer's next states (the same list)
-                cand = candidates_listed(scene.obstacles, tables.listed, tables.layers + node[0], lo, hi,
-                                         float(t + 1))
+                at = t * tables.list_stride + tables.layers + node[0]
+                cand = candidates_listed(scene.obstacles, tables.listed, at, lo, hi, float(t + 1))
             else:
                 cand = candidates(scene.obstacles, lo, hi, float(t + 1))
         return cand

@@ -50,7 +50,8 @@ def _node_funcs(n: int, empty, policy: PolicyType, obstacles: ObstacleTest, mesh
             return 0
         if wp.static(CULL):
             if tables.layers > 0:
-                return contains_listed(scene.obstacles, tables.listed, i / scene.grid.strides[0], x, float(t))
+                return contains_listed(scene.obstacles, tables.listed, t * tables.list_stride + i / scene.grid.strides[0],
+                                       x, float(t))
         return contains(scene.obstacles, x, float(t))
 
     @wp.func

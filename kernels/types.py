@@ -65,7 +65,7 @@ class AxisTables:
     `blocked[node]` is 1 when the node itself is inside one. Once per solve, for the input runs
     (`gbe_input_runs`): run r of node index j on the moving axis is `runs[r · points + j]` =
     (first input, last input, low node, high node), `run_counts[j]` of them. Per step, the
-    layer lists of a cull (`listed`)."""
+    layer lists of a cull (`listed`), every step's at once where they fit."""
 
     cells: wp.array(dtype=wp.vec4)
     states: wp.array(dtype=wp.float32)
@@ -75,11 +75,14 @@ class AxisTables:
     blocked: wp.array(dtype=wp.uint8)
     runs: wp.array(dtype=wp.vec4i)
     run_counts: wp.array(dtype=wp.int32)
-    #: Per step, on the CPU, for a cull of spheres (gbe_warp/layer_lists.py): row L + j holds
-    #: (count, rows...) of the obstacle rows that may meet a next state of axis-0 layer j at t + 1,
-    #: row j those that may hold one of its nodes at t; `layers` = L, 0 when not listed.
+    #: For a cull of spheres (gbe_warp/layer_lists.py): at step t, row t · list_stride + L + j
+    #: holds (count, rows...) of the obstacle rows that may meet a next state of axis-0 layer j at
+    #: t + 1, row t · list_stride + j those that may hold one of its nodes at t; `layers` = L, 0
+    #: when not listed; `list_stride` = 2L when every step's lists are held, 0 when one block
+    #: serves (static spheres, or refilled each step).
     listed: wp.array2d(dtype=wp.int32)
     layers: int
+    list_stride: int
 
 
 @functools.cache

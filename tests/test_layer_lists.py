@@ -24,15 +24,22 @@ def _moving_spheres():
     return problem.replace(obstacles=gbe.Region(spheres=spheres), horizon=6)
 
 
-def test_listed_spheres_give_the_full_scan_bit_for_bit(monkeypatch):
+@pytest.mark.parametrize("held", [True, False])
+def test_listed_spheres_give_the_full_scan_bit_for_bit(monkeypatch, held):
+    """Every step's lists built before the sweep (`held`), or one block refilled before each
+    step (where they would not fit): both give the full scan's V and policy."""
     problem = _moving_spheres()
     plan = plan_step(problem, "cpu")
     assert plan.obstacles is ObstacleTest.CULL and layer_lists.layer_lists_apply(problem, plan, "cpu", None)
-    fills = []
-    real_fill = layer_lists.LayerLists.fill
-    monkeypatch.setattr(layer_lists.LayerLists, "fill", lambda self, t: (fills.append(t), real_fill(self, t)))
+    if not held:
+        monkeypatch.setattr(layer_lists, "WHOLE_SWEEP_BYTES", 0)
+    blocks = []
+    real_fill = layer_lists.LayerLists._fill_block
+    monkeypatch.setattr(layer_lists.LayerLists, "_fill_block",
+                        lambda self, block, t: (blocks.append(t), real_fill(self, block, t)))
     listed = gbe.solve(problem, device="cpu", keep="values", threads=1)
-    assert fills == list(range(problem.horizon - 1, -1, -1))  # every step read its lists
+    steps = list(range(problem.horizon))
+    assert blocks == (steps if held else steps[::-1])  # every step's lists were built
     monkeypatch.setattr(sweep_module, "layer_lists_apply", lambda *args: False)
     scanned = gbe.solve(problem, device="cpu", keep="values", threads=1)
     for t in range(problem.horizon + 1):
@@ -43,24 +50,26 @@ def test_listed_spheres_give_the_full_scan_bit_for_bit(monkeypatch):
 
 def test_the_lists_hold_every_sphere_that_can_touch_a_layer():
     """Against float64 geometry: a sphere meeting a layer's nodes at t, or the range of their
-    next states at t + 1, is listed for that layer, in row order."""
+    next states at t + 1, is listed for that layer in step t's rows, in row order."""
     problem = _moving_spheres()
     plan = plan_step(problem, "cpu")
     from gbe_warp.args import axis_tables_args
 
     tables = axis_tables_args(problem, plan, "cpu")
     lists = layer_lists.LayerLists(problem, tables, "cpu")
+    assert lists.stride == 2 * lists.layers and lists.steps == problem.horizon
     steps = problem.inputs[:, 0]
     x0 = problem.grid.axis(0)
     lists.next_low, lists.next_high = x0 + steps.min(), x0 + steps.max()  # the integrator's axis-0 range
+    lists.fill_held()
+    out = lists.array.numpy()
     spheres = problem.obstacles.spheres
     kept_somewhere = 0
     for t in range(problem.horizon):
-        lists.fill(t)
-        out = lists.array.numpy()
         for half, (time, low, high) in enumerate(((t, x0, x0), (t + 1, lists.next_low, lists.next_high))):
             for j in range(lists.layers):
-                count, rows = out[half * lists.layers + j, 0], out[half * lists.layers + j, 1:]
+                row = t * lists.stride + half * lists.layers + j
+                count, rows = out[row, 0], out[row, 1:]
                 listed = list(rows[:count])
                 assert listed == sorted(listed)
                 for r, s in enumerate(spheres):
@@ -86,6 +95,38 @@ def test_the_lists_apply_only_where_built_exact():
     assert not layer_lists.layer_lists_apply(problem, each, "cpu", None)
 
 
+
+def test_a_gpu_takes_the_lists_only_when_every_step_is_held(monkeypatch):
+    """A GPU cannot refill the lists between the steps of a captured graph: it takes them when
+    every step's fit at once, or for static spheres (one block), and scans every sphere else."""
+    problem = _moving_spheres()
+    split = plan_step(problem, "cpu", input_blocks=2)  # a GPU's plan for this grid is split
+    assert split.split and layer_lists.lists_fit(problem, split, True, None)
+    monkeypatch.setattr(layer_lists, "WHOLE_SWEEP_BYTES", 0)
+    assert not layer_lists.lists_fit(problem, split, True, None)
+    assert layer_lists.lists_fit(problem, split, False, None)  # the CPU refills one block a step
+    static = problem.replace(obstacles=gbe.Region(spheres=tuple(
+        gbe.Sphere(s.center, s.radius) for s in problem.obstacles.spheres)))
+    assert layer_lists.lists_fit(static, plan_step(static, "cpu", obstacles="cull", input_blocks=2), True, None)
+
+
+def test_listed_spheres_in_a_split_step_give_the_full_scan_bit_for_bit(monkeypatch):
+    """The GPU's split plan (each block of inputs culls against its own box) with the lists."""
+    problem = _moving_spheres()
+    plan = plan_step(problem, "cpu", input_blocks=2)
+    blocks = []
+    real_fill = layer_lists.LayerLists._fill_block
+    monkeypatch.setattr(layer_lists.LayerLists, "_fill_block",
+                        lambda self, block, t: (blocks.append(t), real_fill(self, block, t)))
+    listed = gbe.solve(problem, device="cpu", keep="values", plan=plan)
+    assert plan.split and blocks == list(range(problem.horizon))
+    monkeypatch.setattr(sweep_module, "layer_lists_apply", lambda *args: False)
+    scanned = gbe.solve(problem, device="cpu", keep="values", plan=plan)
+    for t in range(problem.horizon + 1):
+        assert np.array_equal(listed.value(t), scanned.value(t)), t
+    assert np.array_equal(listed.policy(0), scanned.policy(0))
+
+
 @pytest.mark.parametrize("threads", [2, 3])
 def test_listed_spheres_over_threads(threads):
     problem = _moving_spheres()
@@ -95,7 +136,7 @@ def test_listed_spheres_over_threads(threads):
 
 
 def test_listed_static_spheres_give_the_full_scan_bit_for_bit(monkeypatch):
-    """Static spheres keep the lists of their first step (LayerLists.fill returns early after it)."""
+    """Static spheres: one block of lists serves every step (list_stride 0)."""
     moving = _moving_spheres()
     problem = moving.replace(obstacles=gbe.Region(spheres=tuple(
         gbe.Sphere(s.center, s.radius) for s in moving.obstacles.spheres)))

@@ -1,5 +1,6 @@
 #!/bin/bash
 # Session 27's GPU calls, steps chosen by STEPS (default "tests threads"; each capped by its *_S):
+#   compare  _baseline/ (a checkout, untracked) against this tree, tools/gpu_compare.py on COMPARE_ONLY
 #   tests    issue 11's last item: the whole of tests/test_cuda.py (graphs, the automatic split)
 #   threads  issue 16 item 4: CPU step threads on this machine's cores with --trace (where the time
 #            goes) on the three paper workloads, and lscpu
@@ -18,6 +19,11 @@ nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv | tee "$OUT/
 for step in ${STEPS:-tests threads}; do
   echo "== $step $(date +%T)"
   case $step in
+    compare) for root in _baseline .; do
+               PYTHONPATH=${SITE:-/tmp/site}:$PWD/$root timeout ${COMPARE_S:-60} python3 tools/gpu_compare.py \
+                   --label "$root" --repeats 5 --only ${COMPARE_ONLY:-point_mass_moving,point_mass} 2>&1 | grep '^{' \
+                   | tee -a "$OUT/compare.jsonl"
+             done ;;
     tests) (cd tests && timeout ${TESTS_S:-300} python3 -m pytest -o addopts="" -q -p no:cacheprovider -rA test_cuda.py 2>&1 \
                | tail -40) | tee "$OUT/tests.log" ;;
     threads) timeout ${THREADS_S:-150} python3 tools/cpu_threads.py --trace --horizon 5 --repeats 3 \
