@@ -198,7 +198,7 @@ def point_mass_section(r: dict, figures: dict) -> list[str]:
     L += ["", "Moving obstacles (centres move by `velocity` per step; the GBE uses X_t at each t):\n"]
     L += _traj_table(m["trajectories"])
     anim = "point_mass_moving.gif" in figures.get("files", [])
-    L += ["", (f"Animation: [point_mass_moving.gif](point_mass_moving.gif) (Pillow). " if anim else "")
+    L += ["", ("Animation: [point_mass_moving.gif](point_mass_moving.gif) (Pillow). " if anim else "")
           + "Three frames:\n", _img(figures, "point_mass_moving.png", "moving obstacles"),
           f"* All four trajectories reach the cube, static: **{'yes' if all(t['reached'] for t in s['trajectories']) else 'NO'}**, "
           f"moving: **{'yes' if all(t['reached'] for t in m['trajectories']) else 'NO'}** (the paper: all four "
