@@ -91,3 +91,29 @@ def test_a_distributed_solve_on_the_gpu_is_bit_identical_to_one_gpu_process(name
         np.testing.assert_array_equal(value, one.value(0)[begin:end])
         assert all(np.array_equal(p.states, q.states) and np.array_equal(p.input_indices, q.input_indices)
                    for p, q in zip(want, got))
+
+
+def test_layer_lists_on_the_gpu_give_the_full_scan_bit_for_bit(monkeypatch):
+    """Every step's sphere lists, copied with the sweep and read inside the captured graphs: the
+    GPU's V and policy are those of its full scan, bit for bit, and within float32 rounding of
+    the CPU's."""
+    import gbe_warp.layer_lists as layer_lists
+    import gbe_warp.sweep as sweep_module
+    from test_layer_lists import _moving_spheres
+
+    problem = _moving_spheres()
+    plan = gbe.plan_step(problem, "cuda:0")
+    assert layer_lists.layer_lists_apply(problem, plan, "cuda:0", None)
+    filled = []
+    real_fill = layer_lists.LayerLists.fill_held
+    monkeypatch.setattr(layer_lists.LayerLists, "fill_held", lambda self: (filled.append(self.steps), real_fill(self)))
+    listed = gbe.solve(problem, device="cuda:0", keep="values", plan=plan)
+    assert filled == [problem.horizon]
+    monkeypatch.setattr(sweep_module, "layer_lists_apply", lambda *args: False)
+    scanned = gbe.solve(problem, device="cuda:0", keep="values", plan=plan)
+    cpu = gbe.solve(problem, device="cpu", keep="values", plan=gbe.plan_step(problem, "cpu",
+                                                                             input_blocks=plan.input_blocks))
+    for t in range(problem.horizon + 1):
+        assert np.array_equal(listed.value(t), scanned.value(t)), t
+        _close(listed.value(t), cpu.value(t))
+    assert np.array_equal(listed.policy(0), scanned.policy(0))
