@@ -66,6 +66,13 @@ def _steps_held(problem: Problem) -> int:
     return problem.horizon if rows * (1 + len(problem.obstacles.spheres)) * 4 <= WHOLE_SWEEP_BYTES else 0
 
 
+def lists_bytes(problem: Problem, plan: StepPlan) -> int:
+    """The device bytes of the lists where they may apply (for the solve's memory plan)."""
+    if not lists_fit(problem, plan, False, None):
+        return 0
+    return 2 * problem.grid.points[0] * max(_steps_held(problem), 1) * (1 + len(problem.obstacles.spheres)) * 4
+
+
 class LayerLists:
     """The `listed` array of the step's AxisTables (`stride` rows a step) and how to fill it."""
 

@@ -18,6 +18,7 @@ from .args import mask_words
 from .errors import ProblemError
 from .kernels.plan import ObstacleTest, StepPlan
 from .kernels.status import MAX_INDEX
+from .layer_lists import lists_bytes
 from .memory import available_bytes, plan_memory, tables_bytes
 from .plan import check_plan, plan_step
 from .problem import Problem
@@ -242,8 +243,9 @@ def _ranks(comm) -> int:
 
 def _scratch_bytes(problem: Problem, plan: StepPlan) -> int:
     """The split kernel's partial results — one (value, index) pair per (block, node) — and the
-    plan's axis tables."""
-    return (8 * problem.grid.size * plan.input_blocks if plan.split else 0) + tables_bytes(problem, plan)
+    plan's axis tables and layer lists."""
+    return ((8 * problem.grid.size * plan.input_blocks if plan.split else 0) + tables_bytes(problem, plan)
+            + lists_bytes(problem, plan))
 
 
 def _mask_bytes(problem: Problem, plan: StepPlan) -> int:

@@ -147,3 +147,16 @@ def test_listed_static_spheres_give_the_full_scan_bit_for_bit(monkeypatch):
     scanned = gbe.solve(problem, device="cpu", keep="values", plan=plan, threads=1)
     for t in range(problem.horizon + 1):
         assert np.array_equal(listed.value(t), scanned.value(t)), t
+
+
+def test_the_memory_plan_counts_the_lists():
+    """The solve's memory plan counts the bytes the lists allocate: every step's, one block."""
+    problem = _moving_spheres()
+    plan = plan_step(problem, "cpu")
+    from gbe_warp.args import axis_tables_args
+
+    for p in (problem, problem.replace(obstacles=gbe.Region(spheres=tuple(
+            gbe.Sphere(s.center, s.radius) for s in problem.obstacles.spheres)))):
+        lists = layer_lists.LayerLists(p, axis_tables_args(p, plan, "cpu"), "cpu")
+        assert layer_lists.lists_bytes(p, plan) == lists.array.numpy().nbytes > 0
+    assert layer_lists.lists_bytes(problem, plan_step(problem, "cpu", obstacles="each")) == 0
