@@ -57,20 +57,24 @@ def _moving(problem: Problem) -> bool:
     return any(s.velocity[0] != 0 for s in problem.obstacles.spheres)
 
 
+def _block_bytes(problem: Problem) -> int:
+    """One step's lists: 2L rows of (count, rows...) int32."""
+    return 2 * problem.grid.points[0] * (1 + len(problem.obstacles.spheres)) * 4
+
+
 def _steps_held(problem: Problem) -> int:
     """Steps whose lists the array holds: every step's (T) where they fit, one block for static
     spheres (1), else 0 (one block, refilled each step)."""
     if not _moving(problem):
         return 1
-    rows = 2 * problem.grid.points[0] * max(problem.horizon, 1)
-    return problem.horizon if rows * (1 + len(problem.obstacles.spheres)) * 4 <= WHOLE_SWEEP_BYTES else 0
+    return problem.horizon if max(problem.horizon, 1) * _block_bytes(problem) <= WHOLE_SWEEP_BYTES else 0
 
 
 def lists_bytes(problem: Problem, plan: StepPlan) -> int:
     """The device bytes of the lists where they may apply (for the solve's memory plan)."""
     if not lists_fit(problem, plan, False, None):
         return 0
-    return 2 * problem.grid.points[0] * max(_steps_held(problem), 1) * (1 + len(problem.obstacles.spheres)) * 4
+    return max(_steps_held(problem), 1) * _block_bytes(problem)
 
 
 class LayerLists:
