@@ -22,7 +22,7 @@ from . import _warp
 from .args import DeviceArgs, mask_words
 from .convergence import check_convergent, converging_funcs, iterate_to_fixed_point
 from .errors import GbeError, MemoryBudgetError, ProblemError
-from .kernels.plan import ObstacleTest, StepPlan
+from .kernels.plan import Interpolation, ObstacleTest, StepPlan
 from .kernels.status import MAX_INDEX
 from .memory import (
     MemoryPlan,
@@ -114,7 +114,10 @@ class _Setup:
         self.device = rank_device(device, local_index)
         threads = rank_threads(threads, on_host)
         chosen = plan is None
-        plan = plan_step(problem, self.device) if chosen else check_plan(problem, plan)
+        plan = plan_step(problem, self.device, passes_ok=False) if chosen else check_plan(problem, plan)
+        if plan.interpolation is Interpolation.PASSES:  # they hold whole-grid pass arrays, not a slab's
+            raise ProblemError("plan.interpolation", "the block passes do not run on slabs; a distributed solve "
+                                                     "takes plan_step(..., interpolation='blend')")
         self.plan = dataclasses.replace(plan, input_blocks=1, block_size=0)  # the one-process plan, unsplit
         if convergence is not None:  # as a one-process fixed point plans it
             self.plan = dataclasses.replace(self.plan, graph=False)
@@ -140,7 +143,8 @@ class _Setup:
         free = available_bytes(self.device)
         if self.plan.obstacles is ObstacleTest.MASK and _mask_bytes(problem, self.window) > free // 4:
             if chosen:  # the mask is an optimisation: without it the results are the same
-                self.plan = dataclasses.replace(plan_step(problem, self.device, mask_fits=False), input_blocks=1,
+                self.plan = dataclasses.replace(plan_step(problem, self.device, mask_fits=False, passes_ok=False),
+                                                input_blocks=1,
                                                 block_size=0)
         self.memory, self.gathered = _plan_memory(problem, self.window, self.plan, keep, memory_budget, free,
                                                   self.device, ranks, gather)

@@ -49,6 +49,12 @@ class Dynamics:
     axis_inputs: tuple[int, ...] = ()
     #: The coordinates of the disturbance f reads (0: f(x, u, t, params) reads none).
     disturbance_dim: int = 0
+    #: Blocks of state axes (a partition of them) whose next coordinates read only the block's own
+    #: coordinates, t and one input component, `block_inputs[b]` (-1: none); () when f has no
+    #: such structure. With two blocks or more the solver interpolates V one block at a time
+    #: (the block passes, kernels/passes.py: the 6-D double integrator's (p_i, v_i) pairs).
+    blocks: tuple[tuple[int, ...], ...] = ()
+    block_inputs: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "params", tuple(float(p) for p in self.params))
@@ -70,6 +76,22 @@ class Dynamics:
             raise ProblemError("dynamics", f"axis_inputs {drive} needs one entry per state axis, each -1 or an input "
                                            f"component 0..{self.input_dim - 1}")
         object.__setattr__(self, "axis_inputs", drive)
+        blocks = tuple(tuple(sorted(int(a) for a in block)) for block in self.blocks)
+        inputs = tuple(int(c) for c in self.block_inputs)
+        if blocks:
+            axes = sorted(a for block in blocks for a in block)
+            if axes != list(range(self.state_dim)) or any(not block for block in blocks):
+                raise ProblemError("dynamics.blocks", f"{blocks} must hold every state axis 0..{self.state_dim - 1} "
+                                                      "once, in non-empty blocks")
+            driven = [c for c in inputs if c >= 0]
+            if len(inputs) != len(blocks) or any(not -1 <= c < self.input_dim for c in inputs) \
+                    or len(driven) != len(set(driven)):
+                raise ProblemError("dynamics.block_inputs", f"{inputs} needs one entry per block, each -1 or an input "
+                                                            f"component 0..{self.input_dim - 1} driving one block only")
+        elif inputs:
+            raise ProblemError("dynamics.block_inputs", "goes with blocks")
+        object.__setattr__(self, "blocks", blocks)
+        object.__setattr__(self, "block_inputs", inputs)
 
     def check_input_dim(self, k: int, key: str) -> None:
         """A ProblemError at `key` (an input, or a per-axis list of an input grid) unless its `k`
@@ -88,7 +110,8 @@ def integrator(n: int) -> Dynamics:
                                            f"{MAX_INPUT_DIM} axes; the state has {n}"
                            + (" (use model 'linear')" if n > MAX_INPUT_DIM else ""))
     return Dynamics("integrator", n, n, integrator_func(n), separable_axes=tuple(range(n)),
-                    time_invariant=True, axis_inputs=tuple(range(n)))
+                    time_invariant=True, axis_inputs=tuple(range(n)), blocks=tuple((a,) for a in range(n)),
+                    block_inputs=tuple(range(n)))
 
 
 def dubins(speed: float = 0.1, wheelbase: float = 1.0 / 6.0) -> Dynamics:
@@ -129,8 +152,10 @@ def linear(A: Sequence[Sequence[float]], B: Sequence[Sequence[float]], E: Sequen
     separable = tuple(i for i in range(n) if not np.any(np.delete(A[i], i)))
     drive = tuple(int(np.flatnonzero(B[i])[0]) if np.count_nonzero(B[i]) == 1 else -1 for i in range(n))
     if E is None:
+        blocks, block_inputs = linear_blocks(A, B)
         return Dynamics("linear", n, m, linear_func(n, m), tuple(A.ravel()) + tuple(B.ravel()), input_free_axes=free,
-                        separable_axes=separable, time_invariant=True, axis_inputs=drive)
+                        separable_axes=separable, time_invariant=True, axis_inputs=drive, blocks=blocks,
+                        block_inputs=block_inputs)
     E = _matrix(E, "dynamics.E", column_ok=True)
     if E.shape[0] != n:
         raise ProblemError("dynamics.E", f"has {_many(E.shape[0], 'row')}; expected {n} (one per state axis)")
@@ -145,6 +170,36 @@ def linear(A: Sequence[Sequence[float]], B: Sequence[Sequence[float]], E: Sequen
                     disturbance_dim=q)
 
 
+def linear_blocks(A: np.ndarray, B: np.ndarray) -> tuple[tuple[tuple[int, ...], ...], tuple[int, ...]]:
+    """The blocks of x' = A x + B u: the connected groups of axes that A couples, each with the one
+    input column its rows of B read (-1: none); ((), ()) when a group reads two columns or two
+    groups read the same one (then f has no block structure the passes can use)."""
+    n = A.shape[0]
+    group = list(range(n))
+
+    def root(a: int) -> int:
+        while group[a] != a:
+            a = group[a]
+        return a
+
+    for i, j in zip(*np.nonzero(A)):
+        group[root(int(i))] = root(int(j))
+    members: dict[int, list[int]] = {}
+    for a in range(n):
+        members.setdefault(root(a), []).append(a)
+    blocks = tuple(sorted(tuple(axes) for axes in members.values()))
+    inputs = []
+    for axes in blocks:
+        columns = sorted({int(c) for c in np.flatnonzero(np.any(B[list(axes)] != 0, axis=0))})
+        if len(columns) > 1:
+            return (), ()
+        inputs.append(columns[0] if columns else -1)
+    driven = [c for c in inputs if c >= 0]
+    if len(driven) != len(set(driven)):
+        return (), ()
+    return blocks, tuple(inputs)
+
+
 def custom(
     func: Any,
     state_dim: int,
@@ -156,15 +211,20 @@ def custom(
     time_invariant: bool = False,
     axis_inputs: Sequence[int] = (),
     disturbance_dim: int = 0,
+    blocks: Sequence[Sequence[int]] = (),
+    block_inputs: Sequence[int] = (),
 ) -> Dynamics:
     """Wrap a user `@wp.func` f(x, u, t, params) -> x' (f(x, u, d, t, params) with a disturbance
     of `disturbance_dim` coordinates). Declare `input_free_axes` (axes of the
     next state that do not depend on u), `separable_axes` (axes whose next coordinate depends
     only on that coordinate, u and t) and `time_invariant` (f ignores t) to let the kernel move
     work out of the input loop; `axis_inputs` (per state axis, the one input component it reads,
-    or -1) with every axis separable lets it interpolate one axis at a time."""
+    or -1) with every axis separable lets it interpolate one axis at a time; `blocks` (a partition
+    of the state axes whose next coordinates read only their own block, t and the one input
+    component `block_inputs[b]`, or -1 for none) lets it interpolate one block at a time."""
     dynamics = Dynamics(name, int(state_dim), int(input_dim), func, tuple(params), tuple(input_free_axes),
-                        tuple(separable_axes), bool(time_invariant), tuple(axis_inputs), disturbance_dim)
+                        tuple(separable_axes), bool(time_invariant), tuple(axis_inputs), disturbance_dim,
+                        tuple(tuple(b) for b in blocks), tuple(block_inputs))
     from ._user_funcs import check_wp_func, dynamics_signature
 
     check_wp_func(func, "dynamics.func", *dynamics_signature(dynamics.state_dim, dynamics.input_dim,
@@ -181,7 +241,8 @@ MAX_SUBSTEPS = 1000
 def continuous(F: Any, state_dim: int, input_dim: int, dt: float, method: str = "rk4", substeps: int = 1,
                disturbance_dim: int = 0, params: Sequence[float] = (), name: str = "continuous",
                input_free_axes: Sequence[int] = (), separable_axes: Sequence[int] = (),
-               time_invariant: bool = False, axis_inputs: Sequence[int] = (), check: bool = True) -> Dynamics:
+               time_invariant: bool = False, axis_inputs: Sequence[int] = (), check: bool = True,
+               blocks: Sequence[Sequence[int]] = (), block_inputs: Sequence[int] = ()) -> Dynamics:
     """x(t+1) = x(t) + ∫ F dt: `substeps` steps of `method` ('rk4', 'midpoint', 'euler') of length
     dt / substeps. F is a `@wp.func` F(x: vec_n, u: vec_m, d: vec_q, t: float, params) -> vec_n (t
     in model time; `params` are F's own numbers, from index 0; q = `disturbance_dim`, or a zero
@@ -201,8 +262,9 @@ def continuous(F: Any, state_dim: int, input_dim: int, dt: float, method: str = 
     own = tuple(float(p) for p in params)
     func = integrated_func(F, int(state_dim), int(input_dim), method, int(substeps), len(own), int(q))
     dynamics = Dynamics(name, int(state_dim), int(input_dim), func, own + (dt,), tuple(input_free_axes),
-                        tuple(separable_axes), bool(time_invariant), tuple(axis_inputs), int(q))
-    if check and (dynamics.input_free_axes or dynamics.separable_axes or dynamics.time_invariant):
+                        tuple(separable_axes), bool(time_invariant), tuple(axis_inputs), int(q),
+                        tuple(tuple(b) for b in blocks), tuple(block_inputs))
+    if check and (dynamics.input_free_axes or dynamics.separable_axes or dynamics.time_invariant or dynamics.blocks):
         check_hints(dynamics)
     return dynamics
 
@@ -227,6 +289,17 @@ def check_hints(dynamics: Dynamics, samples: int = 256, seed: int = 0) -> None:
         if not np.allclose(evaluate(dynamics, moved, u, d=d)[:, a], base[:, a], rtol=1e-5, atol=1e-6):
             raise ProblemError("dynamics.separable_axes", f"axis {a} of {dynamics.name!r} reads other coordinates "
                                                           "after integration; remove it from the hint")
+    for block, c in zip(dynamics.blocks, dynamics.block_inputs):
+        others = np.ones(n, dtype=bool)
+        others[list(block)] = False
+        moved = x + rng.normal(0.0, 1.0, x.shape) * others
+        pushed = u2.copy()
+        if c >= 0:
+            pushed[:, c] = u[:, c]
+        if not np.allclose(evaluate(dynamics, moved, pushed, d=d)[:, list(block)], base[:, list(block)], rtol=1e-5,
+                           atol=1e-6):
+            raise ProblemError("dynamics.blocks", f"block {block} of {dynamics.name!r} reads other coordinates or "
+                                                  "input components after integration; remove it from the hint")
     if dynamics.time_invariant and not np.array_equal(evaluate(dynamics, x, u, t=7, d=d), base):
         raise ProblemError("dynamics.time_invariant", f"{dynamics.name!r} depends on t")
 
@@ -250,7 +323,8 @@ def double_integrator(axes: int = 1, dt: float = 0.1, method: str = "rk4", subst
     axes = int(axes)
     return continuous(double_integrator_field(axes), 2 * axes, axes, dt, method, substeps,
                       name="double_integrator", separable_axes=tuple(range(axes, 2 * axes)), time_invariant=True,
-                      axis_inputs=tuple([-1] * axes + list(range(axes))))
+                      axis_inputs=tuple([-1] * axes + list(range(axes))),
+                      blocks=tuple((i, axes + i) for i in range(axes)), block_inputs=tuple(range(axes)))
 
 
 def pendulum(dt: float = 0.05, method: str = "rk4", substeps: int = 1, gravity_over_length: float = 9.81,

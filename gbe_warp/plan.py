@@ -36,10 +36,11 @@ def plan_step(
     input_blocks: int | None = None,
     graph: bool | None = None,
     mask_fits: bool = True,
+    passes_ok: bool = True,
 ) -> StepPlan:
     """The plan for `problem` on `device`; each override None means the engine's choice, and an
     override that does not fit the problem raises ProblemError. `mask_fits` (the solver's memory
-    plan) lets the default take the feasibility mask. A game (a problem with a disturbance set)
+    plan) lets the default take the feasibility mask, `passes_ok` the block passes. A game (a problem with a disturbance set)
     takes games.py's piece: obstacles tested at every next state, the corner blend."""
     if problem.disturbance is not None:
         return _game_plan(problem, device, obstacles, interpolation, tables, input_blocks, graph)
@@ -60,19 +61,25 @@ def plan_step(
             way = Interpolation.STENCIL  # CUDA: not yet timed on a GPU (BENCHMARKS.md), the layer cache stays
         elif Interpolation.LAYERS in ways and layers_pay(problem):
             way = Interpolation.LAYERS
+        elif Interpolation.PASSES in ways and passes_ok:
+            way = Interpolation.PASSES
         else:
             way = Interpolation.BLEND
-    if way is Interpolation.STENCIL:
+    if way in (Interpolation.STENCIL, Interpolation.PASSES):
         if input_blocks is not None and input_blocks > 1:
-            raise ProblemError("plan.input_blocks", "the stencil's passes serve all of a node's inputs: it takes "
-                                                    "one block")
+            raise ProblemError("plan.input_blocks", "the stencil's and the block passes serve all of a node's "
+                                                    "inputs: they take one block")
         input_blocks = 1
+    if way is Interpolation.PASSES:
+        table_axes = ()  # the passes read their own per-block tables
+    order = pass_order(problem) if way is Interpolation.PASSES else ((), ())
     blocks, size = split_blocks(problem, problem.input_count, device, input_blocks, input_run(problem.inputs))
     return StepPlan(obstacles=test, interpolation=way, free_axes=free, table_axes=table_axes, input_blocks=blocks,
                     block_size=size, policy=PolicyType.for_inputs(problem.input_count),
                     graph=True if graph is None else bool(graph), distances=problem.objective.obstacles_are_levels,
                     meshes=problem.has_meshes,
-                    input_points=cartesian_points(problem.inputs) if way is Interpolation.STENCIL else ())
+                    input_points=cartesian_points(problem.inputs) if way is Interpolation.STENCIL else (),
+                    pass_blocks=order[0], pass_inputs=order[1])
 
 
 def _game_plan(problem: Problem, device: str, obstacles, interpolation, tables, input_blocks, graph) -> StepPlan:
@@ -99,7 +106,7 @@ def all_plans(problem: Problem, input_blocks=(1, 2)) -> list[StepPlan]:
     for tables, test, blocks in itertools.product((False, True), obstacle_tests(problem), input_blocks):
         table_axes = tabulable_axes(problem) if tables else ()
         for way in interpolations(problem, test, table_axes):
-            if way is Interpolation.STENCIL and blocks > 1:
+            if way in (Interpolation.STENCIL, Interpolation.PASSES) and blocks > 1:
                 continue
             plans.add(plan_step(problem, "cpu", obstacles=test, interpolation=way, tables=tables,
                                 input_blocks=blocks).kernel_key)
@@ -129,6 +136,10 @@ def check_plan(problem: Problem, plan: StepPlan) -> StepPlan:
                            _unfit(plan.interpolation, interpolations(problem, plan.obstacles, plan.table_axes)))
     if plan.input_points != (cartesian_points(problem.inputs) if plan.interpolation is Interpolation.STENCIL else ()):
         raise ProblemError("plan.input_points", "must be the input grid's values per axis for the stencil, () otherwise")
+    if (plan.pass_blocks, plan.pass_inputs) != (pass_order(problem) if plan.interpolation is Interpolation.PASSES
+                                                else ((), ())):
+        raise ProblemError("plan.pass_blocks", "must be the dynamics' blocks in pass order for the block passes, () "
+                                               "otherwise")
     if plan.policy is not PolicyType.for_inputs(problem.input_count):
         raise ProblemError("plan.policy", f"{problem.input_count} inputs take a "
                                           f"{PolicyType.for_inputs(problem.input_count).value} policy")
@@ -182,7 +193,37 @@ def interpolations(problem: Problem, test: ObstacleTest, table_axes: tuple[int, 
         ways.append(Interpolation.RUNS)
     if stencil_fits(problem, table_axes):
         ways.append(Interpolation.STENCIL)
+    if passes_fit(problem):
+        ways.append(Interpolation.PASSES)
     return ways
+
+
+#: The block passes' largest block: its 2^size corners are unrolled in the pass kernels.
+MAX_PASS_BLOCK = 3
+
+
+def passes_fit(problem: Problem) -> bool:
+    """The block passes (kernels/passes.py): f in two blocks or more of at most MAX_PASS_BLOCK
+    axes, every input axis driving one of them, the inputs a Cartesian grid."""
+    dynamics = problem.dynamics
+    if problem.disturbance is not None or len(dynamics.blocks) < 2:
+        return False
+    if max(len(b) for b in dynamics.blocks) > MAX_PASS_BLOCK:
+        return False
+    if sorted(c for c in dynamics.block_inputs if c >= 0) != list(range(problem.input_dim)):
+        return False
+    return cartesian_points(problem.inputs) is not None
+
+
+def pass_order(problem: Problem) -> tuple[tuple[tuple[int, ...], ...], tuple[int, ...]]:
+    """The blocks and their input axes in the order the passes apply them: fewest input values first,
+    so that the minimising pass (the last) loops over the most inputs and the launches a step
+    (one per combination of the earlier blocks' values, at each level) are fewest."""
+    dynamics = problem.dynamics
+    points = cartesian_points(problem.inputs)
+    values = [points[c] if c >= 0 else 1 for c in dynamics.block_inputs]
+    order = sorted(range(len(dynamics.blocks)), key=lambda b: (values[b], b))
+    return tuple(dynamics.blocks[b] for b in order), tuple(dynamics.block_inputs[b] for b in order)
 
 
 def stencil_fits(problem: Problem, table_axes: tuple[int, ...]) -> bool:

@@ -18,6 +18,7 @@ from .args import mask_words
 from .errors import ProblemError
 from .kernels.plan import ObstacleTest, StepPlan
 from .kernels.status import MAX_INDEX
+from .block_passes import passes_bytes
 from .layer_lists import lists_bytes
 from .memory import available_bytes, plan_memory, tables_bytes
 from .plan import check_plan, plan_step
@@ -96,6 +97,8 @@ def solve(
     free_bytes = available_bytes(device)
     if plan is None:
         plan = plan_step(problem, device)
+        if passes_bytes(problem, plan) > free_bytes // 3:  # an optimisation: the blend needs no pass arrays
+            plan = plan_step(problem, device, passes_ok=False)
         memory = plan_memory(problem, free_bytes, keep, memory_budget, device,
                              _scratch_bytes(problem, dataclasses.replace(plan, table_axes=())))
         # Tables and the mask are optimisations: together they take at most half of what the
@@ -243,9 +246,9 @@ def _ranks(comm) -> int:
 
 def _scratch_bytes(problem: Problem, plan: StepPlan) -> int:
     """The split kernel's partial results — one (value, index) pair per (block, node) — and the
-    plan's axis tables and layer lists."""
+    plan's axis tables, layer lists and block passes."""
     return ((8 * problem.grid.size * plan.input_blocks if plan.split else 0) + tables_bytes(problem, plan)
-            + lists_bytes(problem, plan))
+            + lists_bytes(problem, plan) + passes_bytes(problem, plan))
 
 
 def _mask_bytes(problem: Problem, plan: StepPlan) -> int:

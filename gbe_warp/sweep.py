@@ -19,6 +19,7 @@ import warp as wp
 
 from ._warp import load_kernels
 from .args import DeviceArgs, axis_tables_args, mask_words
+from .block_passes import BlockPasses
 from .errors import MemoryBudgetError, ProblemError
 from .layer_lists import LayerLists, layer_lists_apply
 from .kernels.plan import Interpolation, ObstacleTest, StepPlan
@@ -75,7 +76,11 @@ class Sweep:
         dynamics = problem.dynamics.func
         self.problem, self.device, self.plan = problem, device, plan
         started = time.perf_counter()
-        self.step_kernels = build_step_kernels(n, m, dynamics, stage, empty, plan)
+        # The block passes (block_passes.py) replace the fused step kernel by a tree of launches.
+        self.passes = (BlockPasses(problem, device, plan, stage, empty)
+                       if plan.interpolation is Interpolation.PASSES else None)
+        self.step_kernels = (self.passes.kernels if self.passes is not None
+                             else build_step_kernels(n, m, dynamics, stage, empty, plan))
         fold = plan.game if problem.objective.terminal_reads_disturbance and funcs is None else Game.NONE
         self.terminal_kernel = build_terminal_kernel(n, terminal, plan.distances, fold, plan.disturbance_dim,
                                                      plan.meshes)
@@ -100,6 +105,10 @@ class Sweep:
                 self.tables.listed, self.tables.layers = self.lists.array, self.lists.layers
                 self.tables.list_stride = self.lists.stride
             self.partial = wp.empty(nodes * plan.input_blocks, dtype=wp.vec2, device=device) if plan.split else None
+            if self.passes is not None:
+                if window is not None:
+                    raise ValueError("the block passes do not run on a slab")
+                self.passes.allocate()
         except RuntimeError as exc:  # the device refused an allocation the plan thought would fit
             raise allocation_error(exc, memory, device) from None
         self.table_axes = sum(1 << a for a in plan.table_axes)
@@ -149,6 +158,8 @@ class Sweep:
                                [self.args.inputs, self.args.scene, self.tables])
         if self.table_kernel is not None and self.tables_once:
             self._launch_tables(0)
+        if self.passes is not None and self.tables_once:
+            self.passes.fill_tables(0, self.args.inputs, self.args.scene)
         if self.lists is not None:
             self.lists.read_next_states()
             self.lists.fill_held()
@@ -172,6 +183,14 @@ class Sweep:
         if self.lists is not None:
             self.lists.fill(t)
         nodes_all, plan, args = self.problem.grid.size, self.plan, self.args
+        if self.passes is not None:
+            if not self.tables_once and self._tables_t != t:
+                self.passes.fill_tables(t, args.inputs, args.scene)
+                self._tables_t = t
+            self.passes.step(t, value_next, value_out, policy_out, args.inputs, args.scene, self.tables,
+                             lambda kernel, inputs: self._launch_pieces(kernel, self.count, inputs, self.pieces,
+                                                                        self.first))
+            return
         if not plan.split:
             first, count = (self.first, self.count) if nodes is None else nodes
             pieces = self.pieces if nodes is None else _pieces(count, self.threads, first)

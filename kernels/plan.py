@@ -28,6 +28,7 @@ class Interpolation(Enum):
     LAYERS = "layers"  # blend the other axes once per layer of the last moving axis, keep two layers
     RUNS = "runs"      # one moving axis: two evaluations per run of inputs sharing its cell
     STENCIL = "stencil"  # every axis driven by its own input axis: one pass per axis over the node's window
+    PASSES = "passes"  # block-separable f: V interpolated one block of axes at a time, over the whole grid
 
 
 class Game(Enum):
@@ -81,6 +82,10 @@ class StepPlan:
     #: The step runs on one slab of the grid (a distributed solve, gbe_warp/distributed.py): V is
     #: read through the slab's window of axis-0 layers. Never split, never in CUDA graphs.
     slab: bool = False
+    #: The block passes' blocks of state axes in the order they are applied (the last one in the
+    #: minimising pass) and the input axis driving each (-1: none); () otherwise (kernels/passes.py).
+    pass_blocks: tuple[tuple[int, ...], ...] = ()
+    pass_inputs: tuple[int, ...] = ()
 
     @property
     def split(self) -> bool:
@@ -94,16 +99,21 @@ class StepPlan:
     def for_rollout(self) -> "StepPlan":
         """The rollout re-optimises at off-grid states, one thread per start: no per-node tables,
         mask, runs or stencil (a mask becomes the per-node cull, runs and the stencil the layer
-        cache), one block (a slab's rollout reads V through the slab's window, as its step does)."""
+        cache, the block passes the corner blend), one block (a slab's rollout reads V through the
+        slab's window, as its step does)."""
         obstacles = ObstacleTest.CULL if self.obstacles is ObstacleTest.MASK else self.obstacles
-        interpolation = (Interpolation.LAYERS if self.interpolation in (Interpolation.RUNS, Interpolation.STENCIL)
-                         else self.interpolation)
+        interpolation = {Interpolation.RUNS: Interpolation.LAYERS, Interpolation.STENCIL: Interpolation.LAYERS,
+                         Interpolation.PASSES: Interpolation.BLEND}.get(self.interpolation, self.interpolation)
         return dataclasses.replace(self, obstacles=obstacles, interpolation=interpolation, table_axes=(),
-                                   input_blocks=1, block_size=0, graph=False, input_points=())
+                                   input_blocks=1, block_size=0, graph=False, input_points=(), pass_blocks=(),
+                                   pass_inputs=())
 
     def for_slab(self) -> "StepPlan":
         """The plan of one rank's slab in a distributed solve: the same pieces, reading V through
-        the slab's window, one block, no graphs (halos are exchanged between the steps)."""
+        the slab's window, one block, no graphs (halos are exchanged between the steps). The block
+        passes hold whole-grid intermediates: a distributed solve plans the corner blend instead."""
+        if self.interpolation is Interpolation.PASSES:
+            raise ValueError("the block passes do not run on a slab; plan a distributed solve with the corner blend")
         return dataclasses.replace(self, input_blocks=1, block_size=0, graph=False, slab=True)
 
     def describe(self) -> str:
@@ -117,7 +127,8 @@ class StepPlan:
         if self.table_axes:
             parts.append("axis tables")
         parts.append({Interpolation.BLEND: "corner blend", Interpolation.LAYERS: "layer cache",
-                      Interpolation.RUNS: "input runs", Interpolation.STENCIL: "axis stencil"}[self.interpolation])
+                      Interpolation.RUNS: "input runs", Interpolation.STENCIL: "axis stencil",
+                      Interpolation.PASSES: f"block passes over {len(self.pass_blocks)} blocks"}[self.interpolation])
         if self.game is not Game.NONE:
             parts.append(f"{self.game.value}-case game over {self.disturbance_dim}-D disturbances"
                          if self.game is Game.WORST else f"expectation over {self.disturbance_dim}-D disturbances")
@@ -139,4 +150,6 @@ class StepPlan:
                 "graph": self.graph, "game": self.game.value, "disturbance_dim": self.disturbance_dim,
                 "disturbed_dynamics": self.disturbed_dynamics, "distances": self.distances,
                 "meshes": self.meshes, **({"input_points": list(self.input_points)} if self.input_points else {}),
-                **({"slab": True} if self.slab else {})}
+                **({"slab": True} if self.slab else {}),
+                **({"pass_blocks": [list(b) for b in self.pass_blocks], "pass_inputs": list(self.pass_inputs)}
+                   if self.pass_blocks else {})}

@@ -1,0 +1,116 @@
+"""The block passes of one solve (kernels/passes.py) on its device: each block's cell table, the
+pass arrays between blocks, and the launches of one step — what `Sweep` runs for a plan whose
+interpolation is `Interpolation.PASSES`.
+
+A step is a tree of launches: for each value of the first block's input a pass over V, for each
+value of the second's a pass over that, and so on; the last block's pass minimises over its own
+values for each combination of the others' (6-D double integrator, 3 values an input: 3 + 9 + 9
+launches a step over the whole grid, against one launch of the corner blend that reads 12× more)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from .kernels.plan import StepPlan
+from .plan import cartesian_points
+from .problem import Problem
+
+
+@dataclass(frozen=True)
+class PassBlock:
+    """One block as its launches see it: its axes (padded to 3), their count, the values of its
+    input (1 when none drives it) and that input's stride in the flat input index, the nodes of its
+    own axes, and where its cells start in the table (vec4 entries)."""
+
+    axes: tuple[int, int, int]
+    size: int
+    values: int
+    input_stride: int
+    block_nodes: int
+    at: int
+
+    @property
+    def entries(self) -> int:
+        return self.values * self.block_nodes * self.size
+
+
+def pass_blocks(problem: Problem, plan: StepPlan) -> list[PassBlock]:
+    """The plan's blocks, in pass order, with their table offsets."""
+    points = cartesian_points(problem.inputs)
+    strides = [int(np.prod(points[c + 1:], dtype=np.int64)) for c in range(len(points))]
+    blocks, at = [], 0
+    for axes, c in zip(plan.pass_blocks, plan.pass_inputs):
+        block = PassBlock(tuple(list(axes) + [0] * (3 - len(axes))), len(axes), points[c] if c >= 0 else 1,
+                          strides[c] if c >= 0 else 0, int(np.prod([problem.grid.points[a] for a in axes])), at)
+        blocks.append(block)
+        at += block.entries
+    return blocks
+
+
+def passes_bytes(problem: Problem, plan: StepPlan) -> int:
+    """Device bytes of the block passes: one (Σ w·v, Σ w) pair a node per block but the last, and the
+    cell tables."""
+    if not plan.pass_blocks:
+        return 0
+    blocks = pass_blocks(problem, plan)
+    return 8 * problem.grid.size * (len(blocks) - 1) + 16 * sum(b.entries for b in blocks)
+
+
+class BlockPasses:
+    """The compiled passes of `plan` for `problem` on `device`, with the objective's `stage` and
+    `empty` maps; `kernels` for loading, `fill_tables(t, ...)` before the first step (every step for
+    an f that reads t), `step(...)` for one step."""
+
+    def __init__(self, problem: Problem, device: str, plan: StepPlan, stage, empty):
+        from .kernels.passes import build_block_minimise_kernel, build_block_pass_kernel, build_block_table_kernel
+
+        n, m = problem.state_dim, problem.input_dim
+        self.problem, self.device = problem, device
+        self.blocks = pass_blocks(problem, plan)
+        last = self.blocks[-1]
+        self.table_kernel = build_block_table_kernel(n, m, problem.dynamics.func)
+        self.pass_kernels = [build_block_pass_kernel(n, b.size, level == 0) for level, b in enumerate(self.blocks[:-1])]
+        self.minimise_kernel = build_block_minimise_kernel(n, m, last.size, problem.dynamics.func, stage, empty,
+                                                           plan.kernel_key)
+        self.kernels = (*self.pass_kernels, self.minimise_kernel, self.table_kernel)
+        #: Launches of the minimising pass a step: one per combination of the other blocks' values.
+        self.minimise_launches = int(np.prod([b.values for b in self.blocks[:-1]]))
+        self.table = None
+        self.passes: list = []
+
+    def allocate(self) -> None:
+        """The cell table and the pass arrays (a device's refusal propagates as RuntimeError)."""
+        nodes = self.problem.grid.size
+        self.table = wp.empty(sum(b.entries for b in self.blocks), dtype=wp.vec4, device=self.device)
+        self.passes = [wp.empty(nodes, dtype=wp.vec2, device=self.device) for _ in self.blocks[:-1]]
+
+    def fill_tables(self, t: int, inputs, scene) -> None:
+        for b in self.blocks:
+            wp.launch(self.table_kernel, dim=b.values * b.block_nodes,
+                      inputs=[wp.vec3i(*b.axes), b.size, b.input_stride, inputs, t, scene, self.table, b.at],
+                      device=self.device)
+
+    def step(self, t: int, value_next, value_out, policy_out, inputs, scene, tables, launch) -> None:
+        """V(·, t) and the policy from V(·, t + 1); `launch(kernel, arguments)` runs a kernel over
+        every node (its last argument, the first node, added by the caller)."""
+        opened = [0]
+
+        def descend(level: int, source, base_k: int) -> None:
+            b = self.blocks[level]
+            axes = wp.vec3i(*b.axes)
+            if level == len(self.blocks) - 1:
+                k = opened[0]
+                opened[0] += 1
+                launch(self.minimise_kernel, [source, value_out, policy_out, inputs, t, scene, tables, axes, self.table,
+                                              b.at, b.block_nodes, b.values, b.input_stride, base_k, int(k == 0),
+                                              int(k == self.minimise_launches - 1)])
+                return
+            for r in range(b.values):
+                launch(self.pass_kernels[level], [source, self.passes[level], scene.grid, axes, self.table,
+                                                  b.at + r * b.block_nodes * b.size])
+                descend(level + 1, self.passes[level], base_k + r * b.input_stride)
+
+        descend(0, value_next, 0)

@@ -1,0 +1,272 @@
+"""The block passes: V(f(x, u), t + 1) for a block-separable f, one block of axes at a time.
+
+When the state axes fall into blocks whose next coordinates read only their own block and one
+input component (the 6-D double integrator's (p_i, v_i) pairs, each driven by u_i), the
+multilinear weights of a next state are a product of one factor per block, and so is the sum
+over its 2^n corners:
+
+    V(f(x, u)) = W_1(u_1) W_2(u_2) … W_k(u_k) V,   W_b(u_b) acting on block b's axes only.
+
+So V is interpolated over the whole grid one block at a time: the first pass applies W_1(r) to
+V for each value r of u_1 (2^|b| corners a node), the next W_2 to that, and the last pass — the
+minimising one — applies W_k for each of its values, takes φ_t and keeps the best input. A node's
+inputs then cost Σ_b 2^|b| reads each level instead of 2^n each input (the 6-D: 3·4 + 9·4 + 27·4
+= 156 against 27·64 = 1,728). Each pass works on (Σ w·v, Σ w) pairs, so that corners without a
+value (+inf) are left out and the rest renormalised as the blend does (interpolation.py); Σ w is
+exactly 1.0 where no corner below was left out, and then the value is not divided. A pass value
+with Σ w < 0 marks a next state outside the grid on a block already applied. Another order of the
+blend's sums: float32 rounding only (docs/kernels.md).
+
+`gbe_block_table` tabulates, once per solve for a time-invariant f (else every step), each
+block's cells per (value of its input, node of the block's own axes); `gbe_block_pass` is one
+pass into a (Σ w·v, Σ w) array; `gbe_block_minimise` is the last pass, which also tests Γ and
+stores V(·, t) and the policy after its final launch (each launch keeps the best so far in
+value_out and policy_out, ties to the lowest input index, as one input loop would)."""
+
+import functools
+
+import warp as wp
+
+from .floats import infinite
+from .geometry import node_index_func, node_state_func, wrap_func
+from .interpolation import locate_func, renormalised
+from .levels import node_levels_func
+from .obstacle_tests import obstacle_test_funcs
+from .options import KERNEL_OPTIONS, module_options
+from .plan import ObstacleTest, StepPlan
+from .regions import region_funcs
+from .scene import scene_struct
+from .types import AxisTables, disturbance_type, grid_struct, input_type
+
+#: Outside the grid on a block already applied: the pass value's Σ w.
+OUTSIDE = -1.0
+
+
+@functools.cache
+def build_block_table_kernel(n: int, m: int, dynamics):
+    """Kernel `gbe_block_table`, one thread per (value r of the block's input, node q of the block's
+    own axes, the last fastest): the cell (in_bounds, low, high, frac) of each of the block's axes
+    at y = f(x, u) with x's block coordinates at node q (the others at `lower`: the block does not
+    read them) and u the input `r · input_stride`, at `table_out[at + (r · Q + q) · size + j]`."""
+    uvec = input_type(m)
+    Scene = scene_struct(n)
+    wrap = wrap_func(n)
+    locate = locate_func(n)
+
+    @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
+    def gbe_block_table(axes: wp.vec3i, size: int, input_stride: int, inputs: wp.array(dtype=uvec), t: int,
+                        scene: Scene, table_out: wp.array(dtype=wp.vec4), at: int):
+        tid = wp.tid()
+        grid = scene.grid
+        block_nodes = int(1)
+        for j in range(size):
+            block_nodes = block_nodes * grid.points[axes[j]]
+        r = tid / block_nodes
+        rest = tid - r * block_nodes
+        x = grid.lower
+        for jj in range(size):
+            a = axes[size - 1 - jj]
+            c = rest % grid.points[a]
+            rest = rest / grid.points[a]
+            x[a] = grid.lower[a] + float(c) * grid.spacing[a]
+        y = wrap(grid, dynamics(x, inputs[r * input_stride], t, scene.dynamics_params))
+        for j in range(size):
+            table_out[at + tid * size + j] = locate(grid, axes[j], y[axes[j]])
+
+    return gbe_block_table
+
+
+@functools.cache
+def _block_cell_func(n: int, size: int):
+    """`block_cell(i, grid, axes) -> vec2i(q, base)`: node i's index q among the nodes of the block's
+    own axes (the last fastest, as `gbe_block_table` lays them out) and i with those coordinates at 0."""
+    Grid = grid_struct(n)
+    SIZE = int(size)
+
+    @wp.func
+    def block_cell(i: int, grid: Grid, axes: wp.vec3i) -> wp.vec2i:
+        q = int(0)
+        base = i
+        for j in range(SIZE):
+            a = axes[j]
+            c = (i / grid.strides[a]) % grid.points[a]
+            q = q * grid.points[a] + c
+            base = base - c * grid.strides[a]
+        return wp.vec2i(q, base)
+
+    return block_cell
+
+
+@functools.cache
+def _corner_sum_func(n: int, size: int, from_values: bool):
+    """`block_sum(source, grid, axes, table, entry, base) -> vec2(Σ w·v, Σ w)` over the block's
+    2^size corners of the cell at table[entry..], skipping zero weights; from V (`from_values`:
+    +inf corners left out) or from an earlier pass's pairs. Σ w is exactly 1.0 when no corner here
+    or below was left out, OUTSIDE when the cell or an earlier block's is outside the grid."""
+    Grid = grid_struct(n)
+    SIZE = int(size)
+    CORNERS = 1 << SIZE
+    FROM_VALUES = bool(from_values)
+    source_type = wp.float32 if FROM_VALUES else wp.vec2
+
+    @wp.func
+    def block_sum(source: wp.array(dtype=source_type), grid: Grid, axes: wp.vec3i, table: wp.array(dtype=wp.vec4),
+                  entry: int, base: int) -> wp.vec2:
+        low = wp.vec3i()
+        high = wp.vec3i()
+        frac = wp.vec3()
+        inside = int(1)
+        for j in range(SIZE):
+            cell = table[entry + j]
+            if cell[0] == 0.0:
+                inside = 0
+            stride = grid.strides[axes[j]]
+            low[j] = int(cell[1]) * stride
+            high[j] = int(cell[2]) * stride
+            frac[j] = cell[3]
+        if inside == 0:
+            return wp.vec2(0.0, OUTSIDE)
+        total = float(0.0)
+        weight = float(0.0)
+        left_out = int(0)
+        for c in range(CORNERS):
+            w = float(1.0)
+            idx = base
+            for j in range(SIZE):
+                if (c >> j) & 1 != 0:
+                    w = w * frac[j]
+                    idx = idx + high[j]
+                else:
+                    w = w * (1.0 - frac[j])
+                    idx = idx + low[j]
+            if w > 0.0:
+                if wp.static(FROM_VALUES):
+                    v = source[idx]
+                    if infinite(v):
+                        left_out = 1
+                    else:
+                        total = total + w * v
+                        weight = weight + w
+                else:
+                    s = source[idx]
+                    if s[1] < 0.0:
+                        inside = 0
+                    if s[1] != 1.0:
+                        left_out = 1
+                    total = total + w * s[0]
+                    weight = weight + w * s[1]
+        if inside == 0:
+            return wp.vec2(0.0, OUTSIDE)
+        if left_out == 0:
+            weight = 1.0
+        return wp.vec2(total, weight)
+
+    return block_sum
+
+
+@functools.cache
+def build_block_pass_kernel(n: int, size: int, from_values: bool):
+    """Kernel `gbe_block_pass`: one block's weights for one value of its input applied at every node,
+    from V (`from_values`) or from the previous pass, into `pass_out`. Threads first.. (the CPU
+    splits a launch over threads)."""
+    Grid = grid_struct(n)
+    block_cell = _block_cell_func(n, size)
+    block_sum = _corner_sum_func(n, size, from_values)
+    source_type = wp.float32 if from_values else wp.vec2
+    SIZE = int(size)
+
+    @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
+    def gbe_block_pass(source: wp.array(dtype=source_type), pass_out: wp.array(dtype=wp.vec2), grid: Grid,
+                       axes: wp.vec3i, table: wp.array(dtype=wp.vec4), at: int, first: int):
+        i = first + wp.tid()
+        cell = block_cell(i, grid, axes)
+        pass_out[i] = block_sum(source, grid, axes, table, at + cell[0] * SIZE, cell[1])
+
+    return gbe_block_pass
+
+
+@functools.cache
+def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empty, plan: StepPlan):
+    """Kernel `gbe_block_minimise`: the last block's pass for its `values` input values (input
+    index base_k + r · input_stride), Γ's obstacle test per input (the plan's, at y = f(x, u)), φ_t,
+    and the best input kept in value_out / policy_out across the step's launches (`opening`: the
+    first, which starts from none; `closing`: the last, which stores the objective's empty value
+    where no input was admissible)."""
+    from .step import _node_funcs, policy_dtype
+
+    uvec = input_type(m)
+    dvec = disturbance_type(plan.disturbance_dim)
+    Scene = scene_struct(n)
+    wrap = wrap_func(n)
+    node_state = node_state_func(n)
+    node_index = node_index_func(n)
+    contains = region_funcs(n, plan.meshes).contains
+    node_levels = node_levels_func(n, plan.distances, plan.meshes)
+    node_blocked, store, store_infeasible = _node_funcs(n, empty, plan.policy, plan.obstacles, plan.meshes)
+    prepare, blocked = obstacle_test_funcs(plan.obstacles, n, m, dynamics, (), (), plan.meshes)
+    block_cell = _block_cell_func(n, size)
+    block_sum = _corner_sum_func(n, size, False)
+    dtype = policy_dtype(plan.policy)
+    SIZE = int(size)
+    HOIST = plan.obstacles is ObstacleTest.HOIST
+    NEED_Y = plan.obstacles in (ObstacleTest.CULL, ObstacleTest.EACH)
+
+    @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
+    def gbe_block_minimise(source: wp.array(dtype=wp.vec2), value_out: wp.array(dtype=wp.float32),
+                           policy_out: wp.array(dtype=dtype), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
+                           tables: AxisTables, axes: wp.vec3i, table: wp.array(dtype=wp.vec4), at: int, block_nodes: int,
+                           values: int, input_stride: int, base_k: int, opening: int, closing: int, first: int):
+        i = first + wp.tid()
+        grid = scene.grid
+        x = node_state(grid, i)
+        if node_blocked(i, x, t, scene, tables) != 0:
+            if opening != 0:
+                store_infeasible(value_out, policy_out, i, scene)
+            return
+        now = float(t)
+        in_target = contains(scene.target, x, now)
+        levels = node_levels(scene, x, now)
+        best = float(wp.inf)
+        best_k = int(-1)
+        if opening == 0:
+            kept = int(policy_out[i])
+            if kept != scene.no_input:
+                best = value_out[i]
+                best_k = kept
+        node = node_index(grid, i)
+        y = x
+        if wp.static(HOIST):
+            y = wrap(grid, dynamics(x, inputs[base_k], t, scene.dynamics_params))
+        cand = prepare(x, y, node, 0, inputs.shape[0], t, inputs, scene, tables)
+        admissible = int(1)
+        if wp.static(HOIST):
+            if cand[0] != 0:
+                admissible = 0
+        if admissible != 0:
+            cell = block_cell(i, grid, axes)
+            for r in range(values):
+                k = base_k + r * input_stride
+                if wp.static(NEED_Y):
+                    y = wrap(grid, dynamics(x, inputs[k], t, scene.dynamics_params))
+                if blocked(cand, k, y, t, scene, tables) != 0:
+                    continue
+                s = block_sum(source, grid, axes, table, at + (r * block_nodes + cell[0]) * SIZE, cell[1])
+                if s[1] < 0.0:
+                    continue
+                z = renormalised(s[0], s[1])
+                if infinite(z):
+                    continue
+                c = stage(x, inputs[k], dvec(), t, z, in_target, levels, scene.objective_params)
+                if c < best or (c == best and best_k >= 0 and k < best_k):
+                    best = c
+                    best_k = k
+        if closing != 0:
+            store(value_out, policy_out, i, x, t, in_target, levels, wp.vec2(best, float(best_k)), scene)
+        else:
+            value_out[i] = best
+            if best_k >= 0:
+                policy_out[i] = dtype(best_k)
+            else:
+                policy_out[i] = dtype(scene.no_input)
+
+    return gbe_block_minimise
