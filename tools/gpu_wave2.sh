@@ -10,6 +10,7 @@
 #   ablation each choice of the plan off alone (CUDA graphs among them) on this card
 #   options  threads per block and a register cap of the step kernels (tools/gpu_launch_options.py)
 #   peers    issue 16 item 3: the paper workloads against every peer on this card
+#   passes   issue 16 item 3: the 6-D 32⁶ × 27 sweep, the block passes against the corner blend
 # Run from the repository root after unpacking Warp (../shared/device/README.md), with PYTHONPATH
 # holding Warp and the checkout.
 set -u
@@ -41,6 +42,8 @@ for step in ${STEPS:-tests threads}; do
                --solvers ${PEER_SOLVERS:-engine,jax_scan,torch_compile,torch_sparse,torch_eager} \
                --budget-s 20 --case-timeout 60 --format markdown -o "$OUT/peers.md" 2>&1 | tail -30 \
                | tee "$OUT/peers.log" ;;
+    passes) timeout ${PASSES_S:-150} python3 tools/bench_passes.py --device cuda:0 --points ${PASSES_POINTS:-32} \
+               --horizon 10 --blend-horizon 1 --repeats 3 2>&1 | tee "$OUT/passes.jsonl" ;;
     *) echo "gpu_wave2: unknown step $step" >&2 ;;
   esac
 done
