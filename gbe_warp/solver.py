@@ -97,20 +97,24 @@ def solve(
     free_bytes = available_bytes(device)
     if plan is None:
         plan = plan_step(problem, device)
-        if passes_bytes(problem, plan) > free_bytes // 3:  # an optimisation: the blend needs no pass arrays
-            plan = plan_step(problem, device, passes_ok=False)
-        memory = plan_memory(problem, free_bytes, keep, memory_budget, device,
-                             _scratch_bytes(problem, dataclasses.replace(plan, table_axes=())))
-        # Tables and the mask are optimisations: together they take at most half of what the
-        # memory plan leaves free (tables first), and never change what the solve keeps.
+        memory = plan_memory(problem, free_bytes, keep, memory_budget, device, _scratch_bytes(problem, _bare(plan)))
+        # The block passes' arrays, tables and the mask are optimisations: together they take at
+        # most half of what the memory plan leaves free (in that order), and never change what the
+        # solve keeps.
         spare = (free_bytes - memory.device_bytes) // 2
+        passes_ok = passes_bytes(problem, plan) <= spare
+        if not passes_ok:
+            plan = plan_step(problem, device, passes_ok=False)
+            memory = plan_memory(problem, free_bytes, keep, memory_budget, device, _scratch_bytes(problem, _bare(plan)))
+            spare = (free_bytes - memory.device_bytes) // 2
+        spare -= passes_bytes(problem, plan)
         if plan.table_axes and tables_bytes(problem, plan) > spare:
-            plan = plan_step(problem, device, tables=False)
+            plan = plan_step(problem, device, tables=False, passes_ok=passes_ok)
         spare -= tables_bytes(problem, plan)
         if plan.obstacles is ObstacleTest.MASK and not _mask_fits(problem, spare):
-            plan = plan_step(problem, device, tables=bool(plan.table_axes), mask_fits=False)
+            plan = plan_step(problem, device, tables=bool(plan.table_axes), mask_fits=False, passes_ok=passes_ok)
         memory = dataclasses.replace(memory, device_bytes=memory.device_bytes + tables_bytes(problem, plan)
-                                     + _mask_bytes(problem, plan))
+                                     + _mask_bytes(problem, plan) + passes_bytes(problem, plan))
     else:
         plan = check_plan(problem, plan)
         memory = plan_memory(problem, free_bytes, keep, memory_budget, device,
@@ -249,6 +253,11 @@ def _scratch_bytes(problem: Problem, plan: StepPlan) -> int:
     plan's axis tables, layer lists and block passes."""
     return ((8 * problem.grid.size * plan.input_blocks if plan.split else 0) + tables_bytes(problem, plan)
             + lists_bytes(problem, plan) + passes_bytes(problem, plan))
+
+
+def _bare(plan: StepPlan) -> StepPlan:
+    """The plan without its optional arrays (tables, block passes) for the memory plan's scratch."""
+    return dataclasses.replace(plan, table_axes=(), pass_blocks=(), pass_inputs=())
 
 
 def _mask_bytes(problem: Problem, plan: StepPlan) -> int:

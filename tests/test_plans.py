@@ -1,8 +1,11 @@
 """Every reachable step plan (gbe_warp.all_plans) against the float64 reference.
 
-Four small problems between them reach every plan `plan_step` can return: each obstacle test
-(none, hoist, mask, cull, each), each interpolation (blend, layers, runs), with and without
-axis tables, one block and split inputs, and both policy types (uint16 from 255 inputs on).
+Five small problems between them reach every plan `plan_step` can return: each obstacle test
+(none, hoist, mask, cull, each), each interpolation (blend, layers, runs, stencil, block
+passes), with and without axis tables, one block and split inputs, and both policy types
+(uint16 from 255 inputs on). The fifth, a 4-D double integrator in three blocks, is there for
+the block passes with blocks of two axes and without obstacles: only its block-pass plans run
+(its blend and layer plans are the structures the others check, at another dimension).
 Each plan's V(·, t) is checked at every t, and its policy against the reference's where the
 minimiser is unique (a margin over the second-best input)."""
 
@@ -60,13 +63,35 @@ def _no_obstacles():
     return problem, linear_model(np.float32(A), np.float32(B))
 
 
-PROBLEMS = {"dubins": _dubins, "point_mass": _point_mass, "many_inputs": _many_inputs, "no_obstacles": _no_obstacles}
+def _double_integrator():
+    """Blocks of one and two axes — (x0) drifting without an input, (p, v) driven by u0, (x2) by
+    u1 on a periodic axis — a clamped axis, no obstacles, a 3 × 4 input grid: the block passes."""
+    dt = 0.5
+    A = np.array([[0.9, 0, 0, 0], [0, 1, 0, dt], [0, 0, 1, 0], [0, 0, 0, 1]])
+    B = np.array([[0, 0], [0.5 * dt * dt, 0], [0, 0.3], [dt, 0]])
+    grid = gbe.Grid([-1] * 4, [1] * 4, [5, 6, 7, 5], periodic=[False, False, True, False],
+                    clamped=[False, True, False, False])
+    problem = gbe.Problem(grid=grid, inputs=gbe.input_grid([-1, -1], [1, 1], [3, 4]), dynamics=dyn.linear(A, B),
+                          objective=obj.additive(step_cost=0.2, state_weight=[1.0, 0.5, 0.3, 0.2], input_weight=0.1),
+                          horizon=4, target=gbe.Region(boxes=(gbe.Box([0.4, -1, -1, -1], [1, 1, 1, 1]),)))
+    return problem, linear_model(np.float32(A), np.float32(B))
+
+
+PROBLEMS = {"dubins": _dubins, "point_mass": _point_mass, "many_inputs": _many_inputs, "no_obstacles": _no_obstacles,
+            "double_integrator": _double_integrator}
+#: Problems whose plans run only where their interpolation is one of these.
+ONLY = {"double_integrator": {Interpolation.PASSES}}
+
+
+def _plans(name):
+    plans = gbe.all_plans(PROBLEMS[name]()[0])
+    return [p for p in plans if p.interpolation in ONLY.get(name, set(Interpolation))]
 
 
 def _cases():
     cases = []
-    for name, build in PROBLEMS.items():
-        for plan in gbe.all_plans(build()[0]):
+    for name in PROBLEMS:
+        for plan in _plans(name):
             cases.append(pytest.param(name, plan, id=f"{name}-{plan.describe().replace(', ', '-').replace(' ', '_')}"))
     return cases
 
@@ -82,15 +107,19 @@ def _reference(name):
 
 
 def test_the_problems_reach_every_plan_kind():
-    """The union of the four problems' plans covers every strategy, both policy types and splits
-    (a new strategy that no problem reaches fails here, not silently)."""
-    plans = [plan for build in PROBLEMS.values() for plan in gbe.all_plans(build()[0])]
+    """The union of the problems' plans covers every strategy, both policy types and splits, and the
+    block passes with every obstacle test (a new strategy that no problem reaches fails here, not
+    silently)."""
+    plans = [plan for name in PROBLEMS for plan in _plans(name)]
     assert {p.obstacles for p in plans} == set(ObstacleTest)
     assert {p.interpolation for p in plans} == set(Interpolation)
     assert {p.policy for p in plans} == set(PolicyType)
     assert {p.split for p in plans} == {False, True} and {bool(p.table_axes) for p in plans} == {False, True}
     assert {(p.obstacles, p.interpolation) for p in plans if p.interpolation is Interpolation.RUNS} == {
         (ObstacleTest.HOIST, Interpolation.RUNS), (ObstacleTest.NONE, Interpolation.RUNS)}
+    passes = [p for p in plans if p.interpolation is Interpolation.PASSES]
+    assert {p.obstacles for p in passes} == set(ObstacleTest)
+    assert {len(b) for p in passes for b in p.pass_blocks} == {1, 2} and {p.policy for p in passes} == set(PolicyType)
     assert len(plans) == len(set(plans)) > 60
 
 

@@ -1,0 +1,169 @@
+"""The block passes (kernels/passes.py, gbe_warp/block_passes.py): what tests/test_plans.py's
+float64 comparison cannot see — moves off the grid that would look attractive, exact ties, an f
+that reads t — and the blocks' hints, the plan's rules and the fallbacks."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+import gbe_warp as gbe
+from gbe_warp import dynamics as dyn
+from gbe_warp import objectives as obj
+from gbe_warp.errors import ProblemError
+from gbe_warp.plan import Interpolation
+
+from _reference import integrator_model, linear_model, solve_reference
+from test_solver import assert_values_close
+
+
+def _passes(problem, device, **overrides):
+    plan = gbe.plan_step(problem, device, interpolation="passes", **overrides)
+    assert plan.interpolation is Interpolation.PASSES
+    return plan
+
+
+def test_a_move_off_the_grid_is_no_input(device):
+    """The target lies at the low end of axis 0; from the high end a move off the grid would read
+    the low end's cells if the passes did not drop it (the value would be 1, not the reference's)."""
+    grid = gbe.Grid([0, 0], [1, 1], [6, 5])
+    problem = gbe.Problem(grid=grid, inputs=gbe.input_grid([-0.3, -0.2], [0.3, 0.2], [3, 3]),
+                          dynamics=dyn.integrator(2), objective=obj.min_time(), horizon=6,
+                          target=gbe.Region(boxes=(gbe.Box([-0.1, -0.1], [0.05, 1.1]),)))
+    ref, ref_policy = solve_reference(problem, integrator_model)
+    solution = gbe.solve(problem, device=device, keep="values", plan=_passes(problem, device))
+    for t in range(problem.horizon + 1):
+        assert_values_close(solution.value(t), ref[t])
+    assert solution.value(0)[-1, 2] == ref[0][-1, 2] > 1  # the high end: several steps, not one
+
+
+def test_ties_go_to_the_lowest_input_index(device):
+    """A step cost alone and V(·, T) = 0: every admissible input ties exactly, so the policy is the
+    lowest admissible index at every node and step — the reference's, and the blend's."""
+    A, B = np.diag([1.0, 0.95]), np.diag([0.2, 0.25])
+    problem = gbe.Problem(grid=gbe.Grid([-1, -1], [1, 1], [7, 9]), inputs=gbe.input_grid([-1, -1], [1, 1], [3, 5]),
+                          dynamics=dyn.linear(A, B), objective=obj.additive(step_cost=1.0), horizon=3)
+    _, ref_policy = solve_reference(problem, linear_model(np.float32(A), np.float32(B)))
+    passes = gbe.solve(problem, device=device, keep="policy", plan=_passes(problem, device))
+    blend = gbe.solve(problem, device=device, keep="policy", plan=gbe.plan_step(problem, device,
+                                                                                interpolation="blend"))
+    for t in range(problem.horizon):
+        p = passes.policy(t).astype(np.int64)
+        assert np.array_equal(p, blend.policy(t).astype(np.int64))
+        p[p == passes.plan.policy.no_input] = -1
+        assert np.array_equal(p, ref_policy[t])
+        assert len(np.unique(p)) > 3  # the edges' lowest admissible inputs differ: the check compares
+
+
+@wp.func
+def _drifting(x: wp.vec2, u: wp.vec2, t: int, params: wp.array(dtype=wp.float32)) -> wp.vec2:
+    return wp.vec2(x[0] + params[0] * u[0] * (1.0 + 0.5 * float(t)), 0.9 * x[1] + params[1] * u[1])
+
+
+def test_an_f_that_reads_t_gets_its_tables_every_step(device):
+    """The cells of a time-varying f are tabulated again before each step (a table built once would
+    move the first axis by the last step's amount)."""
+    dynamics = dyn.custom(_drifting, 2, 2, params=(0.1, 0.2), name="drifting", blocks=((0,), (1,)),
+                          block_inputs=(0, 1))
+    problem = gbe.Problem(grid=gbe.Grid([-1, -1], [1, 1], [9, 8]), inputs=gbe.input_grid([-1, -1], [1, 1], [3, 3]),
+                          dynamics=dynamics, objective=obj.additive(step_cost=0.1, state_weight=[1.0, 0.5]),
+                          horizon=4, obstacles=gbe.Region(spheres=(gbe.Sphere([0.3, 0.2], 0.25),)))
+    model = lambda x, u, t: np.stack([x[:, 0] + np.float32(0.1) * u[:, 0] * (1.0 + 0.5 * t),  # noqa: E731
+                                      0.9 * x[:, 1] + np.float32(0.2) * u[:, 1]], axis=1)
+    ref, _ = solve_reference(problem, model)
+    plan = gbe.plan_step(problem, device)
+    assert plan.interpolation is Interpolation.PASSES  # the blend's place: nothing else fits a custom f
+    solution = gbe.solve(problem, device=device, keep="values", plan=plan)
+    for t in range(problem.horizon + 1):
+        assert_values_close(solution.value(t), ref[t])
+    start = np.array([0.6, -0.5])
+    trajectory = solution.rollout([start])[0]  # the rollout re-optimises with the blend (plan.for_rollout)
+    assert np.array_equal(trajectory.states[0], start.astype(np.float32)) and trajectory.states.shape[0] > 1
+
+
+def test_linear_maps_find_their_blocks():
+    """A's coupled axes form a block with the one column of B its rows read; two columns in one
+    block, or one column in two blocks, is no block structure."""
+    dt = 0.1
+    A = np.block([[np.eye(2), dt * np.eye(2)], [np.zeros((2, 2)), np.eye(2)]])
+    B = np.vstack([0.5 * dt * dt * np.eye(2), dt * np.eye(2)])
+    d = dyn.linear(A, B)
+    assert d.blocks == ((0, 2), (1, 3)) and d.block_inputs == (0, 1)
+    assert dyn.linear(np.diag([0.9, 1.0, 1.1]), np.array([[0.0], [0.3], [0.0]])).block_inputs == (-1, 0, -1)
+    assert dyn.linear(A, np.vstack([np.ones((2, 2)), np.eye(2)])).blocks == ()
+    assert dyn.linear(np.eye(2), np.array([[1.0], [1.0]])).blocks == ()
+    assert dyn.double_integrator(3).blocks == ((0, 3), (1, 4), (2, 5))
+    assert dyn.integrator(3).blocks == ((0,), (1,), (2,))
+    assert dyn.dubins(0.3, 0.5).blocks == ()
+
+
+@pytest.mark.parametrize("blocks, inputs, key", [
+    (((0,), (0, 1)), (0, 1), "dynamics.blocks"),       # an axis twice
+    (((0,),), (0,), "dynamics.blocks"),                # an axis missing
+    (((0,), (1,)), (0,), "dynamics.block_inputs"),     # one entry short
+    (((0,), (1,)), (1, 1), "dynamics.block_inputs"),   # one input driving two blocks
+    (((0,), (1,)), (0, 2), "dynamics.block_inputs"),   # no such input
+    ((), (0,), "dynamics.block_inputs"),               # inputs without blocks
+])
+def test_wrong_block_hints_are_refused(blocks, inputs, key):
+    with pytest.raises(ProblemError) as error:
+        dyn.custom(_drifting, 2, 2, params=(0.1, 0.2), blocks=blocks, block_inputs=inputs)
+    assert error.value.key == key
+
+
+def test_a_false_block_hint_is_caught_by_sampling():
+    """continuous() samples the integrated map: the double integrator's p does read v."""
+    from gbe_warp.kernels.continuous import double_integrator_field
+
+    with pytest.raises(ProblemError) as error:
+        dyn.continuous(double_integrator_field(1), 2, 1, 0.1, blocks=((0,), (1,)), block_inputs=(-1, 0))
+    assert error.value.key == "dynamics.blocks"
+
+
+def _double_integrator() -> gbe.Problem:
+    """A 2-D double integrator, (p, v) pairs in blocks of two, 5 × 3 inputs."""
+    A = np.block([[np.eye(2), 0.1 * np.eye(2)], [np.zeros((2, 2)), np.eye(2)]])
+    B = np.vstack([0.005 * np.eye(2), 0.1 * np.eye(2)])
+    return gbe.Problem(grid=gbe.Grid([-1] * 4, [1] * 4, [4, 5, 4, 5]), inputs=gbe.input_grid([-1, -1], [1, 1], [5, 3]),
+                       dynamics=dyn.linear(A, B), objective=obj.min_time(), horizon=2,
+                       target=gbe.Region(boxes=(gbe.Box([0, 0], [1, 1]),)))
+
+
+def test_the_plan_rules_of_the_block_passes():
+    """Default where only the blend would fit; fewest input values first; never split, on a slab or
+    in a game; the rollout's plan is the blend; a plan with other blocks is refused."""
+    problem = _double_integrator()
+    plan = gbe.plan_step(problem, "cpu")
+    assert plan.interpolation is Interpolation.PASSES and plan.table_axes == ()
+    assert plan.pass_blocks == ((1, 3), (0, 2)) and plan.pass_inputs == (1, 0)  # 3 values, then 5
+    assert gbe.plan_step(problem, "cpu", passes_ok=False).interpolation is Interpolation.BLEND
+    assert plan.for_rollout().interpolation is Interpolation.BLEND and plan.for_rollout().pass_blocks == ()
+    with pytest.raises(ValueError):
+        plan.for_slab()
+    with pytest.raises(ProblemError) as error:
+        gbe.plan_step(problem, "cpu", interpolation="passes", input_blocks=2)
+    assert error.value.key == "plan.input_blocks"
+    import dataclasses
+
+    with pytest.raises(ProblemError) as error:
+        gbe.solve(problem, device="cpu", plan=dataclasses.replace(plan, pass_blocks=plan.pass_blocks[::-1]))
+    assert error.value.key == "plan.pass_blocks"
+    assert "block passes over 2 blocks" in plan.describe() and plan.as_dict()["pass_blocks"] == [[1, 3], [0, 2]]
+
+
+def test_without_memory_for_the_pass_arrays_the_solve_takes_the_blend(monkeypatch):
+    """The pass arrays are an optimisation: with too little free memory the default plan is the
+    blend, and the values are the same within float32 rounding."""
+    from gbe_warp import solver
+
+    problem = _double_integrator()
+    roomy = gbe.solve(problem, device="cpu", keep="final")
+    assert roomy.plan.interpolation is Interpolation.PASSES
+    from gbe_warp.block_passes import passes_bytes
+
+    arrays = passes_bytes(problem, roomy.plan)
+    assert arrays > 0
+    # What the solve needs besides the pass arrays, and those arrays again: half of the rest is too little.
+    monkeypatch.setattr(solver, "available_bytes", lambda device: roomy.memory.device_bytes)
+    tight = gbe.solve(problem, device="cpu", keep="final")
+    assert tight.plan.interpolation is Interpolation.BLEND
+    assert_values_close(tight.value(0), roomy.value(0).astype(np.float64))
