@@ -13,6 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import gbe_warp as gbe
+from gbe_warp.plan import Interpolation
 from gbe_warp.distributed import solve_distributed
 from gbe_warp.ranks import DistributedError, Ranks, host_share
 from gbe_warp.slabs import slab_layers, transfers, window_of
@@ -23,7 +24,12 @@ _ONE: dict = {}
 def _one(name: str, plan=None) -> gbe.Solution:
     key = (name, plan)
     if key not in _ONE:
-        _ONE[key] = gbe.solve(CASES[name](), device="cpu", plan=plan, threads=1)
+        problem = CASES[name]()
+        # A distributed solve plans the corner blend where one process would take the block passes
+        # (their arrays span the whole grid): the same plan on both sides.
+        if plan is None and gbe.plan_step(problem, "cpu").interpolation is Interpolation.PASSES:
+            plan = gbe.plan_step(problem, "cpu", passes_ok=False)
+        _ONE[key] = gbe.solve(problem, device="cpu", plan=plan, threads=1)
     return _ONE[key]
 
 
@@ -146,6 +152,17 @@ def test_each_keep(keep):
     problem = CASES["dubins"]()
     one = gbe.solve(problem, device="cpu", keep=keep, threads=1)
     assert same_solution(one, _many(problem, 2, keep=keep)[0]) == []
+
+
+def test_a_distributed_solve_plans_the_blend_for_block_passes():
+    """The block passes' arrays span the whole grid: ranks take the corner blend (bit-identical to one
+    process with that plan, test_bit_identical_to_one_process), and a given block-pass plan is refused."""
+    problem = CASES["double_integrator_4d"]()
+    passes = gbe.plan_step(problem, "cpu")
+    assert passes.interpolation is Interpolation.PASSES
+    assert _many(problem, 2)[0].plan.interpolation is Interpolation.BLEND
+    with pytest.raises(gbe.ProblemError, match="plan.interpolation: the block passes do not run on slabs"):
+        _many(problem, 2, plan=passes)
 
 
 def test_more_ranks_than_layers_is_refused():

@@ -152,7 +152,9 @@ def test_plans_are_chosen_from_the_problem():
     six = gbe.Problem(grid=gbe.Grid([-1] * 6, [1] * 6, [3] * 6), inputs=np.zeros((1, 3)),
                       dynamics=dyn.linear(np.eye(6) + np.eye(6, k=3), np.vstack([np.eye(3), np.eye(3)])),
                       objective=obj.additive(), horizon=1)
-    assert gbe.plan_step(six).interpolation is Interpolation.BLEND  # u_z moves p_z and v_z: the cache would miss
+    # u_z moves p_z and v_z: the layer cache would miss; the (p_i, v_i) blocks pass one at a time.
+    assert gbe.plan_step(six).interpolation is Interpolation.PASSES
+    assert gbe.plan_step(six, passes_ok=False).interpolation is Interpolation.BLEND
     for key, value in (("obstacles", "hoist"), ("obstacles", "mask"), ("interpolation", "runs"),
                        ("obstacles", "nope"), ("input_blocks", 0)):
         with pytest.raises(gbe.ProblemError, match=f"plan.{key}"):
