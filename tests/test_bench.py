@@ -314,7 +314,8 @@ def test_gpu_check_ablation_plans_fit(name):
     plain = gpu_check.plain_plan(problem, "cpu").as_dict()
     assert plain["interpolation"] == "blend" and plain["obstacles"] in ("each", "none") and not plain["table_axes"]
     variants = gpu_check.ablations(plan)
-    assert "no_tables" in variants and "obstacles_each" in variants
+    assert ("no_tables" in variants) is bool(plan.table_axes) and "obstacles_each" in variants
+    assert bool(plan.table_axes) or plan.interpolation.value == "passes"  # the passes read tables of their own
     for overrides in variants.values():
         changed = gbe.plan_step(problem, "cpu", **overrides)
         assert changed != plan

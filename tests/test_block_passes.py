@@ -33,7 +33,7 @@ def test_a_move_off_the_grid_is_no_input(device):
     solution = gbe.solve(problem, device=device, keep="values", plan=_passes(problem, device))
     for t in range(problem.horizon + 1):
         assert_values_close(solution.value(t), ref[t])
-    assert solution.value(0)[-1, 2] == ref[0][-1, 2] > 1  # the high end: several steps, not one
+    assert ref[0][-1, 2] > 4  # the high end is several steps away, not the one a move off the grid would claim
 
 
 def test_ties_go_to_the_lowest_input_index(device):

@@ -9,6 +9,7 @@ import pytest
 
 import gbe_warp as gbe
 from gbe_warp import _warp
+from gbe_warp.plan import Interpolation
 
 from test_plans import PROBLEMS
 
@@ -26,7 +27,9 @@ def _close(a, b):
 def test_graphs_and_the_automatic_split_match_the_cpu(name):
     problem = PROBLEMS[name]()[0]
     automatic = gbe.plan_step(problem, "cuda:0")
-    assert automatic.split  # these grids are small: the GPU plan splits the inputs
+    # These grids are small: the GPU plan splits the inputs — but for the block passes, which serve
+    # a node's inputs in launches of their own (graphs capture the step's tree of launches).
+    assert automatic.split is (automatic.interpolation is not Interpolation.PASSES)
     cpu = gbe.solve(problem, device="cpu", keep="values", plan=gbe.plan_step(problem, "cpu",
                                                                              input_blocks=automatic.input_blocks))
     for graph in (True, False):
