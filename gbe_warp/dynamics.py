@@ -76,8 +76,9 @@ class Dynamics:
             raise ProblemError("dynamics", f"axis_inputs {drive} needs one entry per state axis, each -1 or an input "
                                            f"component 0..{self.input_dim - 1}")
         object.__setattr__(self, "axis_inputs", drive)
-        blocks = tuple(tuple(sorted(int(a) for a in block)) for block in self.blocks)
-        inputs = tuple(int(c) for c in self.block_inputs)
+        blocks, inputs = _whole_numbers(self.blocks, "dynamics.blocks", 2), _whole_numbers(self.block_inputs,
+                                                                                          "dynamics.block_inputs", 1)
+        blocks = tuple(tuple(sorted(block)) for block in blocks)
         if blocks:
             axes = sorted(a for block in blocks for a in block)
             if axes != list(range(self.state_dim)) or any(not block for block in blocks):
@@ -351,6 +352,22 @@ def air3d(evader_speed: float = 5.0, pursuer_speed: float = 5.0, evader_turn: fl
                                                              ("pursuer_turn", pursuer_turn))]
     return continuous(field, 3, 1, dt, method, substeps, disturbance_dim=1, params=numbers_, name="air3d",
                       time_invariant=True)
+
+
+def _whole_numbers(value: Any, key: str, depth: int) -> tuple:
+    """`value` as a tuple of whole numbers (depth 1) or of tuples of them (depth 2), else a ProblemError."""
+    what = "a list of whole numbers" if depth == 1 else "a list of lists of axis numbers"
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+        raise ProblemError(key, f"expected {what}, got {value!r}")
+    out = []
+    for item in value:
+        if depth == 2:
+            out.append(_whole_numbers(item, key, 1))
+        elif isinstance(item, bool) or not isinstance(item, numbers.Integral):
+            raise ProblemError(key, f"expected {what}, got {value!r}")
+        else:
+            out.append(int(item))
+    return tuple(out)
 
 
 def _disturbance_dim(q: Any) -> int:

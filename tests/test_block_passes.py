@@ -103,6 +103,10 @@ def test_linear_maps_find_their_blocks():
     (((0,), (1,)), (1, 1), "dynamics.block_inputs"),   # one input driving two blocks
     (((0,), (1,)), (0, 2), "dynamics.block_inputs"),   # no such input
     ((), (0,), "dynamics.block_inputs"),               # inputs without blocks
+    (((0, "a"), (1,)), (0, 1), "dynamics.blocks"),     # not an axis number
+    (5, (0,), "dynamics.blocks"),                      # not a list of blocks
+    (((0,), (1.5,)), (0, 1), "dynamics.blocks"),       # not a whole number
+    (((0,), (1,)), "01", "dynamics.block_inputs"),     # a string
 ])
 def test_wrong_block_hints_are_refused(blocks, inputs, key):
     with pytest.raises(ProblemError) as error:
