@@ -225,7 +225,7 @@ def custom(
     component `block_inputs[b]`, or -1 for none) lets it interpolate one block at a time."""
     dynamics = Dynamics(name, int(state_dim), int(input_dim), func, tuple(params), tuple(input_free_axes),
                         tuple(separable_axes), bool(time_invariant), tuple(axis_inputs), disturbance_dim,
-                        tuple(tuple(b) for b in blocks), tuple(block_inputs))
+                        blocks, block_inputs)
     from ._user_funcs import check_wp_func, dynamics_signature
 
     check_wp_func(func, "dynamics.func", *dynamics_signature(dynamics.state_dim, dynamics.input_dim,
@@ -264,7 +264,7 @@ def continuous(F: Any, state_dim: int, input_dim: int, dt: float, method: str = 
     func = integrated_func(F, int(state_dim), int(input_dim), method, int(substeps), len(own), int(q))
     dynamics = Dynamics(name, int(state_dim), int(input_dim), func, own + (dt,), tuple(input_free_axes),
                         tuple(separable_axes), bool(time_invariant), tuple(axis_inputs), int(q),
-                        tuple(tuple(b) for b in blocks), tuple(block_inputs))
+                        blocks, block_inputs)
     if check and (dynamics.input_free_axes or dynamics.separable_axes or dynamics.time_invariant or dynamics.blocks):
         check_hints(dynamics)
     return dynamics
