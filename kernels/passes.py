@@ -28,7 +28,7 @@ import functools
 import warp as wp
 
 from .floats import infinite
-from .geometry import node_index_func, node_state_func, wrap_func
+from .geometry import node_index_func, wrap_func
 from .interpolation import locate_func, renormalised
 from .levels import node_levels_func
 from .obstacle_tests import obstacle_test_funcs
@@ -36,7 +36,7 @@ from .options import KERNEL_OPTIONS, module_options
 from .plan import ObstacleTest, StepPlan
 from .regions import region_funcs
 from .scene import scene_struct
-from .types import AxisTables, disturbance_type, grid_struct, input_type
+from .types import AxisTables, disturbance_type, grid_struct, index_type, input_type, state_type
 
 #: Outside the grid on a block already applied: the pass value's Σ w.
 OUTSIDE = -1.0
@@ -95,6 +95,27 @@ def _block_cell_func(n: int, size: int):
         return wp.vec2i(q, base)
 
     return block_cell
+
+
+@functools.cache
+def _block_cell_of_node_func(n: int, size: int):
+    """`block_cell_of(i, node, grid, axes) -> vec2i(q, base)`: `block_cell` from the node's indices
+    already decoded (no divisions)."""
+    Grid = grid_struct(n)
+    ivec = index_type(n)
+    SIZE = int(size)
+
+    @wp.func
+    def block_cell_of(i: int, node: ivec, grid: Grid, axes: wp.vec3i) -> wp.vec2i:
+        q = int(0)
+        base = i
+        for j in range(SIZE):
+            a = axes[j]
+            q = q * grid.points[a] + node[a]
+            base = base - node[a] * grid.strides[a]
+        return wp.vec2i(q, base)
+
+    return block_cell_of
 
 
 @functools.cache
@@ -194,17 +215,17 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     where no input was admissible)."""
     from .step import _node_funcs, policy_dtype
 
+    vec = state_type(n)
     uvec = input_type(m)
     dvec = disturbance_type(plan.disturbance_dim)
     Scene = scene_struct(n)
     wrap = wrap_func(n)
-    node_state = node_state_func(n)
     node_index = node_index_func(n)
     contains = region_funcs(n, plan.meshes).contains
     node_levels = node_levels_func(n, plan.distances, plan.meshes)
     node_blocked, store, store_infeasible = _node_funcs(n, empty, plan.policy, plan.obstacles, plan.meshes)
     prepare, blocked = obstacle_test_funcs(plan.obstacles, n, m, dynamics, (), (), plan.meshes)
-    block_cell = _block_cell_func(n, size)
+    block_cell_of = _block_cell_of_node_func(n, size)
     block_sum = _corner_sum_func(n, size, False)
     dtype = policy_dtype(plan.policy)
     SIZE = int(size)
@@ -218,7 +239,10 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
                            values: int, input_stride: int, base_k: int, opening: int, closing: int, first: int):
         i = first + wp.tid()
         grid = scene.grid
-        x = node_state(grid, i)
+        node = node_index(grid, i)
+        x = vec()
+        for a in range(n):  # node_state's x, from the indices decoded once
+            x[a] = grid.lower[a] + float(node[a]) * grid.spacing[a]
         if node_blocked(i, x, t, scene, tables) != 0:
             if opening != 0:
                 store_infeasible(value_out, policy_out, i, scene)
@@ -233,7 +257,6 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
             if kept != scene.no_input:
                 best = value_out[i]
                 best_k = kept
-        node = node_index(grid, i)
         y = x
         if wp.static(HOIST):
             y = wrap(grid, dynamics(x, inputs[base_k], t, scene.dynamics_params))
@@ -243,7 +266,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
             if cand[0] != 0:
                 admissible = 0
         if admissible != 0:
-            cell = block_cell(i, grid, axes)
+            cell = block_cell_of(i, node, grid, axes)
             for r in range(values):
                 k = base_k + r * input_stride
                 if wp.static(NEED_Y):
