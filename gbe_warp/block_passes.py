@@ -50,13 +50,14 @@ def pass_blocks(problem: Problem, plan: StepPlan) -> list[PassBlock]:
     return blocks
 
 
-def passes_bytes(problem: Problem, plan: StepPlan) -> int:
-    """Device bytes of the block passes: one (Σ w·v, Σ w) pair a node per block but the last, and the
-    cell tables."""
+def passes_bytes(problem: Problem, plan: StepPlan, nodes: int | None = None) -> int:
+    """Device bytes of the block passes on `nodes` nodes (default: the grid; a slab's window): one
+    (Σ w·v, Σ w) pair a node per block but the last, and the cell tables."""
     if not plan.pass_blocks:
         return 0
     blocks = pass_blocks(problem, plan)
-    return 8 * problem.grid.size * (len(blocks) - 1) + 16 * sum(b.entries for b in blocks)
+    nodes = problem.grid.size if nodes is None else int(nodes)
+    return 8 * nodes * (len(blocks) - 1) + 16 * sum(b.entries for b in blocks)
 
 
 class BlockPasses:
@@ -81,9 +82,9 @@ class BlockPasses:
         self.table = None
         self.passes: list = []
 
-    def allocate(self) -> None:
-        """The cell table and the pass arrays (a device's refusal propagates as RuntimeError)."""
-        nodes = self.problem.grid.size
+    def allocate(self, nodes: int) -> None:
+        """The cell table and the pass arrays over the device's `nodes` (a device's refusal
+        propagates as RuntimeError)."""
         self.table = wp.empty(sum(b.entries for b in self.blocks), dtype=wp.vec4, device=self.device)
         self.passes = [wp.empty(nodes, dtype=wp.vec2, device=self.device) for _ in self.blocks[:-1]]
 
@@ -93,9 +94,13 @@ class BlockPasses:
                       inputs=[wp.vec3i(*b.axes), b.size, b.input_stride, inputs, t, scene, self.table, b.at],
                       device=self.device)
 
-    def step(self, t: int, value_next, value_out, policy_out, inputs, scene, tables, launch) -> None:
-        """V(·, t) and the policy from V(·, t + 1); `launch(kernel, arguments)` runs a kernel over
-        every node (its last argument, the first node, added by the caller)."""
+    def step(self, t: int, value_next, value_out, policy_out, inputs, scene, tables, launch_all, launch_owned) -> None:
+        """V(·, t) and the policy from V(·, t + 1); `launch_all(kernel, arguments)` runs a kernel over
+        every node the device holds, `launch_owned` over those whose V it computes (the caller adds
+        the first node as the last argument). On a slab's window (docs/distributed.md) only the
+        pass of the block holding axis 0 reads other layers: it runs on the owned nodes, whose
+        corners the window holds; every other pass runs on the whole window, so that the layers
+        beyond the owned ones have the values that pass reads."""
         opened = [0]
 
         def descend(level: int, source, base_k: int) -> None:
@@ -104,11 +109,12 @@ class BlockPasses:
             if level == len(self.blocks) - 1:
                 k = opened[0]
                 opened[0] += 1
-                launch(self.minimise_kernel, [source, value_out, policy_out, inputs, t, scene, tables, axes, self.table,
+                launch_owned(self.minimise_kernel, [source, value_out, policy_out, inputs, t, scene, tables, axes, self.table,
                                               b.at, b.block_nodes, b.values, b.input_stride, base_k, int(k == 0),
                                               int(k == self.minimise_launches - 1)])
                 return
             for r in range(b.values):
+                launch = launch_owned if 0 in b.axes[:b.size] else launch_all
                 launch(self.pass_kernels[level], [source, self.passes[level], scene.grid, axes, self.table,
                                                   b.at + r * b.block_nodes * b.size])
                 descend(level + 1, self.passes[level], base_k + r * b.input_stride)

@@ -20,6 +20,7 @@ import warp as wp
 
 from . import _warp
 from .args import DeviceArgs, mask_words
+from .block_passes import passes_bytes
 from .convergence import check_convergent, converging_funcs, iterate_to_fixed_point
 from .errors import GbeError, MemoryBudgetError, ProblemError
 from .kernels.plan import Interpolation, ObstacleTest, StepPlan
@@ -114,10 +115,7 @@ class _Setup:
         self.device = rank_device(device, local_index)
         threads = rank_threads(threads, on_host)
         chosen = plan is None
-        plan = plan_step(problem, self.device, passes_ok=False) if chosen else check_plan(problem, plan)
-        if plan.interpolation is Interpolation.PASSES:  # they hold whole-grid pass arrays, not a slab's
-            raise ProblemError("plan.interpolation", "the block passes do not run on slabs; a distributed solve "
-                                                     "takes plan_step(..., interpolation='blend')")
+        plan = plan_step(problem, self.device) if chosen else check_plan(problem, plan)
         self.plan = dataclasses.replace(plan, input_blocks=1, block_size=0)  # the one-process plan, unsplit
         if convergence is not None:  # as a one-process fixed point plans it
             self.plan = dataclasses.replace(self.plan, graph=False)
@@ -141,9 +139,16 @@ class _Setup:
         self.direct = ranks.cuda_aware and wp.get_device(self.device).is_cuda
         self.boundary, self.interior = _boundary_and_interior(self.window, self.transfers, ranks.rank)
         free = available_bytes(self.device)
+        if chosen and self.plan.interpolation is Interpolation.PASSES:
+            # An optimisation whose arrays must fit every rank's window: all ranks plan alike.
+            fits = ranks.allgather(passes_bytes(problem, self.plan, self.window.nodes) <= free // 4, "block passes")
+            if not all(fits):
+                self.plan = dataclasses.replace(plan_step(problem, self.device, passes_ok=False), input_blocks=1,
+                                                block_size=0, graph=self.plan.graph)
         if self.plan.obstacles is ObstacleTest.MASK and _mask_bytes(problem, self.window) > free // 4:
             if chosen:  # the mask is an optimisation: without it the results are the same
-                self.plan = dataclasses.replace(plan_step(problem, self.device, mask_fits=False, passes_ok=False),
+                self.plan = dataclasses.replace(plan_step(problem, self.device, mask_fits=False,
+                                                          passes_ok=self.plan.interpolation is Interpolation.PASSES),
                                                 input_blocks=1,
                                                 block_size=0)
         self.memory, self.gathered = _plan_memory(problem, self.window, self.plan, keep, memory_budget, free,
@@ -209,7 +214,8 @@ class _Setup:
         else:
             sweep.terminal(slice_of(T), T)  # on the whole window: V(·, T) needs no exchange
         exchange_s, since_saved = 0.0, 0
-        overlap = self.overlap and bool(self.interior)
+        # The block passes step the owned nodes in one tree of launches (block_passes.py): no overlap.
+        overlap = self.overlap and bool(self.interior) and self.plan.interpolation is not Interpolation.PASSES
         for t in range(start - 1, -1, -1):
             step = (slice_of(t + 1), slice_of(t), policy_of(t))
             if t == 0:  # no later step reads V(·, 0): no exchange
@@ -439,7 +445,7 @@ def _rank_bytes(problem: Problem, window: Window, plan: StepPlan, keep: str) -> 
     values = (T + 1 if keep == "values" else 2) * W * 4
     policy = (T if keep == "policy" else 1) * W * pb
     mask = _mask_bytes(problem, window) if plan.obstacles is ObstacleTest.MASK else 0
-    return whole + values + policy + mask + tables_bytes(problem, plan)
+    return whole + values + policy + mask + tables_bytes(problem, plan) + passes_bytes(problem, plan, W)
 
 
 def _result_bytes(problem: Problem, keep: str) -> int:

@@ -106,9 +106,7 @@ class Sweep:
                 self.tables.list_stride = self.lists.stride
             self.partial = wp.empty(nodes * plan.input_blocks, dtype=wp.vec2, device=device) if plan.split else None
             if self.passes is not None:
-                if window is not None:
-                    raise ValueError("the block passes do not run on a slab")
-                self.passes.allocate()
+                self.passes.allocate(nodes)
         except RuntimeError as exc:  # the device refused an allocation the plan thought would fit
             raise allocation_error(exc, memory, device) from None
         self.table_axes = sum(1 << a for a in plan.table_axes)
@@ -123,6 +121,7 @@ class Sweep:
             self.threads = min(cpu_threads(threads), self.count)
         self.pool = ThreadPoolExecutor(self.threads, thread_name_prefix="gbe-step") if self.threads > 1 else None
         self.pieces = _pieces(self.count, self.threads, self.first)
+        self.all_pieces = _pieces(self.nodes, self.threads)  # every node held (a slab's window: its halo too)
 
     def _launch_pieces(self, kernel, count: int, inputs: list, pieces=None, first: int = 0) -> None:
         """`kernel` over threads first..first + count, its last argument the first thread: one
@@ -184,10 +183,13 @@ class Sweep:
             self.lists.fill(t)
         nodes_all, plan, args = self.problem.grid.size, self.plan, self.args
         if self.passes is not None:
+            if nodes is not None:
+                raise ValueError("the block passes step all of a slab's owned nodes at once")
             if not self.tables_once and self._tables_t != t:
                 self.passes.fill_tables(t, args.inputs, args.scene)
                 self._tables_t = t
             self.passes.step(t, value_next, value_out, policy_out, args.inputs, args.scene, self.tables,
+                             lambda kernel, inputs: self._launch_pieces(kernel, self.nodes, inputs, self.all_pieces),
                              lambda kernel, inputs: self._launch_pieces(kernel, self.count, inputs, self.pieces,
                                                                         self.first))
             return

@@ -28,7 +28,7 @@ import functools
 import warp as wp
 
 from .floats import infinite
-from .geometry import node_index_func, wrap_func
+from .geometry import node_index_func, window_layer_func, wrap_func
 from .interpolation import locate_func, renormalised
 from .levels import node_levels_func
 from .obstacle_tests import obstacle_test_funcs
@@ -90,8 +90,14 @@ def _block_cell_func(n: int, size: int):
         for j in range(SIZE):
             a = axes[j]
             c = (i / grid.strides[a]) % grid.points[a]
-            q = q * grid.points[a] + c
             base = base - c * grid.strides[a]
+            if a == 0:  # a slab's local layer c is grid layer c + window_start (node_index)
+                c = c + grid.window_start
+                if c >= grid.points[0]:
+                    c = c - grid.points[0]
+                elif c < 0:
+                    c = c + grid.points[0]
+            q = q * grid.points[a] + c
         return wp.vec2i(q, base)
 
     return block_cell
@@ -103,6 +109,7 @@ def _block_cell_of_node_func(n: int, size: int):
     already decoded (no divisions)."""
     Grid = grid_struct(n)
     ivec = index_type(n)
+    window_layer = window_layer_func(n)
     SIZE = int(size)
 
     @wp.func
@@ -112,7 +119,10 @@ def _block_cell_of_node_func(n: int, size: int):
         for j in range(SIZE):
             a = axes[j]
             q = q * grid.points[a] + node[a]
-            base = base - node[a] * grid.strides[a]
+            if a == 0:
+                base = base - window_layer(grid, node[0]) * grid.strides[0]
+            else:
+                base = base - node[a] * grid.strides[a]
         return wp.vec2i(q, base)
 
     return block_cell_of
@@ -129,6 +139,7 @@ def _corner_sum_func(n: int, size: int, from_values: bool):
     CORNERS = 1 << SIZE
     FROM_VALUES = bool(from_values)
     source_type = wp.float32 if FROM_VALUES else wp.vec2
+    window_layer = window_layer_func(n)
 
     @wp.func
     def block_sum(source: wp.array(dtype=source_type), grid: Grid, axes: wp.vec3i, table: wp.array(dtype=wp.vec4),
@@ -142,8 +153,13 @@ def _corner_sum_func(n: int, size: int, from_values: bool):
             if cell[0] == 0.0:
                 inside = 0
             stride = grid.strides[axes[j]]
-            low[j] = int(cell[1]) * stride
-            high[j] = int(cell[2]) * stride
+            lo = int(cell[1])
+            hi = int(cell[2])
+            if axes[j] == 0:  # grid layers of axis 0 in a slab's window (the whole grid: the same)
+                lo = window_layer(grid, lo)
+                hi = window_layer(grid, hi)
+            low[j] = lo * stride
+            high[j] = hi * stride
             frac[j] = cell[3]
         if inside == 0:
             return wp.vec2(0.0, OUTSIDE)

@@ -110,10 +110,7 @@ class StepPlan:
 
     def for_slab(self) -> "StepPlan":
         """The plan of one rank's slab in a distributed solve: the same pieces, reading V through
-        the slab's window, one block, no graphs (halos are exchanged between the steps). The block
-        passes hold whole-grid intermediates: a distributed solve plans the corner blend instead."""
-        if self.interpolation is Interpolation.PASSES:
-            raise ValueError("the block passes do not run on a slab; plan a distributed solve with the corner blend")
+        the slab's window, one block, no graphs (halos are exchanged between the steps)."""
         return dataclasses.replace(self, input_blocks=1, block_size=0, graph=False, slab=True)
 
     def describe(self) -> str:

@@ -40,6 +40,15 @@ def double_integrator_4d() -> gbe.Problem:
                        obstacles=gbe.Region(spheres=(gbe.Sphere([0.5, 0.5], 0.3),)), starts=((-0.8, 0.6, 0.0, 0.0),))
 
 
+def double_integrator_wrap() -> gbe.Problem:
+    """Two double integrators on a periodic axis 0 (a ring track), 5 × 3 inputs: the block passes
+    take axis 0's block last, in the minimising pass."""
+    return gbe.Problem(grid=gbe.Grid([-1, -1, -1, -1], [1, 1, 1, 1], [10, 6, 7, 5], periodic=[True, False, False, False]),
+                       inputs=gbe.input_grid([-1, -1], [1, 1], [5, 3]), dynamics=dyn.double_integrator(2, dt=0.3),
+                       objective=obj.additive(step_cost=0.1, state_weight=[0.0, 1.0, 0.5, 0.5]), horizon=4,
+                       obstacles=gbe.Region(spheres=(gbe.Sphere([0.6, 0.2], 0.3),)))
+
+
 def double_integrator_6d() -> gbe.Problem:
     """Three double integrators, 6-D, a quadratic cost (no obstacles)."""
     return gbe.Problem(grid=gbe.Grid([-1] * 6, [1] * 6, [7, 4, 4, 4, 4, 4]),
@@ -98,6 +107,7 @@ def drift_varying() -> gbe.Problem:
 
 
 CASES = {"dubins": dubins, "point_mass_moving": point_mass_moving, "double_integrator_4d": double_integrator_4d,
+         "double_integrator_wrap": double_integrator_wrap,
          "double_integrator_6d": double_integrator_6d, "drift_line": drift_line, "drift_short": drift_short,
          "ring": ring, "air3d": air3d, "pendulum_converge": pendulum_converge,
          "drift_discounted": drift_discounted, "drift_varying": drift_varying}

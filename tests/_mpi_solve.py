@@ -32,10 +32,7 @@ def main() -> int:
         problem = CASES[name]()
         many = gbe.solve(problem, device="cpu", comm=comm, threads=1)
         if comm.Get_rank() == 0:
-            # A distributed solve plans the blend where one process would take the block passes.
-            plan = gbe.plan_step(problem, "cpu", passes_ok=False)
-            one = gbe.solve(problem, device="cpu", threads=1,
-                            plan=plan if gbe.plan_step(problem, "cpu").interpolation.value == "passes" else None)
+            one = gbe.solve(problem, device="cpu", threads=1)
             print(json.dumps({"case": name, "ranks": many.timings["ranks"], "diffs": same_solution(one, many),
                               "halo_layers": many.timings["halo_layers"],
                               "halo_bytes_per_step": many.timings["halo_bytes_per_step"]}), flush=True)

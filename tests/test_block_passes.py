@@ -133,16 +133,15 @@ def _double_integrator() -> gbe.Problem:
 
 
 def test_the_plan_rules_of_the_block_passes():
-    """Default where only the blend would fit; fewest input values first; never split, on a slab or
-    in a game; the rollout's plan is the blend; a plan with other blocks is refused."""
+    """Default where only the blend would fit; fewest input values first; never split; on a slab
+    too; the rollout's plan is the blend; a plan with other blocks is refused."""
     problem = _double_integrator()
     plan = gbe.plan_step(problem, "cpu")
     assert plan.interpolation is Interpolation.PASSES and plan.table_axes == ()
     assert plan.pass_blocks == ((1, 3), (0, 2)) and plan.pass_inputs == (1, 0)  # 3 values, then 5
     assert gbe.plan_step(problem, "cpu", passes_ok=False).interpolation is Interpolation.BLEND
     assert plan.for_rollout().interpolation is Interpolation.BLEND and plan.for_rollout().pass_blocks == ()
-    with pytest.raises(ValueError):
-        plan.for_slab()
+    assert plan.for_slab().interpolation is Interpolation.PASSES and plan.for_slab().slab  # test_distributed.py
     with pytest.raises(ProblemError) as error:
         gbe.plan_step(problem, "cpu", interpolation="passes", input_blocks=2)
     assert error.value.key == "plan.input_blocks"

@@ -24,12 +24,7 @@ _ONE: dict = {}
 def _one(name: str, plan=None) -> gbe.Solution:
     key = (name, plan)
     if key not in _ONE:
-        problem = CASES[name]()
-        # A distributed solve plans the corner blend where one process would take the block passes
-        # (their arrays span the whole grid): the same plan on both sides.
-        if plan is None and gbe.plan_step(problem, "cpu").interpolation is Interpolation.PASSES:
-            plan = gbe.plan_step(problem, "cpu", passes_ok=False)
-        _ONE[key] = gbe.solve(problem, device="cpu", plan=plan, threads=1)
+        _ONE[key] = gbe.solve(CASES[name](), device="cpu", plan=plan, threads=1)
     return _ONE[key]
 
 
@@ -39,7 +34,8 @@ def _many(problem, ranks: int, **kwargs) -> list:
 
 
 @pytest.mark.parametrize("name,ranks", [("dubins", 2), ("dubins", 3), ("point_mass_moving", 2),
-                                        ("point_mass_moving", 4), ("double_integrator_4d", 3), ("drift_line", 2),
+                                        ("point_mass_moving", 4), ("double_integrator_4d", 3),
+                                        ("double_integrator_wrap", 3), ("drift_line", 2),
                                         ("drift_line", 5), ("drift_short", 2), ("ring", 2), ("ring", 3), ("air3d", 2),
                                         ("pendulum_converge", 2), ("drift_discounted", 3)])
 def test_bit_identical_to_one_process(name, ranks):
@@ -154,15 +150,14 @@ def test_each_keep(keep):
     assert same_solution(one, _many(problem, 2, keep=keep)[0]) == []
 
 
-def test_a_distributed_solve_plans_the_blend_for_block_passes():
-    """The block passes' arrays span the whole grid: ranks take the corner blend (bit-identical to one
-    process with that plan, test_bit_identical_to_one_process), and a given block-pass plan is refused."""
-    problem = CASES["double_integrator_4d"]()
-    passes = gbe.plan_step(problem, "cpu")
-    assert passes.interpolation is Interpolation.PASSES
-    assert _many(problem, 2)[0].plan.interpolation is Interpolation.BLEND
-    with pytest.raises(gbe.ProblemError, match="plan.interpolation: the block passes do not run on slabs"):
-        _many(problem, 2, plan=passes)
+def test_the_block_passes_run_on_slabs():
+    """Both cases step with the block passes on every rank: axis 0's block first (reading V's halo),
+    and last, on a periodic axis 0 (reading the halo of a pass the whole window ran)."""
+    for name in ("double_integrator_4d", "double_integrator_wrap"):
+        plan = gbe.plan_step(CASES[name](), "cpu")
+        assert plan.interpolation is Interpolation.PASSES
+        assert (0 in plan.pass_blocks[0]) is (name == "double_integrator_4d")
+        assert _many(CASES[name](), 2)[0].plan.interpolation is Interpolation.PASSES
 
 
 def test_more_ranks_than_layers_is_refused():
