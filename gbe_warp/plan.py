@@ -39,9 +39,10 @@ def plan_step(
     passes_ok: bool = True,
 ) -> StepPlan:
     """The plan for `problem` on `device`; each override None means the engine's choice, and an
-    override that does not fit the problem raises ProblemError. `mask_fits` (the solver's memory
-    plan) lets the default take the feasibility mask, `passes_ok` the block passes. A game (a problem with a disturbance set)
-    takes games.py's piece: obstacles tested at every next state, the corner blend."""
+    override that does not fit the problem raises ProblemError. `mask_fits` and `passes_ok` (the
+    solver's memory plan) let the default take the feasibility mask and the block passes. A game
+    (a problem with a disturbance set) takes games.py's piece: obstacles tested at every next
+    state, the corner blend."""
     if problem.disturbance is not None:
         return _game_plan(problem, device, obstacles, interpolation, tables, input_blocks, graph)
     free = tuple(problem.dynamics.input_free_axes)

@@ -173,7 +173,8 @@ class Sweep:
                   device=self.device)
 
     def step(self, t: int, value_next, value_out, policy_out, nodes: tuple[int, int] | None = None) -> None:
-        """V(·, t) and the policy at t from V(·, t+1): one fused launch, or the split's two.
+        """V(·, t) and the policy at t from V(·, t+1): one fused launch, the split's two, or the block
+        passes' tree of launches (block_passes.py).
         `nodes` (first, count): only those of the owned nodes (a slab's boundary layers before
         its interior, so that the halo exchange overlaps the interior; never split)."""
         if self.table_kernel is not None and not self.tables_once and self._tables_t != t:
