@@ -109,9 +109,9 @@ class BlockPasses:
             if level == len(self.blocks) - 1:
                 k = opened[0]
                 opened[0] += 1
-                launch_owned(self.minimise_kernel, [source, value_out, policy_out, inputs, t, scene, tables, axes, self.table,
-                                              b.at, b.block_nodes, b.values, b.input_stride, base_k, int(k == 0),
-                                              int(k == self.minimise_launches - 1)])
+                launch_owned(self.minimise_kernel, [source, value_out, policy_out, inputs, t, scene, tables, axes,
+                                                    self.table, b.at, b.block_nodes, b.values, b.input_stride, base_k,
+                                                    int(k == 0), int(k == self.minimise_launches - 1)])
                 return
             for r in range(b.values):
                 launch = launch_owned if 0 in b.axes[:b.size] else launch_all
