@@ -170,3 +170,22 @@ def test_without_memory_for_the_pass_arrays_the_solve_takes_the_blend(monkeypatc
     tight = gbe.solve(problem, device="cpu", keep="final")
     assert tight.plan.interpolation is Interpolation.BLEND
     assert_values_close(tight.value(0), roomy.value(0).astype(np.float64))
+
+
+def test_min_time_around_an_obstacle_matches_the_reference(device):
+    """min_time to a box with a sphere in the way (reported as the cap where the target is out of
+    reach or inside the sphere), the integrated double integrator: the float64 reference at every t."""
+    dt = 0.2
+    problem = gbe.Problem(grid=gbe.Grid([-1] * 4, [1] * 4, [9, 7, 7, 5]), inputs=gbe.input_grid([-1, -1], [1, 1], [3, 3]),
+                          dynamics=dyn.double_integrator(2, dt=dt), objective=obj.min_time(), horizon=5,
+                          target=gbe.Region(boxes=(gbe.Box([-0.3] * 4, [0.3] * 4),)),
+                          obstacles=gbe.Region(spheres=(gbe.Sphere([0.5, 0.5], 0.3),)))
+    A = np.block([[np.eye(2), dt * np.eye(2)], [np.zeros((2, 2)), np.eye(2)]])
+    B = np.vstack([0.5 * dt * dt * np.eye(2), dt * np.eye(2)])
+    ref, _ = solve_reference(problem, linear_model(A, B))
+    solution = gbe.solve(problem, device=device, keep="values")
+    assert solution.plan.interpolation is Interpolation.PASSES
+    for t in range(problem.horizon + 1):
+        assert_values_close(solution.value(t), ref[t])
+    v0 = ref[0]
+    assert (v0 == 0).any() and (v0 == problem.horizon).any() and ((v0 > 0) & (v0 < problem.horizon)).any()
