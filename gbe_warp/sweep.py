@@ -169,8 +169,8 @@ class Sweep:
 
     def terminal(self, value_out, horizon: int) -> None:
         """V(·, T) = φ_T, obstacle nodes at T (at every node the device holds: a slab's halo too)."""
-        wp.launch(self.terminal_kernel, dim=self.nodes, inputs=[value_out, horizon, self.args.scene],
-                  device=self.device)
+        self._launch_pieces(self.terminal_kernel, self.nodes, [value_out, horizon, self.args.scene],
+                            self.all_pieces)
 
     def step(self, t: int, value_next, value_out, policy_out, nodes: tuple[int, int] | None = None) -> None:
         """V(·, t) and the policy at t from V(·, t+1): one fused launch, the split's two, or the block

@@ -196,7 +196,8 @@ def _split_step_kernels(n: int, m: int, dynamics, stage, empty, plan: StepPlan):
 def build_terminal_kernel(n: int, terminal, distances: bool = False, fold: Game = Game.NONE, q: int = 0,
                           meshes: bool = False):
     """Kernel `gbe_terminal`: V(x, T) = φ_T(x), infeasible inside obstacles at T; a terminal map that
-    reads d is folded over D as the game folds the stage (`fold`: max or mean)."""
+    reads d is folded over D as the game folds the stage (`fold`: max or mean). Thread i is node
+    first + i (the CPU launches pieces of the nodes from a pool, as the step)."""
     Scene = scene_struct(n)
     node_state = node_state_func(n)
     contains = region_funcs(n, meshes).contains
@@ -206,8 +207,8 @@ def build_terminal_kernel(n: int, terminal, distances: bool = False, fold: Game 
     FOLD, WORST = fold is not Game.NONE, fold is Game.WORST
 
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
-    def gbe_terminal(value_out: wp.array(dtype=wp.float32), horizon: int, scene: Scene):
-        i = wp.tid()
+    def gbe_terminal(value_out: wp.array(dtype=wp.float32), horizon: int, scene: Scene, first: int):
+        i = wp.tid() + first
         x = node_state(scene.grid, i)
         now = float(horizon)
         if contains(scene.obstacles, x, now) != 0:
