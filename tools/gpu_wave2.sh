@@ -1,7 +1,8 @@
 #!/bin/bash
 # Session 27's GPU calls, steps chosen by STEPS (default "tests threads"; each capped by its *_S):
 #   compare  _baseline/ (a checkout, untracked) against this tree, tools/gpu_compare.py on COMPARE_ONLY
-#   tests    issue 11's last item: the whole of tests/test_cuda.py (graphs, the automatic split)
+#   tests    issue 11's last item: the whole of tests/test_cuda.py (graphs, the automatic split), in 4
+#            processes at once
 #   threads  issue 16 item 4: CPU step threads on this machine's cores with --trace (where the time
 #            goes) on the three paper workloads, and lscpu
 #   cpubench issue 16 item 4: the engine against JAX on this machine's CPU cores, the paper workloads
@@ -25,8 +26,13 @@ for step in ${STEPS:-tests threads}; do
                    --label "$root" --repeats 5 --only ${COMPARE_ONLY:-point_mass_moving,point_mass} 2>&1 | grep '^{' \
                    | tee -a "$OUT/compare.jsonl"
              done ;;
-    tests) (cd tests && timeout ${TESTS_S:-300} python3 -m pytest -o addopts="" -q -p no:cacheprovider -rA test_cuda.py 2>&1 \
-               | tail -40) | tee "$OUT/tests.log" ;;
+    tests) # four processes at once (the GPU is shared; each its own kernel cache), one log each
+           (cd tests && for part in "test_graphs_and_the_automatic_split" "test_every_plan" "test_a_distributed" \
+                                    "test_graph_replay or test_layer_lists"; do
+              WARP_CACHE_PATH=$(mktemp -d) timeout ${TESTS_S:-300} python3 -m pytest -o addopts="" -q \
+                  -p no:cacheprovider -rA test_cuda.py -k "$part" > "$OUT/tests-${part%% *}.log" 2>&1 &
+            done; wait)
+           tail -n 25 "$OUT"/tests-*.log | tee "$OUT/tests.log" ;;
     threads) timeout ${THREADS_S:-150} python3 tools/cpu_threads.py --trace --horizon 5 --repeats 3 \
                --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/threads.jsonl" ;;
     cpubench) JAX_PLATFORMS=cpu timeout ${CPUBENCH_S:-120} python3 tools/bench.py --device cpu --no-isolate \
