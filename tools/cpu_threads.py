@@ -4,12 +4,14 @@ on Warp's CPU backend for 1, 2, 4, … threads up to the cores this process may 
 `--repeats` solves after a warm-up, and whether V(·, 0) is bit-identical to one thread.
 
     python3 tools/cpu_threads.py [--horizon 5] [--repeats 3] [--only dubins,point_mass] [--trace]
+                                 [--pieces 2,8,16]
 
 `--trace` times every launch inside the solves (the C call, from the launching thread) and adds
 to each row where the threads' time goes: `busy_s` (launches' time summed over threads: if it
 grows with the threads, the cores themselves slow down — shared caches, memory, hyper-threads,
 clocks), `utilisation` (busy ÷ threads × sweep: the rest is hand-offs and waiting) and `lscpu`'s
-cores and threads per core once.
+cores and threads per core once. `--pieces` repeats the every-core row with that many pieces a
+thread (sweep.SLABS_PER_THREAD, 4 by default): fewer hand-offs against a better balance.
 
 Imports only numpy, warp and gbe_warp (it runs on the GPU machine's CPU cores too)."""
 
@@ -24,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 import gbe_warp as gbe
+import gbe_warp.sweep as sweep_module
 from gbe_warp.sweep import cpu_threads
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
@@ -35,17 +38,22 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--only", default="dubins,point_mass")
     ap.add_argument("--trace", action="store_true", help="time each launch (see the docstring)")
+    ap.add_argument("--pieces", default="", help="pieces a thread to try on every core, e.g. 2,8,16")
     args = ap.parse_args()
     cores = cpu_threads()
     busy = _trace_launches() if args.trace else None
     if args.trace:
         print(json.dumps({"lscpu": _lscpu()}), flush=True)
     counts = sorted({1, cores} | {2**k for k in range(1, 8) if 2**k < cores})
+    default_pieces = sweep_module.SLABS_PER_THREAD
     for name in args.only.split(","):
         problem = gbe.load_scene(SCENES / f"{name}.toml", horizon=args.horizon)
         gbe.solve(problem.with_horizon(1), device="cpu", keep="final", threads=1)  # compile
         base, base_v = None, None
-        for threads in counts:
+        runs = [(threads, default_pieces) for threads in counts]
+        runs += [(cores, int(p)) for p in args.pieces.split(",") if p]
+        for threads, pieces in runs:
+            sweep_module.SLABS_PER_THREAD = pieces
             sweeps, busies, v = [], [], None
             for _ in range(args.repeats):
                 if busy is not None:
@@ -58,7 +66,7 @@ def main() -> None:
             sweep = statistics.median(sweeps)
             if base is None:
                 base, base_v = sweep, v
-            row = {"workload": name, "horizon": args.horizon, "threads": threads, "cores": cores,
+            row = {"workload": name, "horizon": args.horizon, "threads": threads, "pieces": pieces, "cores": cores,
                    "cpu_count": os.cpu_count(), "sweep_s": round(sweep, 4),
                    "speedup": round(base / sweep, 2), "identical": bool(np.array_equal(v, base_v))}
             if busies:  # launches outside the sweep (compile, terminal) are in busy too: they are small

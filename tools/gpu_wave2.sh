@@ -33,7 +33,7 @@ for step in ${STEPS:-tests threads}; do
                   -p no:cacheprovider -rA test_cuda.py -k "$part" > "$OUT/tests-${part%% *}.log" 2>&1 &
             done; wait)
            tail -n 25 "$OUT"/tests-*.log | tee "$OUT/tests.log" ;;
-    threads) timeout ${THREADS_S:-150} python3 tools/cpu_threads.py --trace --horizon 5 --repeats 3 \
+    threads) timeout ${THREADS_S:-150} python3 tools/cpu_threads.py --trace --horizon 5 --repeats 3 --pieces 1,2,8,16 \
                --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/threads.jsonl" ;;
     cpubench) JAX_PLATFORMS=cpu timeout ${CPUBENCH_S:-120} python3 tools/bench.py --device cpu --no-isolate \
                --workloads paper --solvers engine,jax_scan --horizon 5 --repeats 3 --budget-s 20 --format json \
