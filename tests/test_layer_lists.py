@@ -14,13 +14,19 @@ from test_plans import PROBLEMS
 
 
 def _moving_spheres():
-    """test_plans' point mass (its cull + stencil kernel) among four moving spheres, one of them
-    grazing layer boundaries, one leaving the grid."""
+    """test_plans' point mass (its cull + stencil kernel) among five moving spheres, one of them
+    grazing layer boundaries, one leaving the grid, one testing axis 0 alone."""
     problem = PROBLEMS["point_mass"]()[0]
+    # A finer grid (the same kernels): spheres a few cells wide, so that a next state inside one
+    # can read values from outside it — the candidate lists then decide inputs (on test_plans'
+    # 7 × 6 × 7 grid, empty candidate lists gave the same V).
+    problem = problem.replace(grid=gbe.Grid(lower=[-1, -1, -1], upper=[1, 1, 1], points=[13, 12, 13],
+                                            periodic=[False, True, False], clamped=[True, False, False]))
     spheres = (gbe.Sphere([0.2, 0.1, 0.0], 0.35, velocity=[0.1, 0.0, -0.05]),
                gbe.Sphere([-0.6, -0.5, 0.4], 1 / 3, velocity=[0.0, 0.05, 0.0]),
                gbe.Sphere([0.9, 0.6, -0.7], 0.2, velocity=[-0.2, 0.0, 0.1]),
-               gbe.Sphere([-1.1, 0.0, 0.0], 0.25, velocity=[-0.1, 0.0, 0.0]))
+               gbe.Sphere([-1.1, 0.0, 0.0], 0.25, velocity=[-0.1, 0.0, 0.0]),
+               gbe.Sphere([0.75], 0.1, velocity=[-0.05]))  # a slab of axis 0: it tests no other axis
     return problem.replace(obstacles=gbe.Region(spheres=spheres), horizon=6)
 
 
