@@ -358,3 +358,18 @@ def test_the_smoke_check_cannot_pass_having_compared_nothing():
     assert failures([engine, missing], allow_missing=True) == []
     assert failures([engine, record("torch_eager", "ok", None)]) != []
     assert failures([engine, record("torch_eager", "ok", 3e-3)], tolerance=1e-4) != []
+
+
+@needs_jax
+def test_cpu_versus_times_both_in_turns_and_compares_their_values():
+    """tools/cpu_versus.py: one sweep of each per round, the ratios from the same rounds, and V
+    of the two compared (a timing tool that compared nothing would say nothing)."""
+    import cpu_versus
+
+    row = cpu_versus.versus("point_mass_moving", "jax_scan", "cpu", rounds=2, smoke=True)
+    assert len(row["engine_s"]) == len(row["peer_s"]) == row["rounds"] == 2
+    assert row["max_abs_dv"] is not None and row["max_abs_dv"] <= TOLERANCE and row["mask_mismatches"] == 0
+    assert all(s > 0 for s in row["engine_s"] + row["peer_s"])
+    assert row["ratio_range"][0] <= row["ratio_median"] <= row["ratio_range"][1]
+    with pytest.raises(SystemExit, match="rounds"):
+        cpu_versus.versus("dubins", "jax_scan", "cpu", rounds=0, smoke=True)

@@ -9,7 +9,7 @@ so every round's pair saw the same machine; the ratio is given per round (its me
 lowest sweep of each over the rounds. V(·, 0) of the two is compared as tools/bench.py does.
 
     python3 tools/cpu_versus.py [--device cpu] [--peer jax_scan] [--workloads paper] [--rounds 7]
-                                [--horizon T]
+                                [--horizon T] [--smoke]
 
 One JSON line per workload. Imports numpy, warp, gbe_warp and the peer's framework only."""
 
@@ -28,11 +28,15 @@ import gbe_warp as gbe  # noqa: E402
 from benchmarks import WORKLOAD_GROUPS, WORKLOADS, agreement, load_peer, parse_list  # noqa: E402
 
 
-def versus(name: str, peer_name: str, device: str, rounds: int, horizon: int | None) -> dict:
+def versus(name: str, peer_name: str, device: str, rounds: int, horizon: int | None = None,
+           smoke: bool = False) -> dict:
+    """One workload's rounds (`smoke`: its tiny size, for the tests)."""
+    if rounds < 1:
+        raise SystemExit(f"cpu_versus: --rounds must be at least 1, got {rounds}")
     import warp as wp
 
     wp.config.quiet = True
-    problem = WORKLOADS[name].problem(horizon=horizon)
+    problem = WORKLOADS[name].problem(smoke, horizon=horizon)
     plan = gbe.plan_step(problem, device)
     gbe.solve(problem.with_horizon(1), device=device, keep="final", plan=plan)  # compile
     module = load_peer(peer_name)
@@ -70,9 +74,10 @@ def main() -> None:
     ap.add_argument("--workloads", default="paper")
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--horizon", type=int, default=None, help="default: each workload's own")
+    ap.add_argument("--smoke", action="store_true", help="the workloads' tiny sizes (a check, not a timing)")
     args = ap.parse_args()
     for name in parse_list(args.workloads, list(WORKLOADS), WORKLOAD_GROUPS, "workload"):
-        print(json.dumps(versus(name, args.peer, args.device, args.rounds, args.horizon)), flush=True)
+        print(json.dumps(versus(name, args.peer, args.device, args.rounds, args.horizon, args.smoke)), flush=True)
 
 
 if __name__ == "__main__":
