@@ -57,19 +57,33 @@ def window_layer_func(n: int):
 
 
 @functools.cache
+def index_state_func(n: int):
+    """x of the grid node with per-axis indices `j`: the indices scaled onto the grid."""
+    vec = state_type(n)
+    ivec = index_type(n)
+    Grid = grid_struct(n)
+
+    @wp.func
+    def index_state(grid: Grid, j: ivec) -> vec:
+        x = vec()
+        for k in range(n):
+            x[k] = grid.lower[k] + float(j[k]) * grid.spacing[k]
+        return x
+
+    return index_state
+
+
+@functools.cache
 def node_state_func(n: int):
     """x of grid node `i` (flat, row-major): its per-axis indices scaled onto the grid."""
     vec = state_type(n)
     Grid = grid_struct(n)
     node_index = node_index_func(n)
+    index_state = index_state_func(n)
 
     @wp.func
     def node_state(grid: Grid, i: int) -> vec:
-        j = node_index(grid, i)
-        x = vec()
-        for k in range(n):
-            x[k] = grid.lower[k] + float(j[k]) * grid.spacing[k]
-        return x
+        return index_state(grid, node_index(grid, i))
 
     return node_state
 

@@ -28,7 +28,7 @@ import functools
 import warp as wp
 
 from .floats import infinite
-from .geometry import node_index_func, window_layer_func, wrap_func
+from .geometry import index_state_func, node_index_func, window_layer_func, wrap_func
 from .interpolation import locate_func, renormalised
 from .levels import node_levels_func
 from .obstacle_tests import obstacle_test_funcs
@@ -36,7 +36,7 @@ from .options import KERNEL_OPTIONS, module_options
 from .plan import ObstacleTest, StepPlan
 from .regions import region_funcs
 from .scene import scene_struct
-from .types import AxisTables, disturbance_type, grid_struct, index_type, input_type, state_type
+from .types import AxisTables, disturbance_type, grid_struct, index_type, input_type
 
 #: Outside the grid on a block already applied: the pass value's Σ w.
 OUTSIDE = -1.0
@@ -231,12 +231,12 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     where no input was admissible)."""
     from .step import _node_funcs, policy_dtype
 
-    vec = state_type(n)
     uvec = input_type(m)
     dvec = disturbance_type(plan.disturbance_dim)
     Scene = scene_struct(n)
     wrap = wrap_func(n)
     node_index = node_index_func(n)
+    index_state = index_state_func(n)
     contains = region_funcs(n, plan.meshes).contains
     node_levels = node_levels_func(n, plan.distances, plan.meshes)
     node_blocked, store, store_infeasible = _node_funcs(n, empty, plan.policy, plan.obstacles, plan.meshes)
@@ -256,9 +256,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
         i = first + wp.tid()
         grid = scene.grid
         node = node_index(grid, i)
-        x = vec()
-        for a in range(n):  # node_state's x, from the indices decoded once
-            x[a] = grid.lower[a] + float(node[a]) * grid.spacing[a]
+        x = index_state(grid, node)  # node_state's x, from the indices decoded once
         if node_blocked(i, x, t, scene, tables) != 0:
             if opening != 0:
                 store_infeasible(value_out, policy_out, i, scene)
