@@ -10,10 +10,19 @@ Then the hot instructions read directly off the disassembly (session 25 found th
 pass and the sphere tests this way; BENCHMARKS.md, "The point masses on the CPU, second pass").
 
     python3 tools/cpu_profile.py [--top 40] [--modules 40] -- python3 my_solve.py
+    python3 tools/cpu_profile.py --lines -- python3 my_solve.py   # by Python source line
     python3 tools/cpu_profile.py --data perf.data          # an existing recording
 
 Prints the module, its base, the share of samples per 256-byte block of its code, and the
-hottest instructions with their share. Needs `perf` and `objdump` (binutils)."""
+hottest instructions with their share. Needs `perf` and `objdump` (binutils).
+
+`--lines` compiles the kernels of the recorded command with line tables (Warp's default CPU
+flags plus clang's `-debug-info-kind=line-tables-only`, through a sitecustomize on PYTHONPATH:
+the same machine code, a separate cache entry) and names each sample's Python line: the
+innermost generated-C++ frame of its inline chain (llvm-symbolizer), whose `<L n>` comment Warp
+writes from the wp.func's source. Prints the share per wp.func (inclusive: its inlined callees
+too) and per line (exclusive). Needs llvm-symbolizer too. Session 30 found the stencil's
+branches this way (BENCHMARKS.md, "Where the CPU step's time goes, by source line")."""
 
 import argparse
 import collections
@@ -61,15 +70,87 @@ def locate(hot, objects):
     return best
 
 
+LINE_TABLES = "-debug-info-kind=line-tables-only"
+
+
+def with_line_tables(env: dict) -> dict:
+    """The environment of a recorded command whose Warp kernels carry line tables: a
+    sitecustomize (run by every Python at start-up) appends the flag to Warp's CPU flags."""
+    site = tempfile.mkdtemp(prefix="cpu_profile_site_")
+    with open(os.path.join(site, "sitecustomize.py"), "w") as f:
+        f.write("import warp\n"
+                f"warp.config.cpu_compiler_flags = (warp.config.cpu_compiler_flags or '') + ' {LINE_TABLES}'\n")
+    env = dict(env)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (site, env.get("PYTHONPATH", "")) if p)
+    return env
+
+
+def python_line(source: list[str], line: int) -> tuple[str, int, str]:
+    """(wp.func, Python line, its text) of line `line` (1-based) of Warp's generated C++: the
+    nearest `// ... <L n>` comment above it, in the function whose `// path.py:N` header is above
+    that. ('?', 0, '') where the line is 0 (code the compiler made no line for) or unlabelled."""
+    func, where = "?", None
+    for i in range(min(line, len(source)) - 1, -1, -1):
+        text = source[i]
+        if where is None:
+            m = re.search(r"//\s(.*\S)\s+<L (\d+)>", text)
+            if m:
+                where = (int(m.group(2)), m.group(1)[:80])
+        m = re.match(r"^// (\S+\.py):(\d+)", text)
+        if m:
+            func = f"{os.path.basename(m.group(1))}:{m.group(2)}"
+            break
+    return (func, *(where or (0, "")))
+
+
+def inline_chains(obj: str, offsets: list[int]) -> list[list[tuple[str, int]]]:
+    """Per offset in `obj`'s .ltext, its inline chain innermost first: (file, line) per frame."""
+    out = subprocess.run(["llvm-symbolizer", f"--obj={obj}", "--inlining", "--no-demangle"],
+                         input="".join(f"{o:#x}\n" for o in offsets), capture_output=True, text=True,
+                         check=True).stdout
+    chains = []
+    for block in out.strip().split("\n\n"):
+        lines = block.strip().splitlines()
+        frames = []
+        for location in lines[1::2]:
+            m = re.match(r"^(.*):(\d+):\d+$", location)
+            if m:
+                frames.append((m.group(1), int(m.group(2))))
+        chains.append(frames)
+    if len(chains) != len(offsets):
+        sys.exit(f"cpu_profile: llvm-symbolizer answered {len(chains)} of {len(offsets)} addresses")
+    return chains
+
+
+def by_source_line(obj: str, inside: list[tuple[float, int]]) -> tuple[collections.Counter, collections.Counter]:
+    """(inclusive % per wp.func, exclusive % per (wp.func, line, text)) of the samples `inside`
+    (percent, offset): each sample goes to the innermost frame in the module's generated C++ (the
+    source next to `obj`: the path in the line tables is Warp's temporary build folder)."""
+    source_path = re.sub(r"(\.[a-z0-9]+)?\.o$", ".cpp", obj)
+    if not os.path.exists(source_path):
+        sys.exit(f"cpu_profile: {source_path} (the module's generated C++) is missing")
+    with open(source_path) as f:
+        source = f.read().splitlines()
+    chains = inline_chains(obj, [o for _, o in inside])
+    inclusive, exclusive = collections.Counter(), collections.Counter()
+    for (p, _), chain in zip(inside, chains):
+        frames = [python_line(source, line) for file, line in chain if file.endswith(".cpp")]
+        exclusive[frames[0] if frames else ("?", 0, "")] += p
+        for func in {f[0] for f in frames} or {"?"}:
+            inclusive[func] += p
+    return inclusive, exclusive
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", help="an existing perf.data (default: record the command after --)")
     ap.add_argument("--top", type=int, default=40, help="hottest instructions to print")
     ap.add_argument("--modules", type=int, default=40, help="most recently built kernel modules to try")
     ap.add_argument("--cache", default=None, help="Warp's kernel cache (default: warp.config.kernel_cache_dir)")
+    ap.add_argument("--lines", action="store_true", help="by Python source line (see the docstring)")
     ap.add_argument("command", nargs=argparse.REMAINDER)
     args = ap.parse_args()
-    for tool in ("perf", "objdump"):
+    for tool in ("perf", "objdump") + (("llvm-symbolizer",) if args.lines else ()):
         if shutil.which(tool) is None:
             sys.exit(f"cpu_profile: {tool} is not installed")
     data = args.data
@@ -78,7 +159,9 @@ def main() -> None:
         if not command:
             sys.exit("cpu_profile: give a command after --, or --data perf.data")
         data = os.path.join(tempfile.mkdtemp(), "perf.data")
-        subprocess.run(["perf", "record", "-o", data, "--", *command], check=True)
+        env = with_line_tables(os.environ) if args.lines else None
+        if subprocess.run(["perf", "record", "-o", data, "--", *command], env=env).returncode != 0:
+            sys.exit(f"cpu_profile: the recorded command failed: {' '.join(command)}")
     cache = args.cache
     if cache is None:
         import warp as wp
@@ -96,6 +179,16 @@ def main() -> None:
     inside = [(p, a - base) for p, a in hot if 0 <= a - base <= max(code)]
     print(f"{os.path.basename(os.path.dirname(obj))}: base {base:#x}, {matches} of the top "
           f"{min(150, len(hot))} addresses are its instructions; {sum(p for p, _ in inside):.1f} % of all samples")
+    if args.lines:
+        inclusive, exclusive = by_source_line(obj, inside)
+        total = sum(p for p, _ in inside)
+        print("by wp.func, inclusive (% of the module's samples; the func's file:line):")
+        for func, p in inclusive.most_common(args.top):
+            print(f"{100 * p / total:6.2f} %  {func}")
+        print("by Python line, exclusive:")
+        for (func, line, text), p in exclusive.most_common(args.top):
+            print(f"{100 * p / total:6.2f} %  {func} L{line}: {text}")
+        return
     blocks = collections.Counter()
     for p, offset in inside:
         blocks[offset // 0x100 * 0x100] += p
