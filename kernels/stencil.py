@@ -33,7 +33,7 @@ import warp as wp
 
 from .floats import infinite
 from .geometry import window_layer_func
-from .regions import CANDIDATES, candidate_type
+from .regions import candidate_type
 from .scene import scene_struct
 from .types import AxisTables, grid_struct, index_type, input_type, state_type
 
@@ -80,7 +80,6 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
     window_layer = window_layer_func(n)
     SLAB = bool(slab)
     SHARED = axis_shares is not None
-    Partial = wp.types.vector(length=CANDIDATES, dtype=wp.float32)
     shares = axis_shares.shares if SHARED else None
     S_STRIDE = axis_shares.stride if SHARED else 0
     S_BOUNDS = axis_shares.bounds if SHARED else 0
@@ -245,7 +244,6 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
             if sh[S_FLAG] != 0.0:
                 separable = 1
                 n_shapes = cand[1]
-        partial = Partial()
         inner_ok = int(0)  # bit vi: value vi of the fastest input axis keeps the next state on the grid
         vi = int(0)
         while vi < INNER:
@@ -266,14 +264,20 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                             slot = v1 * CAP
                         if not wp.static(THREE) or frac[CAP + v1] >= 0.0:
                             k = (v0 * MID + v1) * INNER
+                            # The row's values vi inside no candidate shape: (s_0 + s_1) + s_last[vi] < bound
+                            # (the shape's own sum, in its order) clears bit vi; a blocked input reads nothing.
+                            row_ok = inner_ok
                             if wp.static(SHARED):
                                 for c in range(n_shapes):
                                     share = sh[c * S_STRIDE + S_FIRST + v0]
                                     if wp.static(THREE):
                                         share = share + sh[c * S_STRIDE + S_MID + v1]
-                                    partial[c] = share
+                                    bound = sh[S_BOUNDS + c]
+                                    for vj in range(INNER):  # unrolled by Warp
+                                        if share + sh[c * S_STRIDE + S_LAST + vj] < bound:
+                                            row_ok = row_ok & ~(1 << vj)
                             for vi in range(INNER):  # unrolled by Warp
-                                if (inner_ok >> vi) & 1 != 0:
+                                if (row_ok >> vi) & 1 != 0:
                                     at_low = base_low + slot + vi
                                     at_high = base_high + slot + vi
                                     z = float(0.0)
@@ -281,14 +285,8 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                                         z = pass_value(sums[at_low], sums[at_high], f)
                                     else:
                                         z = pass_value(part[at_low], part[at_high], f)
-                                    clear = int(1)
-                                    if wp.static(SHARED):
-                                        for c in range(n_shapes):
-                                            if partial[c] + sh[c * S_STRIDE + S_LAST + vi] < sh[S_BOUNDS + c]:
-                                                clear = 0
-                                    if clear != 0:
-                                        best = consider(best, k + vi, z, x, y0, node, t, in_target, levels, scene,
-                                                        tables, inputs, cand, 1 - separable)
+                                    best = consider(best, k + vi, z, x, y0, node, t, in_target, levels, scene,
+                                                    tables, inputs, cand, 1 - separable)
                         v1 = v1 + 1
                 v0 = v0 + 1
         else:  # Σ w only where the window holds a cell without a value
@@ -305,14 +303,20 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                             slot = v1 * CAP
                         if not wp.static(THREE) or frac[CAP + v1] >= 0.0:
                             k = (v0 * MID + v1) * INNER
+                            # The row's values vi inside no candidate shape: (s_0 + s_1) + s_last[vi] < bound
+                            # (the shape's own sum, in its order) clears bit vi; a blocked input reads nothing.
+                            row_ok = inner_ok
                             if wp.static(SHARED):
                                 for c in range(n_shapes):
                                     share = sh[c * S_STRIDE + S_FIRST + v0]
                                     if wp.static(THREE):
                                         share = share + sh[c * S_STRIDE + S_MID + v1]
-                                    partial[c] = share
+                                    bound = sh[S_BOUNDS + c]
+                                    for vj in range(INNER):  # unrolled by Warp
+                                        if share + sh[c * S_STRIDE + S_LAST + vj] < bound:
+                                            row_ok = row_ok & ~(1 << vj)
                             for vi in range(INNER):  # unrolled by Warp
-                                if (inner_ok >> vi) & 1 != 0:
+                                if (row_ok >> vi) & 1 != 0:
                                     at_low = base_low + slot + vi
                                     at_high = base_high + slot + vi
                                     z = float(0.0)
@@ -326,14 +330,8 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                                     if weight > 0.0:  # else every corner of this next state holds no value
                                         if weight != 1.0:
                                             z = z / weight
-                                        clear = int(1)
-                                        if wp.static(SHARED):
-                                            for c in range(n_shapes):
-                                                if partial[c] + sh[c * S_STRIDE + S_LAST + vi] < sh[S_BOUNDS + c]:
-                                                    clear = 0
-                                        if clear != 0:
-                                            best = consider(best, k + vi, z, x, y0, node, t, in_target, levels,
-                                                            scene, tables, inputs, cand, 1 - separable)
+                                        best = consider(best, k + vi, z, x, y0, node, t, in_target, levels,
+                                                        scene, tables, inputs, cand, 1 - separable)
                         v1 = v1 + 1
                 v0 = v0 + 1
         return wp.vec3(1.0, best[0], best[1])
