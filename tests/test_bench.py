@@ -6,6 +6,7 @@ Every peer must reproduce the engine's V(·, 0) to float32 rounding (docs/semant
 import importlib.util
 import json
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -373,3 +374,37 @@ def test_cpu_versus_times_both_in_turns_and_compares_their_values():
     assert row["ratio_range"][0] <= row["ratio_median"] <= row["ratio_range"][1]
     with pytest.raises(SystemExit, match="rounds"):
         cpu_versus.versus("dubins", "jax_scan", "cpu", rounds=0, smoke=True)
+
+
+def _tree(root: Path, into: Path) -> Path:
+    """A checkout's package, kernels and scenes (what tools/cpu_ab.py's processes import)."""
+    for part in ("gbe_warp", "kernels", "scenes"):
+        shutil.copytree(root / part, into / part, ignore=shutil.ignore_patterns("__pycache__"))
+    return into
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="tools/cpu_ab.py pins two cores")
+def test_cpu_ab_times_two_trees_at_once_and_tells_whether_their_values_agree(tmp_path):
+    """The same tree twice: every round's V digests agree; a tree whose interpolation rounds
+    differently: they differ (a comparison that compared nothing would say 'same' here too)."""
+    base = _tree(ROOT, tmp_path / "base")
+    changed = _tree(ROOT, tmp_path / "changed")
+    stencil = changed / "kernels" / "stencil.py"
+    source = stencil.read_text()
+    assert source.count("return s_low + f * (s_high - s_low)") == 1
+    stencil.write_text(source.replace("return s_low + f * (s_high - s_low)",
+                                      "return s_high + (1.0 - f) * (s_low - s_high)"))
+
+    def ab(new: Path) -> list[dict]:
+        out = subprocess.run([sys.executable, str(ROOT / "tools" / "cpu_ab.py"), "--base", str(base), "--new",
+                              str(new), "--scene", "point_mass_moving", "--horizon", "3", "--rounds", "2"],
+                             capture_output=True, text=True, timeout=600)
+        assert out.returncode == 0, out.stderr[-2000:]
+        return [json.loads(line) for line in out.stdout.splitlines()]
+
+    same = ab(base)
+    assert [r["round"] for r in same[:-1]] == [1, 2] and all(r["same_values"] for r in same[:-1])
+    assert {r["cores"]["base"] for r in same[:-1]} == {r["cores"]["new"] for r in same[:-1]}  # swapped
+    assert same[-1]["same_values_every_round"] and same[-1]["ratio_median"] > 0
+    differs = ab(changed)
+    assert not differs[-1]["same_values_every_round"] and not any(r["same_values"] for r in differs[:-1])
