@@ -152,7 +152,8 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
 
     shares = axis_shares(n, m, plan.input_points, plan.meshes) \
         if STENCIL and plan.obstacles is ObstacleTest.CULL else None
-    stencil_search = stencil_search_func(n, plan.input_points, plan.slab, consider, shares) if STENCIL else None
+    stencil_search = stencil_search_func(n, plan.input_points, plan.slab, consider, shares,
+                                         plan.obstacles is ObstacleTest.MASK) if STENCIL else None
 
     @wp.func
     def minimise(value_next: wp.array(dtype=wp.float32), base: int, inputs: wp.array(dtype=uvec), k_begin: int,

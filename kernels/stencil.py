@@ -46,7 +46,7 @@ MAX_VALUES = {2: 16, 3: 8}
 
 
 @functools.cache
-def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares=None):
+def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares=None, masked: bool = False):
     """`stencil_search(value_next, base, inputs, k_begin, k_end, x, y0, node, t, in_target, levels,
     scene, tables, cand) -> vec3(ok, best value, best input or -1)` over the inputs k_begin..k_end − 1,
     `points[c]` values of input axis c (the last fastest in the input index), each driving state
@@ -56,7 +56,9 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
     nothing was searched. One function, so that the node's partial sums stay in its frame (a
     wp.func takes its arguments by value). `axis_shares` (obstacle_tests.AxisShares, the cull's
     separable test): where a node's candidate shapes all have one, its next states are tested from
-    the shapes' per-axis shares here, and `consider` is told not to test (its last argument 0)."""
+    the shapes' per-axis shares here, and `consider` is told not to test (its last argument 0).
+    `masked` (the solve's feasibility mask, cand[0] the node's index in it): a row of inputs takes
+    its bits from the mask at once, and `consider` is told not to test either."""
     if n not in MAX_VALUES or len(points) != n or max(points) > MAX_VALUES[n]:
         raise ValueError(f"the stencil takes 2 or 3 axes of at most {MAX_VALUES.get(n)} values, got {points}")
     THREE = n == 3
@@ -80,6 +82,7 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
     window_layer = window_layer_func(n)
     SLAB = bool(slab)
     SHARED = axis_shares is not None
+    MASKED = bool(masked)
     shares = axis_shares.shares if SHARED else None
     S_STRIDE = axis_shares.stride if SHARED else 0
     S_BOUNDS = axis_shares.bounds if SHARED else 0
@@ -238,6 +241,8 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
             SIZE = CAP * CAP
         # The candidate shapes' per-axis shares: a next state's test is a sum and a compare each.
         separable = int(0)
+        if wp.static(MASKED):
+            separable = 1
         n_shapes = int(0)
         if wp.static(SHARED):
             sh = shares(cand, node, t, inputs, scene, tables)
@@ -267,6 +272,14 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                             # The row's values vi inside no candidate shape: (s_0 + s_1) + s_last[vi] < bound
                             # (the shape's own sum, in its order) clears bit vi; a blocked input reads nothing.
                             row_ok = inner_ok
+                            if wp.static(MASKED):  # the mask's bits k .. k + INNER - 1 (bit k % 32 of word k / 32)
+                                word = k / 32
+                                shift = k & 31
+                                bits = tables.feasible[word * grid.nodes + cand[0]] >> shift  # sign-filled above
+                                if shift + INNER > 32:  # the row goes on in the next word: keep 32 - shift bits
+                                    bits = (bits & ((1 << (32 - shift)) - 1)) | (
+                                        tables.feasible[(word + 1) * grid.nodes + cand[0]] << (32 - shift))
+                                row_ok = row_ok & bits
                             if wp.static(SHARED):
                                 for c in range(n_shapes):
                                     share = sh[c * S_STRIDE + S_FIRST + v0]
@@ -306,6 +319,14 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                             # The row's values vi inside no candidate shape: (s_0 + s_1) + s_last[vi] < bound
                             # (the shape's own sum, in its order) clears bit vi; a blocked input reads nothing.
                             row_ok = inner_ok
+                            if wp.static(MASKED):  # the mask's bits k .. k + INNER - 1 (bit k % 32 of word k / 32)
+                                word = k / 32
+                                shift = k & 31
+                                bits = tables.feasible[word * grid.nodes + cand[0]] >> shift  # sign-filled above
+                                if shift + INNER > 32:  # the row goes on in the next word: keep 32 - shift bits
+                                    bits = (bits & ((1 << (32 - shift)) - 1)) | (
+                                        tables.feasible[(word + 1) * grid.nodes + cand[0]] << (32 - shift))
+                                row_ok = row_ok & bits
                             if wp.static(SHARED):
                                 for c in range(n_shapes):
                                     share = sh[c * S_STRIDE + S_FIRST + v0]

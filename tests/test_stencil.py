@@ -184,3 +184,32 @@ def test_the_stencils_cull_falls_back_to_each_next_state_where_a_candidate_has_n
         return gbe.Region(spheres=(gbe.Sphere([shift + 0.1, 0.3], 0.3),), polygons=(polygon,))
 
     _cull_against_each(problem.replace(obstacles=obstacles(0.0)), obstacles(10.0), device)
+
+
+def test_the_stencils_mask_rows_that_go_on_in_the_next_word_read_both_words(device):
+    """7 × 7 inputs: the mask's rows of 7 (the fastest input axis) start at k = 28 in one 32-bit
+    word and end in the next. V from the stencil with the mask is the stencil with every next
+    state tested, bit for bit, at every t — at nodes where input 31 is admissible and one of 32-34
+    is not (where a sign-filled shift of the first word would wrongly admit the second's)."""
+    grid = gbe.Grid(lower=[-1, -1], upper=[1, 1], points=[12, 13])
+    discs = (gbe.Sphere([0.15, 0.25], 0.3), gbe.Sphere([-0.55, -0.45], 0.25), gbe.Sphere([0.6, -0.5], 0.2))
+    problem = gbe.Problem(grid=grid, inputs=gbe.input_grid([-0.15, -0.15], [0.15, 0.15], [7, 7]),
+                          dynamics=dyn.integrator(2), horizon=4,
+                          objective=obj.additive(step_cost=0.1, state_weight=[1.0, 0.7], terminal_weight=1.5,
+                                                 reference=[0.8, 0.7]),
+                          obstacles=gbe.Region(spheres=discs))
+    nodes = grid.nodes()
+
+    def inside(y):
+        return np.any([((y - d.center) ** 2).sum(-1) < d.radius ** 2 for d in discs], axis=0)
+
+    free_node = ~inside(nodes)
+    blocked = np.stack([inside(nodes + u) for u in problem.inputs], axis=1)  # (node, input)
+    straddling = free_node & ~blocked[:, 31] & blocked[:, 32:35].any(axis=1)
+    assert straddling.sum() >= 3  # the case is there
+    masked = _values(problem, "stencil", device, "mask")
+    plan = plan_step(problem, device, interpolation="stencil", obstacles="mask")
+    assert plan.obstacles is ObstacleTest.MASK and plan.input_points == (7, 7)
+    each = _values(problem, "stencil", device, "each")
+    for t in range(problem.horizon + 1):
+        assert np.array_equal(masked[t], each[t], equal_nan=True), t
