@@ -71,6 +71,7 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
     Cells = wp.types.vector(length=n * CAP, dtype=wp.int32)
     Weights = wp.types.vector(length=n * CAP, dtype=wp.float32)
     FirstSums = wp.types.vector(length=WINDOW * WINDOW * CAP if THREE else WINDOW * CAP, dtype=wp.float32)
+    RowBits = wp.types.vector(length=CAP * CAP if THREE else CAP, dtype=wp.int32)
     SecondSums = wp.types.vector(length=WINDOW * CAP * CAP if THREE else 1, dtype=wp.float32)
     POINTS = wp.constant(wp.vec3i(M0, M1, M2))
     vec = state_type(n)
@@ -104,6 +105,18 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
         s_low + f (s_high - s_low) is then s_low exactly; the values are finite (a cell without a
         value is read as 0 of weight 0 first)."""
         return s_low + f * (s_high - s_low)
+
+    @wp.func
+    def mask_row(feasible: wp.array(dtype=wp.int32), nodes: int, at: int, k: int) -> int:
+        """The mask's bits of inputs k .. k + INNER - 1 of node `at` (bit k % 32 of word k / 32), in
+        bits 0 ..: the first word shifted down — its sign fills the top — and, where the row goes on
+        in the next word, cut to its 32 - k % 32 bits below the next word's."""
+        word = k / 32
+        shift = k & 31
+        bits = feasible[word * nodes + at] >> shift
+        if shift + INNER > 32:
+            bits = (bits & ((1 << (32 - shift)) - 1)) | (feasible[(word + 1) * nodes + at] << (32 - shift))
+        return bits
 
     @wp.func
     def stencil_search(value_next: wp.array(dtype=wp.float32), base: int, inputs: wp.array(dtype=uvec), k_begin: int,
@@ -255,6 +268,31 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
             if frac[LAST * CAP + vi] >= 0.0:
                 inner_ok = inner_ok | (1 << vi)
             vi = vi + 1
+        # Each row of inputs' admissible values of the fastest input axis, bit vi: on the grid, and
+        # outside the obstacles by the mask's bits k .. k + INNER - 1 or by the candidates' shares
+        # ((s_0 + s_1) + s_last[vi] < bound, the shape's own sum in its order, clears bit vi). Once a
+        # row, not once an input, and an input whose bit is clear reads no value.
+        rows_ok = RowBits()
+        v0 = int(0)
+        while v0 < M0:
+            v1 = int(0)
+            while v1 < MID:
+                k = (v0 * MID + v1) * INNER
+                row_ok = inner_ok
+                if wp.static(MASKED):
+                    row_ok = row_ok & mask_row(tables.feasible, grid.nodes, cand[0], k)
+                if wp.static(SHARED):
+                    for c in range(n_shapes):
+                        share = sh[c * S_STRIDE + S_FIRST + v0]
+                        if wp.static(THREE):
+                            share = share + sh[c * S_STRIDE + S_MID + v1]
+                        bound = sh[S_BOUNDS + c]
+                        for vj in range(INNER):  # unrolled by Warp
+                            if share + sh[c * S_STRIDE + S_LAST + vj] < bound:
+                                row_ok = row_ok & ~(1 << vj)
+                rows_ok[v0 * MID + v1] = row_ok
+                v1 = v1 + 1
+            v0 = v0 + 1
         if holes == 0:  # two copies of the loop: one test of `holes` a node, not one an input
             v0 = int(0)
             while v0 < M0:
@@ -269,26 +307,7 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                             slot = v1 * CAP
                         if not wp.static(THREE) or frac[CAP + v1] >= 0.0:
                             k = (v0 * MID + v1) * INNER
-                            # The row's values vi inside no candidate shape: (s_0 + s_1) + s_last[vi] < bound
-                            # (the shape's own sum, in its order) clears bit vi; a blocked input reads nothing.
-                            row_ok = inner_ok
-                            if wp.static(MASKED):  # the mask's bits k .. k + INNER - 1 (bit k % 32 of word k / 32)
-                                word = k / 32
-                                shift = k & 31
-                                bits = tables.feasible[word * grid.nodes + cand[0]] >> shift  # sign-filled above
-                                if shift + INNER > 32:  # the row goes on in the next word: keep 32 - shift bits
-                                    bits = (bits & ((1 << (32 - shift)) - 1)) | (
-                                        tables.feasible[(word + 1) * grid.nodes + cand[0]] << (32 - shift))
-                                row_ok = row_ok & bits
-                            if wp.static(SHARED):
-                                for c in range(n_shapes):
-                                    share = sh[c * S_STRIDE + S_FIRST + v0]
-                                    if wp.static(THREE):
-                                        share = share + sh[c * S_STRIDE + S_MID + v1]
-                                    bound = sh[S_BOUNDS + c]
-                                    for vj in range(INNER):  # unrolled by Warp
-                                        if share + sh[c * S_STRIDE + S_LAST + vj] < bound:
-                                            row_ok = row_ok & ~(1 << vj)
+                            row_ok = rows_ok[v0 * MID + v1]
                             for vi in range(INNER):  # unrolled by Warp
                                 if (row_ok >> vi) & 1 != 0:
                                     at_low = base_low + slot + vi
@@ -316,26 +335,7 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                             slot = v1 * CAP
                         if not wp.static(THREE) or frac[CAP + v1] >= 0.0:
                             k = (v0 * MID + v1) * INNER
-                            # The row's values vi inside no candidate shape: (s_0 + s_1) + s_last[vi] < bound
-                            # (the shape's own sum, in its order) clears bit vi; a blocked input reads nothing.
-                            row_ok = inner_ok
-                            if wp.static(MASKED):  # the mask's bits k .. k + INNER - 1 (bit k % 32 of word k / 32)
-                                word = k / 32
-                                shift = k & 31
-                                bits = tables.feasible[word * grid.nodes + cand[0]] >> shift  # sign-filled above
-                                if shift + INNER > 32:  # the row goes on in the next word: keep 32 - shift bits
-                                    bits = (bits & ((1 << (32 - shift)) - 1)) | (
-                                        tables.feasible[(word + 1) * grid.nodes + cand[0]] << (32 - shift))
-                                row_ok = row_ok & bits
-                            if wp.static(SHARED):
-                                for c in range(n_shapes):
-                                    share = sh[c * S_STRIDE + S_FIRST + v0]
-                                    if wp.static(THREE):
-                                        share = share + sh[c * S_STRIDE + S_MID + v1]
-                                    bound = sh[S_BOUNDS + c]
-                                    for vj in range(INNER):  # unrolled by Warp
-                                        if share + sh[c * S_STRIDE + S_LAST + vj] < bound:
-                                            row_ok = row_ok & ~(1 << vj)
+                            row_ok = rows_ok[v0 * MID + v1]
                             for vi in range(INNER):  # unrolled by Warp
                                 if (row_ok >> vi) & 1 != 0:
                                     at_low = base_low + slot + vi
