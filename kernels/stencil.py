@@ -100,7 +100,7 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
 
     @wp.func
     def pass_value(s_low: float, s_high: float, f: float) -> float:
-        """between_layers without its branches (on the CPU they cost 7 % of the moving point mass's
+        """between_layers without its branches (on the CPU they cost 7-12 % of the point masses'
         step): a weight of 0 or 1 has both cells the same (the window's low = high there), so
         s_low + f (s_high - s_low) is then s_low exactly; the values are finite (a cell without a
         value is read as 0 of weight 0 first)."""
@@ -252,15 +252,17 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
         SIZE = CAP
         if wp.static(THREE):
             SIZE = CAP * CAP
-        # The candidate shapes' per-axis shares: a next state's test is a sum and a compare each.
-        separable = int(0)
+        # Whether the rows below test the next states against the obstacles — from the mask, or from
+        # the candidate shapes' per-axis shares (a sum and a compare a next state) — so that
+        # `consider` need not.
+        tested_here = int(0)
         if wp.static(MASKED):
-            separable = 1
+            tested_here = 1
         n_shapes = int(0)
         if wp.static(SHARED):
             sh = shares(cand, node, t, inputs, scene, tables)
             if sh[S_FLAG] != 0.0:
-                separable = 1
+                tested_here = 1
                 n_shapes = cand[1]
         inner_ok = int(0)  # bit vi: value vi of the fastest input axis keeps the next state on the grid
         vi = int(0)
@@ -318,7 +320,7 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                                     else:
                                         z = pass_value(part[at_low], part[at_high], f)
                                     best = consider(best, k + vi, z, x, y0, node, t, in_target, levels, scene,
-                                                    tables, inputs, cand, 1 - separable)
+                                                    tables, inputs, cand, 1 - tested_here)
                         v1 = v1 + 1
                 v0 = v0 + 1
         else:  # Σ w only where the window holds a cell without a value
@@ -352,7 +354,7 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                                         if weight != 1.0:
                                             z = z / weight
                                         best = consider(best, k + vi, z, x, y0, node, t, in_target, levels,
-                                                        scene, tables, inputs, cand, 1 - separable)
+                                                        scene, tables, inputs, cand, 1 - tested_here)
                         v1 = v1 + 1
                 v0 = v0 + 1
         return wp.vec3(1.0, best[0], best[1])
