@@ -132,6 +132,8 @@ def by_source_line(obj: str, inside: list[tuple[float, int]]) -> tuple[collectio
     with open(source_path) as f:
         source = f.read().splitlines()
     chains = inline_chains(obj, [o for _, o in inside])
+    if not any(file.endswith(".cpp") for chain in chains for file, _ in chain):
+        sys.exit(f"cpu_profile: {os.path.basename(obj)} has no line tables (record with --lines)")
     inclusive, exclusive = collections.Counter(), collections.Counter()
     for (p, _), chain in zip(inside, chains):
         frames = [python_line(source, line) for file, line in chain if file.endswith(".cpp")]
