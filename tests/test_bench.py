@@ -154,6 +154,10 @@ def test_agreement_counts_mask_mismatches_beyond_rounding():
     worse[2] = 7.0  # engine: infeasible, peer: reaches the target
     dv, mismatch = bench.agreement(worse, ref, T)
     assert dv == pytest.approx(3.0) and mismatch == 1
+    # Rounding is relative: at a cap of 50 (Dubins), 1.8e-4 below it is float32's, a step is not.
+    ref = np.array([50.0, 50.0, 3.0])
+    dv, mismatch = bench.agreement(np.array([49.99982, 49.0, 3.0]), ref, 50.0)
+    assert dv == pytest.approx(1.0) and mismatch == 1
 
 
 def test_workloads_full_sizes():

@@ -74,8 +74,9 @@ def agreement(value: np.ndarray, reference: np.ndarray, infeasible: float,
               tolerance: float = 1e-4) -> tuple[float | None, int]:
     """(max |ΔV| over entries finite in both, number of infeasible-mask mismatches): nodes where
     one solver holds the infeasible value (±inf, or the cap T of min_time to 1e-6 relative) and
-    the other does not, beyond `tolerance` (values a float32 rounding below the cap are dense,
-    so an exact comparison at the cap would count rounding as disagreement)."""
+    the other does not, beyond `tolerance` relative to the cap (values a float32 rounding below
+    the cap are dense, so an exact comparison at the cap would count rounding as disagreement; and
+    rounding is relative: 50 steps of Dubins put JAX's 49.99982 beside the engine's cap 50)."""
     dtype = np.float64 if np.size(value) <= 1 << 26 else np.float32  # float32 differences of 10⁹ values
     value = np.asarray(value, dtype=dtype)
     reference = np.asarray(reference, dtype=dtype)
@@ -93,7 +94,8 @@ def agreement(value: np.ndarray, reference: np.ndarray, infeasible: float,
     np.subtract(value, reference, out=diff, where=both)
     np.abs(diff, out=diff)
     dv = float(diff.max()) if np.any(both) else 0.0
-    close = both & (diff <= tolerance)
+    scale = max(1.0, abs(infeasible)) if np.isfinite(infeasible) else 1.0
+    close = both & (diff <= tolerance * scale)
     return dv, int(np.count_nonzero((at_cap(value) != at_cap(reference)) & ~close))
 
 
