@@ -5,15 +5,14 @@ Building one compiles the kernels (`compile_s`), packs the problem for the devic
 allocates what the plan's pieces need (axis tables, the obstacle mask, the split's partial
 results); `prepare()` fills them (part of the sweep's time); `step(t, value_next, value_out,
 policy_out)` launches one step: V(·, t) from V(·, t+1). On the CPU a step is split into pieces of
-nodes launched from a pool of threads (Warp runs one CPU launch on one thread, and ctypes
-releases the GIL while it runs); every node is computed as in one launch, so the result is
-bit-identical for any number of threads."""
+nodes run by a pool of threads (launch_pool.py: Warp runs one CPU launch on one thread, and
+ctypes releases the GIL while it runs); every node is computed as in one launch, so the result
+is bit-identical for any number of threads."""
 
 from __future__ import annotations
 
 import os
 import time
-from concurrent.futures import ThreadPoolExecutor
 
 import warp as wp
 
@@ -21,6 +20,7 @@ from ._warp import load_kernels
 from .args import DeviceArgs, axis_tables_args, mask_words
 from .block_passes import BlockPasses
 from .errors import MemoryBudgetError, ProblemError
+from .launch_pool import LaunchPool
 from .layer_lists import LayerLists, layer_lists_apply
 from .kernels.plan import Interpolation, ObstacleTest, StepPlan
 from .memory import MemoryPlan, available_bytes
@@ -119,7 +119,7 @@ class Sweep:
             self.threads = max(1, min(cpu_threads(), self.count * problem.input_count // MIN_PAIRS_PER_THREAD))
         else:  # as many as asked for (a piece has at least one node)
             self.threads = min(cpu_threads(threads), self.count)
-        self.pool = ThreadPoolExecutor(self.threads, thread_name_prefix="gbe-step") if self.threads > 1 else None
+        self.pool = LaunchPool(self.threads, device) if self.threads > 1 else None
         self.pieces = _pieces(self.count, self.threads, self.first)
         self.all_pieces = _pieces(self.nodes, self.threads)  # every node held (a slab's window: its halo too)
 
@@ -130,15 +130,12 @@ class Sweep:
         if self.pool is None:
             wp.launch(kernel, dim=count, inputs=[*inputs, first], device=self.device)
             return
-        launches = [self.pool.submit(wp.launch, kernel, dim=end - begin, inputs=[*inputs, begin], device=self.device)
-                    for begin, end in (pieces or _pieces(count, self.threads, first))]
-        for launch in launches:
-            launch.result()
+        self.pool.run(kernel, inputs, pieces or _pieces(count, self.threads, first))
 
     def close(self) -> None:
         """Stop the CPU step's threads (a Sweep is not used after its solve)."""
         if self.pool is not None:
-            self.pool.shutdown(wait=True)
+            self.pool.close()
             self.pool = None
 
     def _setup_kernels(self):

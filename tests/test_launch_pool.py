@@ -1,0 +1,87 @@
+"""The CPU step's pool of threads (gbe_warp/launch_pool.py): every piece runs once with the
+arguments of this call — a new array, a new number, a struct's changed field — a worker's error
+reaches the caller, and a closed pool stops its threads and refuses work."""
+
+import threading
+
+import numpy as np
+import pytest
+import warp as wp
+
+from gbe_warp.launch_pool import LaunchPool
+
+
+@wp.struct
+class Offset:
+    shift: float
+    times: wp.array(dtype=wp.float32)
+
+
+@wp.kernel
+def add_kernel(out: wp.array(dtype=wp.float32), t: int, scale: float, offset: Offset, first: int):
+    i = wp.tid() + first
+    out[i] = out[i] + float(t) * scale + offset.shift + offset.times[0] + 1000.0
+
+
+def _offset(shift: float, times: float) -> Offset:
+    offset = Offset()
+    offset.shift = shift
+    offset.times = wp.array([times], dtype=wp.float32, device="cpu")
+    return offset
+
+
+@pytest.mark.parametrize("threads", [2, 3, 5])
+def test_every_piece_runs_once_with_this_calls_arguments(threads):
+    pool = LaunchPool(threads)
+    try:
+        pieces = [(0, 3), (3, 3), (3, 10), (10, 11), (11, 40)]  # one empty, unequal sizes
+        out = wp.zeros(40, dtype=wp.float32, device="cpu")
+        offset = _offset(0.5, 0.0)
+        pool.run(add_kernel, [out, 2, 1.0, offset], pieces)
+        assert np.array_equal(out.numpy(), np.full(40, 1002.5, np.float32))
+        pool.run(add_kernel, [out, 3, 1.0, offset], pieces)  # a new t
+        assert np.array_equal(out.numpy(), np.full(40, 2006.0, np.float32))
+        other = wp.zeros(40, dtype=wp.float32, device="cpu")
+        offset.shift = 0.25  # the same struct, a changed field
+        offset.times = wp.array([8.0], dtype=wp.float32, device="cpu")
+        pool.run(add_kernel, [other, 3, 2.0, offset], pieces)  # a new array and a new float
+        assert np.array_equal(other.numpy(), np.full(40, 1014.25, np.float32))
+        assert np.array_equal(out.numpy(), np.full(40, 2006.0, np.float32))
+        pool.run(add_kernel, [out, 0, 2.0, _offset(0.0, 0.0)], [(0, 20)])  # other pieces, a new struct
+        assert np.array_equal(out.numpy(), np.r_[np.full(20, 3006.0), np.full(20, 2006.0)].astype(np.float32))
+    finally:
+        pool.close()
+
+
+class _Failing:
+    def launch(self):
+        raise RuntimeError("piece failed")
+
+
+def test_a_pieces_error_reaches_the_caller_and_the_pool_goes_on():
+    pool = LaunchPool(3)
+    try:
+        pool._launches = lambda kernel, inputs, pieces: [_Failing() for _ in pieces]
+        with pytest.raises(RuntimeError, match="piece failed"):
+            pool.run(add_kernel, [], [(0, 1), (1, 2), (2, 3), (3, 4)])
+        del pool._launches
+        out = wp.zeros(4, dtype=wp.float32, device="cpu")
+        pool.run(add_kernel, [out, 0, 0.0, _offset(0.0, 0.0)], [(0, 2), (2, 4)])
+        assert np.array_equal(out.numpy(), np.full(4, 1000.0, np.float32))
+    finally:
+        pool.close()
+
+
+def test_a_closed_pool_stops_its_threads_and_refuses_work():
+    before = {t for t in threading.enumerate() if t.name.startswith("gbe-step")}
+    pool = LaunchPool(4)
+    workers = [t for t in threading.enumerate() if t.name.startswith("gbe-step") and t not in before]
+    assert len(workers) == 3
+    pool.close()
+    for worker in workers:
+        worker.join(timeout=10)
+        assert not worker.is_alive()
+    with pytest.raises(RuntimeError, match="closed"):
+        pool.run(add_kernel, [], [(0, 1)])
+    with pytest.raises(ValueError, match="at least 2"):
+        LaunchPool(1)
