@@ -4,7 +4,7 @@ on Warp's CPU backend for 1, 2, 4, … threads up to the cores this process may 
 `--repeats` solves after a warm-up, and whether V(·, 0) is bit-identical to one thread.
 
     python3 tools/cpu_threads.py [--horizon 5] [--repeats 3] [--only dubins,point_mass] [--trace]
-                                 [--pieces 2,8,16]
+                                 [--pieces 2,8,16] [--counts 1,16]
 
 `--trace` times every launch inside the solves (the C call, from the launching thread) and adds
 to each row where the threads' time goes: `busy_s` (launches' time summed over threads: if it
@@ -39,12 +39,15 @@ def main() -> None:
     ap.add_argument("--only", default="dubins,point_mass")
     ap.add_argument("--trace", action="store_true", help="time each launch (see the docstring)")
     ap.add_argument("--pieces", default="", help="pieces a thread to try on every core, e.g. 2,8,16")
+    ap.add_argument("--counts", default="", help="thread counts (default 1, 2, 4, … and every core), e.g. 1,16")
     args = ap.parse_args()
     cores = cpu_threads()
     busy = _trace_launches() if args.trace else None
     if args.trace:
         print(json.dumps({"lscpu": _lscpu()}), flush=True)
     counts = sorted({1, cores} | {2**k for k in range(1, 8) if 2**k < cores})
+    if args.counts:
+        counts = sorted({1} | {int(c) for c in args.counts.split(",")})  # 1: the speed-up's base
     default_pieces = sweep_module.SLABS_PER_THREAD
     for name in args.only.split(","):
         problem = gbe.load_scene(SCENES / f"{name}.toml", horizon=args.horizon)
@@ -76,20 +79,31 @@ def main() -> None:
 
 
 def _trace_launches() -> list[float]:
-    """Wrap wp.launch (sweep.py calls it through the module, from its pool's threads) so that each
-    launch's seconds land in the returned list (list.append is atomic under the GIL)."""
+    """Wrap wp.launch and wp.Launch.launch (the pool replays recorded launches, sweep.py and
+    launch_pool.py) so that each launch's seconds land in the returned list (list.append is atomic
+    under the GIL); recording a launch is not one."""
     import warp as wp
 
-    busy, launch = [], wp.launch
+    busy, launch, replay = [], wp.launch, wp.Launch.launch
 
     def timed(*args, **kwargs):
+        if kwargs.get("record_cmd"):
+            return launch(*args, **kwargs)
         start = time.perf_counter()
         try:
             return launch(*args, **kwargs)
         finally:
             busy.append(time.perf_counter() - start)
 
+    def timed_replay(self, *args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return replay(self, *args, **kwargs)
+        finally:
+            busy.append(time.perf_counter() - start)
+
     wp.launch = timed
+    wp.Launch.launch = timed_replay
     return busy
 
 

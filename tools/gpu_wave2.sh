@@ -5,6 +5,8 @@
 #            processes at once
 #   threads  issue 16 item 4: CPU step threads on this machine's cores with --trace (where the time
 #            goes) on the three paper workloads, and lscpu
+#   pool     issue 16 item 4: the launch pool against the thread pool before it (_pool_base/, a
+#            checkout of e1f1ec0's gbe_warp and kernels, untracked), one thread and every core
 #   cpubench issue 16 item 4: the engine against JAX on this machine's CPU cores, the paper workloads
 #   ncu      issue 16 item 1: Nsight Compute on the step kernels (tools/gpu_profile.sh)
 #   first    issue 16 item 5: `gbe-warp solve dubins --device cuda`, cold and warm
@@ -35,6 +37,11 @@ for step in ${STEPS:-tests threads}; do
            tail -n 25 "$OUT"/tests-*.log | tee "$OUT/tests.log" ;;
     threads) timeout ${THREADS_S:-150} python3 tools/cpu_threads.py --trace --horizon 5 --repeats 3 --pieces 1,2,8,16 \
                --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/threads.jsonl" ;;
+    pool) for root in _pool_base .; do
+            PYTHONPATH=${SITE:-/tmp/site}:$PWD/$root timeout ${POOL_S:-60} python3 tools/cpu_threads.py --trace \
+                --horizon 5 --repeats 3 --counts "$(nproc)" --only dubins,point_mass 2>&1 | grep '^{"w' \
+                | sed "s|^{|{\"tree\": \"$root\", |" | tee -a "$OUT/pool.jsonl"
+          done ;;
     cpubench) JAX_PLATFORMS=cpu timeout ${CPUBENCH_S:-120} python3 tools/bench.py --device cpu --no-isolate \
                --workloads paper --solvers engine,jax_scan --horizon 5 --repeats 3 --budget-s 20 --format json \
                -o "$OUT/cpubench.json" 2>&1 | tail -30 | tee "$OUT/cpubench.log" ;;
