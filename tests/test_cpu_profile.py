@@ -44,7 +44,13 @@ def test_a_generated_line_is_named_by_the_comment_above_it_in_its_func():
 
 
 def test_the_recorded_command_compiles_its_kernels_with_line_tables(tmp_path):
-    env = cpu_profile.with_line_tables({"PYTHONPATH": "/elsewhere"})
+    # Its own kernel cache: Warp names a CPU object by its target flags only, so the usual cache
+    # would load a module built without line tables as it is.
+    cache = cpu_profile.line_table_cache(str(tmp_path / "kernels") + "/")
+    assert cache == str(tmp_path / "kernels-line-tables")
+    env = cpu_profile.with_line_tables({"PYTHONPATH": "/elsewhere", "WARP_CACHE_PATH": str(tmp_path / "kernels")},
+                                       cache)
+    assert env["WARP_CACHE_PATH"] == cache
     site, rest = env["PYTHONPATH"].split(os.pathsep)
     assert rest == "/elsewhere"
     script = "import warp; print(warp.config.cpu_compiler_flags)"

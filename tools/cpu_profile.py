@@ -18,7 +18,9 @@ hottest instructions with their share. Needs `perf` and `objdump` (binutils).
 
 `--lines` compiles the kernels of the recorded command with line tables (Warp's default CPU
 flags plus clang's `-debug-info-kind=line-tables-only`, through a sitecustomize on PYTHONPATH:
-the same machine code, a separate cache entry) and names each sample's Python line: the
+the same machine code, built in its own kernel cache beside Warp's, `<cache>-line-tables`: Warp
+names a CPU object by its target flags only, so the usual cache would hand back a build without
+line tables) and names each sample's Python line: the
 innermost generated-C++ frame of its inline chain (llvm-symbolizer), whose `<L n>` comment Warp
 writes from the wp.func's source. Prints the share per wp.func (inclusive: its inlined callees
 too) and per line (exclusive). Needs llvm-symbolizer too. Session 30 found the stencil's
@@ -73,15 +75,24 @@ def locate(hot, objects):
 LINE_TABLES = "-debug-info-kind=line-tables-only"
 
 
-def with_line_tables(env: dict) -> dict:
-    """The environment of a recorded command whose Warp kernels carry line tables: a
-    sitecustomize (run by every Python at start-up) appends the flag to Warp's CPU flags."""
+def line_table_cache(cache: str) -> str:
+    """The kernel cache of line-table builds beside `cache`: Warp names a CPU object by the
+    module's hash and its *target* flags only, so in the usual cache a module built without line
+    tables would be loaded as it is."""
+    return os.path.normpath(cache) + "-line-tables"
+
+
+def with_line_tables(env: dict, cache: str) -> dict:
+    """The environment of a recorded command whose Warp kernels carry line tables, built in
+    `cache`: a sitecustomize (run by every Python at start-up) appends the flag to Warp's CPU
+    flags."""
     site = tempfile.mkdtemp(prefix="cpu_profile_site_")
     with open(os.path.join(site, "sitecustomize.py"), "w") as f:
         f.write("import warp\n"
                 f"warp.config.cpu_compiler_flags = (warp.config.cpu_compiler_flags or '') + ' {LINE_TABLES}'\n")
     env = dict(env)
     env["PYTHONPATH"] = os.pathsep.join(p for p in (site, env.get("PYTHONPATH", "")) if p)
+    env["WARP_CACHE_PATH"] = cache
     return env
 
 
@@ -148,22 +159,14 @@ def main() -> None:
     ap.add_argument("--data", help="an existing perf.data (default: record the command after --)")
     ap.add_argument("--top", type=int, default=40, help="hottest instructions to print")
     ap.add_argument("--modules", type=int, default=40, help="most recently built kernel modules to try")
-    ap.add_argument("--cache", default=None, help="Warp's kernel cache (default: warp.config.kernel_cache_dir)")
+    ap.add_argument("--cache", default=None, help="Warp's kernel cache (default: warp.config.kernel_cache_dir; "
+                                                  "with --lines, the line-table builds' cache beside it)")
     ap.add_argument("--lines", action="store_true", help="by Python source line (see the docstring)")
     ap.add_argument("command", nargs=argparse.REMAINDER)
     args = ap.parse_args()
     for tool in ("perf", "objdump") + (("llvm-symbolizer",) if args.lines else ()):
         if shutil.which(tool) is None:
             sys.exit(f"cpu_profile: {tool} is not installed")
-    data = args.data
-    if data is None:
-        command = args.command[1:] if args.command[:1] == ["--"] else args.command
-        if not command:
-            sys.exit("cpu_profile: give a command after --, or --data perf.data")
-        data = os.path.join(tempfile.mkdtemp(), "perf.data")
-        env = with_line_tables(os.environ) if args.lines else None
-        if subprocess.run(["perf", "record", "-o", data, "--", *command], env=env).returncode != 0:
-            sys.exit(f"cpu_profile: the recorded command failed: {' '.join(command)}")
     cache = args.cache
     if cache is None:
         import warp as wp
@@ -171,7 +174,19 @@ def main() -> None:
         wp.config.quiet = True
         wp.init()
         cache = wp.config.kernel_cache_dir
-    objects = sorted(glob.glob(os.path.join(cache, "*", "*.o")), key=os.path.getmtime)[-args.modules:]
+        if args.lines:
+            cache = line_table_cache(cache)
+    data = args.data
+    if data is None:
+        command = args.command[1:] if args.command[:1] == ["--"] else args.command
+        if not command:
+            sys.exit("cpu_profile: give a command after --, or --data perf.data")
+        data = os.path.join(tempfile.mkdtemp(), "perf.data")
+        env = with_line_tables(os.environ, cache) if args.lines else None
+        if subprocess.run(["perf", "record", "-o", data, "--", *command], env=env).returncode != 0:
+            sys.exit(f"cpu_profile: the recorded command failed: {' '.join(command)}")
+    # (Warp puts its version below $WARP_CACHE_PATH: the line-table cache's modules are a level down.)
+    objects = sorted(glob.glob(os.path.join(cache, "**", "*.o"), recursive=True), key=os.path.getmtime)[-args.modules:]
     hot = hot_addresses(data)
     if not hot:
         sys.exit("cpu_profile: no unnamed (JIT) samples in the recording")
