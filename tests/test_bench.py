@@ -412,3 +412,16 @@ def test_cpu_ab_times_two_trees_at_once_and_tells_whether_their_values_agree(tmp
     assert same[-1]["same_values_every_round"] and same[-1]["ratio_median"] > 0
     differs = ab(changed)
     assert not differs[-1]["same_values_every_round"] and not any(r["same_values"] for r in differs[:-1])
+
+
+def test_cpu_threads_traces_the_launches_a_pool_replays():
+    """tools/cpu_threads.py on 2 threads: V bit-identical to one thread, and --trace's busy time
+    counts the pieces the launch pool replays (recorded launches), not only wp.launch calls."""
+    env = dict(os.environ, GBE_THREADS="2")
+    out = subprocess.run([sys.executable, str(ROOT / "tools" / "cpu_threads.py"), "--trace", "--horizon", "2",
+                          "--repeats", "1", "--only", "point_mass_moving", "--counts", "2"],
+                         capture_output=True, text=True, timeout=600, env=env)
+    assert out.returncode == 0, out.stderr[-2000:]
+    rows = [json.loads(line) for line in out.stdout.splitlines() if line.startswith('{"workload"')]
+    assert [r["threads"] for r in rows] == [1, 2] and all(r["identical"] for r in rows)
+    assert all(r["utilisation"] > 0.3 for r in rows), rows
