@@ -46,22 +46,25 @@ def interpolate(grid, value: np.ndarray, y: np.ndarray) -> np.ndarray:
         frac[:, k] = f
     flat = value.reshape(-1)
     strides = np.asarray(grid.strides)
+    # The 2^n corners' weights and indices as rows (row c's bit k: axis k's high cell), built one
+    # axis at a time: the products and sums of a corner-by-corner loop, in its order; in chunks
+    # of states small enough for the cache.
     total = np.zeros(N)
     weight = np.zeros(N)
-    for c in range(2**n):
-        w = np.ones(N)
-        idx = np.zeros(N, dtype=np.int64)
+    chunk = max(1, 2**16 >> n)
+    for s0 in range(0, N, chunk):
+        part = slice(s0, s0 + chunk)
+        weights = np.ones((1, len(frac[part])))
+        index = np.zeros(weights.shape, dtype=np.int64)
         for k in range(n):
-            if (c >> k) & 1:
-                w *= frac[:, k]
-                idx += np.clip(high[:, k], 0, grid.points[k] - 1) * strides[k]
-            else:
-                w *= 1.0 - frac[:, k]
-                idx += np.clip(low[:, k], 0, grid.points[k] - 1) * strides[k]
-        v = flat[idx]
-        use = (w > 0) & np.isfinite(v)
-        total += np.where(use, w * np.where(use, v, 0.0), 0.0)
-        weight += np.where(use, w, 0.0)
+            i_low = np.clip(low[part, k], 0, grid.points[k] - 1) * strides[k]
+            i_high = np.clip(high[part, k], 0, grid.points[k] - 1) * strides[k]
+            weights = np.concatenate([weights * (1.0 - frac[part, k]), weights * frac[part, k]])
+            index = np.concatenate([index + i_low, index + i_high])
+        v = flat[index]
+        has_value = np.isfinite(v)  # a corner of weight 0 adds 0 to both sums, as one left out
+        total[part] = (weights * np.where(has_value, v, 0.0)).sum(axis=0)
+        weight[part] = (weights * has_value).sum(axis=0)
     out = np.where(weight > 0, total / np.where(weight > 0, weight, 1.0), np.inf)
     out[out_of_bounds] = np.inf
     return out
