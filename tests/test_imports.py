@@ -1,5 +1,5 @@
 """No import cycle (issue 11, point 4): a static import graph of the package, and each module
-imported in a fresh interpreter.
+imported alone in a fresh gbe_warp (a child forked from an interpreter that never imported it).
 
 The modules are every `.py` file of the packages that pyproject.toml ships (`[tool.setuptools]`
 `packages` and `package-dir`: `gbe_warp`, `gbe_warp.kernels` = kernels/, `gbe_warp.viewer`, ...),
@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import ast
 import importlib.util
+import json
 import os
 import re
 import subprocess
@@ -411,29 +412,73 @@ class FreshImports:
     origin_root: Path
 
 
-def _import_in_fresh_interpreter(module: str, cwd: Path) -> FreshImport:
-    code = f"import {module} as _m; print(_m.__file__)"
-    start = time.perf_counter()
+#: One interpreter imports the third-party packages every module needs, then forks a child per
+#: module that imports it: each child's gbe_warp is as fresh as a new interpreter's (the parent
+#: never imports it), without paying Python's, NumPy's and Warp's start-up 78 times (45 s of the
+#: suite's wall before). Each line out: the module, its exit code, its seconds, its __file__ or
+#: its stderr's last line.
+FORKING_IMPORTER = r"""
+import io, json, os, sys, time, traceback
+import numpy, warp  # the start-up the children share; never gbe_warp
+for module in sys.argv[1:]:
+    read_out, write_out = os.pipe()
+    started = time.perf_counter()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read_out)
+        err = io.StringIO()
+        sys.stderr = err
+        try:
+            code, text = 0, __import__(module, fromlist=["_"]).__file__
+        except BaseException:
+            traceback.print_exc(file=err)
+            code, text = 1, err.getvalue()
+        os.write(write_out, json.dumps([code, text]).encode())
+        os.close(write_out)
+        os._exit(code)
+    os.close(write_out)
+    chunks = []
+    while chunk := os.read(read_out, 65536):
+        chunks.append(chunk)
+    os.close(read_out)
+    _, status = os.waitpid(pid, 0)
+    code, text = json.loads(b"".join(chunks) or b'[-1, "the child died without a word"]')
+    print(json.dumps([module, os.waitstatus_to_exitcode(status) if code == 0 else code,
+                      time.perf_counter() - started, text]), flush=True)
+"""
+
+
+def _import_forked(modules: list[str], cwd: Path) -> list[FreshImport]:
+    """Each of `modules` imported by a child forked from one interpreter (FORKING_IMPORTER)."""
     try:
-        done = subprocess.run([sys.executable, "-c", code], cwd=cwd, capture_output=True, text=True, timeout=300)
-        returncode, out, err = done.returncode, done.stdout, done.stderr
+        done = subprocess.run([sys.executable, "-c", FORKING_IMPORTER, *modules], cwd=cwd, capture_output=True,
+                              text=True, timeout=300)
+        lines, failure = done.stdout.splitlines(), done.stderr.strip() or f"exited {done.returncode}"
     except subprocess.TimeoutExpired as exc:
-        returncode, out, err = -1, "", f"{exc.stderr or ''}\ntimed out after {exc.timeout} s"
-    return FreshImport(module, returncode, time.perf_counter() - start, out, err)
+        lines, failure = (exc.stdout or b"").decode().splitlines(), f"timed out after {exc.timeout} s"
+    results = {}
+    for line in lines:
+        module, code, seconds, text = json.loads(line)
+        results[module] = FreshImport(module, code, seconds, text if code == 0 else "", "" if code == 0 else text)
+    return [results.get(m) or FreshImport(m, -1, 0.0, "", f"the importer stopped first: {failure[-300:]}")
+            for m in modules]
 
 
 @pytest.fixture(scope="module")
 def fresh_imports() -> FreshImports:
-    """`python -c "import <module>"` for every module, a few at a time (GBE_IMPORT_JOBS, default
-    2-4 by the core count), from the folder the test process takes gbe_warp from."""
+    """Every module imported alone in a fresh gbe_warp (FORKING_IMPORTER), the modules split over
+    a few importers (GBE_IMPORT_JOBS, default 2), from the folder the test process takes gbe_warp
+    from."""
     spec = importlib.util.find_spec("gbe_warp")
     assert spec is not None and spec.origin, "gbe_warp is not importable"
     origin_root = Path(spec.origin).resolve().parents[1]
-    jobs = int(os.environ.get("GBE_IMPORT_JOBS") or min(4, max(2, os.cpu_count() or 2)))
+    jobs = int(os.environ.get("GBE_IMPORT_JOBS") or 2)
+    names = list(MODULES)
     start = time.perf_counter()
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        results = list(pool.map(lambda m: _import_in_fresh_interpreter(m, origin_root), MODULES))
-    return FreshImports({r.module: r for r in results}, jobs, time.perf_counter() - start, origin_root)
+        parts = list(pool.map(lambda j: _import_forked(names[j::jobs], origin_root), range(jobs)))
+    results = {r.module: r for part in parts for r in part}
+    return FreshImports(results, jobs, time.perf_counter() - start, origin_root)
 
 
 @pytest.mark.parametrize("module", list(MODULES))
@@ -452,6 +497,26 @@ def test_module_imports_in_a_fresh_interpreter(module, fresh_imports):
         assert imported == MODULES[module].resolve(), (
             f"{module}: the static graph parsed {MODULES[module]}, Python imported {imported}"
         )
+
+
+def test_the_forked_importer_sees_a_cycle_and_a_missing_package(tmp_path):
+    """The fresh imports are not vacuous: a package whose modules import each other at import time
+    fails with Python's own message, a missing third-party package is told apart, a clean module
+    passes, and a child that kills itself is a failure too."""
+    package = tmp_path / "cyclepkg"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "a.py").write_text("from cyclepkg.b import B\nA = 1\n")
+    (package / "b.py").write_text("from cyclepkg.a import A\nB = 2\n")
+    (package / "needs.py").write_text("import no_such_package_gbe\n")
+    (package / "fine.py").write_text("X = 1\n")
+    (package / "dies.py").write_text("import os\nos._exit(3)\n")
+    cycle, missing, fine, dies = _import_forked(["cyclepkg.a", "cyclepkg.needs", "cyclepkg.fine", "cyclepkg.dies"],
+                                                tmp_path)
+    assert cycle.returncode != 0 and "partially initialized module" in cycle.last_line, cycle
+    assert missing.returncode != 0 and missing.missing_dependency == "no_such_package_gbe", missing
+    assert fine.returncode == 0 and Path(fine.stdout).resolve() == (package / "fine.py").resolve(), fine
+    assert dies.returncode != 0, dies
 
 
 def test_fresh_interpreter_timing(fresh_imports, capsys):
