@@ -295,13 +295,17 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                 rows_ok[v0 * MID + v1] = row_ok
                 v1 = v1 + 1
             v0 = v0 + 1
+        # The rows' bases below are wp.max(·, 0) of cells that are never negative: so the C++
+        # compiler knows the vector indices are not, and drops each read's negative-index wrap
+        # (113 instructions fewer; the moving point mass 0.96×, BENCHMARKS.md; the same at the
+        # second pass or the first: no gain).
         if holes == 0:  # two copies of the loop: one test of `holes` a node, not one an input
             v0 = int(0)
             while v0 < M0:
                 f = frac[v0]
                 if f >= 0.0:
-                    base_low = low[v0] * SIZE
-                    base_high = high[v0] * SIZE
+                    base_low = wp.max(low[v0], 0) * SIZE
+                    base_high = wp.max(high[v0], 0) * SIZE
                     v1 = int(0)
                     while v1 < MID:
                         slot = int(0)
@@ -328,8 +332,8 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
             while v0 < M0:
                 f = frac[v0]
                 if f >= 0.0:
-                    base_low = low[v0] * SIZE
-                    base_high = high[v0] * SIZE
+                    base_low = wp.max(low[v0], 0) * SIZE
+                    base_high = wp.max(high[v0], 0) * SIZE
                     v1 = int(0)
                     while v1 < MID:
                         slot = int(0)
