@@ -37,6 +37,23 @@ def init() -> None:
     rest = "".join(line for line in text.splitlines(keepends=True) if _NO_DRIVER not in line)
     if rest:
         sys.stderr.write(rest)
+    _fix_cpu_object_names()
+
+
+def _fix_cpu_object_names() -> None:
+    """Settle the name Warp gives CPU objects in its kernel cache before any parallel load.
+
+    Warp 1.20.1 names a CPU object `<module>.cpu<target hash>.o`, the hash over the LLVM version
+    and the host's ISA, both read from its native library on first use and cached. When the
+    first use is in `load_kernels`' worker threads at once, one of them can cache an empty
+    version (a quarter to a third of the processes here): that process then names every object
+    `<module>.o`, misses what other processes compiled, and compiles it all again (a warm
+    `gbe-warp solve dubins` took 7 s instead of 3). Asking for the key once, here, on one
+    thread, fills the caches."""
+    try:
+        wp.get_cpu_kernel_cache_key()
+    except RuntimeError:  # no CPU compiler in this Warp build: no CPU objects to name
+        pass
 
 
 def resolve_device(device: str) -> str:
@@ -77,6 +94,7 @@ def load_kernels(kernels, device: str) -> None:
     others' (Warp's code generation, in Python, takes turns). Put the largest first."""
     import os
 
+    init()  # the CPU objects' names settled before the worker threads ask for them
     modules = list({kernel.module.name: kernel.module for kernel in kernels if kernel is not None}.values())
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     wp.force_load(device=device, modules=modules, max_workers=min(len(modules), cores, 4) if len(modules) > 1 else 0)

@@ -2,6 +2,11 @@
 kernels, and with them the rollout kernel of the problem's listed starts — all in one parallel
 load, so that the first `gbe-warp solve` does not compile the rollout afterwards."""
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 import warp as wp
 
@@ -72,3 +77,32 @@ def test_load_kernels_takes_each_module_once(monkeypatch):
     monkeypatch.setattr(wp, "force_load", lambda device, modules, max_workers: seen.append((modules, max_workers)))
     load_kernels([kernel, None, kernel], "cpu")
     assert seen == [([kernel.module], 0)]
+
+
+def test_the_cpu_objects_name_is_settled_before_the_parallel_load():
+    """Warp 1.20.1 names a CPU object after a target hash it reads from its native library on first
+    use; first used by load_kernels' worker threads at once, one can cache an empty LLVM version,
+    and that process then names every object differently and compiles what other processes had
+    cached (gbe_warp/_warp.py). So gbe_warp's set-up computes the hash on one thread: in a fresh
+    interpreter, after it, Warp's cached version is filled in and the key names the target."""
+    code = ("import gbe_warp._warp as w; w.init(); import warp; from warp._src import context as c; "
+            "print(repr(c._cpu_toolchain_version_cache)); print(warp.get_cpu_kernel_cache_key())")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-1000:]
+    version, key = done.stdout.split()[-2:]
+    assert version not in ("None", "''") and version.strip("'")[0].isdigit(), version
+    assert key.rsplit("-", 1)[-1].isalnum() and len(key.rsplit("-", 1)[-1]) == 8, key
+
+
+def test_a_second_process_compiles_nothing(tmp_path):
+    """Solved once into an empty kernel cache, the same problem solved by further fresh processes
+    loads every module from it (a process naming its objects otherwise would compile again)."""
+    code = ("import sys, gbe_warp as gbe; from test_plans import PROBLEMS; "
+            "s = gbe.solve(PROBLEMS['dubins']()[0], device='cpu', keep='final'); print(s.timings['compile_s'])")
+    env = dict(os.environ, WARP_CACHE_PATH=str(tmp_path / "cache"), PYTHONPATH=str(Path(__file__).parent))
+    compiles = []
+    for _ in range(4):
+        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env)
+        assert done.returncode == 0, done.stderr[-1000:]
+        compiles.append(float(done.stdout.split()[-1]))
+    assert compiles[0] > 0.3 and max(compiles[1:]) < 0.3, compiles
