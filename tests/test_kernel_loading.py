@@ -105,4 +105,4 @@ def test_a_second_process_compiles_nothing(tmp_path):
         done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env)
         assert done.returncode == 0, done.stderr[-1000:]
         compiles.append(float(done.stdout.split()[-1]))
-    assert compiles[0] > 0.3 and max(compiles[1:]) < 0.3, compiles
+    assert compiles[0] > 1.0 and max(compiles[1:]) < 1.0, compiles  # compiling takes seconds, loading 0.2 s
