@@ -47,11 +47,10 @@ def _fix_cpu_object_names() -> None:
     and the host's ISA, both read from its native library on first use and cached. When the
     first use is in `load_kernels`' worker threads at once, one of them can cache an empty
     version (a quarter to a third of the processes here; the native `wp_llvm_version` rewrites
-    one static buffer with snprintf on every call, and ctypes lets the threads call it at
-    once): that process then names every object
-    `<module>.o`, misses what other processes compiled, and compiles it all again (a warm
-    `gbe-warp solve dubins` took 7 s instead of 3). Asking for the key once, here, on one
-    thread, fills the caches."""
+    one static buffer with snprintf on every call, and ctypes lets the threads call it at once).
+    That process then names every object `<module>.o`, misses what other processes compiled and
+    compiles it all again (a warm `gbe-warp solve dubins` took 7 s instead of 3). Asking for the
+    key once, here, on one thread, fills the caches."""
     try:
         wp.get_cpu_kernel_cache_key()
     except RuntimeError:  # no CPU compiler in this Warp build: no CPU objects to name

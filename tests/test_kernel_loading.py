@@ -97,7 +97,7 @@ def test_the_cpu_objects_name_is_settled_before_the_parallel_load():
 def test_a_second_process_compiles_nothing(tmp_path):
     """Solved once into an empty kernel cache, the same problem solved by further fresh processes
     loads every module from it (a process naming its objects otherwise would compile again)."""
-    code = ("import sys, gbe_warp as gbe; from test_plans import PROBLEMS; "
+    code = ("import gbe_warp as gbe; from test_plans import PROBLEMS; "
             "s = gbe.solve(PROBLEMS['dubins']()[0], device='cpu', keep='final'); print(s.timings['compile_s'])")
     env = dict(os.environ, WARP_CACHE_PATH=str(tmp_path / "cache"), PYTHONPATH=str(Path(__file__).parent))
     compiles = []
