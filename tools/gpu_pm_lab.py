@@ -14,6 +14,9 @@ structures as bare kernels on one step of the real problem:
                (value, weight) pairs, into arrays of the grid; then one thread per node reads two
                layers of axis 0 for each of the 125 inputs (2 + 3 launches a step, 30 MB of L2)
     passes_split  the same, the last pass one thread per (slowest input value, node) + combine
+    tile       one launch a step: a block per tile of nodes (`--tiles`, e.g. 4x8x8) loads V on the
+               tile and a halo into shared memory and makes both first passes there, then a thread
+               per node the last (Warp's tile_zeros / tile_scatter_masked / tile_extract)
     fused      the two first passes in one launch, one thread per (v1, v2, node) reading V's 4
                cells itself (no axis-2 array); fused_split: its last pass split as above
 
@@ -337,13 +340,150 @@ def build_kernels(M: int, N: int, strides: tuple, points: int):
     return lab_node, lab_combine, lab_pass2, lab_pass1, lab_pass12, lab_last
 
 
+def build_tile_kernel(M: int, N: int, strides: tuple, points: int, tile: tuple, halo: tuple):
+    """Kernel `lab_tile`, one block per tile of B0 × B1 × B2 nodes, one step in one launch: V on the
+    tile's region (the tile and `halo` = (cells below, cells above) of every axis) into shared
+    memory, the axis-2 pass and the axis-1 pass into shared memory, then a thread per node takes
+    the axis-0 lerps of its 125 inputs from there. Every phase is a loop of the block's lanes over
+    its entries (the CPU runs one lane per block, which then does them all)."""
+    S0, S1 = strides[0], strides[1]
+    P = points
+    MM = M * M
+    B0, B1, B2 = tile
+    LO, HI = halo
+    R0, R1, R2 = B0 + LO + HI, B1 + LO + HI, B2 + LO + HI
+    SIZE_S = R0 * R1 * R2
+    SIZE_A = M * R0 * R1 * B2
+    SIZE_B = MM * R0 * B1 * B2
+    NODES = B0 * B1 * B2
+    TILES1, TILES2 = P // B1, P // B2
+
+    @wp.func
+    def lerp_pair(a: wp.vec2, b: wp.vec2, f: float) -> wp.vec2:
+        if a[1] < 0.0 or b[1] < 0.0:
+            return wp.vec2(0.0, -1.0)
+        if f <= 0.0:
+            return a
+        if f >= 1.0:
+            return b
+        return wp.vec2(a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]))
+
+    @wp.kernel
+    def lab_tile(value_in: wp.array(dtype=float), low: wp.array(dtype=wp.int32), frac: wp.array(dtype=float),
+                 bits: wp.array(dtype=wp.int32), flags: wp.array(dtype=wp.int32), t: float,
+                 value_out: wp.array(dtype=float), policy_out: wp.array(dtype=wp.int32)):
+        block, lane = wp.tid()
+        lanes = wp.block_dim()
+        o0 = (block / (TILES1 * TILES2)) * B0
+        o1 = ((block / TILES2) % TILES1) * B1
+        o2 = (block % TILES2) * B2
+        # V on the region: (value, 1), or (0, 0) where it holds none or lies off the grid.
+        region = wp.tile_zeros(shape=SIZE_S, dtype=wp.vec2, storage="shared")
+        for r in range((SIZE_S + lanes - 1) / lanes):
+            e = r * lanes + lane
+            g0 = o0 - LO + e / (R1 * R2)
+            g1 = o1 - LO + (e / R2) % R1
+            g2 = o2 - LO + e % R2
+            cell = wp.vec2(0.0, 0.0)
+            if e < SIZE_S and g0 >= 0 and g0 < P and g1 >= 0 and g1 < P and g2 >= 0 and g2 < P:
+                z = value_in[g0 * S0 + g1 * S1 + g2]
+                if z < wp.inf:
+                    cell = wp.vec2(z, 1.0)
+            wp.tile_scatter_masked(region, e, cell, e < SIZE_S)
+        # Along axis 2, for each of its values: [((v2 · R0 + r0) · R1 + r1) · B2 + c2].
+        along2 = wp.tile_zeros(shape=SIZE_A, dtype=wp.vec2, storage="shared")
+        for r in range((SIZE_A + lanes - 1) / lanes):
+            e = r * lanes + lane
+            out = wp.vec2(0.0, -1.0)
+            if e < SIZE_A:
+                c2 = e % B2
+                row = e / B2  # (v2 · R0 + r0) · R1 + r1
+                v2 = row / (R0 * R1)
+                l2 = low[(2 * M + v2) * P + o2 + c2]
+                if l2 >= 0:
+                    at = (row - v2 * R0 * R1) * R2 + l2 - (o2 - LO)
+                    out = wp.tile_extract(region, at)
+                    f = frac[(2 * M + v2) * P + o2 + c2]
+                    if f > 0.0:
+                        out = lerp_pair(out, wp.tile_extract(region, at + 1), f)
+            wp.tile_scatter_masked(along2, e, out, e < SIZE_A)
+        # Along axis 1, for each (v1, v2): [(((v1 · M + v2) · R0 + r0) · B1 + c1) · B2 + c2].
+        along1 = wp.tile_zeros(shape=SIZE_B, dtype=wp.vec2, storage="shared")
+        for r in range((SIZE_B + lanes - 1) / lanes):
+            e = r * lanes + lane
+            out = wp.vec2(0.0, -1.0)
+            if e < SIZE_B:
+                c2 = e % B2
+                c1 = (e / B2) % B1
+                rest = e / (B1 * B2)  # (v1 · M + v2) · R0 + r0
+                r0 = rest % R0
+                q = rest / R0
+                v1 = q / M
+                v2 = q - v1 * M
+                l1 = low[(M + v1) * P + o1 + c1]
+                if l1 >= 0:
+                    at = ((v2 * R0 + r0) * R1 + l1 - (o1 - LO)) * B2 + c2
+                    out = wp.tile_extract(along2, at)
+                    f = frac[(M + v1) * P + o1 + c1]
+                    if f > 0.0:
+                        out = lerp_pair(out, wp.tile_extract(along2, at + B2), f)
+            wp.tile_scatter_masked(along1, e, out, e < SIZE_B)
+        # A thread per node: the axis-0 lerp of each input, the best, stored.
+        for r in range((NODES + lanes - 1) / lanes):
+            e = r * lanes + lane
+            if e < NODES:
+                c0 = e / (B1 * B2)
+                c1 = (e / B2) % B1
+                c2 = e % B2
+                i = (o0 + c0) * S0 + (o1 + c1) * S1 + o2 + c2
+                best = wp.vec2(wp.inf, -1.0)
+                if flags[i] == 0:
+                    word_at = int(-1)
+                    word = int(0)
+                    for v0 in range(M):
+                        l0 = low[v0 * P + o0 + c0]
+                        if l0 >= 0:
+                            f = frac[v0 * P + o0 + c0]
+                            base = (l0 - (o0 - LO)) * B1 * B2 + c1 * B2 + c2
+                            for q in range(MM):
+                                k = v0 * MM + q
+                                if k / 32 != word_at:
+                                    word_at = k / 32
+                                    word = bits[word_at * N + i]
+                                if (word >> (k & 31)) & 1 != 0:
+                                    s = wp.tile_extract(along1, q * R0 * B1 * B2 + base)
+                                    if f > 0.0:
+                                        s = lerp_pair(s, wp.tile_extract(along1, q * R0 * B1 * B2 + base + B1 * B2), f)
+                                    if s[1] > 0.0:
+                                        z = s[0]
+                                        if s[1] != 1.0:
+                                            z = s[0] / s[1]
+                                        if z < best[0]:
+                                            best = wp.vec2(z, float(k))
+                if flags[i] == 1:
+                    value_out[i] = wp.inf
+                    policy_out[i] = -1
+                elif flags[i] == 2:
+                    value_out[i] = t
+                    policy_out[i] = -1
+                elif best[1] < 0.0:
+                    value_out[i] = DEAD_END
+                    policy_out[i] = -1
+                else:
+                    value_out[i] = best[0]
+                    policy_out[i] = int(best[1])
+
+    return lab_tile, NODES, 8 * (SIZE_S + SIZE_A + SIZE_B)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--device", default="cuda:0")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--launches", type=int, default=50, help="steps a timed replay (CUDA) or run (CPU)")
     ap.add_argument("--step", type=int, default=30, help="t of the step taken (V(·, t + 1) from the engine)")
-    ap.add_argument("--only", default="node,split,passes,passes_split,fused,fused_split")
+    ap.add_argument("--only", default="node,split,passes,passes_split,fused,fused_split,tile")
+    ap.add_argument("--tiles", default="4x8x8,4x4x8,8x4x8", help="tile shapes (nodes per axis) of the tile variant")
     args = ap.parse_args(argv)
     wp.config.quiet = True
     wp.init()
@@ -385,7 +525,25 @@ def main(argv=None) -> int:
     policy_out = wp.empty(N, dtype=wp.int32, device=device)
     t = float(args.step)
 
+    low_cells = np.where(low >= 0, low - np.arange(points), 0)
+    up_cells = np.where((low >= 0) & (frac > 0), low + 1 - np.arange(points), 0)
+    halo = (int(max(0, -low_cells.min())), int(max(0, up_cells.max())))
+    tile_kernels = {}
+    for shape in args.tiles.split(","):
+        tile = tuple(int(b) for b in shape.split("x"))
+        if any(points % b for b in tile):
+            continue
+        tile_kernels["tile" + shape] = build_tile_kernel(M, N, strides, points, tile, halo)
+    variants = []
+    for variant in args.only.split(","):
+        variants += sorted(tile_kernels) if variant == "tile" else [variant]
+
     def step(variant: str):
+        if variant.startswith("tile"):
+            kernel, threads, _ = tile_kernels[variant]
+            wp.launch_tiled(kernel, dim=[points**3 // threads], inputs=[value_in, low_d, frac_d, bits_d, flags_d, t,
+                            value_out, policy_out], block_dim=threads, device=device)
+            return
         blocks = M if variant.endswith("split") else 1
         per = 1 if blocks == M else M
         if variant.startswith("fused"):
@@ -405,7 +563,7 @@ def main(argv=None) -> int:
     print(json.dumps({"device": device.name, "warp": wp.__version__, "nodes": N, "inputs": M**3, "step": args.step,
                       "engine_step_us": round(statistics.median(engine_step_us), 2),
                       "engine_plan": str(solution.plan.kernel_key) if hasattr(solution.plan, "kernel_key") else ""}))
-    for variant in args.only.split(","):
+    for variant in variants:
         step(variant)  # compiles and checks
         wp.synchronize_device(device)
         got, policy = value_out.numpy(), policy_out.numpy()
@@ -435,7 +593,9 @@ def main(argv=None) -> int:
                           "max_dv_vs_engine": float(np.max(np.abs(got[both] - v_engine[both]), initial=0.0)),
                           "finite_differs": int(np.sum(np.isfinite(got) != np.isfinite(v_engine))),
                           "policy_differs_vs_engine": policy_vs_engine,
-                          "policy_differs_vs_node": int(np.sum(policy != reference_policy))}), flush=True)
+                          "policy_differs_vs_node": int(np.sum(policy != reference_policy)),
+                          **({"shared_bytes": tile_kernels[variant][2], "halo": halo} if variant in tile_kernels else {})}),
+              flush=True)
     return 0
 
 
