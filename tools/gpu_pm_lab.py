@@ -38,15 +38,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import warp as wp
 
 import gbe_warp as gbe
+from kernel_lab import engine_step, time_and_check
 
 SCENE = Path(__file__).resolve().parent.parent / "scenes" / "point_mass.toml"
 SNAP = 1.0e-4  # kernels/types.py
@@ -490,7 +489,6 @@ def main(argv=None) -> int:
     device = wp.get_device(args.device)
     problem = gbe.load_scene(SCENE)
     grid = problem.grid
-    T = problem.horizon
     inputs = np.asarray(problem.inputs, dtype=np.float64)
     values = [np.unique(inputs[:, a]) for a in range(3)]
     M = len(values[0])
@@ -502,14 +500,8 @@ def main(argv=None) -> int:
     N = int(np.prod(grid.points))
     strides = (int(grid.points[1] * grid.points[2]), int(grid.points[2]))
 
-    solution = gbe.solve(problem, device=str(device), keep="values")
-    # The stored values, not the reported ones (value() reports a node without one as the cap T).
-    v_next, v_engine = (np.asarray(solution._slice(solution.values, t)).reshape(-1) for t in (args.step + 1, args.step))
-    engine_policy = gbe.solve(problem, device=str(device), keep="policy").policy(args.step).reshape(-1).astype(np.int64)
-    engine_step_us = []
-    for _ in range(args.repeats):
-        timed = gbe.solve(problem, device=str(device), keep="final")
-        engine_step_us.append(1e6 * timed.timings["sweep_s"] / T)
+    engine = engine_step(problem, device, args.step, args.repeats)
+    v_next = engine["v_next"]
 
     low, frac = axis_tables(problem, values)
     flags, bits = step_inputs(problem, args.step)
@@ -559,43 +551,11 @@ def main(argv=None) -> int:
                       device=device)
         wp.launch(lab_combine, dim=N, inputs=[partial, blocks, flags_d, t, value_out, policy_out], device=device)
 
-    reference_policy = None
     print(json.dumps({"device": device.name, "warp": wp.__version__, "nodes": N, "inputs": M**3, "step": args.step,
-                      "engine_step_us": round(statistics.median(engine_step_us), 2),
-                      "engine_plan": str(solution.plan.kernel_key) if hasattr(solution.plan, "kernel_key") else ""}))
-    for variant in variants:
-        step(variant)  # compiles and checks
-        wp.synchronize_device(device)
-        got, policy = value_out.numpy(), policy_out.numpy()
-        both = np.isfinite(got) & np.isfinite(v_engine)
-        if reference_policy is None:
-            reference_policy = policy
-        searched = (flags == 0) & (got < DEAD_END)  # nodes whose argmin both have
-        policy_vs_engine = int(np.sum(policy[searched] != engine_policy[searched]))
-        times = []
-        if device.is_cuda:
-            with wp.ScopedCapture(device=device) as capture:
-                for _ in range(args.launches):
-                    step(variant)
-            for _ in range(args.repeats + 1):
-                started = time.perf_counter()
-                wp.capture_launch(capture.graph)
-                wp.synchronize_device(device)
-                times.append(1e6 * (time.perf_counter() - started) / args.launches)
-            times = times[1:]
-        else:
-            for _ in range(args.repeats):
-                started = time.perf_counter()
-                step(variant)
-                wp.synchronize_device(device)
-                times.append(1e6 * (time.perf_counter() - started))
-        print(json.dumps({"variant": variant, "step_us": round(statistics.median(times), 2),
-                          "max_dv_vs_engine": float(np.max(np.abs(got[both] - v_engine[both]), initial=0.0)),
-                          "finite_differs": int(np.sum(np.isfinite(got) != np.isfinite(v_engine))),
-                          "policy_differs_vs_engine": policy_vs_engine,
-                          "policy_differs_vs_node": int(np.sum(policy != reference_policy)),
-                          **({"shared_bytes": tile_kernels[variant][2], "halo": halo} if variant in tile_kernels else {})}),
-              flush=True)
+                      "engine_step_us": round(engine["step_us"], 2), "engine_plan": engine["plan"]}))
+    time_and_check(device, variants, step, value_out, policy_out, engine,
+                   lambda got: (flags == 0) & (got < DEAD_END), args.launches, args.repeats,
+                   lambda v: {"shared_bytes": tile_kernels[v][2], "halo": halo} if v in tile_kernels else {})
     return 0
 
 
