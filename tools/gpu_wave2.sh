@@ -15,8 +15,8 @@
 #   options  threads per block and a register cap of the step kernels (tools/gpu_launch_options.py)
 #   peers    issue 16 item 3: the paper workloads against every peer on this card
 #   passes   issue 16 item 3: the 6-D 32⁶ × 27 sweep, the block passes against the corner blend
-#   lab      issue 16 item 2: the point mass's step as bare kernels of other structures, against
-#            the engine's step on the same V (tools/gpu_pm_lab.py)
+#   lab      issue 16 item 2: the point mass's and Dubins' steps as bare kernels of other
+#            structures, against the engine's step on the same V (tools/gpu_pm_lab.py, gpu_dubins_lab.py)
 # Run from the repository root after unpacking Warp (../shared/device/README.md), with PYTHONPATH
 # holding Warp and the checkout.
 set -u
@@ -58,7 +58,10 @@ for step in ${STEPS:-tests threads}; do
                --solvers ${PEER_SOLVERS:-engine,jax_scan,torch_compile,torch_sparse,torch_eager} \
                --budget-s 20 --case-timeout 60 --format markdown -o "$OUT/peers.md" 2>&1 | tail -30 \
                | tee "$OUT/peers.log" ;;
-    lab) timeout ${LAB_S:-90} python3 tools/gpu_pm_lab.py --device cuda:0 2>&1 | tee "$OUT/lab.jsonl" ;;
+    lab) (cd tools && for lab in gpu_pm_lab gpu_dubins_lab; do
+            timeout ${LAB_S:-90} python3 $lab.py --device ${LAB_DEVICE:-cuda:0} 2>&1 | sed "s|^{|{\"lab\": \"$lab\", |" \
+                | tee -a "$OUT/lab.jsonl"
+          done) ;;
     passes) timeout ${PASSES_S:-150} python3 tools/bench_passes.py --device cuda:0 --points ${PASSES_POINTS:-32} \
                --horizon 10 --blend-horizon 1 --repeats 3 2>&1 | tee "$OUT/passes.jsonl" ;;
     *) echo "gpu_wave2: unknown step $step" >&2 ;;

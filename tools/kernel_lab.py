@@ -62,6 +62,8 @@ def time_and_check(device, variants: list[str], step: Callable[[str], None], val
                 times.append(1e6 * (time.perf_counter() - started))
         print(json.dumps({"variant": variant, "step_us": round(statistics.median(times), 2),
                           "max_dv_vs_engine": float(np.max(np.abs(got[both] - v_engine[both]), initial=0.0)),
+                          "max_relative_dv": float(np.max(np.abs(got[both] - v_engine[both])
+                                                          / np.maximum(1.0, np.abs(v_engine[both])), initial=0.0)),
                           "finite_differs": int(np.sum(np.isfinite(got) != np.isfinite(v_engine))),
                           "policy_differs_vs_engine": int(np.sum(policy[compared] != engine["policy"][compared])),
                           "policy_differs_vs_first": int(np.sum(policy != first_policy)), **extra(variant)}),
