@@ -37,8 +37,12 @@ def time_and_check(device, variants: list[str], step: Callable[[str], None], val
     v_engine = engine["v_now"]
     first_policy = None
     for variant in variants:
-        step(variant)
-        wp.synchronize_device(device)
+        try:
+            step(variant)
+            wp.synchronize_device(device)
+        except Exception as exc:  # a variant the card cannot run (shared memory, say): the others still run
+            print(json.dumps({"variant": variant, "error": f"{type(exc).__name__}: {exc}"[:300]}), flush=True)
+            continue
         got, policy = value_out.numpy(), policy_out.numpy().astype(np.int64)
         both = np.isfinite(got) & np.isfinite(v_engine)
         first_policy = policy if first_policy is None else first_policy
