@@ -64,6 +64,7 @@ class Sweep:
                  threads: int | None = None, window=None, companions=()):
         from .kernels.step import build_step_kernels, build_terminal_kernel
         from .kernels.tables import (
+            build_axis_ranges_kernel,
             build_axis_table_kernel,
             build_feasible_mask_kernel,
             build_input_runs_kernel,
@@ -88,6 +89,9 @@ class Sweep:
         self.mask_kernel = (build_feasible_mask_kernel(n, m, dynamics, plan.meshes)
                             if plan.obstacles is ObstacleTest.MASK else None)
         self.runs_kernel = build_input_runs_kernel() if plan.interpolation is Interpolation.RUNS else None
+        # The stencil's cull reads each node's box of next states from per-axis ranges of the tables.
+        self.ranges_kernel = (build_axis_ranges_kernel(plan.input_points)
+                              if plan.input_points and plan.obstacles is ObstacleTest.CULL else None)
         load_kernels((*self.step_kernels, *companions, self.terminal_kernel, *self._setup_kernels()), device)
         self.compile_s = time.perf_counter() - started
         if (window is not None) != plan.slab or (plan.slab and plan.split):
@@ -139,11 +143,15 @@ class Sweep:
             self.pool = None
 
     def _setup_kernels(self):
-        return [k for k in (self.table_kernel, self.mask_kernel, self.runs_kernel) if k is not None]
+        return [k for k in (self.table_kernel, self.mask_kernel, self.runs_kernel, self.ranges_kernel)
+                if k is not None]
 
     def _launch_tables(self, t: int) -> None:
         wp.launch(self.table_kernel, dim=self.tables.cells.shape[0],
                   inputs=[self.table_axes, self.args.inputs, t, self.args.scene, self.tables], device=self.device)
+        if self.ranges_kernel is not None:
+            wp.launch(self.ranges_kernel, dim=self.tables.ranges.shape[0],
+                      inputs=[self.problem.input_count, self.tables], device=self.device)
 
     def prepare(self) -> None:
         """What the plan computes once before the first step: the obstacle mask (it replaces every

@@ -25,7 +25,8 @@ def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes:
                         meshes: bool = False, input_points: tuple = ()):
     """`input_points` (the stencil's Cartesian inputs, input axis a driving state axis a): the
     cull's box of all next states is the product of each axis's range over its own values,
-    read from the axis tables (Σ instead of Π of the values per node; the same box)."""
+    read from the per-axis ranges (tables.build_axis_ranges_kernel: n loads a node instead of Π of
+    the values; the same box)."""
     vec = state_type(n)
     ivec = index_type(n)
     uvec = input_type(m)
@@ -38,7 +39,6 @@ def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes:
     _, local_index = node_lookup_funcs(n)
     TEST = test
     PER_AXIS = len(input_points) == n
-    POINTS = wp.constant(wp.vec4i(*(list(input_points) + [1] * 4)[:4]))
 
     @wp.func
     def prepare(x: vec, y0: vec, node: ivec, k_begin: int, k_end: int, t: int, inputs: wp.array(dtype=uvec),
@@ -55,16 +55,10 @@ def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes:
                 lo[a] = wp.inf
                 hi[a] = -wp.inf
             if wp.static(PER_AXIS):
-                count = inputs.shape[0]
-                stride = count
                 for a in range(n):
-                    stride = stride / POINTS[a]
-                    v = int(0)
-                    while v < POINTS[a]:
-                        ya = tables.states[(a * count + v * stride) * tables.points + node[a]]
-                        lo[a] = wp.min(lo[a], ya)
-                        hi[a] = wp.max(hi[a], ya)
-                        v = v + 1
+                    box = tables.ranges[a * tables.points + node[a]]
+                    lo[a] = box[0]
+                    hi[a] = box[1]
             else:
                 for k in range(k_begin, k_end):
                     y = next_state(x, y0, node, k, t, inputs, scene, tables)

@@ -46,6 +46,36 @@ def build_axis_table_kernel(n: int, m: int, dynamics):
 
 
 @functools.cache
+def build_axis_ranges_kernel(points: tuple):
+    """Kernel `gbe_axis_ranges`, one thread per (axis a, node index j), for the stencil's cull
+    (inputs the product of `points[a]` values per axis, input axis a driving state axis a): the
+    least and greatest next coordinate of axis a over its values, from the axis tables — the box
+    of all of a node's next states is their product (obstacle_tests.py), read in n loads."""
+    n = len(points)
+    POINTS = wp.constant(wp.vec4i(*(list(points) + [1] * 4)[:4]))
+
+    @wp.kernel(**_OPTIONS)
+    def gbe_axis_ranges(count: int, tables: AxisTables):
+        tid = wp.tid()
+        a = tid / tables.points
+        j = tid - a * tables.points
+        stride = count
+        for b in range(n):
+            stride = stride / POINTS[b]
+            if b == a:
+                break
+        lo = float(wp.inf)
+        hi = float(-wp.inf)
+        for v in range(POINTS[a]):
+            y = tables.states[(a * count + v * stride) * tables.points + j]
+            lo = wp.min(lo, y)
+            hi = wp.max(hi, y)
+        tables.ranges[tid] = wp.vec2(lo, hi)
+
+    return gbe_axis_ranges
+
+
+@functools.cache
 def build_input_runs_kernel():
     """Kernel `gbe_input_runs`, one thread per node index j of the moving axis: splits the inputs
     (in index order) into runs that share that axis's cell, with non-decreasing weights, from the

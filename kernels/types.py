@@ -65,7 +65,8 @@ class AxisTables:
     `blocked[node]` is 1 when the node itself is inside one. Once per solve, for the input runs
     (`gbe_input_runs`): run r of node index j on the moving axis is `runs[r · points + j]` =
     (first input, last input, low node, high node), `run_counts[j]` of them. Per step, the
-    layer lists of a cull (`listed`), every step's at once where they fit."""
+    layer lists of a cull (`listed`), every step's at once where they fit; with them the stencil's
+    per-axis ranges of the next states (`ranges`)."""
 
     cells: wp.array(dtype=wp.vec4)
     states: wp.array(dtype=wp.float32)
@@ -83,6 +84,9 @@ class AxisTables:
     listed: wp.array2d(dtype=wp.int32)
     layers: int
     list_stride: int
+    #: For the stencil's cull (`gbe_axis_ranges`): the least and greatest next coordinate of axis a
+    #: over the values of input axis a, at node index j: `ranges[a · points + j]`.
+    ranges: wp.array(dtype=wp.vec2)
 
 
 @functools.cache
