@@ -115,6 +115,8 @@ def axis_tables_args(problem: Problem, plan: StepPlan | None, device: str, mask_
     tables.listed = wp.zeros((1, 1), dtype=wp.int32, device=device)  # layer_lists.LayerLists replaces it
     tables.layers = 0
     tables.list_stride = 0
+    tables.row_listed = wp.zeros((1, 1), dtype=wp.int32, device=device)  # layer_lists.LayerLists replaces it
+    tables.row_lists = 0
     ranges = problem.state_dim * points if plan is not None and plan.input_points else 0
     tables.ranges = wp.zeros(max(1, ranges), dtype=wp.vec2, device=device)
     return tables

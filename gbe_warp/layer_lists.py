@@ -10,6 +10,11 @@ kernel's own test at its first axis (a sphere's test stops at the first share th
 bound), so the answers — the node's test and the candidate list, order and overflow included —
 are those of the full scan bit for bit (tests/test_layer_lists.py).
 
+Where the stencil's cull holds per-axis ranges of the next states (3 or more axes), a step also
+narrows each layer's list to each (axis-0, axis-1) row of the layer on the device
+(kernels/tables.py's `gbe_row_lists`): the moving point mass lists about 8 spheres a layer and 1.6
+a row, and the kernels scan the row's.
+
 Every step's lists are built once, before the sweep, and copied to the device with it (so they
 serve a GPU's captured graphs too), where they fit `WHOLE_SWEEP_BYTES`; static spheres need one
 block for every step; otherwise, on the CPU only, one block is refilled before each step (the
@@ -52,6 +57,17 @@ def lists_fit(problem: Problem, plan: StepPlan, cuda: bool, window) -> bool:
     return not cuda or _steps_held(problem) > 0
 
 
+def row_lists_apply(problem: Problem, plan: StepPlan) -> bool:
+    """Where the layer lists apply, whether they are narrowed to rows: the stencil's cull (its
+    per-axis ranges of the next states give a row's box) on 3 or more axes."""
+    return bool(plan.input_points) and problem.state_dim >= 3 and 1 in plan.table_axes
+
+
+def _row_bytes(problem: Problem) -> int:
+    """The row lists' one block: 2 P0 P1 rows of (count, rows...) int32."""
+    return 2 * problem.grid.points[0] * problem.grid.points[1] * (1 + len(problem.obstacles.spheres)) * 4
+
+
 def _moving(problem: Problem) -> bool:
     """Whether a sphere moves along axis 0 (the only axis the lists look at)."""
     return any(s.velocity[0] != 0 for s in problem.obstacles.spheres)
@@ -74,13 +90,15 @@ def lists_bytes(problem: Problem, plan: StepPlan) -> int:
     """The device bytes of the lists where they may apply (for the solve's memory plan)."""
     if not lists_fit(problem, plan, False, None):
         return 0
-    return max(_steps_held(problem), 1) * _block_bytes(problem)
+    rows = _row_bytes(problem) if row_lists_apply(problem, plan) else 0
+    return max(_steps_held(problem), 1) * _block_bytes(problem) + rows
 
 
 class LayerLists:
-    """The `listed` array of the step's AxisTables (`stride` rows a step) and how to fill it."""
+    """The `listed` array of the step's AxisTables (`stride` rows a step) and how to fill it; with
+    `rows`, room for the row lists (`row_listed`, filled by the sweep's `gbe_row_lists`)."""
 
-    def __init__(self, problem: Problem, tables, device: str):
+    def __init__(self, problem: Problem, tables, device: str, rows: bool = False):
         spheres = problem.obstacles.spheres
         self.layers = problem.grid.points[0]
         # Row order of the packed region table: the spheres in the problem's order (the only kind here).
@@ -95,6 +113,9 @@ class LayerLists:
         self.steps = max(held, 1)
         self.stride = 2 * self.layers if held > 1 else 0
         self.array = wp.zeros((2 * self.layers * self.steps, 1 + len(spheres)), dtype=wp.int32, device=device)
+        # The row lists (`rows`): one block, refilled on the device before each step.
+        self.rows = problem.grid.points[0] * problem.grid.points[1] if rows else 0
+        self.row_array = wp.zeros((max(1, 2 * self.rows), 1 + len(spheres)), dtype=wp.int32, device=device)
         self.next_low = self.next_high = None
 
     def read_next_states(self) -> None:

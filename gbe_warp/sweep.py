@@ -21,7 +21,7 @@ from .args import DeviceArgs, axis_tables_args, mask_words
 from .block_passes import BlockPasses
 from .errors import MemoryBudgetError, ProblemError
 from .launch_pool import LaunchPool
-from .layer_lists import LayerLists, layer_lists_apply
+from .layer_lists import LayerLists, layer_lists_apply, row_lists_apply
 from .kernels.plan import Interpolation, ObstacleTest, StepPlan
 from .memory import MemoryPlan, available_bytes
 from .plan import moving_axes
@@ -68,6 +68,7 @@ class Sweep:
             build_axis_table_kernel,
             build_feasible_mask_kernel,
             build_input_runs_kernel,
+            build_row_lists_kernel,
         )
 
         from .kernels.plan import Game
@@ -92,6 +93,9 @@ class Sweep:
         # The stencil's cull reads each node's box of next states from per-axis ranges of the tables.
         self.ranges_kernel = (build_axis_ranges_kernel(plan.input_points)
                               if plan.input_points and plan.obstacles is ObstacleTest.CULL else None)
+        listed = layer_lists_apply(problem, plan, device, window)
+        rows = listed and self.ranges_kernel is not None and row_lists_apply(problem, plan)
+        self.rows_kernel = build_row_lists_kernel(n) if rows else None
         load_kernels((*self.step_kernels, *companions, self.terminal_kernel, *self._setup_kernels()), device)
         self.compile_s = time.perf_counter() - started
         if (window is not None) != plan.slab or (plan.slab and plan.split):
@@ -103,11 +107,11 @@ class Sweep:
             self.args = DeviceArgs(problem, device, plan, window)
             self.words = mask_words(problem) if self.mask_kernel else 0
             self.tables = axis_tables_args(problem, plan, device, self.words, nodes)
-            self.lists = LayerLists(problem, self.tables, device) if layer_lists_apply(problem, plan, device,
-                                                                                       window) else None
+            self.lists = LayerLists(problem, self.tables, device, rows) if listed else None
             if self.lists is not None:
                 self.tables.listed, self.tables.layers = self.lists.array, self.lists.layers
                 self.tables.list_stride = self.lists.stride
+                self.tables.row_listed, self.tables.row_lists = self.lists.row_array, self.lists.rows
             self.partial = wp.empty(nodes * plan.input_blocks, dtype=wp.vec2, device=device) if plan.split else None
             if self.passes is not None:
                 self.passes.allocate(nodes)
@@ -143,8 +147,8 @@ class Sweep:
             self.pool = None
 
     def _setup_kernels(self):
-        return [k for k in (self.table_kernel, self.mask_kernel, self.runs_kernel, self.ranges_kernel)
-                if k is not None]
+        return [k for k in (self.table_kernel, self.mask_kernel, self.runs_kernel, self.ranges_kernel,
+                            self.rows_kernel) if k is not None]
 
     def _launch_tables(self, t: int) -> None:
         wp.launch(self.table_kernel, dim=self.tables.cells.shape[0],
@@ -187,6 +191,9 @@ class Sweep:
             self._tables_t = t
         if self.lists is not None:
             self.lists.fill(t)
+        if self.rows_kernel is not None:
+            wp.launch(self.rows_kernel, dim=2 * self.tables.row_lists, inputs=[t, self.args.scene, self.tables],
+                      device=self.device)
         nodes_all, plan, args = self.problem.grid.size, self.plan, self.args
         if self.passes is not None:
             if nodes is not None:

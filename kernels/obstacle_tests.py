@@ -65,7 +65,10 @@ def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes:
                     for a in range(n):
                         lo[a] = wp.min(lo[a], y[a])
                         hi[a] = wp.max(hi[a], y[a])
-            if tables.layers > 0:  # the rows that can meet this layer's next states (the same list)
+            if tables.row_lists > 0:  # the rows that can meet this grid row's next states (the same list)
+                at = tables.row_lists + node[0] * scene.grid.points[1] + node[1]
+                cand = candidates_listed(scene.obstacles, tables.row_listed, at, lo, hi, float(t + 1))
+            elif tables.layers > 0:  # the rows that can meet this layer's next states (the same list)
                 at = t * tables.list_stride + tables.layers + node[0]
                 cand = candidates_listed(scene.obstacles, tables.listed, at, lo, hi, float(t + 1))
             else:

@@ -178,10 +178,11 @@ class RegionFuncs:
     row's kind has none). contains_listed(region, listed, at, y, t) and candidates_listed(region,
     listed, at, lo, hi, t): `contains` and `candidates` over the rows listed in row `at` of
     `listed` (count, rows ascending) — the same answers when the list holds every row that can
-    contain y or meet the box (gbe_warp/layer_lists.py)."""
+    contain y or meet the box (gbe_warp/layer_lists.py); meets_row(region, r, lo, hi, t): row r's
+    cull test alone (the row lists')."""
 
     def __init__(self, contains, keep_in_value, signed_distance, candidates, in_candidates, contains_listed,
-                 candidates_listed, axis_term_row, term_bound_row):
+                 candidates_listed, meets_row, axis_term_row, term_bound_row):
         self.contains = contains
         self.keep_in_value = keep_in_value
         self.signed_distance = signed_distance
@@ -189,6 +190,7 @@ class RegionFuncs:
         self.in_candidates = in_candidates
         self.contains_listed = contains_listed
         self.candidates_listed = candidates_listed
+        self.meets_row = meets_row
         self.axis_term_row = axis_term_row
         self.term_bound_row = term_bound_row
 
@@ -302,7 +304,7 @@ def _cull_funcs(n, kinds, contains, inside_row):
         cand[1] = count
         return cand
 
-    return candidates, in_candidates, contains_listed, candidates_listed
+    return candidates, in_candidates, contains_listed, candidates_listed, meets_row
 
 
 def _meets_link(n, rest, meets, J):

@@ -43,12 +43,14 @@ def _node_funcs(n: int, empty, policy: PolicyType, obstacles: ObstacleTest, mesh
     @wp.func
     def blocked(i: int, x: vec, t: int, scene: Scene, tables: AxisTables) -> int:
         """1 when node i is inside an obstacle at t: from the solve's mask when there is one, from
-        the rows listed for its axis-0 layer when a cull lists them."""
+        the rows listed for its (axis-0, axis-1) row or its axis-0 layer when a cull lists them."""
         if wp.static(MASK):
             return int(tables.blocked[i])
         if wp.static(NONE):
             return 0
         if wp.static(CULL):
+            if tables.row_lists > 0:
+                return contains_listed(scene.obstacles, tables.row_listed, i / scene.grid.strides[1], x, float(t))
             if tables.layers > 0:
                 return contains_listed(scene.obstacles, tables.listed, t * tables.list_stride + i / scene.grid.strides[0],
                                        x, float(t))

@@ -76,6 +76,53 @@ def build_axis_ranges_kernel(points: tuple):
 
 
 @functools.cache
+def build_row_lists_kernel(n: int):
+    """Kernel `gbe_row_lists`, one thread per (half h, grid row j0 · P1 + j1) (n >= 3, spheres
+    listed per axis-0 layer: gbe_warp/layer_lists.py): the layer list's rows that meet the row's
+    box at t + h — axes 0 and 1 the row's nodes (h = 0) or their next states' ranges (h = 1, the
+    stencil's `ranges`), every other axis unbounded — in the layer list's order. The box holds
+    every point the kernels then test against the list (a node of the row at t; the box of a
+    node's next states at t + 1), and the cull test of a larger box accepts whatever a smaller
+    one does (its clamped point is nearer the centre, and float32 rounding is monotone), so the
+    kernels' answers are the layer list's (docs/kernels.md)."""
+    vec = state_type(n)
+    Scene = scene_struct(n)
+    meets_row = region_funcs(n).meets_row
+
+    @wp.kernel(module_options=_module_options(n), **_OPTIONS)
+    def gbe_row_lists(t: int, scene: Scene, tables: AxisTables):
+        tid = wp.tid()
+        grid = scene.grid
+        rows = tables.row_lists
+        h = tid / rows
+        row = tid - h * rows
+        j = wp.vec2i(row / grid.points[1], row - (row / grid.points[1]) * grid.points[1])
+        lo = vec()
+        hi = vec()
+        for a in range(n):
+            lo[a] = -wp.inf
+            hi[a] = wp.inf
+        for a in range(2):
+            if h == 0:
+                lo[a] = grid.lower[a] + float(j[a]) * grid.spacing[a]  # geometry.node_state's coordinate
+                hi[a] = lo[a]
+            else:
+                box = tables.ranges[a * tables.points + j[a]]
+                lo[a] = box[0]
+                hi[a] = box[1]
+        layer = t * tables.list_stride + h * tables.layers + j[0]
+        count = int(0)
+        for q in range(tables.listed[layer, 0]):
+            r = tables.listed[layer, 1 + q]
+            if meets_row(scene.obstacles, r, lo, hi, float(t + h)) != 0:
+                tables.row_listed[tid, 1 + count] = r
+                count = count + 1
+        tables.row_listed[tid, 0] = count
+
+    return gbe_row_lists
+
+
+@functools.cache
 def build_input_runs_kernel():
     """Kernel `gbe_input_runs`, one thread per node index j of the moving axis: splits the inputs
     (in index order) into runs that share that axis's cell, with non-decreasing weights, from the

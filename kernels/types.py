@@ -84,6 +84,11 @@ class AxisTables:
     listed: wp.array2d(dtype=wp.int32)
     layers: int
     list_stride: int
+    #: The same for each (axis-0, axis-1) row of the grid (`gbe_row_lists`, refilled each step from
+    #: the layer lists): row j0 · P1 + j1 for its nodes at t, R + that row for its next states at
+    #: t + 1; `row_lists` = R = P0 · P1, 0 when not listed.
+    row_listed: wp.array2d(dtype=wp.int32)
+    row_lists: int
     #: For the stencil's cull (`gbe_axis_ranges`): the least and greatest next coordinate of axis a
     #: over the values of input axis a, at node index j: `ranges[a · points + j]`.
     ranges: wp.array(dtype=wp.vec2)

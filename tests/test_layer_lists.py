@@ -87,6 +87,51 @@ def test_the_lists_hold_every_sphere_that_can_touch_a_layer():
     assert 0 < kept_somewhere < possible / 2  # the lists leave out the far spheres
 
 
+def test_the_row_lists_hold_every_sphere_that_can_touch_a_row(monkeypatch):
+    """Against float64 geometry: a sphere holding a node of an (axis-0, axis-1) row at t, or
+    meeting the box of the row's next states at t + 1, is in step t's row list, which is in row
+    order and a part of its layer's list; far spheres are left out."""
+    problem = _moving_spheres()
+    plan = plan_step(problem, "cpu")
+    assert layer_lists.row_lists_apply(problem, plan)
+    seen = {}
+    real_step = sweep_module.Sweep.step
+
+    def step(self, t, *args, **kwargs):
+        real_step(self, t, *args, **kwargs)
+        seen[t] = (self.tables.row_listed.numpy().copy(), self.tables.listed.numpy().copy(),
+                   self.tables.row_lists, self.tables.layers, self.tables.list_stride)
+
+    monkeypatch.setattr(sweep_module.Sweep, "step", step)
+    gbe.solve(problem, device="cpu", keep="final", threads=1)
+    assert sorted(seen) == list(range(problem.horizon))
+    grid, spheres = problem.grid, problem.obstacles.spheres
+    x0, x1 = grid.axis(0), grid.axis(1)
+    u = problem.inputs
+    kept, possible = 0, 0
+    for t, (rows_out, layers_out, R, L, stride) in seen.items():
+        assert R == grid.points[0] * grid.points[1]
+        for half in (0, 1):
+            time = t + half
+            for j0 in range(grid.points[0]):
+                layer = layers_out[t * stride + half * L + j0]
+                for j1 in range(grid.points[1]):
+                    entry = rows_out[half * R + j0 * grid.points[1] + j1]
+                    listed = list(entry[1:1 + entry[0]])
+                    assert listed == sorted(listed) and set(listed) <= set(layer[1:1 + layer[0]])
+                    node = np.array([x0[j0], x1[j1], grid.lower[2]])
+                    ahead = grid.wrap(node + u)[:, :2] if half else node[None, :2]  # clamped, periodic
+                    lo, hi = ahead.min(axis=0), ahead.max(axis=0)
+                    for r, s in enumerate(spheres):
+                        c = (np.asarray(s.center, dtype=np.float64) + time * np.asarray(s.velocity))[:2]
+                        near = np.clip(c, lo[:len(c)], hi[:len(c)])
+                        if np.sum((near - c) ** 2) < s.radius ** 2:
+                            assert r in listed, (t, half, j0, j1, r)
+                    kept += len(listed)
+                    possible += len(spheres)
+    assert 0 < kept < possible / 3  # the rows leave out most spheres
+
+
 def test_the_lists_apply_only_where_built_exact():
     problem = _moving_spheres()
     plan = plan_step(problem, "cpu")
@@ -156,13 +201,16 @@ def test_listed_static_spheres_give_the_full_scan_bit_for_bit(monkeypatch):
 
 
 def test_the_memory_plan_counts_the_lists():
-    """The solve's memory plan counts the bytes the lists allocate: every step's, one block."""
+    """The solve's memory plan counts the bytes the lists allocate: every step's, one block, and the
+    row lists' block."""
     problem = _moving_spheres()
     plan = plan_step(problem, "cpu")
     from gbe_warp.args import axis_tables_args
 
     for p in (problem, problem.replace(obstacles=gbe.Region(spheres=tuple(
             gbe.Sphere(s.center, s.radius) for s in problem.obstacles.spheres)))):
-        lists = layer_lists.LayerLists(p, axis_tables_args(p, plan, "cpu"), "cpu")
-        assert layer_lists.lists_bytes(p, plan) == lists.array.numpy().nbytes > 0
+        rows = layer_lists.row_lists_apply(p, plan)
+        assert rows  # the stencil's cull on 3 axes
+        lists = layer_lists.LayerLists(p, axis_tables_args(p, plan, "cpu"), "cpu", rows)
+        assert layer_lists.lists_bytes(p, plan) == lists.array.numpy().nbytes + lists.row_array.numpy().nbytes > 0
     assert layer_lists.lists_bytes(problem, plan_step(problem, "cpu", obstacles="each")) == 0
