@@ -39,6 +39,7 @@ def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes:
     _, local_index = node_lookup_funcs(n)
     TEST = test
     PER_AXIS = len(input_points) == n
+    ROWS = PER_AXIS and n >= 3  # the row lists (gbe_warp/layer_lists.py) exist for the stencil's cull only
 
     @wp.func
     def prepare(x: vec, y0: vec, node: ivec, k_begin: int, k_end: int, t: int, inputs: wp.array(dtype=uvec),
@@ -65,14 +66,18 @@ def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes:
                     for a in range(n):
                         lo[a] = wp.min(lo[a], y[a])
                         hi[a] = wp.max(hi[a], y[a])
-            if tables.row_lists > 0:  # the rows that can meet this grid row's next states (the same list)
-                at = tables.row_lists + node[0] * scene.grid.points[1] + node[1]
-                cand = candidates_listed(scene.obstacles, tables.row_listed, at, lo, hi, float(t + 1))
-            elif tables.layers > 0:  # the rows that can meet this layer's next states (the same list)
-                at = t * tables.list_stride + tables.layers + node[0]
-                cand = candidates_listed(scene.obstacles, tables.listed, at, lo, hi, float(t + 1))
-            else:
-                cand = candidates(scene.obstacles, lo, hi, float(t + 1))
+            listed = int(0)
+            if wp.static(ROWS):
+                if tables.row_lists > 0:  # the rows that can meet this grid row's next states (the same list)
+                    at = tables.row_lists + node[0] * scene.grid.points[1] + node[1]
+                    cand = candidates_listed(scene.obstacles, tables.row_listed, at, lo, hi, float(t + 1))
+                    listed = 1
+            if listed == 0:
+                if tables.layers > 0:  # the rows that can meet this layer's next states (the same list)
+                    at = t * tables.list_stride + tables.layers + node[0]
+                    cand = candidates_listed(scene.obstacles, tables.listed, at, lo, hi, float(t + 1))
+                else:
+                    cand = candidates(scene.obstacles, lo, hi, float(t + 1))
         return cand
 
     @wp.func

@@ -29,8 +29,9 @@ def policy_dtype(policy: PolicyType):
 
 
 @functools.cache
-def _node_funcs(n: int, empty, policy: PolicyType, obstacles: ObstacleTest, meshes: bool):
-    """What every step kernel does at a node before and after the minimisation."""
+def _node_funcs(n: int, empty, policy: PolicyType, obstacles: ObstacleTest, meshes: bool, rows: bool = False):
+    """What every step kernel does at a node before and after the minimisation; `rows`: the plan
+    may list spheres per (axis-0, axis-1) row (the stencil's cull: gbe_warp/layer_lists.py)."""
     vec = state_type(n)
     Scene = scene_struct(n)
     regions = region_funcs(n, meshes)
@@ -39,6 +40,7 @@ def _node_funcs(n: int, empty, policy: PolicyType, obstacles: ObstacleTest, mesh
     MASK = obstacles is ObstacleTest.MASK
     NONE = obstacles is ObstacleTest.NONE
     CULL = obstacles is ObstacleTest.CULL
+    ROWS = bool(rows) and n >= 3
 
     @wp.func
     def blocked(i: int, x: vec, t: int, scene: Scene, tables: AxisTables) -> int:
@@ -49,8 +51,9 @@ def _node_funcs(n: int, empty, policy: PolicyType, obstacles: ObstacleTest, mesh
         if wp.static(NONE):
             return 0
         if wp.static(CULL):
-            if tables.row_lists > 0:
-                return contains_listed(scene.obstacles, tables.row_listed, i / scene.grid.strides[1], x, float(t))
+            if wp.static(ROWS):
+                if tables.row_lists > 0:
+                    return contains_listed(scene.obstacles, tables.row_listed, i / scene.grid.strides[1], x, float(t))
             if tables.layers > 0:
                 return contains_listed(scene.obstacles, tables.listed, t * tables.list_stride + i / scene.grid.strides[0],
                                        x, float(t))
@@ -98,7 +101,7 @@ class _Pieces:
         self.node_levels = node_levels_func(n, plan.distances, plan.meshes)
         self.minimise = minimise_func(n, m, dynamics, stage, plan)
         self.blocked, self.store, self.store_infeasible = _node_funcs(n, empty, plan.policy, plan.obstacles,
-                                                                      plan.meshes)
+                                                                      plan.meshes, bool(plan.input_points))
         self.dtype = policy_dtype(plan.policy)
 
 

@@ -38,6 +38,8 @@ import warp as wp
 import gbe_warp as gbe
 from kernel_lab import engine_step, time_and_check
 
+wp.set_module_options({"enable_backward": False})  # forward kernels only: half the compile
+
 SCENE = Path(__file__).resolve().parent.parent / "scenes" / "dubins.toml"
 SNAP = 1.0e-4  # kernels/types.py
 DEAD_END = float(2**30)  # kernels/objectives.py

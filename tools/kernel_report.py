@@ -64,18 +64,31 @@ def function_attributes(info: bytes) -> dict[int, dict[int, int]]:
     return out
 
 
+def symbol_names(sections: dict[str, bytes]) -> list[str]:
+    """The names of the ELF symbols in `.symtab` order (the index `.nv.info` attributes name)."""
+    table, strings = sections.get(".symtab", b""), sections.get(".strtab", b"")
+    names = []
+    for at in range(0, len(table) - 23, 24):  # Elf64_Sym: 24 bytes, st_name first
+        start, = struct.unpack_from("<I", table, at)
+        names.append(strings[start:strings.index(b"\0", start)].decode() if start < len(strings) else "")
+    return names
+
+
 def cubin_report(path: Path) -> list[dict]:
+    """One row per kernel of the cubin: its registers, frame (spill) and stack bytes, code bytes,
+    each kernel named by its symbol (the attributes' symbol index into `.symtab`)."""
     sections = elf_sections(path.read_bytes())
     attrs = function_attributes(sections.get(".nv.info", b""))
-    texts = {name[len(".text."):]: len(body) for name, body in sections.items() if name.startswith(".text.")}
+    names = symbol_names(sections)
     rows = []
-    for values in attrs.values():
-        if REGCOUNT in values:
-            rows.append({"registers": values[REGCOUNT], "frame_bytes": values.get(FRAME_SIZE, 0),
-                         "stack_bytes": values.get(MAX_STACK_SIZE, 0)})
-    for row, (name, size) in zip(rows, sorted(texts.items())):
-        short = re.search(r"(gbe_[a-z_]+?)_[0-9a-f]{8}", name)
-        row["kernel"], row["code_bytes"] = short.group(1) if short else name[:60], size
+    for symbol, values in sorted(attrs.items()):
+        if REGCOUNT not in values:
+            continue
+        name = names[symbol] if symbol < len(names) else ""
+        short = re.search(r"(gbe_[a-z_]+?|lab_[a-z0-9_]+?)_[0-9a-f]{8}", name)
+        rows.append({"kernel": short.group(1) if short else name[:60], "registers": values[REGCOUNT],
+                     "frame_bytes": values.get(FRAME_SIZE, 0), "stack_bytes": values.get(MAX_STACK_SIZE, 0),
+                     "code_bytes": len(sections.get(".text." + name, b""))})
     return rows
 
 
