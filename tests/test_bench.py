@@ -346,6 +346,40 @@ def test_kernel_report_reads_registers_from_the_cubin(tmp_path):
     assert len(kernels) == 2
 
 
+def test_kernel_report_names_each_kernel_of_a_module_by_its_symbol(tmp_path):
+    """tools/kernel_report.py on a module of two kernels (the labs' modules hold several): each
+    row is named after its own kernel — the one with the long unrolled loop has the more code."""
+    import warp as wp
+
+    spec = importlib.util.spec_from_file_location("kernel_report", ROOT / "tools" / "kernel_report.py")
+    report = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(report)
+    source = tmp_path / "two_kernels.py"
+    source.write_text(
+        "import warp as wp\n"
+        "wp.set_module_options({'enable_backward': False})\n"
+        "@wp.kernel\n"
+        "def lab_long(a: wp.array(dtype=float)):\n"
+        "    i = wp.tid()\n"
+        "    s = float(0.0)\n"
+        "    for k in range(16):\n"
+        "        s = s + wp.sin(a[i] * float(k + 1))\n"
+        "    a[i] = s\n"
+        "@wp.kernel\n"
+        "def lab_short(a: wp.array(dtype=float)):\n"
+        "    a[wp.tid()] = 1.0\n")
+    module_spec = importlib.util.spec_from_file_location("two_kernels", source)
+    module = importlib.util.module_from_spec(module_spec)
+    module_spec.loader.exec_module(module)
+    try:
+        wp.compile_aot_module(module.lab_long.module, arch=90, module_dir=tmp_path / "out", use_ptx=False)
+    except Exception as exc:  # a Warp build without NVRTC
+        pytest.skip(f"no CUDA compiler in this Warp: {exc}")
+    rows = {row["kernel"]: row for cubin in (tmp_path / "out").glob("*.cubin") for row in report.cubin_report(cubin)}
+    assert sorted(rows) == ["lab_long", "lab_short"]
+    assert rows["lab_long"]["code_bytes"] > 2 * rows["lab_short"]["code_bytes"] > 0
+
+
 def test_the_smoke_check_cannot_pass_having_compared_nothing():
     """A peer that could not run fails the smoke check (one line naming it) unless missing peers
     are allowed; a peer with nothing to compare against fails it too."""
