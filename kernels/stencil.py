@@ -10,7 +10,7 @@ axis first: for 5³ inputs and a 3-cell window, 3·3·5 + 3·5·5 + 125 one-axis
 of 125 eight-corner blends.
 
 Corners without a value (+inf, docs/semantics.md) are left out as the blend leaves them out:
-where the window holds such a cell, each pass also carries Σ w, the weight of the corners that
+where the first pass reads such a cell, each pass also carries Σ w, the weight of the corners that
 hold a value, and the value is divided by it only where some corner was left out (Σ w is then
 below 1; it is exactly 1 otherwise, since weights are snapped away from 0 and 1, types.SNAP). A
 node whose window is wider than WINDOW on some axis (a large input, a periodic seam) returns
@@ -171,61 +171,51 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                 low[c * CAP + v] = low[c * CAP + v] - first
                 high[c * CAP + v] = high[c * CAP + v] - first
                 v = v + 1
-        # Does a window cell hold no value? Then the passes carry Σ w as well; none holds one: no
-        # next state reads a value.
-        holes = int(0)
-        values = int(0)
         stride_1 = grid.strides[1]
         stride_last = grid.strides[LAST]
-        for i0 in range(width[0]):
-            row0 = base + layer_offset(grid, start[0] + i0) + start[1] * stride_1
-            for i1 in range(width[1]):
-                row = row0 + i1 * stride_1
-                if wp.static(THREE):
-                    for i2 in range(width[2]):
-                        if infinite(value_next[row + (start[2] + i2) * stride_last]):
-                            holes = 1
-                        else:
-                            values = 1
-                elif infinite(value_next[row]):
-                    holes = 1
-                else:
-                    values = 1
-        if values == 0:
-            return wp.vec3(1.0, wp.inf, -1.0)
         # First pass, over the fastest input axis: part[(i0 · WINDOW + i1) · CAP + v] (three axes)
-        # or part[i0 · CAP + v] (two).
+        # or part[i0 · CAP + v] (two). Made as if every cell it reads held a value, keeping the
+        # largest |value| read; where that is inf (a cell without a value was read), made again
+        # carrying Σ w (`holes`). Where none was, both ways give the same sums bit for bit (every
+        # weight is then exactly 1), so the second way is only slower.
         part = FirstSums()
         part_w = FirstSums()
         rows = 1
         if wp.static(THREE):
             rows = width[1]
-        for i0 in range(width[0]):
-            for i1 in range(rows):
-                row = base + layer_offset(grid, start[0] + i0) + start[LAST] * stride_last
-                slot = i0 * CAP
-                if wp.static(THREE):
-                    row = row + (start[1] + i1) * stride_1
-                    slot = (i0 * WINDOW + i1) * CAP
-                # Unrolled; a value that leaves the grid reads nothing (its cells mean nothing).
-                for v in range(MLAST):
-                    f = frac[LAST * CAP + v]
-                    if f >= 0.0:
-                        z_low = value_next[row + low[LAST * CAP + v] * stride_last]
-                        z_high = value_next[row + high[LAST * CAP + v] * stride_last]
-                        if holes == 0:
-                            part[slot + v] = pass_value(z_low, z_high, f)
-                        else:
-                            w_low = float(1.0)
-                            w_high = float(1.0)
-                            if infinite(z_low):
-                                z_low = 0.0
-                                w_low = 0.0
-                            if infinite(z_high):
-                                z_high = 0.0
-                                w_high = 0.0
-                            part[slot + v] = pass_value(z_low, z_high, f)
-                            part_w[slot + v] = pass_value(w_low, w_high, f)
+        holes = int(0)
+        largest = float(0.0)
+        while holes < 2:
+            for i0 in range(width[0]):
+                for i1 in range(rows):
+                    row = base + layer_offset(grid, start[0] + i0) + start[LAST] * stride_last
+                    slot = i0 * CAP
+                    if wp.static(THREE):
+                        row = row + (start[1] + i1) * stride_1
+                        slot = (i0 * WINDOW + i1) * CAP
+                    # Unrolled; a value that leaves the grid reads nothing (its cells mean nothing).
+                    for v in range(MLAST):
+                        f = frac[LAST * CAP + v]
+                        if f >= 0.0:
+                            z_low = value_next[row + low[LAST * CAP + v] * stride_last]
+                            z_high = value_next[row + high[LAST * CAP + v] * stride_last]
+                            if holes == 0:
+                                part[slot + v] = pass_value(z_low, z_high, f)
+                                largest = wp.max(largest, wp.max(wp.abs(z_low), wp.abs(z_high)))
+                            else:
+                                w_low = float(1.0)
+                                w_high = float(1.0)
+                                if infinite(z_low):
+                                    z_low = 0.0
+                                    w_low = 0.0
+                                if infinite(z_high):
+                                    z_high = 0.0
+                                    w_high = 0.0
+                                part[slot + v] = pass_value(z_low, z_high, f)
+                                part_w[slot + v] = pass_value(w_low, w_high, f)
+            if holes != 0 or not infinite(largest):
+                break
+            holes = 1
         # Second pass (three axes), over the middle input axis: sums[(i0 · CAP + v1) · CAP + v2].
         sums = SecondSums()
         sums_w = SecondSums()
@@ -327,7 +317,7 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                                                     tables, inputs, cand, 1 - tested_here)
                         v1 = v1 + 1
                 v0 = v0 + 1
-        else:  # Σ w only where the window holds a cell without a value
+        else:  # Σ w only where the first pass read a cell without a value
             v0 = int(0)
             while v0 < M0:
                 f = frac[v0]
