@@ -174,17 +174,19 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
         stride_1 = grid.strides[1]
         stride_last = grid.strides[LAST]
         # First pass, over the fastest input axis: part[(i0 · WINDOW + i1) · CAP + v] (three axes)
-        # or part[i0 · CAP + v] (two). Made as if every cell it reads held a value, keeping the
-        # largest |value| read; where that is inf (a cell without a value was read), made again
-        # carrying Σ w (`holes`). Where none was, both ways give the same sums bit for bit (every
-        # weight is then exactly 1), so the second way is only slower.
+        # or part[i0 · CAP + v] (two). Made as if every cell it reads held a value, summing the
+        # lerps: a lerp that read an empty cell (+inf) is +inf or NaN (0 · inf at a weight of 0), and
+        # so is then the sum. Where the sum is not finite the pass is made again carrying Σ w
+        # (`holes`). Where no cell read was empty both ways give the same sums bit for bit (every
+        # weight is then exactly 1), so the second way is only slower (a sum that overflowed
+        # would only take it needlessly).
         part = FirstSums()
         part_w = FirstSums()
         rows = 1
         if wp.static(THREE):
             rows = width[1]
         holes = int(0)
-        largest = float(0.0)
+        total = float(0.0)
         while holes < 2:
             for i0 in range(width[0]):
                 for i1 in range(rows):
@@ -200,8 +202,9 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                             z_low = value_next[row + low[LAST * CAP + v] * stride_last]
                             z_high = value_next[row + high[LAST * CAP + v] * stride_last]
                             if holes == 0:
-                                part[slot + v] = pass_value(z_low, z_high, f)
-                                largest = wp.max(largest, wp.max(wp.abs(z_low), wp.abs(z_high)))
+                                lerp = pass_value(z_low, z_high, f)
+                                part[slot + v] = lerp
+                                total = total + lerp
                             else:
                                 w_low = float(1.0)
                                 w_high = float(1.0)
@@ -213,7 +216,7 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                                     w_high = 0.0
                                 part[slot + v] = pass_value(z_low, z_high, f)
                                 part_w[slot + v] = pass_value(w_low, w_high, f)
-            if holes != 0 or not infinite(largest):
+            if holes != 0 or total - total == 0.0:  # finite: no cell read was empty
                 break
             holes = 1
         # Second pass (three axes), over the middle input axis: sums[(i0 · CAP + v1) · CAP + v2].
