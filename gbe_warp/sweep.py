@@ -162,8 +162,10 @@ class Sweep:
         step's obstacle tests), the tables of a time-invariant f, the input runs."""
         problem, device = self.problem, self.device
         if self.mask_kernel is not None:
-            self._launch_pieces(self.mask_kernel, self.words * self.nodes,
-                               [self.args.inputs, self.args.scene, self.tables])
+            # A CPU thread takes all of a node's words (one cull of the obstacles a node), a GPU one.
+            per = 1 if wp.get_device(device).is_cuda else self.words
+            self._launch_pieces(self.mask_kernel, -(-self.words // per) * self.nodes,
+                               [self.args.inputs, self.args.scene, self.tables, per])
         if self.table_kernel is not None and self.tables_once:
             self._launch_tables(0)
         if self.passes is not None and self.tables_once:

@@ -169,10 +169,14 @@ def build_input_runs_kernel():
 
 @functools.cache
 def build_feasible_mask_kernel(n: int, m: int, dynamics, meshes: bool = False):
-    """Kernel `gbe_feasible_mask`, one thread per (node, 32 inputs): bit k of the node's mask is 1
-    when f(x, u_k) lies outside every obstacle, and the node's `blocked` flag is 1 when it lies
-    inside one. Valid for every step when the obstacles are static and f ignores t (the solver
-    checks both). Threads first.. (a slab: the CPU splits the build over threads)."""
+    """Kernel `gbe_feasible_mask`, one thread per (node, `per` words of 32 inputs): bit k of the
+    node's mask is 1 when f(x, u_k) lies outside every obstacle, and the node's `blocked` flag is 1
+    when it lies inside one. Valid for every step when the obstacles are static and f ignores t
+    (the solver checks both). The box of the thread's next states culls the obstacles once for
+    its words (the cull's exact candidate list: the bits are the full test's for any box holding
+    them), so a CPU thread takes all of a node's words (one cull, not one a word) and a GPU
+    thread one word (four times the threads). Threads first.. (a slab: the CPU splits the build
+    over threads)."""
     uvec = input_type(m)
     Scene = scene_struct(n)
     node_state = node_state_func(n)
@@ -182,31 +186,34 @@ def build_feasible_mask_kernel(n: int, m: int, dynamics, meshes: bool = False):
     vec = state_type(n)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
-    def gbe_feasible_mask(inputs: wp.array(dtype=uvec), scene: Scene, tables: AxisTables, first: int):
+    def gbe_feasible_mask(inputs: wp.array(dtype=uvec), scene: Scene, tables: AxisTables, per: int, first: int):
         tid = first + wp.tid()
-        word = tid / scene.grid.nodes
-        i = tid - word * scene.grid.nodes
+        group = tid / scene.grid.nodes
+        i = tid - group * scene.grid.nodes
         x = node_state(scene.grid, i)
-        k_end = wp.min(word * 32 + 32, inputs.shape[0])
-        # The word's next states' box culls the obstacles (the cull's exact candidate list).
+        k_begin = group * per * 32
+        k_end = wp.min(k_begin + per * 32, inputs.shape[0])
         lo = vec()
         hi = vec()
         for a in range(n):
             lo[a] = wp.inf
             hi[a] = -wp.inf
-        for k in range(word * 32, k_end):
+        for k in range(k_begin, k_end):
             y = wrap(scene.grid, dynamics(x, inputs[k], 0, scene.dynamics_params))
             for a in range(n):
                 lo[a] = wp.min(lo[a], y[a])
                 hi[a] = wp.max(hi[a], y[a])
         cand = candidates(scene.obstacles, lo, hi, 1.0)
-        bits = int(0)
-        for k in range(word * 32, k_end):
-            y = wrap(scene.grid, dynamics(x, inputs[k], 0, scene.dynamics_params))
-            if in_candidates(scene.obstacles, cand, y, 1.0) == 0:
-                bits = bits | (1 << (k - word * 32))
-        tables.feasible[tid] = bits
-        if word == 0:
+        word = group * per
+        while word * 32 < k_end:
+            bits = int(0)
+            for k in range(word * 32, wp.min(word * 32 + 32, k_end)):
+                y = wrap(scene.grid, dynamics(x, inputs[k], 0, scene.dynamics_params))
+                if in_candidates(scene.obstacles, cand, y, 1.0) == 0:
+                    bits = bits | (1 << (k - word * 32))
+            tables.feasible[word * scene.grid.nodes + i] = bits
+            word = word + 1
+        if group == 0:
             tables.blocked[i] = wp.uint8(contains(scene.obstacles, x, 0.0))
 
     return gbe_feasible_mask
