@@ -36,13 +36,12 @@ import numpy as np
 import warp as wp
 
 import gbe_warp as gbe
-from kernel_lab import engine_step, time_and_check
+from kernel_lab import DEAD_END, combine_kernel, engine_step, time_and_check
 
 wp.set_module_options({"enable_backward": False})  # forward kernels only: half the compile
 
 SCENE = Path(__file__).resolve().parent.parent / "scenes" / "dubins.toml"
 SNAP = 1.0e-4  # kernels/types.py
-DEAD_END = float(2**30)  # kernels/objectives.py
 
 
 def locate(s: np.ndarray, last: int, periodic: bool):
@@ -193,30 +192,7 @@ def build_kernels(P: int, K: int):
                     best = wp.vec2(z, float(k))
         partial_out[tid] = best
 
-    @wp.kernel
-    def lab_combine(partial_in: wp.array(dtype=wp.vec2), blocks: int, flags: wp.array(dtype=wp.int32), t: float,
-                    value_out: wp.array(dtype=float), policy_out: wp.array(dtype=wp.int32)):
-        i = wp.tid()
-        best = partial_in[i]
-        for b in range(1, blocks):
-            p = partial_in[b * N + i]
-            if p[0] < best[0]:
-                best = p
-        flag = flags[i]
-        if flag == 1:
-            value_out[i] = wp.inf
-            policy_out[i] = -1
-        elif flag == 2:
-            value_out[i] = t
-            policy_out[i] = -1
-        elif flag == 3 or best[1] < 0.0:
-            value_out[i] = DEAD_END
-            policy_out[i] = -1
-        else:
-            value_out[i] = best[0]
-            policy_out[i] = int(best[1])
-
-    return lab_inputs, lab_combine
+    return lab_inputs, combine_kernel(N)
 
 
 VARIANTS = {"node": (1, 0), "cached": (1, 1), "split5": (5, 1), "split10": (10, 1)}  # (blocks, cache)

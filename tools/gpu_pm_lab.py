@@ -45,13 +45,12 @@ import numpy as np
 import warp as wp
 
 import gbe_warp as gbe
-from kernel_lab import engine_step, time_and_check
+from kernel_lab import DEAD_END, combine_kernel, engine_step, time_and_check
 
 wp.set_module_options({"enable_backward": False})  # forward kernels only: half the compile
 
 SCENE = Path(__file__).resolve().parent.parent / "scenes" / "point_mass.toml"
 SNAP = 1.0e-4  # kernels/types.py
-DEAD_END = float(2**30)  # kernels/objectives.py: a min_time node without an admissible input
 
 
 def axis_tables(problem, values_per_axis):
@@ -103,6 +102,18 @@ def step_inputs(problem, t: int):
         bits[k // 32] |= free.astype(np.int64) << (k % 32)
     bits = np.where(bits >= 2**31, bits - 2**32, bits).astype(np.int32)
     return flags, bits.reshape(-1)
+
+
+@wp.func
+def lerp_pair(a: wp.vec2, b: wp.vec2, f: float) -> wp.vec2:
+    """Two (Σ w·v, Σ w) pairs at weight f; a pair off the grid (Σ w < 0) stays off it."""
+    if a[1] < 0.0 or b[1] < 0.0:
+        return wp.vec2(0.0, -1.0)
+    if f <= 0.0:
+        return a
+    if f >= 1.0:
+        return b
+    return wp.vec2(a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]))
 
 
 def build_kernels(M: int, N: int, strides: tuple, points: int):
@@ -185,39 +196,6 @@ def build_kernels(M: int, N: int, strides: tuple, points: int):
                                         best = wp.vec2(z, float(k))
                 v0 = v0 + 1
         partial_out[tid] = best
-
-    @wp.kernel
-    def lab_combine(partial_in: wp.array(dtype=wp.vec2), blocks: int, flags: wp.array(dtype=wp.int32), t: float,
-                    value_out: wp.array(dtype=float), policy_out: wp.array(dtype=wp.int32)):
-        i = wp.tid()
-        best = partial_in[i]
-        for b in range(1, blocks):
-            p = partial_in[b * N + i]
-            if p[0] < best[0]:
-                best = p
-        if flags[i] == 1:
-            value_out[i] = wp.inf
-            policy_out[i] = -1
-        elif flags[i] == 2:
-            value_out[i] = t
-            policy_out[i] = -1
-        elif best[1] < 0.0:
-            value_out[i] = DEAD_END
-            policy_out[i] = -1
-        else:
-            value_out[i] = best[0]
-            policy_out[i] = int(best[1])
-
-    @wp.func
-    def lerp_pair(a: wp.vec2, b: wp.vec2, f: float) -> wp.vec2:
-        """Two (Σ w·v, Σ w) pairs at weight f; a pair off the grid (Σ w < 0) stays off it."""
-        if a[1] < 0.0 or b[1] < 0.0:
-            return wp.vec2(0.0, -1.0)
-        if f <= 0.0:
-            return a
-        if f >= 1.0:
-            return b
-        return wp.vec2(a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]))
 
     @wp.kernel
     def lab_pass2(value_in: wp.array(dtype=float), low: wp.array(dtype=wp.int32), frac: wp.array(dtype=float),
@@ -338,7 +316,7 @@ def build_kernels(M: int, N: int, strides: tuple, points: int):
                 v0 = v0 + 1
         partial_out[tid] = best
 
-    return lab_node, lab_combine, lab_pass2, lab_pass1, lab_pass12, lab_last
+    return lab_node, combine_kernel(N), lab_pass2, lab_pass1, lab_pass12, lab_last
 
 
 def build_tile_kernel(M: int, N: int, strides: tuple, points: int, tile: tuple, halo: tuple):
@@ -358,16 +336,6 @@ def build_tile_kernel(M: int, N: int, strides: tuple, points: int, tile: tuple, 
     SIZE_B = MM * R0 * B1 * B2
     NODES = B0 * B1 * B2
     TILES1, TILES2 = P // B1, P // B2
-
-    @wp.func
-    def lerp_pair(a: wp.vec2, b: wp.vec2, f: float) -> wp.vec2:
-        if a[1] < 0.0 or b[1] < 0.0:
-            return wp.vec2(0.0, -1.0)
-        if f <= 0.0:
-            return a
-        if f >= 1.0:
-            return b
-        return wp.vec2(a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]))
 
     @wp.kernel
     def lab_tile(value_in: wp.array(dtype=float), low: wp.array(dtype=wp.int32), frac: wp.array(dtype=float),

@@ -1,9 +1,11 @@
 """What the kernel labs (tools/gpu_pm_lab.py, tools/gpu_dubins_lab.py) share: the engine's own
-step on a bundled scene — V(·, t + 1), V(·, t), its argmin and its µs a step — and the timing
-and checking of a lab's variants against it, one JSON line each."""
+step on a bundled scene — V(·, t + 1), V(·, t), its argmin and its µs a step —, the combine of a
+split variant's partial results, and the timing and checking of a lab's variants against the
+engine, one JSON line each."""
 
 from __future__ import annotations
 
+import functools
 import json
 import statistics
 import time
@@ -13,6 +15,44 @@ import numpy as np
 import warp as wp
 
 import gbe_warp as gbe
+
+wp.set_module_options({"enable_backward": False})
+
+#: kernels/objectives.py: what a min_time node without an admissible input holds.
+DEAD_END = float(2**30)
+
+
+@functools.cache
+def combine_kernel(nodes: int):
+    """Kernel `lab_combine`, one thread per node: the best of the node's `blocks` partial (value,
+    input) pairs — ties to the lowest block, so to the lowest input — stored by the node's flag:
+    1 inside an obstacle (no value), 2 in the target (V = t), 3 every next state blocked or no
+    input admissible (a dead end), 0 the best."""
+
+    @wp.kernel
+    def lab_combine(partial_in: wp.array(dtype=wp.vec2), blocks: int, flags: wp.array(dtype=wp.int32), t: float,
+                    value_out: wp.array(dtype=float), policy_out: wp.array(dtype=wp.int32)):
+        i = wp.tid()
+        best = partial_in[i]
+        for b in range(1, blocks):
+            p = partial_in[b * nodes + i]
+            if p[0] < best[0]:
+                best = p
+        flag = flags[i]
+        if flag == 1:
+            value_out[i] = wp.inf
+            policy_out[i] = -1
+        elif flag == 2:
+            value_out[i] = t
+            policy_out[i] = -1
+        elif flag == 3 or best[1] < 0.0:
+            value_out[i] = DEAD_END
+            policy_out[i] = -1
+        else:
+            value_out[i] = best[0]
+            policy_out[i] = int(best[1])
+
+    return lab_combine
 
 
 def engine_step(problem, device, t: int, repeats: int) -> dict:
