@@ -59,7 +59,8 @@ def engine_step(problem, device, t: int, repeats: int) -> dict:
     """The engine's V(·, t + 1) and V(·, t) as stored (not as reported: value() reports a node
     without a value as the cap), its argmin at t, and its µs a step (sweep_s / T, keep='final')."""
     solution = gbe.solve(problem, device=str(device), keep="values")
-    v_next, v_now = (np.asarray(solution._slice(solution.values, s)).reshape(-1) for s in (t + 1, t))
+    stored = solution.values.numpy().reshape(problem.horizon + 1, -1)  # V(·, s) for every s, as stored
+    v_next, v_now = stored[t + 1], stored[t]
     policy = gbe.solve(problem, device=str(device), keep="policy").policy(t).reshape(-1).astype(np.int64)
     step_us = [1e6 * gbe.solve(problem, device=str(device), keep="final").timings["sweep_s"] / problem.horizon
                for _ in range(repeats)]
