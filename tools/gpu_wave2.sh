@@ -7,8 +7,9 @@
 #            goes) on the three paper workloads, and lscpu
 #   pool     issue 16 item 4: the launch pool against the thread pool before it (_pool_base/, a
 #            checkout of e1f1ec0's gbe_warp and kernels, untracked), one thread and every core
-#   cpubench issue 16 item 4: the engine against JAX on this machine's CPU cores, the paper workloads
-#            (T = 5; CPUBENCH_HORIZON=" " for the scenes' own horizons)
+#   cpubench issue 16 item 4: the engine against JAX and torch sparse CSR (the fastest CPU peers on 2
+#            cores) on this machine's CPU cores, the paper workloads (T = 5; CPUBENCH_HORIZON=" " for
+#            the scenes' own horizons; CPUBENCH_SOLVERS to choose)
 #   ncu      issue 16 item 1: Nsight Compute on the step kernels (tools/gpu_profile.sh)
 #   first    issue 16 item 5: `gbe-warp solve dubins --device cuda`, cold and warm
 #   ablation each choice of the plan off alone (CUDA graphs among them) on this card
@@ -46,7 +47,7 @@ for step in ${STEPS:-tests threads}; do
                 | sed "s|^{|{\"tree\": \"$root\", |" | tee -a "$OUT/pool.jsonl"
           done ;;
     cpubench) JAX_PLATFORMS=cpu timeout ${CPUBENCH_S:-120} python3 tools/bench.py --device cpu --no-isolate \
-               --workloads paper --solvers engine,jax_scan ${CPUBENCH_HORIZON:---horizon 5} --repeats 3 --budget-s 20 --format json \
+               --workloads paper --solvers ${CPUBENCH_SOLVERS:-engine,jax_scan,torch_sparse} ${CPUBENCH_HORIZON:---horizon 5} --repeats 3 --budget-s 20 --format json \
                -o "$OUT/cpubench.json" 2>&1 | tail -30 | tee "$OUT/cpubench.log" ;;
     ncu) WORKLOADS=${NCU_WORKLOADS:-dubins point_mass} CAP_S=${NCU_S:-100} bash tools/gpu_profile.sh ;;
     first) timeout ${FIRST_S:-60} python3 tools/readme_figures.py --device cuda --phases 2>&1 | tee "$OUT/first_solve.log" ;;
