@@ -45,7 +45,7 @@ import numpy as np
 import warp as wp
 
 import gbe_warp as gbe
-from kernel_lab import DEAD_END, combine_kernel, engine_step, time_and_check
+from kernel_lab import DEAD_END, combine_kernel, engine_plans, engine_step, time_and_check
 
 wp.set_module_options({"enable_backward": False})  # forward kernels only: half the compile
 
@@ -451,7 +451,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--launches", type=int, default=50, help="steps a timed replay (CUDA) or run (CPU)")
     ap.add_argument("--step", type=int, default=30, help="t of the step taken (V(·, t + 1) from the engine)")
-    ap.add_argument("--only", default="node,split,passes,passes_split,fused,fused_split,tile")
+    ap.add_argument("--only", default="engine_stencil,node,split,passes,passes_split,fused,fused_split,tile")
     ap.add_argument("--tiles", default="4x8x8,4x4x8,8x4x8", help="tile shapes (nodes per axis) of the tile variant")
     args = ap.parse_args(argv)
     wp.config.quiet = True
@@ -498,7 +498,8 @@ def main(argv=None) -> int:
         tile_kernels["tile" + shape] = build_tile_kernel(M, N, strides, points, tile, halo)
     variants = []
     for variant in args.only.split(","):
-        variants += sorted(tile_kernels) if variant == "tile" else [variant]
+        if variant != "engine_stencil":
+            variants += sorted(tile_kernels) if variant == "tile" else [variant]
 
     def step(variant: str):
         if variant.startswith("tile"):
@@ -523,6 +524,13 @@ def main(argv=None) -> int:
 
     print(json.dumps({"device": device.name, "warp": wp.__version__, "nodes": N, "inputs": M**3, "step": args.step,
                       "engine_step_us": round(engine["step_us"], 2), "engine_plan": engine["plan"]}))
+    if "engine_stencil" in args.only.split(","):  # the engine's own CPU stencil, on this device
+        engine_plans(problem, device, args.step, args.repeats, engine, {"engine_stencil": {"interpolation": "stencil"}})
+        moving = gbe.load_scene(SCENE.with_name("point_mass_moving.toml"))
+        default = engine_step(moving, device, args.step, args.repeats)
+        print(json.dumps({"variant": "moving_engine", "step_us": round(default["step_us"], 2), "plan": default["plan"]}))
+        engine_plans(moving, device, args.step, args.repeats, default,
+                     {"moving_engine_stencil": {"interpolation": "stencil"}})
     time_and_check(device, variants, step, value_out, policy_out, engine,
                    lambda got: (flags == 0) & (got < DEAD_END), args.launches, args.repeats,
                    lambda v: {"shared_bytes": tile_kernels[v][2], "halo": halo} if v in tile_kernels else {})

@@ -55,17 +55,36 @@ def combine_kernel(nodes: int):
     return lab_combine
 
 
-def engine_step(problem, device, t: int, repeats: int) -> dict:
+def engine_step(problem, device, t: int, repeats: int, plan=None) -> dict:
     """The engine's V(·, t + 1) and V(·, t) as stored (not as reported: value() reports a node
-    without a value as the cap), its argmin at t, and its µs a step (sweep_s / T, keep='final')."""
-    solution = gbe.solve(problem, device=str(device), keep="values")
+    without a value as the cap), its argmin at t, and its µs a step (sweep_s / T, keep='final');
+    `plan`: another of the engine's plans for the problem (gbe.plan_step with overrides)."""
+    solution = gbe.solve(problem, device=str(device), keep="values", plan=plan)
     stored = solution.values.numpy().reshape(problem.horizon + 1, -1)  # V(·, s) for every s, as stored
     v_next, v_now = stored[t + 1], stored[t]
-    policy = gbe.solve(problem, device=str(device), keep="policy").policy(t).reshape(-1).astype(np.int64)
-    step_us = [1e6 * gbe.solve(problem, device=str(device), keep="final").timings["sweep_s"] / problem.horizon
-               for _ in range(repeats)]
+    policy = gbe.solve(problem, device=str(device), keep="policy", plan=plan).policy(t).reshape(-1).astype(np.int64)
+    step_us = [1e6 * gbe.solve(problem, device=str(device), keep="final", plan=plan).timings["sweep_s"]
+               / problem.horizon for _ in range(repeats)]
     return {"v_next": v_next, "v_now": v_now, "policy": policy, "step_us": statistics.median(step_us),
             "plan": str(solution.plan.kernel_key)}
+
+
+def engine_plans(problem, device, t: int, repeats: int, engine: dict, overrides: dict) -> None:
+    """The engine's step under each of `overrides` (name -> plan_step keyword arguments), one JSON
+    line each: its µs a step and its V(·, t) and argmin against the default plan's (`engine`)."""
+    for name, kwargs in overrides.items():
+        try:
+            other = engine_step(problem, device, t, repeats, gbe.plan_step(problem, str(device), **kwargs))
+        except Exception as exc:  # a plan this problem or card refuses: the lab goes on
+            print(json.dumps({"variant": name, "error": f"{type(exc).__name__}: {exc}"[:300]}), flush=True)
+            continue
+        v, v_engine = other["v_now"], engine["v_now"]
+        both = np.isfinite(v) & np.isfinite(v_engine)
+        print(json.dumps({"variant": name, "step_us": round(other["step_us"], 2), "plan": other["plan"],
+                          "v_next_same": bool(np.array_equal(other["v_next"], engine["v_next"])),
+                          "max_dv_vs_engine": float(np.max(np.abs(v[both] - v_engine[both]), initial=0.0)),
+                          "finite_differs": int(np.sum(np.isfinite(v) != np.isfinite(v_engine))),
+                          "policy_differs_vs_engine": int(np.sum(other["policy"] != engine["policy"]))}), flush=True)
 
 
 def time_and_check(device, variants: list[str], step: Callable[[str], None], value_out, policy_out, engine: dict,
