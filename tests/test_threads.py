@@ -46,3 +46,27 @@ def test_thread_counts_are_checked(monkeypatch):
         with pytest.raises(gbe.ProblemError) as err:
             cpu_threads(bad)
         assert err.value.key == "threads"
+
+
+def test_the_balance_tool_times_every_piece_and_replays_the_pools_schedule(device):
+    """tools/cpu_balance.py: each pooled launch's pieces timed one by one (as many as the pool
+    would run: 4 a thread), and the counter's schedule replayed on known times."""
+    if device != "cpu":
+        pytest.skip("threads split CPU steps only")
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tools"))
+    import cpu_balance
+
+    assert cpu_balance.makespan([1.0] * 8, 4, hand_off=0.0) == 2.0
+    assert cpu_balance.makespan([3.0, 1.0, 1.0, 1.0], 2, hand_off=0.0) == 3.0  # the long piece first
+    assert cpu_balance.makespan([1.0, 1.0, 1.0, 3.0], 2, hand_off=0.0) == 4.0  # the long piece last waits
+    assert cpu_balance.makespan([1.0] * 4, 2, hand_off=0.5) == 3.0
+    problem = PROBLEMS["dubins"]()[0]
+    calls, solution = cpu_balance.timed_pieces(problem, 3)
+    steps = [seconds for key, seconds in calls if "gbe_step" in key]
+    assert len(steps) == problem.horizon
+    assert all(len(seconds) == 12 and min(seconds) > 0.0 for seconds in steps)
+    one = gbe.solve(problem, device="cpu", keep="final", threads=1)
+    assert np.array_equal(one.value(0), solution.value(0))  # the pieces, one by one, compute the same V
