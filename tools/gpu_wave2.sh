@@ -11,7 +11,8 @@
 #            cores) on this machine's CPU cores, the paper workloads (T = 5; CPUBENCH_HORIZON=" " for
 #            the scenes' own horizons; CPUBENCH_SOLVERS to choose)
 #   ncu      issue 16 item 1: Nsight Compute on the step kernels (tools/gpu_profile.sh)
-#   first    issue 16 item 5: `gbe-warp solve dubins --device cuda`, cold and warm
+#   first    issue 16 item 5: `gbe-warp solve dubins --device cuda`, cold and warm, warm again with
+#            the bytecode compiled (an installed Warp has it; the unpacked one does not)
 #   ablation each choice of the plan off alone (CUDA graphs among them) on this card
 #   options  threads per block and a register cap of the step kernels (tools/gpu_launch_options.py)
 #   peers    issue 16 item 3: the paper workloads against every peer on this card
@@ -50,7 +51,8 @@ for step in ${STEPS:-tests threads}; do
                --workloads paper --solvers ${CPUBENCH_SOLVERS:-engine,jax_scan,torch_sparse} ${CPUBENCH_HORIZON:---horizon 5} --repeats 3 --budget-s 20 --format json \
                -o "$OUT/cpubench.json" 2>&1 | tail -30 | tee "$OUT/cpubench.log" ;;
     ncu) WORKLOADS=${NCU_WORKLOADS:-dubins point_mass} CAP_S=${NCU_S:-100} bash tools/gpu_profile.sh ;;
-    first) timeout ${FIRST_S:-60} python3 tools/readme_figures.py --device cuda --phases 2>&1 | tee "$OUT/first_solve.log" ;;
+    first) (env | grep ^PYTHON; timeout ${FIRST_S:-60} python3 tools/readme_figures.py --device cuda --bytecode --phases) 2>&1 \
+             | tee "$OUT/first_solve.log" ;;
     ablation) timeout ${ABLATION_S:-90} python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --skip-cpu \
                --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/ablation.jsonl" ;;
     options) (cd tools && timeout ${OPTIONS_S:-150} python3 gpu_launch_options.py --repeats 5 2>&1 \

@@ -8,9 +8,17 @@ its compile and sweep seconds (from the result file's meta), on every core and o
 Prints one JSON line per run and a summary to paste into README.md ("The two commands").
 `--phases` adds where a warm run's wall goes: fresh processes that only start Python, import
 gbe_warp, and import and initialise Warp on the device (median of 3 each), and the warm solve's
-hottest calls under cProfile."""
+hottest calls under cProfile.
+
+A pip-installed Warp comes with its modules' bytecode compiled; a checkout run with
+PYTHONDONTWRITEBYTECODE set (this machine and the GPU machine's sandbox, where Warp is unpacked
+without bytecode) compiles Warp's 100-odd modules on every start: about 0.3 s more a run here.
+Each row says whether bytecode was there (`bytecode`), and `--bytecode` adds a last warm run
+after compiling it (`compileall` of warp, gbe_warp and kernels), the figure an installed user sees."""
 
 import argparse
+import compileall
+import importlib.util
 import json
 import os
 import subprocess
@@ -39,6 +47,28 @@ def solve(scene: str, device: str, cache: str, threads: int | None, out: Path) -
             "threads": t.get("threads", 1)}
 
 
+PACKAGES = ("warp", "gbe_warp", "gbe_warp.kernels")
+
+
+def bytecode_state() -> dict:
+    """Per package: whether its __init__'s bytecode is cached, and whether Python writes any."""
+    state = {"writes_bytecode": not sys.dont_write_bytecode and not os.environ.get("PYTHONDONTWRITEBYTECODE")}
+    for name in PACKAGES:
+        spec = importlib.util.find_spec(name)
+        cached = spec is not None and spec.cached is not None and Path(spec.cached).exists()
+        state[name] = bool(cached)
+    return state
+
+
+def compile_bytecode() -> None:
+    """What `pip install` does for a package's modules: their bytecode, compiled once."""
+    for name in PACKAGES:
+        spec = importlib.util.find_spec(name)
+        if spec is not None and spec.submodule_search_locations:
+            for folder in spec.submodule_search_locations:
+                compileall.compile_dir(folder, quiet=1, workers=0)
+
+
 def phases(scene: str, device: str, cache: str, tmp: Path) -> None:
     """The warm run's wall, piece by piece (one JSON line each), then its cProfile top 25."""
     env = dict(os.environ, WARP_CACHE_PATH=cache)
@@ -64,18 +94,26 @@ def main() -> None:
     ap.add_argument("--scene", default="dubins")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--phases", action="store_true", help="also time the warm run's phases (see the docstring)")
+    ap.add_argument("--bytecode", action="store_true",
+                    help="then compile the packages' bytecode and time one more warm run (see the docstring)")
     args = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         cache = str(Path(tmp) / "warp-cache")
         for label, threads in (("cold", None), ("warm", None), ("warm, one thread", 1)):
             row = {"run": label, "scene": args.scene, "device": args.device, "cpus": os.cpu_count(),
-                   **solve(args.scene, args.device, cache, threads, Path(tmp) / "out.npz")}
+                   **solve(args.scene, args.device, cache, threads, Path(tmp) / "out.npz"), "bytecode": bytecode_state()}
             rows.append(row)
+            print(json.dumps(row), flush=True)
+        if args.bytecode:
+            compile_bytecode()
+            row = {"run": "warm, bytecode compiled", "scene": args.scene, "device": args.device,
+                   "cpus": os.cpu_count(), **solve(args.scene, args.device, cache, None, Path(tmp) / "out.npz"),
+                   "bytecode": bytecode_state()}
             print(json.dumps(row), flush=True)
         if args.phases:
             phases(args.scene, args.device, cache, Path(tmp))
-    cold, warm, one = rows
+    cold, warm, one = rows[:3]
     print(f"\n{args.scene} on {args.device} ({os.cpu_count()} CPUs): first run {cold['wall_s']:.0f} s end to end "
           f"({cold['compile_s']:.0f} s compiling, {cold['sweep_s']:.0f} s solving); later runs {warm['wall_s']:.0f} s "
           f"({warm['sweep_s']:.0f} s solving on {warm['threads']} threads, {one['sweep_s']:.0f} s on one)")
