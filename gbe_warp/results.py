@@ -19,7 +19,9 @@ atomically, and the previous save's parts are removed only once the new index is
 
 from __future__ import annotations
 
+import errno
 import json
+import os
 from pathlib import Path
 from typing import Sequence
 
@@ -107,6 +109,10 @@ def write_result_parts(path, problem: Problem, value_layers: np.ndarray, layers:
     import secrets
 
     path = Path(path)
+    if path.exists() and not path.is_file():  # every rank sees the same path: all refuse, none waits
+        raise OSError(errno.EINVAL, "a split result is an index with its part files beside it: name a file, "
+                                    "not a folder, a device or a pipe")
+    path = Path(os.path.realpath(path))  # through a link: the parts beside the file it names, where its reader looks
     token = ranks.allgather(secrets.token_hex(8) if ranks.rank == 0 else None, "result token")[0]
     name = f"{path.stem}.part{ranks.rank}of{ranks.size}.{token}.npz"
     error = None

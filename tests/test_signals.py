@@ -122,3 +122,84 @@ def test_the_viewer_server_never_outlives_the_viewer(tmp_path, signame):
             proc.kill()
         for s in _children(proc.pid):
             os.kill(s, signal.SIGKILL)
+
+
+def _reader(fifo: Path, got: list) -> "threading.Thread":
+    import threading
+
+    def read():
+        with open(fifo, "rb") as f:
+            got.append(f.read())
+
+    thread = threading.Thread(target=read, daemon=True)
+    thread.start()
+    return thread
+
+
+def test_a_pipe_or_device_target_is_written_in_place_not_replaced(tmp_path):
+    """`-o /dev/null` or a FIFO: renaming a temporary file over it would put a regular file where
+    the device node was (it did, for /dev/full). Written in place, it stays what it was."""
+    import stat
+
+    fifo = tmp_path / "out.npz"
+    os.mkfifo(fifo)
+    got = []
+    reader = _reader(fifo, got)
+    _files.write_atomic(fifo, lambda f: f.write(b"abc" * 100_000))
+    reader.join(timeout=30)
+    assert got == [b"abc" * 100_000] and stat.S_ISFIFO(os.stat(fifo).st_mode)
+    assert _leftovers(tmp_path) == []
+    with pytest.raises(IsADirectoryError):
+        _files.write_atomic(tmp_path, lambda f: f.write(b"x"))
+
+
+def test_a_failing_write_into_a_pipe_is_one_line(tmp_path, capfd, monkeypatch):
+    import stat
+
+    fifo = tmp_path / "out.npz"
+    os.mkfifo(fifo)
+    scene = tmp_path / "small.toml"
+    scene.write_text((SCENES / "dubins.toml").read_text().replace("points = [60, 60, 60]", "points = [8, 8, 8]"))
+
+    def failing(f, **arrays):
+        f.write(b"partial")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    got = []
+    reader = _reader(fifo, got)
+    monkeypatch.setattr(np, "savez_compressed", failing)
+    code = cli.main(["solve", str(scene), "--horizon", "2", "-o", str(fifo), "--quiet"])
+    reader.join(timeout=30)
+    err = capfd.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and str(fifo) in err and "No space left" in err, err
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode) and got == [b"partial"]
+
+
+def test_a_link_stays_a_link_and_a_files_permissions_carry_over(tmp_path):
+    real, link = tmp_path / "real.npz", tmp_path / "link.npz"
+    real.write_bytes(b"previous")
+    real.chmod(0o640)
+    link.symlink_to(real)
+    _files.write_atomic(link, lambda f: f.write(b"new"))
+    assert link.is_symlink() and real.read_bytes() == b"new" and (real.stat().st_mode & 0o777) == 0o640
+    assert _leftovers(tmp_path) == []
+
+
+def test_a_split_result_refuses_a_pipe_before_any_rank_writes(tmp_path):
+    from _thread_comm import run_ranks
+
+    from gbe_warp.results import write_result_parts
+
+    fifo = tmp_path / "out.npz"
+    os.mkfifo(fifo)
+    problem = gbe.load_scene(SCENES / "dubins.toml", horizon=1)
+
+    def body(comm):
+        from gbe_warp.ranks import Ranks
+
+        with pytest.raises(OSError, match="a split result is an index"):
+            write_result_parts(fifo, problem, np.zeros(4, dtype=np.float32), (0, 1), Ranks(comm), [], {})
+        return True
+
+    assert run_ranks(2, body) == [True, True]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.npz"]
