@@ -281,6 +281,8 @@ def test_cli_view_html_and_bad_input(dubins_result, tmp_path):
     assert {p.split("/")[4] for p in found if p.startswith("/meshcat/value/")} <= {"V<=5", "V<=10"}
     with pytest.raises(ResultError, match="no such result file"):
         export_html(tmp_path / "missing.npz", tmp_path / "x.html")
+    with pytest.raises(ResultError, match="is not a file"):
+        export_html(tmp_path, tmp_path / "x.html")
     bad = tmp_path / "bad.npz"
     np.savez(bad, value=np.zeros(3))
     with pytest.raises(ResultError, match="missing key"):

@@ -92,7 +92,8 @@ def load(path) -> ViewData:
     """Read and check a result file; one clear `ResultError` line for anything wrong with it."""
     path = str(path)
     if not Path(path).is_file():
-        raise ResultError(f"{path}: no such result file")
+        what = "is not a file (a folder, a device or a pipe)" if Path(path).exists() else "no such result file"
+        raise ResultError(f"{path}: {what}; expected a result .npz written by `gbe-warp solve`")
     # Keys, dtypes and shapes are checked before anything is allocated, within the viewer's budget.
     arrays = read_result(path, budget_bytes=min(host_available_bytes() // 2, VIEW_BUDGET_BYTES))
     points = np.asarray(arrays["points"], dtype=np.int64).reshape(-1)
