@@ -293,7 +293,7 @@ def _cmd_solve(args) -> int:
 
     scene_path = resolve_scene(args.scene)
     problem = load_scene(scene_path, horizon=args.horizon)
-    out = _output_path(args.output, scene_path)
+    out = _output_path(args.output, scene_path, args.view)
     _init_warp()
     from .solver import solve
 
@@ -367,10 +367,16 @@ def _located(exc: ProblemError, scene_path: Path) -> GbeError:
     return UsageError(f"{scene_path}: {exc.key}: {exc.reason}")
 
 
-def _output_path(option: str | None, scene_path: Path) -> Path:
+def _output_path(option: str | None, scene_path: Path, view: bool = False) -> Path:
     out = Path(option) if option else Path.cwd() / f"{scene_path.stem}.npz"
     if out.is_dir():
         raise UsageError(f"-o {option}: is a folder; expected a file name such as result.npz")
+    if out.exists() and not out.is_file():  # /dev/null, a pipe: written in place (_files.write_atomic)
+        if view:
+            raise UsageError(f"-o {out}: is a device or a pipe; --view reads the result back from a file")
+        if not os.access(out, os.W_OK):
+            raise UsageError(f"-o {out}: is not writable")
+        return out
     parent = out.parent if str(out.parent) else Path(".")
     if not parent.is_dir():
         raise UsageError(f"-o {out}: the folder {parent} does not exist")

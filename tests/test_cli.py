@@ -396,3 +396,32 @@ def test_a_game_scene_solves_from_the_command_line(tmp_path, capfd):
     code, stdout2, err = run_cli(["solve", SCENES / "river_crossing.toml", "--device", "cpu", "--horizon", "3",
                                   "--disturbance", "random", "--seed", "5", "-o", tmp_path / "again.npz"], capfd)
     assert code == 0 and np.array_equal(gbe_warp.read_result(tmp_path / "again.npz")["rollout_0_disturbances"], met)
+
+
+def test_a_pipe_as_the_output_gets_the_result_and_view_refuses_it_up_front(tmp_path, capsys):
+    """`-o` naming a FIFO (or /dev/null): the result streams into it, the FIFO stays one; with
+    --view, which reads the file back, the command refuses before solving."""
+    import os
+    import stat
+    import threading
+
+    fifo = tmp_path / "out.npz"
+    os.mkfifo(fifo)
+    scene = tmp_path / "small.toml"
+    scene.write_text((SCENES / "dubins.toml").read_text().replace("points = [60, 60, 60]", "points = [8, 8, 8]"))
+    assert cli.main(["solve", str(scene), "--horizon", "2", "-o", str(fifo), "--view"]) == 2
+    assert "--view reads the result back" in capsys.readouterr().err
+    got = []
+
+    def read():
+        with open(fifo, "rb") as f:
+            got.append(f.read())
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    assert cli.main(["solve", str(scene), "--horizon", "2", "-o", str(fifo), "--quiet"]) == 0
+    reader.join(timeout=30)
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode) and len(got) == 1
+    (tmp_path / "copy.npz").write_bytes(got[0])
+    result = gbe_warp.read_result(tmp_path / "copy.npz")
+    assert result["value"].shape == (8, 8, 8) and np.isfinite(result["value"]).any()

@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -124,9 +125,7 @@ def test_the_viewer_server_never_outlives_the_viewer(tmp_path, signame):
             os.kill(s, signal.SIGKILL)
 
 
-def _reader(fifo: Path, got: list) -> "threading.Thread":
-    import threading
-
+def _reader(fifo: Path, got: list) -> threading.Thread:
     def read():
         with open(fifo, "rb") as f:
             got.append(f.read())
