@@ -15,7 +15,8 @@ def write_atomic(path, write: Callable[[BinaryIO], None]) -> Path:
     On any error nothing is left and a previous file is untouched.
 
     What is renamed over is the file `path` names, not a symbolic link to it (the link stays);
-    a previous file's permissions carry over (mkstemp's 0600 otherwise: ordinary ones). A target
+    a previous file's permissions carry over (mkstemp's 0600 otherwise: ordinary ones), and one
+    this process may not write is refused, as writing into it would be. A target
     that is a device or a pipe (`-o /dev/null`, a FIFO) is written in place: renaming over it
     would replace the device node with a regular file."""
     path = Path(path)
@@ -30,6 +31,8 @@ def write_atomic(path, write: Callable[[BinaryIO], None]) -> Path:
             write(f)
         return path
     target = Path(os.path.realpath(path))
+    if mode is not None and not os.access(target, os.W_OK):  # a read-only result stays protected
+        raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(path))
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     try:
         with os.fdopen(fd, "wb") as f:

@@ -184,6 +184,16 @@ def test_a_link_stays_a_link_and_a_files_permissions_carry_over(tmp_path):
     assert _leftovers(tmp_path) == []
 
 
+def test_a_file_this_process_may_not_write_is_refused_not_renamed_over(tmp_path, monkeypatch):
+    target = tmp_path / "kept.npz"
+    target.write_bytes(b"previous")
+    real_access = os.access
+    monkeypatch.setattr(os, "access", lambda p, m: False if Path(p) == target and m == os.W_OK else real_access(p, m))
+    with pytest.raises(PermissionError):
+        _files.write_atomic(target, lambda f: f.write(b"new"))
+    assert target.read_bytes() == b"previous" and _leftovers(tmp_path) == []
+
+
 def test_a_split_result_refuses_a_pipe_before_any_rank_writes(tmp_path):
     from _thread_comm import run_ranks
 
