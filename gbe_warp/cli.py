@@ -112,7 +112,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     solve.add_argument("--horizon", type=_positive_int, metavar="T",
                        help="number of time steps, overriding the scene's horizon")
     solve.add_argument("--threads", type=_positive_int, metavar="N",
-                       help="threads a CPU step is split over (default: $GBE_THREADS, else every core)")
+                       help="threads a CPU step is split over (default: $GBE_THREADS, else every core; at most 64, or 4 a core)")
     solve.add_argument("--checkpoint", metavar="DIR",
                        help="write V(.,t) to DIR atomically every --every steps (removed when the solve ends)")
     solve.add_argument("--every", type=_positive_int, default=10, metavar="N",
@@ -362,8 +362,10 @@ def _finish(solution, args, scene_path: Path, out: Path, started: float, solved:
 
 
 def _located(exc: ProblemError, scene_path: Path) -> GbeError:
-    if exc.key in ("device", "checkpoint", "resume", "every"):
+    if exc.key in ("device", "checkpoint", "resume", "every", "threads"):
         return UsageError(f"--{exc.key}: {exc.reason}")
+    if exc.key == "GBE_THREADS":
+        return UsageError(f"$GBE_THREADS: {exc.reason}")
     return UsageError(f"{scene_path}: {exc.key}: {exc.reason}")
 
 

@@ -36,19 +36,33 @@ SLABS_PER_THREAD = 4
 MIN_PAIRS_PER_THREAD = 1 << 16
 
 
+def _cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def max_threads() -> int:
+    """The most step threads one may ask for: beyond the cores they only add hand-offs, and
+    thousands of Python threads take minutes to start and wake (a typo must not hang a solve)."""
+    return max(64, 4 * _cores())
+
+
 def cpu_threads(threads: int | None = None) -> int:
     """Threads for a CPU step: `threads`, else $GBE_THREADS, else the cores this process may use."""
+    key = "threads"
     if threads is None:
         env = os.environ.get("GBE_THREADS", "").strip()
-        if env:
-            try:
-                threads = int(env)
-            except ValueError:
-                raise ProblemError("GBE_THREADS", f"expected a whole number of threads, got {env!r}") from None
-        else:
-            threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        if not env:
+            return _cores()
+        key = "GBE_THREADS"
+        try:
+            threads = int(env)
+        except ValueError:
+            raise ProblemError(key, f"expected a whole number of threads, got {env!r}") from None
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
-        raise ProblemError("threads", f"must be a whole number >= 1, got {threads!r}")
+        raise ProblemError(key, f"must be a whole number >= 1, got {threads!r}")
+    if threads > max_threads():
+        raise ProblemError(key, f"{threads} threads asked for; at most {max_threads()} (64, or 4 a core where "
+                                f"that is more; this process may use {_cores()} cores)")
     return threads
 
 

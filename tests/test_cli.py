@@ -425,3 +425,14 @@ def test_a_pipe_as_the_output_gets_the_result_and_view_refuses_it_up_front(tmp_p
     (tmp_path / "copy.npz").write_bytes(got[0])
     result = gbe_warp.read_result(tmp_path / "copy.npz")
     assert result["value"].shape == (8, 8, 8) and np.isfinite(result["value"]).any()
+
+
+def test_absurd_thread_counts_are_one_line_before_any_thread_starts(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "out.npz"
+    assert cli.main(["solve", "dubins", "--device", "cpu", "--threads", "20000", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("gbe-warp: error: --threads: 20000 threads asked for; at most") and err.count("\n") == 1
+    monkeypatch.setenv("GBE_THREADS", "0")
+    assert cli.main(["solve", "dubins", "--device", "cpu", "-o", str(out)]) == 2
+    assert capsys.readouterr().err.startswith("gbe-warp: error: $GBE_THREADS: must be a whole number")
+    assert not out.exists()

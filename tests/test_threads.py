@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import gbe_warp as gbe
-from gbe_warp.sweep import cpu_threads
+from gbe_warp.sweep import cpu_threads, max_threads
 
 from test_plans import PROBLEMS
 
@@ -42,10 +42,15 @@ def test_thread_counts_are_checked(monkeypatch):
         cpu_threads()
     monkeypatch.delenv("GBE_THREADS")
     assert cpu_threads() >= 1
-    for bad in (0, -1, 1.5, True):
+    for bad in (0, -1, 1.5, True, max_threads() + 1, 20_000):
         with pytest.raises(gbe.ProblemError) as err:
             cpu_threads(bad)
         assert err.value.key == "threads"
+    assert cpu_threads(max_threads()) == max_threads() >= 64
+    monkeypatch.setenv("GBE_THREADS", "20000")  # thousands of Python threads: minutes to start, not a solve
+    with pytest.raises(gbe.ProblemError, match="at most") as err:
+        cpu_threads()
+    assert err.value.key == "GBE_THREADS"
 
 
 def test_the_balance_tool_times_every_piece_and_replays_the_pools_schedule(device):
