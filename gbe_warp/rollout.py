@@ -64,6 +64,7 @@ class Rollouts:
         self.count = count = starts.shape[0]
         if not count:
             return
+        _check_fits(problem, count, device)
         how = {"worst": WORST_DISTURBANCE, "random": RANDOM_DISTURBANCE, "given": GIVEN_DISTURBANCE}[how]
         self.starts = wp.array(starts.astype(np.float32), dtype=state_type(n), device=device)
         self.states = wp.zeros((count, T + 1), dtype=state_type(n), device=device)
@@ -133,6 +134,28 @@ def checked_rollouts(problem: Problem, starts, values, policy, stationary: bool,
     if policy is not None and T * stride <= MAX_INDEX:
         return starts, how, given, stride, "policy"
     raise ProblemError("rollouts", "the kept history is too large to index for rollouts")
+
+
+#: A returned Trajectory's host bytes besides its arrays (its object and the arrays' headers:
+#: 1.3 kB measured for Dubins at T = 3).
+TRAJECTORY_OVERHEAD_BYTES = 1024
+
+
+def _check_fits(problem: Problem, count: int, device: str) -> None:
+    """Refuse a batch whose buffers (on the device) or returned trajectories (on the host) would
+    take more than half of what is free: one line, not an out-of-memory."""
+    from .memory import available_bytes, host_available_bytes
+
+    n, m, T = problem.state_dim, problem.input_dim, problem.horizon
+    q = problem.disturbance.dim if problem.disturbance is not None else 0
+    on_device = count * (4 * (T + 2) * n + 12 * max(T, 1) + 16)
+    on_host = count * (TRAJECTORY_OVERHEAD_BYTES + 8 * ((T + 1) * n + T * (m + q + 2)))
+    for where, need, free in (("the device", on_device, available_bytes(device)),
+                              ("the host", on_host, host_available_bytes())):
+        if need > free // 2:
+            raise ProblemError("rollouts", f"{count:,} starts need about {need / 2**30:.1f} GiB on {where} for their "
+                                           f"trajectories, more than half of the {free / 2**30:.1f} GiB free; roll "
+                                           "them out in batches")
 
 
 def _checked_starts(starts, n: int) -> np.ndarray:

@@ -74,6 +74,20 @@ def test_times_and_starts_are_checked(pendulum_problem):
         solution.rollout([("a", 0.0)])
 
 
+def test_more_starts_than_memory_holds_is_one_line_not_an_out_of_memory(pendulum_problem, monkeypatch):
+    """3·10⁷ Dubins starts took 17 GB and minutes before this check; a batch that would take more
+    than half of what is free is refused before anything is allocated."""
+    from gbe_warp import memory
+
+    solution = gbe.solve(pendulum_problem, keep="values")
+    starts = np.zeros((1000, 2))
+    assert len(solution.rollout(starts)) == 1000
+    monkeypatch.setattr(memory, "host_available_bytes", lambda fallback=None: 1 << 20)  # 1 MiB free
+    with pytest.raises(gbe.ProblemError, match=r"1,000 starts need about .* GiB on the (host|device) .* in batches"):
+        solution.rollout(starts)
+    assert len(solution.rollout(starts[:100])) == 100  # 100 fit in half of 1 MiB
+
+
 def test_a_start_outside_the_grid_is_an_infeasible_start(pendulum_problem):
     solution = gbe.solve(pendulum_problem, keep="values")
     far, inside = solution.rollout([(0.0, 100.0), (0.0, 0.5)])
