@@ -65,6 +65,7 @@ def solve(
     others None — or, when the result is too large for the root (or `gather='slabs'`), every
     rank gets its SlabSolution (collective rollouts, one result part file per rank); `overlap`:
     exchange each step's halo while the slab's interior is stepped (default)."""
+    _check_arguments(memory_budget, progress, resume, until_converged)
     if gather not in ("auto", "root", "slabs"):
         raise ProblemError("gather", f"must be 'auto', 'root' or 'slabs', got {gather!r}")
     if not isinstance(overlap, bool):
@@ -125,6 +126,22 @@ def solve(
         return _sweep(problem, device, plan, memory, sweep, started, progress, checkpoint, every, resume)
     finally:
         sweep.close()
+
+
+def _check_arguments(memory_budget, progress, resume, until_converged) -> None:
+    """solve()'s arguments that no later check reads the same way: one line each, never a
+    TypeError from deep inside (a budget of '8GB', a progress that is not a function)."""
+    import numbers
+
+    if memory_budget is not None and (isinstance(memory_budget, bool) or not isinstance(memory_budget, numbers.Integral)
+                                      or memory_budget < 1):
+        raise ProblemError("memory_budget", f"must be a whole number of bytes >= 1 (e.g. 8 << 30), got {memory_budget!r}")
+    if progress is not None and not callable(progress):
+        raise ProblemError("progress", f"must be a function of the steps finished, got {type(progress).__name__}")
+    if not isinstance(resume, bool):
+        raise ProblemError("resume", f"must be True or False, got {resume!r}")
+    if until_converged is not None and not isinstance(until_converged, bool):
+        raise ProblemError("until_converged", f"must be True, False or None, got {until_converged!r}")
 
 
 def _rollout_kernels(problem: Problem, plan: StepPlan, memory) -> tuple:

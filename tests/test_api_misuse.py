@@ -112,3 +112,22 @@ def test_device_auto_is_the_first_gpu_else_the_cpu():
         with pytest.raises(gbe.ProblemError) as err:
             _warp.resolve_device("cuda")
         assert "--" not in str(err.value)  # an API error names no CLI flag
+
+
+@pytest.mark.parametrize("kwargs, key", [
+    ({"memory_budget": -1}, "memory_budget"),
+    ({"memory_budget": "8GB"}, "memory_budget"),
+    ({"memory_budget": True}, "memory_budget"),
+    ({"progress": 5}, "progress"),
+    ({"resume": 1}, "resume"),
+    ({"until_converged": "yes"}, "until_converged"),
+])
+def test_solve_arguments_of_the_wrong_kind_are_one_line(pendulum_problem, kwargs, key):
+    with pytest.raises(gbe.ProblemError) as info:
+        gbe.solve(pendulum_problem, **kwargs)
+    assert info.value.key == key
+
+
+def test_a_numpy_budget_is_a_budget(pendulum_problem):
+    solution = gbe.solve(pendulum_problem, memory_budget=np.int64(1 << 30))
+    assert solution.memory.keep_values
