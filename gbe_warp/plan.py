@@ -43,6 +43,7 @@ def plan_step(
     solver's memory plan) let the default take the feasibility mask and the block passes. A game
     (a problem with a disturbance set) takes games.py's piece: obstacles tested at every next
     state, the corner blend."""
+    _is_cuda(device)  # its name checked, whichever choices below ask
     if problem.disturbance is not None:
         return _game_plan(problem, device, obstacles, interpolation, tables, input_blocks, graph)
     free = tuple(problem.dynamics.input_free_axes)
@@ -291,11 +292,16 @@ def input_run(inputs: np.ndarray) -> int:
 
 
 def _is_cuda(device: str) -> bool:
-    if str(device) == "auto":
+    """Whether `device` names a CUDA device; the name's form is checked, not that the device is
+    here (a CUDA plan is planned, and its kernels compiled, on machines without a GPU too)."""
+    name = str(device)
+    if name == "auto":
         from . import _warp
 
-        device = _warp.resolve_device("auto")
-    return str(device).startswith("cuda")
+        name = _warp.resolve_device("auto")
+    if name != "cpu" and name != "cuda" and not (name.startswith("cuda:") and name[5:].isdigit()):
+        raise ProblemError("device", f"expected 'auto', 'cpu', 'cuda' or 'cuda:N', got {device!r}")
+    return name.startswith("cuda")
 
 
 def _check_blocks(input_blocks) -> None:

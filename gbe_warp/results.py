@@ -29,7 +29,7 @@ import numpy as np
 
 from ._files import write_atomic
 from ._version import __version__
-from .errors import ResultError
+from .errors import ProblemError, ResultError
 from .grid import MAX_STATE_DIM
 from .problem import Problem
 from .shapes import SHAPES
@@ -92,12 +92,18 @@ def result_arrays(problem: Problem, value: np.ndarray, trajectories: Sequence[Tr
     return arrays
 
 
+def _check_path(path) -> None:
+    if not isinstance(path, (str, os.PathLike)):
+        raise ProblemError("path", f"expected a result file's path (a str or a Path), got {type(path).__name__}")
+
+
 def write_result(path, problem: Problem, value: np.ndarray, trajectories: Sequence[Trajectory], info: dict) -> Path:
     """Write to a temporary file beside `path`, then rename: never a half-written result."""
     return write_npz_atomic(path, result_arrays(problem, value, trajectories, info))
 
 
 def write_npz_atomic(path, arrays: dict, compressed: bool = True) -> Path:
+    _check_path(path)
     return write_atomic(path, lambda f: (np.savez_compressed if compressed else np.savez)(f, **arrays))
 
 
@@ -108,6 +114,7 @@ def write_result_parts(path, problem: Problem, value_layers: np.ndarray, layers:
     failure on any rank is raised on every rank, and leaves the previous result readable."""
     import secrets
 
+    _check_path(path)
     path = Path(path)
     if path.exists() and not path.is_file():  # every rank sees the same path: all refuse, none waits
         raise OSError(errno.EINVAL, "a split result is an index with its part files beside it: name a file, "

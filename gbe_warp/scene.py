@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import os
 import re
 from contextlib import contextmanager
 try:
@@ -40,6 +41,8 @@ _PI_NUMBER = re.compile(
 
 def load_scene(path, horizon: int | None = None) -> Problem:
     """Read and validate the scene file at `path`; `horizon` overrides the file's horizon."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise ProblemError("path", f"expected a scene file's path (a str or a Path), got {type(path).__name__}")
     path = Path(path)
     try:
         with open(path, "rb") as f:

@@ -131,3 +131,18 @@ def test_solve_arguments_of_the_wrong_kind_are_one_line(pendulum_problem, kwargs
 def test_a_numpy_budget_is_a_budget(pendulum_problem):
     solution = gbe.solve(pendulum_problem, memory_budget=np.int64(1 << 30))
     assert solution.memory.keep_values
+
+
+def test_paths_and_device_names_of_the_wrong_kind_are_one_line(pendulum_problem, tmp_path):
+    with pytest.raises(gbe.ProblemError, match="scene file's path") as info:
+        gbe.load_scene(None)
+    assert info.value.key == "path"
+    solution = gbe.solve(pendulum_problem, keep="final")
+    with pytest.raises(gbe.ProblemError, match="result file's path") as info:
+        solution.save(123)
+    assert info.value.key == "path" and list(tmp_path.iterdir()) == []
+    for name in ("tpu", "cuda:x", "gpu0"):
+        with pytest.raises(gbe.ProblemError, match="expected 'auto', 'cpu', 'cuda' or 'cuda:N'") as info:
+            gbe.plan_step(pendulum_problem, name)
+        assert info.value.key == "device"
+    assert gbe.plan_step(pendulum_problem, "cuda:1") is not None  # a CUDA plan is planned without a GPU too
