@@ -42,10 +42,8 @@ class Grid:
         lower = _tuple(self.lower, float, "states.lower")
         upper = _tuple(self.upper, float, "states.upper")
         raw_points = _tuple(self.points, float, "states.points")
-        periodic = self.periodic if len(self.periodic) else (False,) * len(lower)
-        periodic = tuple(bool(p) for p in np.atleast_1d(np.asarray(periodic)).tolist())
-        clamped = self.clamped if len(self.clamped) else (False,) * len(lower)
-        clamped = tuple(bool(c) for c in np.atleast_1d(np.asarray(clamped)).tolist())
+        periodic = _flags(self.periodic if len(self.periodic) else (False,) * len(lower), "states.periodic")
+        clamped = _flags(self.clamped if len(self.clamped) else (False,) * len(lower), "states.clamp")
         n = len(lower)
         if n == 0:
             raise ProblemError("states.lower", f"must not be empty (1 to {MAX_STATE_DIM} axes)")
@@ -132,3 +130,13 @@ class Grid:
             elif self.clamped[k]:
                 states[..., k] = np.clip(states[..., k], self.lower[k], self.upper[k])
         return states
+
+
+def _flags(values, key: str) -> tuple[bool, ...]:
+    """Per-axis True/False (NumPy booleans and 0/1 too); 'yes', 2 or None are refused, not read
+    as True by their truth value."""
+    flags = np.atleast_1d(np.asarray(values, dtype=object)).tolist()
+    for k, flag in enumerate(flags):
+        if not (isinstance(flag, (bool, np.bool_)) or (isinstance(flag, (int, np.integer)) and flag in (0, 1))):
+            raise ProblemError(f"{key}[{k}]", f"must be true or false, got {flag!r}")
+    return tuple(bool(flag) for flag in flags)

@@ -146,3 +146,13 @@ def test_paths_and_device_names_of_the_wrong_kind_are_one_line(pendulum_problem,
             gbe.plan_step(pendulum_problem, name)
         assert info.value.key == "device"
     assert gbe.plan_step(pendulum_problem, "cuda:1") is not None  # a CUDA plan is planned without a GPU too
+
+
+@pytest.mark.parametrize("field", ["periodic", "clamped"])
+def test_per_axis_flags_must_be_true_or_false(field):
+    make = lambda flags: gbe.Grid(lower=[0, 0], upper=[1, 1], points=[3, 3], **{field: flags})
+    assert getattr(make([1, np.bool_(False)]), field) == (True, False)
+    for bad in (["yes", "no"], [2, 0], [None, False]):
+        with pytest.raises(gbe.ProblemError, match="must be true or false") as info:
+            make(bad)
+        assert info.value.key.startswith("states.periodic[" if field == "periodic" else "states.clamp[")
