@@ -39,7 +39,7 @@ def _ring(points, key: str) -> tuple[tuple[float, float], ...]:
     x, y = arr[:, 0], arr[:, 1]
     area = 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
     if not abs(area) > 0.0:
-        raise ProblemError(key, "the ring encloses no area (its points are on one line)")
+        raise ProblemError(key, "the ring encloses no area (its points are on one line, or its parts cancel where it crosses itself)")
     return tuple((float(a), float(b)) for a, b in arr)
 
 
