@@ -368,3 +368,24 @@ def test_the_page_has_a_legend_for_every_colour(dubins_result, tmp_path):
     assert "V ≤" in panel and "reached within" in panel and "rollout 2:" in panel and "obstacles" in panel
     colors = [f"#{c:06x}" for c in TRAJECTORY_COLORS[:3]]
     assert all(c in panel for c in colors) and len(set(colors)) == 3  # a distinct colour per rollout
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--levels", ",".join(str(k) for k in range(1, 5000))], "--levels: at most 32 levels, got 4999"),
+    (["--levels", "1,nan"], "--levels: must be finite numbers"),
+    (["--slice", "inf"], "--slice: must be finite numbers"),
+    (["--slice", "1"] * 33, "--slice: at most 32 slices, got 33"),
+    (["--levels", ",".join(str(k) for k in range(1, 33))] + ["--slice", "1"] * 9, "288 level sets; at most 256"),
+    (["--step-seconds", "inf"], "--step-seconds: must be a positive number of seconds"),
+    (["--step-seconds", "0"], "--step-seconds: must be a positive number of seconds"),
+])
+def test_view_options_that_would_exhaust_memory_or_mean_nothing_are_one_line(dubins_result, tmp_path, argv, words):
+    """5,000 levels took 24 GB and the kernel's OOM killer before these checks."""
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    out = tmp_path / "x.html"
+    with pytest.raises(GbeError, match=re.escape(words)):
+        run(parser.parse_args([str(dubins_result), "--html", str(out), *argv]))
+    assert not out.exists()
+    with pytest.raises(gbe.ProblemError):  # the API's options are the same checks
+        export_html(dubins_result, out, levels=tuple(range(1, 40)))

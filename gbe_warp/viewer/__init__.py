@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..errors import GbeError
+from ..errors import GbeError, ProblemError
 from .draw import ViewOptions
 
 __all__ = ["ViewOptions", "add_arguments", "export_html", "run", "view"]
@@ -90,10 +90,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """The `view` subcommand: 0 on success; bad input raises `GbeError`."""
-    if not args.step_seconds > 0:
-        raise GbeError(f"--step-seconds must be positive, got {args.step_seconds}")
     options = dict(slices=tuple(args.slices) if args.slices else None, levels=args.levels,
                    values=not args.no_values, step_seconds=args.step_seconds)
+    try:
+        ViewOptions(**options)  # its checks, in the words of the options
+    except ProblemError as exc:
+        option = {"slices": "--slice", "levels": "--levels", "step_seconds": "--step-seconds"}[exc.key]
+        raise GbeError(f"{option}: {exc.reason}") from None
     png = getattr(args, "png", None)
     if png is not None:
         import tempfile

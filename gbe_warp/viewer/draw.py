@@ -7,10 +7,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ProblemError
 from . import level_sets, scene_objects, trajectories
 from ._data import ViewData
 
 FPS = 30
+#: The most levels, slices to cut them at, and level sets (levels × slices: a mesh each; 32 × 8
+#: Dubins headings make a 100-MB page) one view draws.
+MAX_LEVELS = 32
+MAX_SLICES = 32
+MAX_SETS = 256
 
 
 def import_meshcat():
@@ -35,6 +41,23 @@ class ViewOptions:
     levels: tuple[float, ...] | None = None
     values: bool = True
     step_seconds: float = 0.2
+
+    def __post_init__(self) -> None:
+        """Finite numbers, and few enough sets that the page is drawn, not the memory exhausted
+        (each level of each slice is a mesh: 5,000 levels took 24 GB before this check)."""
+        for key, groups, most in (("levels", [self.levels] if self.levels is not None else [], MAX_LEVELS),
+                                  ("slices", list(self.slices or ()), MAX_SLICES)):
+            count = len(self.levels) if key == "levels" and groups else len(groups)
+            if count > most:
+                raise ProblemError(key, f"at most {most} {key}, got {count}")
+            for group in groups:
+                if not all(np.isfinite(v) for v in group):
+                    raise ProblemError(key, f"must be finite numbers, got {', '.join(str(v) for v in group)}")
+        if self.levels is not None and self.slices and len(self.levels) * len(self.slices) > MAX_SETS:
+            raise ProblemError("levels", f"{len(self.levels)} levels at {len(self.slices)} slices make "
+                                         f"{len(self.levels) * len(self.slices)} level sets; at most {MAX_SETS}")
+        if not self.step_seconds > 0 or not np.isfinite(self.step_seconds):
+            raise ProblemError("step_seconds", f"must be a positive number of seconds, got {self.step_seconds}")
 
 
 @dataclass(frozen=True)
