@@ -436,3 +436,12 @@ def test_absurd_thread_counts_are_one_line_before_any_thread_starts(tmp_path, ca
     assert cli.main(["solve", "dubins", "--device", "cpu", "-o", str(out)]) == 2
     assert capsys.readouterr().err.startswith("gbe-warp: error: $GBE_THREADS: must be a whole number")
     assert not out.exists()
+
+
+def test_reproduce_refuses_an_out_that_cannot_be_a_folder_before_solving(tmp_path, capsys):
+    taken = tmp_path / "a-file"
+    taken.write_text("x")
+    assert cli.main(["reproduce", "--quick", "--out", str(taken)]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {taken}: cannot be a folder to write in" in err and err.count("\n") == 1
+    assert taken.read_text() == "x"

@@ -69,7 +69,14 @@ def main(argv: list[str] | None = None, prog: str = "tools/reproduce_paper.py") 
         print(f"reproduce_paper: {exc}", file=sys.stderr)
         return 2
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:  # before minutes of solving: a folder we can write in
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".reproduce-write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        print(f"{prog}: --out {out}: cannot be a folder to write in ({exc.strerror or exc})", file=sys.stderr)
+        return 2
     parts = args.only or PARTS
     runners = {"sqrt": sqrt_problem.run, "dubins": dubins.run, "point_mass": point_mass.run,
                "invariant_set": invariant_set.run, "lemma": lemma.run}
@@ -102,9 +109,14 @@ def main(argv: list[str] | None = None, prog: str = "tools/reproduce_paper.py") 
         "quick": args.quick, "device": device, "gbe_version": gbe.__version__, "warp_version": wp.config.version,
         "date": datetime.date.today().isoformat(), "total_s": time.perf_counter() - started, "part_s": part_s,
     }
-    (out / "REPORT.md").write_text(report.render(results, drawn, meta), encoding="utf-8")
     slim = {k: {kk: vv for kk, vv in v.items() if kk not in _BULKY.get(k, ())} for k, v in results.items()}
-    (out / "results.json").write_text(json.dumps(_clean({"meta": meta, "results": slim}), indent=1), encoding="utf-8")
+    try:
+        (out / "REPORT.md").write_text(report.render(results, drawn, meta), encoding="utf-8")
+        (out / "results.json").write_text(json.dumps(_clean({"meta": meta, "results": slim}), indent=1),
+                                          encoding="utf-8")
+    except OSError as exc:
+        print(f"{prog}: --out {out}: the report cannot be written ({exc.strerror or exc})", file=sys.stderr)
+        return 2
     log(f"wrote {out / 'REPORT.md'} ({len(drawn['files'])} figures) in {meta['total_s']:.0f} s")
     return 0
 
