@@ -445,3 +445,10 @@ def test_reproduce_refuses_an_out_that_cannot_be_a_folder_before_solving(tmp_pat
     err = capsys.readouterr().err
     assert f"--out {taken}: cannot be a folder to write in" in err and err.count("\n") == 1
     assert taken.read_text() == "x"
+
+
+def test_bench_refuses_an_output_folder_that_does_not_exist_before_benchmarking(tmp_path, capsys):
+    out = tmp_path / "missing" / "table.md"
+    assert cli.main(["bench", "--smoke", "--allow-missing", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "does not exist" in err and err.count("\n") == 1 and not out.parent.exists()

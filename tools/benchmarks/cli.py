@@ -63,6 +63,10 @@ def run(args: argparse.Namespace) -> int:
     except ProblemError as exc:
         print(f"gbe-warp bench: --device: {exc.reason}", file=sys.stderr)
         return 2
+    if args.output and not Path(args.output).resolve().parent.is_dir():  # before the benchmarks' minutes
+        print(f"gbe-warp bench: -o {args.output}: the folder {Path(args.output).parent} does not exist",
+              file=sys.stderr)
+        return 2
     try:
         records = run_benchmarks(args.workloads, args.solvers, args.device, args.repeats, args.smoke, args.horizon,
                                  args.isolate, args.case_timeout, args.budget_s, args.deadline_s, args.peers_dir,
@@ -75,8 +79,16 @@ def run(args: argparse.Namespace) -> int:
     text = format_json(records, meta) if args.format == "json" else format_markdown(records, meta)
     sys.stdout.write(text)
     if args.output:
+        from gbe_warp._files import write_atomic
+
         as_json = str(args.output).endswith(".json")
-        Path(args.output).write_text(format_json(records, meta) if as_json else format_markdown(records, meta))
+        table = (format_json(records, meta) if as_json else format_markdown(records, meta)).encode()
+        try:
+            write_atomic(args.output, lambda f: f.write(table))
+        except OSError as exc:
+            print(f"gbe-warp bench: -o {args.output}: cannot be written ({exc.strerror or exc}); the table is "
+                  "above", file=sys.stderr)
+            return 2
     if args.smoke:
         bad = failures(records, args.tolerance, args.allow_missing)
         for line in bad:
