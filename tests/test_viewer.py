@@ -389,3 +389,15 @@ def test_view_options_that_would_exhaust_memory_or_mean_nothing_are_one_line(dub
     assert not out.exists()
     with pytest.raises(gbe.ProblemError):  # the API's options are the same checks
         export_html(dubins_result, out, levels=tuple(range(1, 40)))
+
+
+def test_an_html_page_that_cannot_be_written_is_one_line(dubins_result, tmp_path):
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    with pytest.raises(GbeError, match="is a folder; expected a file name such as view.html"):
+        run(parser.parse_args([str(dubins_result), "--html", str(tmp_path)]))
+    blocker = tmp_path / "file"
+    blocker.write_text("x")  # a file where the page's folder would go
+    with pytest.raises(GbeError, match="cannot be written"):
+        run(parser.parse_args([str(dubins_result), "--html", str(blocker / "view.html")]))
+    assert blocker.read_text() == "x"

@@ -98,19 +98,27 @@ def run(args: argparse.Namespace) -> int:
         option = {"slices": "--slice", "levels": "--levels", "step_seconds": "--step-seconds"}[exc.key]
         raise GbeError(f"{option}: {exc.reason}") from None
     png = getattr(args, "png", None)
-    if png is not None:
-        import tempfile
+    for option, path in (("--html", args.html), ("--png", png)):
+        if path is not None and Path(path).is_dir():  # before the drawing's seconds
+            raise GbeError(f"{option} {path}: is a folder; expected a file name such as view.{option[2:]}")
+    try:
+        if png is not None:
+            import tempfile
 
-        from .export import screenshot
+            from .export import screenshot
 
-        with tempfile.TemporaryDirectory(prefix="gbe-view-") as tmp:
-            page = export_html(args.result, args.html or Path(tmp, "view.html"), **options)
-            screenshot(page, png)
-            if args.html is not None:
-                print(f"wrote {page}")
-        print(f"wrote {png}")
-        return 0
-    where = view(args.result, html=args.html, block=True, open_browser=args.open, **options)
+            with tempfile.TemporaryDirectory(prefix="gbe-view-") as tmp:
+                page = export_html(args.result, args.html or Path(tmp, "view.html"), **options)
+                screenshot(page, png)
+                if args.html is not None:
+                    print(f"wrote {page}")
+            print(f"wrote {png}")
+            return 0
+        where = view(args.result, html=args.html, block=True, open_browser=args.open, **options)
+    except OSError as exc:  # the page or the screenshot could not be written (a live view's own errors pass)
+        if args.html is None and png is None:
+            raise
+        raise GbeError(f"{exc.filename or args.html or png}: cannot be written ({exc.strerror or exc})") from None
     if args.html is not None:
         print(f"wrote {where}")
     return 0
