@@ -79,7 +79,21 @@ def load(folder, digest: str, budget_bytes: int) -> tuple[int, np.ndarray, np.nd
     if str(arrays["fingerprint"]) != digest:
         raise ProblemError("checkpoint", f"{path} is of another problem, plan or memory plan; solve without "
                                          f"--resume, or resume with the same scene and options")
+    if np.isnan(arrays["values"]).any():  # V is finite or +inf: NaN is no solve's
+        raise ResultError(f"{path}: values holds NaN; not a value function a solve wrote")
     return int(arrays["t"]), arrays["values"], arrays.get("policy")
+
+
+def check_policy(saved: np.ndarray, plan: StepPlan, input_count: int, checkpoint) -> None:
+    """A checkpoint's policy holds input indices (or 'no input'): a rollout reads the input an
+    index names, so one beyond them, in a tampered file, would read past the inputs' array."""
+    want = np.dtype(np.uint8 if plan.policy.no_input == 255 else np.uint16)
+    if saved.dtype != want:
+        raise ProblemError("checkpoint", f"{checkpoint}: its policy is {saved.dtype}, this solve's {want}")
+    bad = (saved >= input_count) & (saved != plan.policy.no_input)
+    if bad.any():
+        raise ProblemError("checkpoint", f"{checkpoint}: its policy holds input index {int(saved[bad][0])}; this "
+                                         f"problem has {input_count} inputs")
 
 
 def remove(folder) -> None:

@@ -573,6 +573,8 @@ class _Checkpoints:
     def restore(self, setup: _Setup, slice_of, policy_of, T: int) -> int:
         """The lowest t every rank saved, loaded into the slab's own nodes (the caller exchanges
         the halo once every rank has loaded)."""
+        from .checkpoint import check_policy
+
         budget = 4 * setup.memory.device_bytes + (1 << 26)
         found = [self._read(p, budget) for p in self.paths]
         mine = sorted({int(a["t"]) for a in found if a is not None})
@@ -587,12 +589,15 @@ class _Checkpoints:
         kept = range(low, T + 1) if setup.memory.keep_values else [low]
         if arrays["values"].shape != (len(kept), count):
             raise ProblemError("checkpoint", f"{self.paths[0]}: its arrays do not fit this solve")
+        if np.isnan(arrays["values"]).any():
+            raise ProblemError("checkpoint", f"{self.paths[0]}: values holds NaN; not a value function a solve wrote")
         for row, t in zip(arrays["values"], kept):
             _write(slice_of(t), first, row.astype(np.float32))
         if setup.memory.keep_policy:
             policy = arrays.get("policy")
             if policy is None or policy.shape != (T - low, count):
                 raise ProblemError("checkpoint", f"{self.paths[0]}: its arrays do not fit this solve")
+            check_policy(policy, setup.plan, setup.problem.input_count, self.paths[0])
             for row, t in zip(policy, range(low, T)):
                 _write(policy_of(t), first, row)
         # The next save goes to the other file: the one restored from stays until it is written.

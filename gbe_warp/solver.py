@@ -203,6 +203,7 @@ def _sweep(problem: Problem, device: str, plan: StepPlan, memory, sweep: Sweep, 
         else:
             value_slice(start).assign(wp.array(saved_values.astype(np.float32), device=device))
         if memory.keep_policy and start < T:
+            checkpoints.check_policy(saved_policy, plan, problem.input_count, checkpoint)
             policy[start * n_nodes:].assign(wp.array(saved_policy, dtype=dtype, device=device))
 
     steps = list(range(start - 1, -1, -1))

@@ -96,3 +96,45 @@ def test_a_checkpoint_of_another_problem_is_refused(tmp_path, capfd):
     assert code == 2 and "--checkpoint" in err and "another problem" in err and len(err.strip().splitlines()) == 1
     code = cli.main(["solve", str(scene), "--resume", "-q", "-o", str(tmp_path / "x.npz")])
     assert code == 2 and "--resume needs --checkpoint" in capfd.readouterr().err
+
+
+def _tamper(folder: Path, **changes) -> None:
+    path = folder / checkpoint.FILE
+    with np.load(path) as f:
+        arrays = {k: f[k] for k in f.files}
+    arrays.update(changes)
+    np.savez(path, **arrays)
+
+
+def test_a_tampered_checkpoint_is_refused_not_resumed(tmp_path):
+    """NaN in V (no solve writes it) and policy indices past the inputs (a policy rollout reads
+    the input an index names: past the inputs' array) are refused in one line."""
+    problem = gbe.load_scene(SCENES / "dubins.toml")
+    problem = problem.replace(grid=gbe.Grid(problem.grid.lower, problem.grid.upper, (12, 10, 16), problem.grid.periodic,
+                                            problem.grid.clamped), horizon=17)
+    done = []
+
+    def stop_after_six(k):
+        done.append(k)
+        if len(done) == 6:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        gbe.solve(problem, keep="policy", checkpoint=tmp_path, every=4, progress=stop_after_six)
+    saved = dict(np.load(tmp_path / checkpoint.FILE))
+    policy = saved["policy"].copy()
+    policy[3] = problem.input_count  # one past the last input, not the 'no input' mark
+    _tamper(tmp_path, policy=policy)
+    with pytest.raises(gbe.ProblemError, match=f"policy holds input index {problem.input_count}"):
+        gbe.solve(problem, keep="policy", checkpoint=tmp_path, every=4, resume=True)
+    _tamper(tmp_path, policy=saved["policy"].astype(np.uint32))  # unsigned (the reader's check) but too wide
+    with pytest.raises(gbe.ProblemError, match="its policy is uint32"):
+        gbe.solve(problem, keep="policy", checkpoint=tmp_path, every=4, resume=True)
+    values = saved["values"].copy()
+    values[0] = np.nan
+    _tamper(tmp_path, policy=saved["policy"], values=values)
+    with pytest.raises(gbe.ResultError, match="values holds NaN"):
+        gbe.solve(problem, keep="policy", checkpoint=tmp_path, every=4, resume=True)
+    _tamper(tmp_path, values=saved["values"])
+    resumed = gbe.solve(problem, keep="policy", checkpoint=tmp_path, every=4, resume=True)
+    assert np.array_equal(resumed.value(0), gbe.solve(problem, keep="policy").value(0))
