@@ -56,19 +56,19 @@ def _header(archive: zipfile.ZipFile, info: zipfile.ZipInfo, path: str) -> Membe
 
 
 def read_npz(path, budget_bytes: int, allowed: dict[str, tuple[str, ...]] | None = None,
-             max_members: int = 10000) -> dict[str, np.ndarray]:
+             max_members: int = 10000, what: str = "result file") -> dict[str, np.ndarray]:
     """The arrays of the archive at `path`, after checking every header. `allowed` maps a member
     name (or a prefix ending in '*') to the dtype kinds it may have ('f', 'i', 'u', 'b', 'U');
-    the declared sizes must add up to at most `budget_bytes`."""
+    the declared sizes must add up to at most `budget_bytes`; `what` the file is, in messages."""
     path = str(path)
     try:
         archive = zipfile.ZipFile(path)
     except _UNREADABLE as exc:
-        raise ResultError(f"{path}: not a readable result file ({_reason(exc)})") from None
+        raise ResultError(f"{path}: not a readable {what} ({_reason(exc)})") from None
     with archive:
         infos = archive.infolist()
         if len(infos) > max_members:
-            raise ResultError(f"{path}: holds {len(infos):,} arrays; a result file has far fewer")
+            raise ResultError(f"{path}: holds {len(infos):,} arrays; a {what} has far fewer")
         members = [_header(archive, info, path) for info in infos]
         total = sum(m.nbytes for m in members)
         if total > budget_bytes:

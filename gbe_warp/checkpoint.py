@@ -64,7 +64,7 @@ def read(path, budget_bytes: int) -> dict:
     """A checkpoint file's arrays (ResultError for a file that is not one)."""
     from ._npz import read_npz
 
-    return read_npz(path, budget_bytes, KEYS)
+    return read_npz(path, budget_bytes, KEYS, what="checkpoint")
 
 
 def load(folder, digest: str, budget_bytes: int) -> tuple[int, np.ndarray, np.ndarray | None]:
