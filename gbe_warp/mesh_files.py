@@ -20,6 +20,9 @@ from .shapes import Mesh
 #: The most faces of one mesh: every test of a state against it walks a BVH of them (and the
 #: host-side checks are O(faces) per point).
 MAX_MESH_FACES = 200_000
+#: A file's bytes a face at most (an ASCII STL facet is about 250 bytes): a larger file is refused
+#: before it is read, rather than read whole to find its faces too many.
+MAX_FILE_BYTES_PER_FACE = 512
 
 
 def rotation(degrees: Sequence[float]) -> np.ndarray:
@@ -60,6 +63,10 @@ def load_mesh(path, scale: float = 1.0, translate: Sequence[float] = (0.0, 0.0, 
     shift, turn = _three(translate, "translate"), _three(rotate, "rotate")
     if not path.is_file():
         raise ProblemError("path", f"{path}: no such file")
+    size, most = path.stat().st_size, MAX_FILE_BYTES_PER_FACE * max_faces + (1 << 20)
+    if size > most:  # refused before trimesh reads it all into memory
+        raise ProblemError("path", f"{path}: {size / 2**20:,.0f} MiB; a mesh of at most {max_faces:,} faces takes "
+                                   f"at most {most / 2**20:,.0f} MiB (simplify the mesh)")
     try:
         loaded = trimesh.load(str(path), force="mesh", process=False)
     except Exception as exc:  # trimesh raises many kinds for a bad file; all mean "cannot read it"

@@ -138,6 +138,11 @@ def test_bad_mesh_files_are_one_line_errors(tmp_path, capfd):
 
     with pytest.raises(ProblemError, match="320 faces; at most 100"):
         load_mesh(tmp_path / "big.stl", max_faces=100)
+    huge = tmp_path / "huge.stl"
+    with open(huge, "wb") as f:  # sparse: 3 GiB that are never read
+        f.truncate(3 << 30)
+    with pytest.raises(ProblemError, match="3,072 MiB; a mesh of at most 200,000 faces takes at most 99 MiB"):
+        load_mesh(huge)
     scene = tmp_path / "room.toml"
     scene.write_text("""
 horizon = 2
