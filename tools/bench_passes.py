@@ -38,6 +38,7 @@ def timed(p: gbe.Problem, device: str, interpolation: str, repeats: int):
     plan = gbe.plan_step(p, device, interpolation=interpolation)
     sweeps, solution = [], None
     for _ in range(repeats):
+        solution = None  # the last solve's 30 GB freed before the next allocates (run 7 ran out)
         solution = gbe.solve(p, device=device, keep="final", plan=plan)
         sweeps.append(solution.timings["sweep_s"])
     return statistics.median(sweeps), solution
@@ -65,10 +66,9 @@ def main() -> None:
         horizon = args.horizon if way == "passes" else args.blend_horizon
         sweep, solution = timed(p.with_horizon(horizon), args.device, way, args.repeats if way == "passes" else 1)
         if way == "passes" and horizon != args.blend_horizon:
-            _, short = timed(p.with_horizon(args.blend_horizon), args.device, way, 1)
-            values[way] = short.value(0).astype(np.float64)
-        else:
-            values[way] = solution.value(0).astype(np.float64)
+            solution = None
+            _, solution = timed(p.with_horizon(args.blend_horizon), args.device, way, 1)
+        values[way] = solution.value(0).astype(np.float64)
         print(json.dumps({"plan": way, "horizon": horizon, "sweep_s": round(sweep, 4),
                           "step_s": round(sweep / horizon, 4), "finite_share": round(float(
                               np.isfinite(values[way]).mean()), 4)}), flush=True)
