@@ -41,6 +41,15 @@ def plain_plan(problem, device):
                          tables=False)
 
 
+def _passes_fit(problem) -> bool:
+    """Whether the block passes (block_passes.py) can take `problem` (the plan's choice aside)."""
+    try:
+        gbe.plan_step(problem, "cuda:0", interpolation="passes")
+    except gbe.ProblemError:
+        return False
+    return True
+
+
 def ablations(plan, problem=None) -> dict:
     """name -> plan_step overrides that switch one optimisation of `plan` off (and, for a
     `problem` the stencil fits where the device's default is another, the stencil on)."""
@@ -48,6 +57,8 @@ def ablations(plan, problem=None) -> dict:
     own = plan.as_dict()
     if problem is not None and own["interpolation"] != "stencil" and stencil_fits(problem, plan.table_axes):
         out["interpolation_stencil"] = {"interpolation": "stencil"}
+    if problem is not None and own["interpolation"] != "passes" and _passes_fit(problem):
+        out["interpolation_passes"] = {"interpolation": "passes"}  # the point masses' 2.4× lab structure's kin
     if own["obstacles"] not in ("none", "each"):
         out["obstacles_each"] = {"obstacles": "each"}
     if own["obstacles"] == "mask":
