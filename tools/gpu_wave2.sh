@@ -3,6 +3,7 @@
 #   compare  _baseline/ (a checkout, untracked) against this tree, tools/gpu_compare.py on COMPARE_ONLY
 #   tests    issue 11's last item: the whole of tests/test_cuda.py (graphs, the automatic split), in 4
 #            processes at once
+#   cudadiag issue 11: run 7's two test_cuda.py failures looked at apart (tools/gpu_cuda_diag.sh)
 #   threads  issue 16 item 4: CPU step threads on this machine's cores with --trace (where the time
 #            goes) on the three paper workloads, and lscpu
 #   pool     issue 16 item 4: the launch pool against the thread pool before it (_pool_base/, a
@@ -40,6 +41,7 @@ for step in ${STEPS:-tests threads}; do
                   -p no:cacheprovider -rA test_cuda.py -k "$part" > "$OUT/tests-${part%% *}.log" 2>&1 &
             done; wait)
            tail -n 25 "$OUT"/tests-*.log | tee "$OUT/tests.log" ;;
+    cudadiag) timeout ${CUDADIAG_S:-240} bash tools/gpu_cuda_diag.sh 2>&1 | tee "$OUT/cudadiag.log" ;;
     threads) timeout ${THREADS_S:-150} python3 tools/cpu_threads.py --trace --horizon 5 --repeats 3 --pieces 1,2,8,16 \
                --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/threads.jsonl" ;;
     pool) for root in _pool_base .; do
