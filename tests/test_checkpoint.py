@@ -55,11 +55,14 @@ def test_a_killed_solve_resumes_bit_identical(tmp_path):
 
 
 @pytest.mark.parametrize("keep", ["values", "policy", "final"])
-def test_resume_restores_what_the_solve_keeps(tmp_path, keep):
+def _small_dubins() -> gbe.Problem:
     problem = gbe.load_scene(SCENES / "dubins.toml")
-    problem = problem.replace(grid=gbe.Grid(problem.grid.lower, problem.grid.upper, (12, 10, 16), problem.grid.periodic,
-                                            problem.grid.clamped), horizon=17)
-    full = gbe.solve(problem, keep=keep)
+    return problem.replace(grid=gbe.Grid(problem.grid.lower, problem.grid.upper, (12, 10, 16), problem.grid.periodic,
+                                         problem.grid.clamped), horizon=17)
+
+
+def _stopped_after_six_steps(problem: gbe.Problem, keep: str, folder: Path) -> None:
+    """A solve interrupted after its sixth step, its checkpoint (every 4 steps) left in `folder`."""
     done = []
 
     def stop_after_six(k):
@@ -68,7 +71,13 @@ def test_resume_restores_what_the_solve_keeps(tmp_path, keep):
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        gbe.solve(problem, keep=keep, checkpoint=tmp_path, every=4, progress=stop_after_six)
+        gbe.solve(problem, keep=keep, checkpoint=folder, every=4, progress=stop_after_six)
+
+
+def test_resume_restores_what_the_solve_keeps(tmp_path, keep):
+    problem = _small_dubins()
+    full = gbe.solve(problem, keep=keep)
+    _stopped_after_six_steps(problem, keep, tmp_path)
     resumed = gbe.solve(problem, keep=keep, checkpoint=tmp_path, every=4, resume=True)
     assert np.array_equal(resumed.value(0), full.value(0))
     if keep == "values":
@@ -109,18 +118,8 @@ def _tamper(folder: Path, **changes) -> None:
 def test_a_tampered_checkpoint_is_refused_not_resumed(tmp_path):
     """NaN in V (no solve writes it) and policy indices past the inputs (a policy rollout reads
     the input an index names: past the inputs' array) are refused in one line."""
-    problem = gbe.load_scene(SCENES / "dubins.toml")
-    problem = problem.replace(grid=gbe.Grid(problem.grid.lower, problem.grid.upper, (12, 10, 16), problem.grid.periodic,
-                                            problem.grid.clamped), horizon=17)
-    done = []
-
-    def stop_after_six(k):
-        done.append(k)
-        if len(done) == 6:
-            raise KeyboardInterrupt
-
-    with pytest.raises(KeyboardInterrupt):
-        gbe.solve(problem, keep="policy", checkpoint=tmp_path, every=4, progress=stop_after_six)
+    problem = _small_dubins()
+    _stopped_after_six_steps(problem, "policy", tmp_path)
     saved = dict(np.load(tmp_path / checkpoint.FILE))
     policy = saved["policy"].copy()
     policy[3] = problem.input_count  # one past the last input, not the 'no input' mark
