@@ -54,7 +54,6 @@ def test_a_killed_solve_resumes_bit_identical(tmp_path):
         assert np.array_equal(ra["states"], rb["states"]) and ra["status"] == rb["status"]
 
 
-@pytest.mark.parametrize("keep", ["values", "policy", "final"])
 def _small_dubins() -> gbe.Problem:
     problem = gbe.load_scene(SCENES / "dubins.toml")
     return problem.replace(grid=gbe.Grid(problem.grid.lower, problem.grid.upper, (12, 10, 16), problem.grid.periodic,
@@ -74,6 +73,7 @@ def _stopped_after_six_steps(problem: gbe.Problem, keep: str, folder: Path) -> N
         gbe.solve(problem, keep=keep, checkpoint=folder, every=4, progress=stop_after_six)
 
 
+@pytest.mark.parametrize("keep", ["values", "policy", "final"])
 def test_resume_restores_what_the_solve_keeps(tmp_path, keep):
     problem = _small_dubins()
     full = gbe.solve(problem, keep=keep)
