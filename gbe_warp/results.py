@@ -56,6 +56,9 @@ def result_arrays(problem: Problem, value: np.ndarray, trajectories: Sequence[Tr
     """The arrays of a result file: V(·, 0) `value`, the grid, the shapes, the rollouts and `info`
     (device, timings, plan, …) merged into `meta`."""
     p = problem
+    if len(trajectories) > MAX_ROLLOUTS:
+        raise ProblemError("trajectories", f"{len(trajectories):,} rollouts; a result file holds at most "
+                                           f"{MAX_ROLLOUTS:,} (save a subset)")
     arrays = {
         "value": np.asarray(value, dtype=np.float32),
         "lower": np.asarray(p.grid.lower, dtype=np.float64),
@@ -90,6 +93,12 @@ def result_arrays(problem: Problem, value: np.ndarray, trajectories: Sequence[Tr
     meta.update(info)
     arrays["meta"] = np.asarray(json.dumps(meta, default=str))
     return arrays
+
+
+#: The most rollouts a result file holds (each is 3 or 4 arrays), and so the most arrays a reader
+#: takes from one before it calls the file foreign (a zip of millions of members is not a result).
+MAX_ROLLOUTS = 10_000
+MAX_MEMBERS = 4 * MAX_ROLLOUTS + 256
 
 
 def _check_path(path) -> None:
@@ -201,7 +210,7 @@ def read_result(path, budget_bytes: int | None = None) -> dict:
     from .memory import host_available_bytes
 
     budget = host_available_bytes() // 2 if budget_bytes is None else int(budget_bytes)
-    arrays = read_npz(path, budget, _KINDS)
+    arrays = read_npz(path, budget, _KINDS, max_members=MAX_MEMBERS)
     if "value" not in arrays and "value_parts" in arrays and "points" in arrays:
         arrays["value"] = _assembled_value(path, arrays, budget)
     for key in ("value", "lower", "upper", "points", "periodic", "meta"):

@@ -156,3 +156,18 @@ def test_per_axis_flags_must_be_true_or_false(field):
         with pytest.raises(gbe.ProblemError, match="must be true or false") as info:
             make(bad)
         assert info.value.key.startswith("states.periodic[" if field == "periodic" else "states.clamp[")
+
+
+def test_a_result_file_takes_as_many_rollouts_as_it_can_read_back(pendulum_problem, tmp_path):
+    """20,000 saved rollouts made a file read_result refused (60,020 arrays over its 10,000): the
+    writer now holds to what the reader takes."""
+    from gbe_warp.results import MAX_ROLLOUTS
+
+    solution = gbe.solve(pendulum_problem, keep="values")
+    rng = np.random.default_rng(1)
+    many = solution.rollout(np.column_stack([rng.uniform(-3, 3, 3500), rng.uniform(-1.9, 1.9, 3500)]))
+    solution.save(tmp_path / "many.npz", many)
+    assert len(gbe.read_result(tmp_path / "many.npz")["rollouts"]) == 3500  # 10,500 arrays: refused before
+    with pytest.raises(gbe.ProblemError, match=f"{MAX_ROLLOUTS + 1:,} rollouts; a result file holds at most") as info:
+        solution.save(tmp_path / "too_many.npz", many[:1] * (MAX_ROLLOUTS + 1))
+    assert info.value.key == "trajectories" and not (tmp_path / "too_many.npz").exists()
