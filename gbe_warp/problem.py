@@ -21,6 +21,8 @@ from .regions import Region
 MAX_INPUTS = 65535
 #: Steps of one sweep: far beyond any convergence (a step is at least one launch).
 MAX_HORIZON = 10**7
+#: The most start states a problem lists: each is a rollout its result file holds.
+MAX_STARTS = 10_000
 
 
 def input_grid(lower: Sequence[float], upper: Sequence[float], points: Sequence[int]) -> np.ndarray:
@@ -134,6 +136,9 @@ class Problem:
         if self.objective.needs_keep_in and not self.keep_in:
             raise ProblemError("constraints.spheres", f"objective {self.objective.kind!r} needs keep-in sets "
                                                       "(spheres, boxes, polygons or meshes)")
+        if len(self.starts) > MAX_STARTS:  # each is a rollout the result file holds (results.MAX_ROLLOUTS)
+            raise ProblemError("rollouts", f"{len(self.starts):,} starts; at most {MAX_STARTS:,} (roll out more "
+                                           "with Solution.rollout, in batches)")
         starts = []
         for i, s in enumerate(self.starts):
             key = f"rollouts[{i}].start"

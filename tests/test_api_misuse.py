@@ -171,3 +171,14 @@ def test_a_result_file_takes_as_many_rollouts_as_it_can_read_back(pendulum_probl
     with pytest.raises(gbe.ProblemError, match=f"{MAX_ROLLOUTS + 1:,} rollouts; a result file holds at most") as info:
         solution.save(tmp_path / "too_many.npz", many[:1] * (MAX_ROLLOUTS + 1))
     assert info.value.key == "trajectories" and not (tmp_path / "too_many.npz").exists()
+
+
+def test_more_listed_starts_than_a_result_file_holds_are_refused_up_front(pendulum_problem):
+    from gbe_warp.problem import MAX_STARTS
+    from gbe_warp.results import MAX_ROLLOUTS
+
+    assert MAX_STARTS <= MAX_ROLLOUTS
+    assert len(pendulum_problem.replace(starts=[(0.0, 0.0)] * MAX_STARTS).starts) == MAX_STARTS
+    with pytest.raises(gbe.ProblemError, match="10,001 starts; at most 10,000") as info:
+        pendulum_problem.replace(starts=[(0.0, 0.0)] * (MAX_STARTS + 1))
+    assert info.value.key == "rollouts"
