@@ -32,6 +32,8 @@ from .regions import Box, Polygon, Region, Sphere
 _TEXT_PARAMS = ("method",)
 #: Random spheres one table may draw (each is tested at every next state it may meet).
 MAX_RANDOM_SPHERES = 100_000
+#: The largest scene file read: 100 000 listed spheres take about 6 MiB.
+MAX_SCENE_BYTES = 64 << 20
 TOP_KEYS = ("name", "description", "horizon", "convergence", "dynamics", "states", "inputs", "disturbance",
             "objective", "target", "obstacles", "constraints", "rollouts")
 _PI_NUMBER = re.compile(
@@ -44,8 +46,15 @@ def load_scene(path, horizon: int | None = None) -> Problem:
     if not isinstance(path, (str, os.PathLike)):
         raise ProblemError("path", f"expected a scene file's path (a str or a Path), got {type(path).__name__}")
     path = Path(path)
+    if path.exists() and not path.is_file() and not path.is_dir():  # a pipe's open would wait for a writer
+        raise SceneError(path, "", "is not a file (a device or a pipe); expected a .toml scene file")
     try:
         with open(path, "rb") as f:
+            size = os.fstat(f.fileno()).st_size
+            if size > MAX_SCENE_BYTES:  # refused before the parser holds it all, several times over
+                raise SceneError(path, "", f"is {size / 2**20:,.0f} MiB; a scene file is at most "
+                                           f"{MAX_SCENE_BYTES >> 20} MiB (random_spheres or a mesh file "
+                                           "describe large worlds)")
             data = tomllib.load(f)
     except FileNotFoundError:
         raise SceneError(path, "", "no such file") from None

@@ -58,3 +58,20 @@ def test_deep_nesting_is_one_line_in_a_real_process(tmp_path):
                           timeout=120)
     assert proc.returncode == 2, proc.stderr[-500:]
     assert len(proc.stderr.strip().splitlines()) == 1 and "deep.toml" in proc.stderr
+
+
+def test_a_huge_file_or_a_pipe_is_one_line_before_it_is_read(tmp_path):
+    """A pipe's open waits for a writer (a hang); a 200-MB file would be parsed whole."""
+    import os
+
+    import gbe_warp as gbe
+
+    huge = tmp_path / "huge.toml"
+    with open(huge, "wb") as f:
+        f.truncate(200 << 20)  # sparse: never read
+    with pytest.raises(gbe.SceneError, match="is 200 MiB; a scene file is at most 64 MiB"):
+        gbe.load_scene(huge)
+    pipe = tmp_path / "scene.toml"
+    os.mkfifo(pipe)
+    with pytest.raises(gbe.SceneError, match="is not a file"):
+        gbe.load_scene(pipe)
