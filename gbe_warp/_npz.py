@@ -9,6 +9,7 @@ import struct
 import zipfile
 import zlib
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -61,6 +62,10 @@ def read_npz(path, budget_bytes: int, allowed: dict[str, tuple[str, ...]] | None
     name (or a prefix ending in '*') to the dtype kinds it may have ('f', 'i', 'u', 'b', 'U');
     the declared sizes must add up to at most `budget_bytes`; `what` the file is, in messages."""
     path = str(path)
+    where = Path(path)
+    if where.exists() and not where.is_file():  # a pipe's open waits for a writer; /dev/zero never ends
+        kind = "a folder" if where.is_dir() else "a device or a pipe"
+        raise ResultError(f"{path}: is {kind}, not a {what}")
     try:
         archive = zipfile.ZipFile(path)
     except _UNREADABLE as exc:

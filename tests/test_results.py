@@ -135,3 +135,14 @@ def test_the_viewer_refuses_grids_it_cannot_draw(tmp_path, monkeypatch):
     monkeypatch.setattr(_data, "MAX_VIEW_NODES", 10)
     with pytest.raises(gbe.ResultError, match="more than the viewer draws"):
         _data.load(_write(tmp_path / "ok.npz", _valid_arrays()))
+
+
+def test_a_pipe_device_or_folder_is_one_line_not_a_wait(tmp_path):
+    """zipfile's open of a FIFO waits for a writer forever, and /dev/zero never ends."""
+    import os
+
+    pipe = tmp_path / "r.npz"
+    os.mkfifo(pipe)
+    for path, words in ((pipe, "is a device or a pipe"), (tmp_path, "is a folder")):
+        with pytest.raises(gbe.ResultError, match=words):
+            gbe.read_result(path)
