@@ -97,7 +97,7 @@ def result_arrays(problem: Problem, value: np.ndarray, trajectories: Sequence[Tr
 
 #: The most rollouts a result file holds (each is 3 or 4 arrays), and so the most arrays a reader
 #: takes from one before it calls the file foreign (a zip of millions of members is not a result).
-MAX_ROLLOUTS = 10_000
+MAX_ROLLOUTS = 10_000  # problem.MAX_STARTS: a problem's starts all fit
 MAX_MEMBERS = 4 * MAX_ROLLOUTS + 256
 
 
