@@ -136,7 +136,7 @@ class Problem:
         if self.objective.needs_keep_in and not self.keep_in:
             raise ProblemError("constraints.spheres", f"objective {self.objective.kind!r} needs keep-in sets "
                                                       "(spheres, boxes, polygons or meshes)")
-        if len(self.starts) > MAX_STARTS:  # each is a rollout the result file holds (results.MAX_ROLLOUTS)
+        if len(self.starts) > MAX_STARTS:  # each is a rollout its result file holds
             raise ProblemError("rollouts", f"{len(self.starts):,} starts; at most {MAX_STARTS:,} (roll out more "
                                            "with Solution.rollout, in batches)")
         starts = []

@@ -31,7 +31,7 @@ from ._files import write_atomic
 from ._version import __version__
 from .errors import ProblemError, ResultError
 from .grid import MAX_STATE_DIM
-from .problem import Problem
+from .problem import MAX_STARTS, Problem
 from .shapes import SHAPES
 from .trajectory import Trajectory
 
@@ -95,9 +95,9 @@ def result_arrays(problem: Problem, value: np.ndarray, trajectories: Sequence[Tr
     return arrays
 
 
-#: The most rollouts a result file holds (each is 3 or 4 arrays), and so the most arrays a reader
-#: takes from one before it calls the file foreign (a zip of millions of members is not a result).
-MAX_ROLLOUTS = 10_000  # problem.MAX_STARTS: a problem's starts all fit
+#: The most rollouts a result file holds (each is 3 or 4 arrays; a problem's listed starts all fit),
+#: and so the most arrays a reader takes from one before it calls the file foreign.
+MAX_ROLLOUTS = MAX_STARTS
 MAX_MEMBERS = 4 * MAX_ROLLOUTS + 256
 
 

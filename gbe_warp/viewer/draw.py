@@ -45,17 +45,17 @@ class ViewOptions:
     def __post_init__(self) -> None:
         """Finite numbers, and few enough sets that the page is drawn, not the memory exhausted
         (each level of each slice is a mesh: 5,000 levels took 24 GB before this check)."""
-        for key, groups, most in (("levels", [self.levels] if self.levels is not None else [], MAX_LEVELS),
-                                  ("slices", list(self.slices or ()), MAX_SLICES)):
-            count = len(self.levels) if key == "levels" and groups else len(groups)
-            if count > most:
-                raise ProblemError(key, f"at most {most} {key}, got {count}")
-            for group in groups:
-                if not all(np.isfinite(v) for v in group):
-                    raise ProblemError(key, f"must be finite numbers, got {', '.join(str(v) for v in group)}")
-        if self.levels is not None and self.slices and len(self.levels) * len(self.slices) > MAX_SETS:
-            raise ProblemError("levels", f"{len(self.levels)} levels at {len(self.slices)} slices make "
-                                         f"{len(self.levels) * len(self.slices)} level sets; at most {MAX_SETS}")
+        levels, slices = self.levels or (), self.slices or ()
+        if len(levels) > MAX_LEVELS:
+            raise ProblemError("levels", f"at most {MAX_LEVELS} levels, got {len(levels)}")
+        if len(slices) > MAX_SLICES:
+            raise ProblemError("slices", f"at most {MAX_SLICES} slices, got {len(slices)}")
+        for key, group in [("levels", levels), *(("slices", s) for s in slices)]:
+            if not all(np.isfinite(v) for v in group):
+                raise ProblemError(key, f"must be finite numbers, got {', '.join(str(v) for v in group)}")
+        if len(levels) * len(slices) > MAX_SETS:
+            raise ProblemError("levels", f"{len(levels)} levels at {len(slices)} slices make "
+                                         f"{len(levels) * len(slices)} level sets; at most {MAX_SETS}")
         if not self.step_seconds > 0 or not np.isfinite(self.step_seconds):
             raise ProblemError("step_seconds", f"must be a positive number of seconds, got {self.step_seconds}")
 
