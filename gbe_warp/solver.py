@@ -214,7 +214,7 @@ def _sweep(problem: Problem, device: str, plan: StepPlan, memory, sweep: Sweep, 
     since_saved = 0
     chunks = [steps[i : i + chunk] for i in range(0, len(steps), max(1, chunk))] or [[]]
     graphs = None
-    if plan.graph and cuda:
+    if plan.graph and cuda and _capturable(device):
         graphs = []
         for steps_of_chunk in chunks:
             with wp.ScopedCapture(device=device) as capture:
@@ -257,6 +257,14 @@ def _sweep(problem: Problem, device: str, plan: StepPlan, memory, sweep: Sweep, 
         "threads": sweep.threads,
     }
     return Solution(problem, device, plan, memory, values, policy, sweep.args, timings)
+
+
+def _capturable(device: str) -> bool:
+    """A CUDA graph is captured on the device's current stream, and the legacy null stream cannot
+    be. Warp's `array.numpy()` swaps the null stream in for its copy, and two threads doing so at
+    once can leave it in place (docs/kernels.md, "CUDA graphs"): the steps are then launched one
+    by one, with the same results."""
+    return bool(wp.get_device(device).stream.cuda_stream)
 
 
 def _ranks(comm) -> int:

@@ -93,12 +93,24 @@ def run_ranks(size: int, body, cuda_aware: bool = False):
         except BaseException as exc:  # noqa: BLE001 — handed to the caller below
             errors[rank] = exc
 
+    streams = _device_streams()
     threads = [threading.Thread(target=run, args=(r,)) for r in range(size)]
     for thread in threads:
         thread.start()
     for thread in threads:
         thread.join()
+    for device, stream in streams:  # see _device_streams
+        device.set_stream(stream, sync=False)
     for error in errors:
         if error is not None:
             raise error
     return results
+
+
+def _device_streams() -> list:
+    """Each CUDA device's current stream. Warp's `array.numpy()` swaps in the null stream for its
+    copy and restores the one it found, so ranks copying at once on one GPU can leave the null
+    stream current; put back what was there, so later tests capture their CUDA graphs as before."""
+    import warp as wp
+
+    return [(device, device.stream) for device in wp.get_cuda_devices() if device.is_cuda]

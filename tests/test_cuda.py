@@ -68,6 +68,26 @@ def test_every_plan_on_cuda_matches_the_cpu():
     assert len(seen) >= 8
 
 
+def test_a_solve_left_on_the_null_stream_launches_its_steps_without_graphs():
+    """What ranks copying at once on one GPU can leave behind (docs/kernels.md, `graph`): the
+    device's current stream is the null stream, which cannot be captured. The plan keeps its
+    graphs; the solve launches step by step, to the same values."""
+    import warp as wp
+
+    device = wp.get_device("cuda:0")
+    problem = PROBLEMS["dubins"]()[0]
+    want = gbe.solve(problem, device="cuda:0", keep="values")
+    own = device.stream
+    device.set_stream(device.null_stream)
+    try:
+        got = gbe.solve(problem, device="cuda:0", keep="values")
+    finally:
+        device.set_stream(own)
+    assert got.plan.graph and want.plan == got.plan
+    for t in range(problem.horizon + 1):
+        assert np.array_equal(got.value(t), want.value(t)), t
+
+
 @pytest.mark.parametrize("name", ["dubins", "point_mass_moving", "ring"])
 @pytest.mark.parametrize("cuda_aware", [False, True])
 def test_a_distributed_solve_on_the_gpu_is_bit_identical_to_one_gpu_process(name, cuda_aware):
@@ -114,9 +134,32 @@ def test_layer_lists_on_the_gpu_give_the_full_scan_bit_for_bit(monkeypatch):
     assert filled == [problem.horizon]
     monkeypatch.setattr(sweep_module, "layer_lists_apply", lambda *args: False)
     scanned = gbe.solve(problem, device="cuda:0", keep="values", plan=plan)
-    cpu = gbe.solve(problem, device="cpu", keep="values", plan=gbe.plan_step(problem, "cpu",
-                                                                             input_blocks=plan.input_blocks))
     for t in range(problem.horizon + 1):
         assert np.array_equal(listed.value(t), scanned.value(t)), t
-        _close(listed.value(t), cpu.value(t))
     assert np.array_equal(listed.policy(0), scanned.policy(0))
+    # Against the CPU, the axis-0 slab nudged: at t = 3 its face is a layer of nodes
+    # (0.75 − 3 · 0.05 − 0.1 = 0.5), where float32 rounding of c + v·t (an FMA on the GPU) decides
+    # inside or out — run 8 saw 142 nodes differ there, and the values before them follow.
+    *others, slab = problem.obstacles.spheres
+    nudged = problem.replace(obstacles=gbe.Region(spheres=(*others, gbe.Sphere(slab.center, 0.11,
+                                                                               velocity=slab.velocity))))
+    assert _nearest_surface(problem) < 1e-12 and _nearest_surface(nudged) > 1e-4
+    monkeypatch.undo()
+    gpu = gbe.solve(nudged, device="cuda:0", keep="values", plan=plan)
+    cpu = gbe.solve(nudged, device="cpu", keep="values", plan=gbe.plan_step(nudged, "cpu",
+                                                                            input_blocks=plan.input_blocks))
+    for t in range(problem.horizon + 1):
+        _close(gpu.value(t), cpu.value(t))
+
+
+def _nearest_surface(problem) -> float:
+    """The smallest distance from a node to a sphere's surface at any step (no sphere here
+    crosses the periodic axis' seam)."""
+    nodes = problem.grid.nodes()
+    gaps = []
+    for sphere in problem.obstacles.spheres:
+        axes = len(sphere.center)
+        for t in range(problem.horizon + 1):
+            center = np.asarray(sphere.center) + t * np.asarray(sphere.velocity)
+            gaps.append(np.abs(np.linalg.norm(nodes[:, :axes] - center, axis=1) - sphere.radius).min())
+    return float(min(gaps))

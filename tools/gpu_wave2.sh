@@ -3,7 +3,7 @@
 #   compare  _baseline/ (a checkout, untracked) against this tree, tools/gpu_compare.py on COMPARE_ONLY
 #   tests    issue 11's last item: the whole of tests/test_cuda.py (graphs, the automatic split), in 4
 #            processes at once
-#   cudadiag issue 11: run 7's two test_cuda.py failures looked at apart (tools/gpu_cuda_diag.sh)
+#   cudadiag issue 11: does a ranks-as-threads solve leave the null stream current (tools/gpu_cuda_diag.sh)
 #   threads  issue 16 item 4: CPU step threads on this machine's cores with --trace (where the time
 #            goes) on the three paper workloads, and lscpu
 #   pool     issue 16 item 4: the launch pool against the thread pool before it (_pool_base/, a
