@@ -35,10 +35,11 @@ for step in ${STEPS:-tests threads}; do
                    | tee -a "$OUT/compare.jsonl"
              done ;;
     tests) # four processes at once (the GPU is shared; each its own kernel cache), one log each
-           (cd tests && for part in "test_graphs_and_the_automatic_split" "test_every_plan" "test_a_distributed" \
-                                    "test_graph_replay or test_layer_lists"; do
+           (cd tests && i=0 && for part in "test_graphs_and_the_automatic_split" "test_every_plan" "test_a_distributed or test_layer_lists" \
+                                    "not (test_graphs_and or test_every_plan or test_a_distributed or test_layer_lists)"; do
+              i=$((i + 1))
               WARP_CACHE_PATH=$(mktemp -d) timeout ${TESTS_S:-300} python3 -m pytest -o addopts="" -q \
-                  -p no:cacheprovider -rA test_cuda.py -k "$part" > "$OUT/tests-${part%% *}.log" 2>&1 &
+                  -p no:cacheprovider -rA test_cuda.py -k "$part" > "$OUT/tests-$i.log" 2>&1 &
             done; wait)
            tail -n 25 "$OUT"/tests-*.log | tee "$OUT/tests.log" ;;
     cudadiag) timeout ${CUDADIAG_S:-240} bash tools/gpu_cuda_diag.sh 2>&1 | tee "$OUT/cudadiag.log" ;;
