@@ -5,7 +5,11 @@ interpolation is `Interpolation.PASSES`.
 A step is a tree of launches: for each value of the first block's input a pass over V, for each
 value of the second's a pass over that, and so on; the last block's pass minimises over its own
 values for each combination of the others' (6-D double integrator, 3 values an input: 3 + 9 + 9
-launches a step over the whole grid, against one launch of the corner blend that reads 12× more)."""
+launches a step over the whole grid, against one launch of the corner blend that reads 12× more).
+Where its arrays fit (`plan.pass_levels`), each level is one launch over all the combinations so
+far instead — a pass array of Π values × nodes a level — and the minimising pass one launch that
+reads them all: one launch a level, not one a value (the point mass: 3 launches a step, not 55;
+the same kernels, the same sums, bit for bit)."""
 
 from __future__ import annotations
 
@@ -50,14 +54,31 @@ def pass_blocks(problem: Problem, plan: StepPlan) -> list[PassBlock]:
     return blocks
 
 
+def combo_bases(blocks: list[PassBlock]) -> list[int]:
+    """The flat input index each combination of the earlier blocks' values starts at, in the order
+    the tree's minimising launches run and a level's pass array holds them (the first block slowest)."""
+    bases = [0]
+    for b in blocks[:-1]:
+        bases = [k + r * b.input_stride for k in bases for r in range(b.values)]
+    return bases
+
+
+def slices(blocks: list[PassBlock], plan: StepPlan) -> list[int]:
+    """Each pass array's slices of nodes: one (the tree), or the combinations up to its level."""
+    if not plan.pass_levels:
+        return [1] * (len(blocks) - 1)
+    return [int(np.prod([b.values for b in blocks[:level + 1]], dtype=np.int64)) for level in range(len(blocks) - 1)]
+
+
 def passes_bytes(problem: Problem, plan: StepPlan, nodes: int | None = None) -> int:
-    """Device bytes of the block passes on `nodes` nodes (default: the grid; a slab's window): one
-    (Σ w·v, Σ w) pair a node per block but the last, and the cell tables."""
+    """Device bytes of the block passes on `nodes` nodes (default: the grid; a slab's window): a
+    (Σ w·v, Σ w) pair a node per slice of each block's pass array but the last's, the cell tables
+    and the combinations' first inputs."""
     if not plan.pass_blocks:
         return 0
     blocks = pass_blocks(problem, plan)
     nodes = problem.grid.size if nodes is None else int(nodes)
-    return 8 * nodes * (len(blocks) - 1) + 16 * sum(b.entries for b in blocks)
+    return 8 * nodes * sum(slices(blocks, plan)) + 16 * sum(b.entries for b in blocks) + 4 * len(combo_bases(blocks))
 
 
 class BlockPasses:
@@ -69,7 +90,7 @@ class BlockPasses:
         from .kernels.passes import build_block_minimise_kernel, build_block_pass_kernel, build_block_table_kernel
 
         n, m = problem.state_dim, problem.input_dim
-        self.problem, self.device = problem, device
+        self.problem, self.device, self.levels = problem, device, plan.pass_levels
         self.blocks = pass_blocks(problem, plan)
         last = self.blocks[-1]
         self.table_kernel = build_block_table_kernel(n, m, problem.dynamics.func)
@@ -79,14 +100,19 @@ class BlockPasses:
         self.kernels = (*self.pass_kernels, self.minimise_kernel, self.table_kernel)
         #: Launches of the minimising pass a step: one per combination of the other blocks' values.
         self.minimise_launches = int(np.prod([b.values for b in self.blocks[:-1]]))
-        self.table = None
+        self.slices = slices(self.blocks, plan)
+        self.bases = combo_bases(self.blocks)
+        self.table = self.combo_base = None
         self.passes: list = []
+        self.nodes = 0
 
     def allocate(self, nodes: int) -> None:
         """The cell table and the pass arrays over the device's `nodes` (a device's refusal
         propagates as RuntimeError)."""
+        self.nodes = nodes
         self.table = wp.empty(sum(b.entries for b in self.blocks), dtype=wp.vec4, device=self.device)
-        self.passes = [wp.empty(nodes, dtype=wp.vec2, device=self.device) for _ in self.blocks[:-1]]
+        self.combo_base = wp.array(self.bases, dtype=wp.int32, device=self.device)
+        self.passes = [wp.empty(count * nodes, dtype=wp.vec2, device=self.device) for count in self.slices]
 
     def fill_tables(self, t: int, inputs, scene) -> None:
         for b in self.blocks:
@@ -95,28 +121,43 @@ class BlockPasses:
                       device=self.device)
 
     def step(self, t: int, value_next, value_out, policy_out, inputs, scene, tables, launch_all, launch_owned) -> None:
-        """V(·, t) and the policy from V(·, t + 1); `launch_all(kernel, arguments)` runs a kernel over
-        every node the device holds, `launch_owned` over those whose V it computes (the caller adds
-        the first node as the last argument). On a slab's window (docs/distributed.md) only the
+        """V(·, t) and the policy from V(·, t + 1); `launch_all(kernel, arguments, times=1)` runs a
+        kernel over every node the device holds (`times` over: a level's combinations),
+        `launch_owned` over those whose V it computes (the caller adds the first thread as the last
+        argument). On a slab's window (docs/distributed.md) only the
         pass of the block holding axis 0 reads other layers: it runs on the owned nodes, whose
         corners the window holds; every other pass runs on the whole window, so that the layers
         beyond the owned ones have the values that pass reads."""
+        if self.levels:
+            source, combos = value_next, 1
+            for level, b in enumerate(self.blocks[:-1]):
+                combos *= b.values
+                launch_all(self.pass_kernels[level], [source, self.passes[level], scene.grid, wp.vec3i(*b.axes),
+                                                      self.table, b.at, b.block_nodes, b.values, self.nodes], combos)
+                source = self.passes[level]
+            last = self.blocks[-1]
+            launch_owned(self.minimise_kernel, [source, value_out, policy_out, inputs, t, scene, tables,
+                                                wp.vec3i(*last.axes), self.table, last.at, last.block_nodes,
+                                                last.values, last.input_stride, self.combo_base, 0, combos,
+                                                self.nodes, 1, 1])
+            return
         opened = [0]
 
-        def descend(level: int, source, base_k: int) -> None:
+        def descend(level: int, source) -> None:
             b = self.blocks[level]
             axes = wp.vec3i(*b.axes)
             if level == len(self.blocks) - 1:
                 k = opened[0]
                 opened[0] += 1
                 launch_owned(self.minimise_kernel, [source, value_out, policy_out, inputs, t, scene, tables, axes,
-                                                    self.table, b.at, b.block_nodes, b.values, b.input_stride, base_k,
-                                                    int(k == 0), int(k == self.minimise_launches - 1)])
+                                                    self.table, b.at, b.block_nodes, b.values, b.input_stride,
+                                                    self.combo_base, k, 1, self.nodes, int(k == 0),
+                                                    int(k == self.minimise_launches - 1)])
                 return
             for r in range(b.values):
                 launch = launch_owned if 0 in b.axes[:b.size] else launch_all
                 launch(self.pass_kernels[level], [source, self.passes[level], scene.grid, axes, self.table,
-                                                  b.at + r * b.block_nodes * b.size])
-                descend(level + 1, self.passes[level], base_k + r * b.input_stride)
+                                                  b.at + r * b.block_nodes * b.size, b.block_nodes, 1, self.nodes])
+                descend(level + 1, self.passes[level])
 
-        descend(0, value_next, 0)
+        descend(0, value_next)

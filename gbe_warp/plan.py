@@ -37,10 +37,13 @@ def plan_step(
     graph: bool | None = None,
     mask_fits: bool = True,
     passes_ok: bool = True,
+    pass_levels: bool | None = None,
 ) -> StepPlan:
     """The plan for `problem` on `device`; each override None means the engine's choice, and an
     override that does not fit the problem raises ProblemError. `mask_fits` and `passes_ok` (the
-    solver's memory plan) let the default take the feasibility mask and the block passes. A game
+    solver's memory plan) let the default take the feasibility mask and the block passes;
+    `pass_levels` (the block passes only) runs each level of the passes in one launch, by default
+    where its index fits int32 (the solver turns it off where its arrays do not fit). A game
     (a problem with a disturbance set) takes games.py's piece: obstacles tested at every next
     state, the corner blend."""
     _is_cuda(device)  # its name checked, whichever choices below ask
@@ -75,13 +78,40 @@ def plan_step(
     if way is Interpolation.PASSES:
         table_axes = ()  # the passes read their own per-block tables
     order = pass_order(problem) if way is Interpolation.PASSES else ((), ())
+    levels = _pass_levels(problem, way, pass_levels)
     blocks, size = split_blocks(problem, problem.input_count, device, input_blocks, input_run(problem.inputs))
     return StepPlan(obstacles=test, interpolation=way, free_axes=free, table_axes=table_axes, input_blocks=blocks,
                     block_size=size, policy=PolicyType.for_inputs(problem.input_count),
                     graph=True if graph is None else bool(graph), distances=problem.objective.obstacles_are_levels,
                     meshes=problem.has_meshes,
                     input_points=cartesian_points(problem.inputs) if way is Interpolation.STENCIL else (),
-                    pass_blocks=order[0], pass_inputs=order[1])
+                    pass_blocks=order[0], pass_inputs=order[1], pass_levels=levels)
+
+
+def _pass_levels(problem: Problem, way: Interpolation, asked: bool | None) -> bool:
+    if asked is not None and not isinstance(asked, (bool, np.bool_)):
+        raise ProblemError("plan.pass_levels", f"must be True or False, got {asked!r}")
+    if way is not Interpolation.PASSES:
+        if asked:
+            raise ProblemError("plan.pass_levels", "only the block passes run by levels")
+        return False
+    fits = levels_fit(problem)
+    if asked and not fits:
+        raise ProblemError("plan.pass_levels", f"{level_combinations(problem):,} combinations × "
+                                               f"{problem.grid.size:,} nodes exceed {MAX_INDEX:,} threads")
+    return fits if asked is None else bool(asked)
+
+
+def level_combinations(problem: Problem) -> int:
+    """The combinations of the earlier blocks' values the minimising pass reads (the largest
+    level's pass array, in nodes' slices)."""
+    points = cartesian_points(problem.inputs)
+    return int(np.prod([points[c] if c >= 0 else 1 for c in pass_order(problem)[1][:-1]], dtype=np.int64))
+
+
+def levels_fit(problem: Problem) -> bool:
+    """A level's launch indexes its pass array in int32."""
+    return level_combinations(problem) * problem.grid.size <= MAX_INDEX
 
 
 def _game_plan(problem: Problem, device: str, obstacles, interpolation, tables, input_blocks, graph) -> StepPlan:
@@ -142,6 +172,10 @@ def check_plan(problem: Problem, plan: StepPlan) -> StepPlan:
                                                 else ((), ())):
         raise ProblemError("plan.pass_blocks", "must be the dynamics' blocks in pass order for the block passes, () "
                                                "otherwise")
+    if plan.pass_levels:
+        _pass_levels(problem, plan.interpolation, True)
+        if plan.slab:
+            raise ProblemError("plan.pass_levels", "a slab runs the passes' tree (docs/distributed.md)")
     if plan.policy is not PolicyType.for_inputs(problem.input_count):
         raise ProblemError("plan.policy", f"{problem.input_count} inputs take a "
                                           f"{PolicyType.for_inputs(problem.input_count).value} policy")

@@ -104,16 +104,20 @@ def solve(
         # solve keeps.
         spare = (free_bytes - memory.device_bytes) // 2
         passes_ok = passes_bytes(problem, plan) <= spare
+        if not passes_ok and plan.pass_levels:  # the tree's arrays: one slice a level
+            plan = plan_step(problem, device, pass_levels=False)
+            passes_ok = passes_bytes(problem, plan) <= spare
         if not passes_ok:
             plan = plan_step(problem, device, passes_ok=False)
             memory = plan_memory(problem, free_bytes, keep, memory_budget, device, _scratch_bytes(problem, _bare(plan)))
             spare = (free_bytes - memory.device_bytes) // 2
         spare -= passes_bytes(problem, plan)
         if plan.table_axes and tables_bytes(problem, plan) > spare:
-            plan = plan_step(problem, device, tables=False, passes_ok=passes_ok)
+            plan = plan_step(problem, device, tables=False, passes_ok=passes_ok, pass_levels=plan.pass_levels)
         spare -= tables_bytes(problem, plan)
         if plan.obstacles is ObstacleTest.MASK and not _mask_fits(problem, spare):
-            plan = plan_step(problem, device, tables=bool(plan.table_axes), mask_fits=False, passes_ok=passes_ok)
+            plan = plan_step(problem, device, tables=bool(plan.table_axes), mask_fits=False, passes_ok=passes_ok,
+                             pass_levels=plan.pass_levels)
         memory = dataclasses.replace(memory, device_bytes=memory.device_bytes + tables_bytes(problem, plan)
                                      + _mask_bytes(problem, plan) + passes_bytes(problem, plan))
     else:

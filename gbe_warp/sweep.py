@@ -218,7 +218,8 @@ class Sweep:
                 self.passes.fill_tables(t, args.inputs, args.scene)
                 self._tables_t = t
             self.passes.step(t, value_next, value_out, policy_out, args.inputs, args.scene, self.tables,
-                             lambda kernel, inputs: self._launch_pieces(kernel, self.nodes, inputs, self.all_pieces),
+                             lambda kernel, inputs, times=1: self._launch_pieces(
+                                 kernel, self.nodes * times, inputs, self.all_pieces if times == 1 else None),
                              lambda kernel, inputs: self._launch_pieces(kernel, self.count, inputs, self.pieces,
                                                                         self.first))
             return

@@ -203,9 +203,12 @@ def _corner_sum_func(n: int, size: int, from_values: bool):
 
 @functools.cache
 def build_block_pass_kernel(n: int, size: int, from_values: bool):
-    """Kernel `gbe_block_pass`: one block's weights for one value of its input applied at every node,
-    from V (`from_values`) or from the previous pass, into `pass_out`. Threads first.. (the CPU
-    splits a launch over threads)."""
+    """Kernel `gbe_block_pass`: one block's weights applied at every node, from V (`from_values`)
+    or from the previous level's pass array, into `pass_out`. Thread g = first + tid (the CPU
+    splits a launch over threads) is node i = g mod `slice_nodes` of combination c = g div
+    `slice_nodes`: c = p · values + r, r this block's input value and p the combination of the
+    earlier blocks' values, whose slice of `source` it reads. A launch of the tree (block_passes.py)
+    has one combination (values = 1, its value's cells at `at`); a level's launch has them all."""
     Grid = grid_struct(n)
     block_cell = _block_cell_func(n, size)
     block_sum = _corner_sum_func(n, size, from_values)
@@ -214,21 +217,29 @@ def build_block_pass_kernel(n: int, size: int, from_values: bool):
 
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
     def gbe_block_pass(source: wp.array(dtype=source_type), pass_out: wp.array(dtype=wp.vec2), grid: Grid,
-                       axes: wp.vec3i, table: wp.array(dtype=wp.vec4), at: int, first: int):
-        i = first + wp.tid()
+                       axes: wp.vec3i, table: wp.array(dtype=wp.vec4), at: int, block_nodes: int, values: int,
+                       slice_nodes: int, first: int):
+        g = first + wp.tid()
+        c = g / slice_nodes
+        i = g - c * slice_nodes
+        p = c / values
+        r = c - p * values
         cell = block_cell(i, grid, axes)
-        pass_out[i] = block_sum(source, grid, axes, table, at + cell[0] * SIZE, cell[1])
+        pass_out[g] = block_sum(source, grid, axes, table, at + (r * block_nodes + cell[0]) * SIZE,
+                                cell[1] + p * slice_nodes)
 
     return gbe_block_pass
 
 
 @functools.cache
 def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empty, plan: StepPlan):
-    """Kernel `gbe_block_minimise`: the last block's pass for its `values` input values (input
-    index base_k + r · input_stride), Γ's obstacle test per input (the plan's, at y = f(x, u)), φ_t,
-    and the best input kept in value_out / policy_out across the step's launches (`opening`: the
-    first, which starts from none; `closing`: the last, which stores the objective's empty value
-    where no input was admissible)."""
+    """Kernel `gbe_block_minimise`: the last block's pass for `combos` combinations p of the earlier
+    blocks' values (slice p of `source`; a tree's launch has one, a level's launch all) and its own
+    `values` input values r (input index combo_base[combo_first + p] + r · input_stride), Γ's
+    obstacle test per input (the plan's, at y = f(x, u)), φ_t, and the best input kept in
+    value_out / policy_out across the step's launches (`opening`: the first, which starts from
+    none; `closing`: the last, which stores the objective's empty value where no input was
+    admissible)."""
     from .step import _node_funcs, policy_dtype
 
     uvec = input_type(m)
@@ -252,7 +263,8 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     def gbe_block_minimise(source: wp.array(dtype=wp.vec2), value_out: wp.array(dtype=wp.float32),
                            policy_out: wp.array(dtype=dtype), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
                            tables: AxisTables, axes: wp.vec3i, table: wp.array(dtype=wp.vec4), at: int, block_nodes: int,
-                           values: int, input_stride: int, base_k: int, opening: int, closing: int, first: int):
+                           values: int, input_stride: int, combo_base: wp.array(dtype=wp.int32), combo_first: int,
+                           combos: int, slice_nodes: int, opening: int, closing: int, first: int):
         i = first + wp.tid()
         grid = scene.grid
         node = node_index(grid, i)
@@ -273,7 +285,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
                 best_k = kept
         y = x
         if wp.static(HOIST):
-            y = wrap(grid, dynamics(x, inputs[base_k], t, scene.dynamics_params))
+            y = wrap(grid, dynamics(x, inputs[combo_base[combo_first]], t, scene.dynamics_params))
         cand = prepare(x, y, node, 0, inputs.shape[0], t, inputs, scene, tables)
         admissible = int(1)
         if wp.static(HOIST):
@@ -281,22 +293,25 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
                 admissible = 0
         if admissible != 0:
             cell = block_cell_of(i, node, grid, axes)
-            for r in range(values):
-                k = base_k + r * input_stride
-                if wp.static(NEED_Y):
-                    y = wrap(grid, dynamics(x, inputs[k], t, scene.dynamics_params))
-                if blocked(cand, k, y, t, scene, tables) != 0:
-                    continue
-                s = block_sum(source, grid, axes, table, at + (r * block_nodes + cell[0]) * SIZE, cell[1])
-                if s[1] < 0.0:
-                    continue
-                z = renormalised(s[0], s[1])
-                if infinite(z):
-                    continue
-                c = stage(x, inputs[k], dvec(), t, z, in_target, levels, scene.objective_params)
-                if c < best or (c == best and best_k >= 0 and k < best_k):
-                    best = c
-                    best_k = k
+            for p in range(combos):
+                base_k = combo_base[combo_first + p]
+                for r in range(values):
+                    k = base_k + r * input_stride
+                    if wp.static(NEED_Y):
+                        y = wrap(grid, dynamics(x, inputs[k], t, scene.dynamics_params))
+                    if blocked(cand, k, y, t, scene, tables) != 0:
+                        continue
+                    s = block_sum(source, grid, axes, table, at + (r * block_nodes + cell[0]) * SIZE,
+                                  cell[1] + p * slice_nodes)
+                    if s[1] < 0.0:
+                        continue
+                    z = renormalised(s[0], s[1])
+                    if infinite(z):
+                        continue
+                    c = stage(x, inputs[k], dvec(), t, z, in_target, levels, scene.objective_params)
+                    if c < best or (c == best and best_k >= 0 and k < best_k):
+                        best = c
+                        best_k = k
         if closing != 0:
             store(value_out, policy_out, i, x, t, in_target, levels, wp.vec2(best, float(best_k)), scene)
         else:

@@ -86,6 +86,10 @@ class StepPlan:
     #: minimising pass) and the input axis driving each (-1: none); () otherwise (kernels/passes.py).
     pass_blocks: tuple[tuple[int, ...], ...] = ()
     pass_inputs: tuple[int, ...] = ()
+    #: The block passes run a level in one launch over every combination of the values so far
+    #: (pass arrays of Π values × nodes), not a tree of launches a value (gbe_warp/block_passes.py;
+    #: the same kernels).
+    pass_levels: bool = False
 
     @property
     def split(self) -> bool:
@@ -94,7 +98,8 @@ class StepPlan:
     @property
     def kernel_key(self) -> "StepPlan":
         """The plan with its launch-only numbers normalised: what the compiled kernels depend on."""
-        return dataclasses.replace(self, input_blocks=2 if self.split else 1, block_size=0, graph=False)
+        return dataclasses.replace(self, input_blocks=2 if self.split else 1, block_size=0, graph=False,
+                                   pass_levels=False)
 
     def for_rollout(self) -> "StepPlan":
         """The rollout re-optimises at off-grid states, one thread per start: no per-node tables,
@@ -106,12 +111,12 @@ class StepPlan:
                          Interpolation.PASSES: Interpolation.BLEND}.get(self.interpolation, self.interpolation)
         return dataclasses.replace(self, obstacles=obstacles, interpolation=interpolation, table_axes=(),
                                    input_blocks=1, block_size=0, graph=False, input_points=(), pass_blocks=(),
-                                   pass_inputs=())
+                                   pass_inputs=(), pass_levels=False)
 
     def for_slab(self) -> "StepPlan":
         """The plan of one rank's slab in a distributed solve: the same pieces, reading V through
         the slab's window, one block, no graphs (halos are exchanged between the steps)."""
-        return dataclasses.replace(self, input_blocks=1, block_size=0, graph=False, slab=True)
+        return dataclasses.replace(self, input_blocks=1, block_size=0, graph=False, slab=True, pass_levels=False)
 
     def describe(self) -> str:
         """What a person reads in a summary: 'obstacles hoisted, axis tables, input runs'."""
@@ -125,7 +130,8 @@ class StepPlan:
             parts.append("axis tables")
         parts.append({Interpolation.BLEND: "corner blend", Interpolation.LAYERS: "layer cache",
                       Interpolation.RUNS: "input runs", Interpolation.STENCIL: "axis stencil",
-                      Interpolation.PASSES: f"block passes over {len(self.pass_blocks)} blocks"}[self.interpolation])
+                      Interpolation.PASSES: f"block passes over {len(self.pass_blocks)} blocks"
+                                            + (", a launch a level" if self.pass_levels else "")}[self.interpolation])
         if self.game is not Game.NONE:
             parts.append(f"{self.game.value}-case game over {self.disturbance_dim}-D disturbances"
                          if self.game is Game.WORST else f"expectation over {self.disturbance_dim}-D disturbances")
@@ -148,5 +154,5 @@ class StepPlan:
                 "disturbed_dynamics": self.disturbed_dynamics, "distances": self.distances,
                 "meshes": self.meshes, **({"input_points": list(self.input_points)} if self.input_points else {}),
                 **({"slab": True} if self.slab else {}),
-                **({"pass_blocks": [list(b) for b in self.pass_blocks], "pass_inputs": list(self.pass_inputs)}
-                   if self.pass_blocks else {})}
+                **({"pass_blocks": [list(b) for b in self.pass_blocks], "pass_inputs": list(self.pass_inputs),
+                    "pass_levels": self.pass_levels} if self.pass_blocks else {})}

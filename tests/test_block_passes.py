@@ -153,6 +153,99 @@ def test_the_plan_rules_of_the_block_passes():
     assert "block passes over 2 blocks" in plan.describe() and plan.as_dict()["pass_blocks"] == [[1, 3], [0, 2]]
 
 
+def _point_mass() -> gbe.Problem:
+    """Three blocks of one axis (a point mass, 3 × 4 × 5 inputs: 3 + 12 pass launches and 12
+    minimising ones a step in the tree, 3 by levels) among a moving sphere, one axis periodic."""
+    return gbe.Problem(grid=gbe.Grid([-1] * 3, [1] * 3, [7, 6, 7], periodic=[False, True, False]),
+                       inputs=gbe.input_grid([-0.3] * 3, [0.3] * 3, [3, 4, 5]), dynamics=dyn.integrator(3),
+                       objective=obj.additive(step_cost=0.2, state_weight=[1.0, 0.5, 0.3], input_weight=0.4),
+                       horizon=4, obstacles=gbe.Region(spheres=(gbe.Sphere([0.2, 0.1, 0.0], 0.35,
+                                                                           velocity=[0.1, 0.0, -0.05]),)))
+
+
+@pytest.mark.parametrize("build", [_double_integrator, _point_mass])
+def test_a_launch_a_level_gives_the_tree_bit_for_bit(monkeypatch, device, build):
+    """The levels' launches (pass arrays of every combination so far) against the tree's (one
+    launch a value): the same sums in the same order, so the same V and policy bit for bit, in
+    a launch a level."""
+    from gbe_warp import sweep as sweep_module
+
+    problem = build()
+    launches = []
+    real = sweep_module.Sweep._launch_pieces
+    monkeypatch.setattr(sweep_module.Sweep, "_launch_pieces",
+                        lambda self, kernel, *rest, **kw: (launches.append(kernel.key), real(self, kernel, *rest, **kw)))
+    solved = {}
+    for levels in (True, False):
+        plan = _passes(problem, device, pass_levels=levels)
+        assert plan.pass_levels is levels
+        launches.clear()
+        values = gbe.solve(problem, device=device, keep="values", plan=plan)
+        solved[levels] = (values, gbe.solve(problem, device=device, keep="policy", plan=plan),
+                          sum("gbe_block" in key for key in launches))
+    (levels, levels_policy, levels_launches), (tree, tree_policy, tree_launches) = solved[True], solved[False]
+    assert levels_launches == 2 * len(levels.plan.pass_blocks) * problem.horizon  # two solves
+    assert tree_launches > 2 * levels_launches
+    for t in range(problem.horizon + 1):
+        assert np.array_equal(levels.value(t), tree.value(t)), t
+    for t in range(problem.horizon):
+        assert np.array_equal(levels_policy.policy(t), tree_policy.policy(t)), t
+    assert np.isfinite(levels.value(0)).any() and len(np.unique(levels_policy.policy(0))) > 3
+
+
+def test_the_plan_rules_of_a_launch_a_level():
+    """By default where its int32 index fits; only for the block passes; never on a slab; the
+    same kernels as the tree (the cache key ignores it)."""
+    import dataclasses
+
+    from gbe_warp import plan as plan_module
+
+    problem = _point_mass()
+    plan = gbe.plan_step(problem, "cpu", interpolation="passes")
+    assert plan.pass_levels and "a launch a level" in plan.describe() and plan.as_dict()["pass_levels"] is True
+    assert plan.kernel_key == gbe.plan_step(problem, "cpu", interpolation="passes", pass_levels=False).kernel_key
+    assert not plan.for_slab().pass_levels and not plan.for_rollout().pass_levels
+    for bad, overrides in (("blend", {"pass_levels": True}), ("passes", {"pass_levels": "yes"})):
+        with pytest.raises(ProblemError) as error:
+            gbe.plan_step(problem, "cpu", interpolation=bad, **overrides)
+        assert error.value.key == "plan.pass_levels"
+    with pytest.raises(ProblemError) as error:
+        plan_module.check_plan(problem, dataclasses.replace(plan.for_slab(), pass_levels=True))
+    assert error.value.key == "plan.pass_levels"
+    assert plan_module.level_combinations(problem) == 12  # 3 × 4 before the minimising 5
+    huge = problem.replace(grid=gbe.Grid([-1] * 3, [1] * 3, [1200, 1200, 200], periodic=[False, True, False]))
+    assert not plan_module.levels_fit(huge) and not gbe.plan_step(huge, "cpu", interpolation="passes").pass_levels
+    with pytest.raises(ProblemError) as error:
+        gbe.plan_step(huge, "cpu", interpolation="passes", pass_levels=True)
+    assert error.value.key == "plan.pass_levels" and "exceed" in str(error.value)
+
+
+def test_without_memory_for_a_launch_a_level_the_solve_takes_the_tree(monkeypatch):
+    """The levels' arrays are the larger: where only the tree's fit, the default plan runs the
+    tree (the same values bit for bit)."""
+    from gbe_warp import solver
+    from gbe_warp.block_passes import passes_bytes
+
+    problem = _double_integrator()
+    roomy = gbe.solve(problem, device="cpu", keep="final")
+    assert roomy.plan.pass_levels
+    tree_plan = dataclasses_replace(roomy.plan, pass_levels=False)
+    levels_bytes, tree_bytes = passes_bytes(problem, roomy.plan), passes_bytes(problem, tree_plan)
+    assert levels_bytes > tree_bytes + 1
+    # Half of what is left beyond the solve's own arrays holds the tree's arrays but not the levels'.
+    own = roomy.memory.device_bytes - levels_bytes
+    monkeypatch.setattr(solver, "available_bytes", lambda device: own + 2 * tree_bytes + 2)
+    tight = gbe.solve(problem, device="cpu", keep="final")
+    assert tight.plan.interpolation is Interpolation.PASSES and not tight.plan.pass_levels
+    assert np.array_equal(tight.value(0), roomy.value(0))
+
+
+def dataclasses_replace(plan, **changes):
+    import dataclasses
+
+    return dataclasses.replace(plan, **changes)
+
+
 def test_without_memory_for_the_pass_arrays_the_solve_takes_the_blend(monkeypatch):
     """The pass arrays are an optimisation: with too little free memory the default plan is the
     blend, and the values are the same within float32 rounding."""

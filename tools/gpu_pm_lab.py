@@ -20,9 +20,8 @@ structures as bare kernels on one step of the real problem:
     fused      the two first passes in one launch, one thread per (v1, v2, node) reading V's 4
                cells itself (no axis-2 array); fused_split: its last pass split as above
     engine_stencil  the engine itself under other plans, static and moving spheres: its CPU
-               stencil, and its block passes (block_passes.py: the `passes` structure, already in
-               the engine; run 7 timed the lab's at 85.6 µs, passes_split 56.4, the engine's
-               default 137)
+               stencil, and its block passes (block_passes.py), a launch a level (the lab's
+               `passes` structure) and as the tree of launches (run 8: 490 µs, 55 launches a step)
 
 Every variant reads the same per-axis tables (each axis's cell and weight for each of its input
 values at each node index, located as the engine does), the same feasibility bits and node flags,
@@ -530,13 +529,16 @@ def main(argv=None) -> int:
                       "engine_step_us": round(engine["step_us"], 2), "engine_plan": engine["plan"]}))
     if "engine_stencil" in args.only.split(","):  # the engine's own CPU stencil and block passes, on this device
         engine_plans(problem, device, args.step, args.repeats, engine, {"engine_stencil": {"interpolation": "stencil"},
-                                                                        "engine_passes": {"interpolation": "passes"}})
+                                                                        "engine_passes": {"interpolation": "passes"},
+                                                                        "engine_passes_tree": {"interpolation": "passes",
+                                                                                               "pass_levels": False}})
         moving = gbe.load_scene(SCENE.with_name("point_mass_moving.toml"))
         default = engine_step(moving, device, args.step, args.repeats)
         print(json.dumps({"variant": "moving_engine", "step_us": round(default["step_us"], 2), "plan": default["plan"]}))
         engine_plans(moving, device, args.step, args.repeats, default,
                      {"moving_engine_stencil": {"interpolation": "stencil"},
-                      "moving_engine_passes": {"interpolation": "passes"}})
+                      "moving_engine_passes": {"interpolation": "passes"},
+                      "moving_engine_passes_tree": {"interpolation": "passes", "pass_levels": False}})
     time_and_check(device, variants, step, value_out, policy_out, engine,
                    lambda got: (flags == 0) & (got < DEAD_END), args.launches, args.repeats,
                    lambda v: {"shared_bytes": tile_kernels[v][2], "halo": halo} if v in tile_kernels else {})
