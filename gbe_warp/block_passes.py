@@ -95,9 +95,10 @@ class BlockPasses:
         last = self.blocks[-1]
         self.table_kernel = build_block_table_kernel(n, m, problem.dynamics.func)
         self.pass_kernels = [build_block_pass_kernel(n, b.size, level == 0) for level, b in enumerate(self.blocks[:-1])]
-        self.minimise_kernel = build_block_minimise_kernel(n, m, last.size, problem.dynamics.func, stage, empty,
-                                                           plan.kernel_key)
-        self.kernels = (*self.pass_kernels, self.minimise_kernel, self.table_kernel)
+        minimise = build_block_minimise_kernel(n, m, last.size, problem.dynamics.func, stage, empty, plan.kernel_key)
+        self.split = (plan.input_blocks, plan.block_size) if plan.split else None
+        self.minimise_kernels = minimise if plan.split else (minimise,)
+        self.kernels = (*self.pass_kernels, *self.minimise_kernels, self.table_kernel)
         #: Launches of the minimising pass a step: one per combination of the other blocks' values.
         self.minimise_launches = int(np.prod([b.values for b in self.blocks[:-1]]))
         self.slices = slices(self.blocks, plan)
@@ -120,11 +121,13 @@ class BlockPasses:
                       inputs=[wp.vec3i(*b.axes), b.size, b.input_stride, inputs, t, scene, self.table, b.at],
                       device=self.device)
 
-    def step(self, t: int, value_next, value_out, policy_out, inputs, scene, tables, launch_all, launch_owned) -> None:
+    def step(self, t: int, value_next, value_out, policy_out, inputs, scene, tables, launch_all, launch_owned,
+             partial=None) -> None:
         """V(·, t) and the policy from V(·, t + 1); `launch_all(kernel, arguments, times=1)` runs a
         kernel over every node the device holds (`times` over: a level's combinations),
         `launch_owned` over those whose V it computes (the caller adds the first thread as the last
-        argument). On a slab's window (docs/distributed.md) only the
+        argument); `partial`, a split plan's (value, index) pairs a (block, node). On a slab's window
+        (docs/distributed.md) only the
         pass of the block holding axis 0 reads other layers: it runs on the owned nodes, whose
         corners the window holds; every other pass runs on the whole window, so that the layers
         beyond the owned ones have the values that pass reads."""
@@ -136,9 +139,17 @@ class BlockPasses:
                                                       self.table, b.at, b.block_nodes, b.values, self.nodes], combos)
                 source = self.passes[level]
             last = self.blocks[-1]
-            launch_owned(self.minimise_kernel, [source, value_out, policy_out, inputs, t, scene, tables,
+            if self.split is not None:
+                blocks, per_block = self.split
+                launch_all(self.minimise_kernels[0], [source, partial, inputs, t, scene, tables, wp.vec3i(*last.axes),
+                                                      self.table, last.at, last.block_nodes, last.values,
+                                                      last.input_stride, self.combo_base, per_block, self.nodes], blocks)
+                launch_owned(self.minimise_kernels[1], [partial, value_out, policy_out, blocks, t, scene, tables,
+                                                        self.nodes])
+                return
+            launch_owned(self.minimise_kernels[0], [source, value_out, policy_out, inputs, t, scene, tables,
                                                 wp.vec3i(*last.axes), self.table, last.at, last.block_nodes,
-                                                last.values, last.input_stride, self.combo_base, 0, combos,
+                                                last.values, last.input_stride, self.combo_base, 0, combos, 0,
                                                 self.nodes, 1, 1])
             return
         opened = [0]
@@ -149,9 +160,9 @@ class BlockPasses:
             if level == len(self.blocks) - 1:
                 k = opened[0]
                 opened[0] += 1
-                launch_owned(self.minimise_kernel, [source, value_out, policy_out, inputs, t, scene, tables, axes,
+                launch_owned(self.minimise_kernels[0], [source, value_out, policy_out, inputs, t, scene, tables, axes,
                                                     self.table, b.at, b.block_nodes, b.values, b.input_stride,
-                                                    self.combo_base, k, 1, self.nodes, int(k == 0),
+                                                    self.combo_base, k, 1, 0, self.nodes, int(k == 0),
                                                     int(k == self.minimise_launches - 1)])
                 return
             for r in range(b.values):

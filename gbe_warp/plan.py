@@ -70,16 +70,19 @@ def plan_step(
             way = Interpolation.PASSES
         else:
             way = Interpolation.BLEND
-    if way in (Interpolation.STENCIL, Interpolation.PASSES):
+    levels = _pass_levels(problem, way, pass_levels)
+    if way is Interpolation.STENCIL or (way is Interpolation.PASSES and not levels):
         if input_blocks is not None and input_blocks > 1:
-            raise ProblemError("plan.input_blocks", "the stencil's and the block passes serve all of a node's "
+            raise ProblemError("plan.input_blocks", "the stencil and the block passes' tree serve all of a node's "
                                                     "inputs: they take one block")
         input_blocks = 1
     if way is Interpolation.PASSES:
         table_axes = ()  # the passes read their own per-block tables
     order = pass_order(problem) if way is Interpolation.PASSES else ((), ())
-    levels = _pass_levels(problem, way, pass_levels)
-    blocks, size = split_blocks(problem, problem.input_count, device, input_blocks, input_run(problem.inputs))
+    if levels:  # the minimising pass split over blocks of the earlier blocks' combinations
+        blocks, size = split_blocks(problem, level_combinations(problem), device, input_blocks)
+    else:
+        blocks, size = split_blocks(problem, problem.input_count, device, input_blocks, input_run(problem.inputs))
     return StepPlan(obstacles=test, interpolation=way, free_axes=free, table_axes=table_axes, input_blocks=blocks,
                     block_size=size, policy=PolicyType.for_inputs(problem.input_count),
                     graph=True if graph is None else bool(graph), distances=problem.objective.obstacles_are_levels,
@@ -138,7 +141,7 @@ def all_plans(problem: Problem, input_blocks=(1, 2)) -> list[StepPlan]:
     for tables, test, blocks in itertools.product((False, True), obstacle_tests(problem), input_blocks):
         table_axes = tabulable_axes(problem) if tables else ()
         for way in interpolations(problem, test, table_axes):
-            if way in (Interpolation.STENCIL, Interpolation.PASSES) and blocks > 1:
+            if way is Interpolation.STENCIL and blocks > 1:
                 continue
             plans.add(plan_step(problem, "cpu", obstacles=test, interpolation=way, tables=tables,
                                 input_blocks=blocks).kernel_key)
@@ -179,9 +182,13 @@ def check_plan(problem: Problem, plan: StepPlan) -> StepPlan:
     if plan.policy is not PolicyType.for_inputs(problem.input_count):
         raise ProblemError("plan.policy", f"{problem.input_count} inputs take a "
                                           f"{PolicyType.for_inputs(problem.input_count).value} policy")
-    if plan.input_blocks < 1 or (plan.split and plan.block_size * plan.input_blocks < problem.input_count):
+    items, what = ((level_combinations(problem), "combinations of the passes' values") if plan.pass_levels
+                   else (problem.input_count, "inputs"))
+    if plan.input_blocks < 1 or (plan.split and plan.block_size * plan.input_blocks < items):
         raise ProblemError("plan.input_blocks", f"{plan.input_blocks} blocks of {plan.block_size} do not cover "
-                                                f"{problem.input_count} inputs")
+                                                f"{items} {what}")
+    if plan.split and plan.interpolation is Interpolation.PASSES and not plan.pass_levels:
+        raise ProblemError("plan.input_blocks", "the block passes' tree takes one block")
     if problem.grid.size * plan.input_blocks > MAX_INDEX:
         raise ProblemError("plan.input_blocks", f"{plan.input_blocks} blocks × {problem.grid.size:,} nodes exceed "
                                                 f"{MAX_INDEX:,} threads")

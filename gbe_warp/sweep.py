@@ -221,7 +221,7 @@ class Sweep:
                              lambda kernel, inputs, times=1: self._launch_pieces(
                                  kernel, self.nodes * times, inputs, self.all_pieces if times == 1 else None),
                              lambda kernel, inputs: self._launch_pieces(kernel, self.count, inputs, self.pieces,
-                                                                        self.first))
+                                                                        self.first), self.partial)
             return
         if not plan.split:
             first, count = (self.first, self.count) if nodes is None else nodes

@@ -36,7 +36,7 @@ from .options import KERNEL_OPTIONS, module_options
 from .plan import ObstacleTest, StepPlan
 from .regions import region_funcs
 from .scene import scene_struct
-from .types import AxisTables, disturbance_type, grid_struct, index_type, input_type
+from .types import AxisTables, disturbance_type, grid_struct, index_type, input_type, state_type
 
 #: Outside the grid on a block already applied: the pass value's Σ w.
 OUTSIDE = -1.0
@@ -239,10 +239,15 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     obstacle test per input (the plan's, at y = f(x, u)), φ_t, and the best input kept in
     value_out / policy_out across the step's launches (`opening`: the first, which starts from
     none; `closing`: the last, which stores the objective's empty value where no input was
-    admissible)."""
+    admissible). A split plan (`plan.split`, by levels only) returns (`gbe_block_partial`,
+    `gbe_block_combine`) instead: one thread per (block of combinations, node) keeping its block's
+    best in `partial_out`, then one per node taking the first block holding the minimum (ties
+    still go to the lowest input index) and storing it, as the split step does (step.py)."""
     from .step import _node_funcs, policy_dtype
 
     uvec = input_type(m)
+    vec = state_type(n)
+    ivec = index_type(n)
     dvec = disturbance_type(plan.disturbance_dim)
     Scene = scene_struct(n)
     wrap = wrap_func(n)
@@ -259,30 +264,16 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     HOIST = plan.obstacles is ObstacleTest.HOIST
     NEED_Y = plan.obstacles in (ObstacleTest.CULL, ObstacleTest.EACH)
 
-    @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
-    def gbe_block_minimise(source: wp.array(dtype=wp.vec2), value_out: wp.array(dtype=wp.float32),
-                           policy_out: wp.array(dtype=dtype), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
-                           tables: AxisTables, axes: wp.vec3i, table: wp.array(dtype=wp.vec4), at: int, block_nodes: int,
-                           values: int, input_stride: int, combo_base: wp.array(dtype=wp.int32), combo_first: int,
-                           combos: int, slice_nodes: int, opening: int, closing: int, first: int):
-        i = first + wp.tid()
+    @wp.func
+    def best_of(source: wp.array(dtype=wp.vec2), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
+                tables: AxisTables, axes: wp.vec3i, table: wp.array(dtype=wp.vec4), at: int, block_nodes: int,
+                values: int, input_stride: int, combo_base: wp.array(dtype=wp.int32), combo_first: int, combos: int,
+                first_slice: int, slice_nodes: int, i: int, node: ivec, x: vec, in_target: int, levels: wp.vec3,
+                best: float, best_k: int) -> wp.vec2:
+        """(best, its input index; -1: none) over the combinations combo_first.. combo_first +
+        combos, from the best so far; combination combo_first + p is slice first_slice + p of
+        `source` (a tree's launch holds one slice)."""
         grid = scene.grid
-        node = node_index(grid, i)
-        x = index_state(grid, node)  # node_state's x, from the indices decoded once
-        if node_blocked(i, x, t, scene, tables) != 0:
-            if opening != 0:
-                store_infeasible(value_out, policy_out, i, scene)
-            return
-        now = float(t)
-        in_target = contains(scene.target, x, now)
-        levels = node_levels(scene, x, now)
-        best = float(wp.inf)
-        best_k = int(-1)
-        if opening == 0:
-            kept = int(policy_out[i])
-            if kept != scene.no_input:
-                best = value_out[i]
-                best_k = kept
         y = x
         if wp.static(HOIST):
             y = wrap(grid, dynamics(x, inputs[combo_base[combo_first]], t, scene.dynamics_params))
@@ -302,7 +293,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
                     if blocked(cand, k, y, t, scene, tables) != 0:
                         continue
                     s = block_sum(source, grid, axes, table, at + (r * block_nodes + cell[0]) * SIZE,
-                                  cell[1] + p * slice_nodes)
+                                  cell[1] + (first_slice + p) * slice_nodes)
                     if s[1] < 0.0:
                         continue
                     z = renormalised(s[0], s[1])
@@ -312,12 +303,85 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
                     if c < best or (c == best and best_k >= 0 and k < best_k):
                         best = c
                         best_k = k
+        return wp.vec2(best, float(best_k))
+
+    if plan.split:
+        @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
+        def gbe_block_partial(source: wp.array(dtype=wp.vec2), partial_out: wp.array(dtype=wp.vec2),
+                              inputs: wp.array(dtype=uvec), t: int, scene: Scene, tables: AxisTables, axes: wp.vec3i,
+                              table: wp.array(dtype=wp.vec4), at: int, block_nodes: int, values: int,
+                              input_stride: int, combo_base: wp.array(dtype=wp.int32), per_block: int,
+                              slice_nodes: int, first: int):
+            g = first + wp.tid()
+            b = g / slice_nodes
+            i = g - b * slice_nodes
+            grid = scene.grid
+            node = node_index(grid, i)
+            x = index_state(grid, node)
+            # No obstacle test at the node here: the combine makes it once a node.
+            now = float(t)
+            begin = b * per_block
+            count = wp.min(per_block, combo_base.shape[0] - begin)
+            partial_out[g] = wp.vec2(wp.inf, -1.0)
+            if count > 0:
+                partial_out[g] = best_of(source, inputs, t, scene, tables, axes, table, at, block_nodes, values,
+                                         input_stride, combo_base, begin, count, begin, slice_nodes, i, node, x,
+                                         contains(scene.target, x, now), node_levels(scene, x, now), wp.inf, -1)
+
+        @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
+        def gbe_block_combine(partial_in: wp.array(dtype=wp.vec2), value_out: wp.array(dtype=wp.float32),
+                              policy_out: wp.array(dtype=dtype), blocks: int, t: int, scene: Scene,
+                              tables: AxisTables, slice_nodes: int, first: int):
+            i = first + wp.tid()
+            grid = scene.grid
+            x = index_state(grid, node_index(grid, i))
+            if node_blocked(i, x, t, scene, tables) != 0:
+                store_infeasible(value_out, policy_out, i, scene)
+                return
+            now = float(t)
+            best = wp.vec2(wp.inf, -1.0)
+            for b in range(blocks):
+                r = partial_in[b * slice_nodes + i]
+                if r[1] >= 0.0 and (best[1] < 0.0 or r[0] < best[0] or (r[0] == best[0] and r[1] < best[1])):
+                    best = r
+            store(value_out, policy_out, i, x, t, contains(scene.target, x, now), node_levels(scene, x, now), best,
+                  scene)
+
+        return gbe_block_partial, gbe_block_combine
+
+    @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
+    def gbe_block_minimise(source: wp.array(dtype=wp.vec2), value_out: wp.array(dtype=wp.float32),
+                           policy_out: wp.array(dtype=dtype), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
+                           tables: AxisTables, axes: wp.vec3i, table: wp.array(dtype=wp.vec4), at: int, block_nodes: int,
+                           values: int, input_stride: int, combo_base: wp.array(dtype=wp.int32), combo_first: int,
+                           combos: int, first_slice: int, slice_nodes: int, opening: int, closing: int, first: int):
+        i = first + wp.tid()
+        grid = scene.grid
+        node = node_index(grid, i)
+        x = index_state(grid, node)  # node_state's x, from the indices decoded once
+        if node_blocked(i, x, t, scene, tables) != 0:
+            if opening != 0:
+                store_infeasible(value_out, policy_out, i, scene)
+            return
+        now = float(t)
+        in_target = contains(scene.target, x, now)
+        levels = node_levels(scene, x, now)
+        best = float(wp.inf)
+        best_k = int(-1)
+        if opening == 0:
+            kept = int(policy_out[i])
+            if kept != scene.no_input:
+                best = value_out[i]
+                best_k = kept
+        found = best_of(source, inputs, t, scene, tables, axes, table, at, block_nodes, values, input_stride,
+                        combo_base, combo_first, combos, first_slice, slice_nodes, i, node, x, in_target, levels, best,
+                        best_k)
         if closing != 0:
-            store(value_out, policy_out, i, x, t, in_target, levels, wp.vec2(best, float(best_k)), scene)
+            store(value_out, policy_out, i, x, t, in_target, levels, found, scene)
         else:
-            value_out[i] = best
-            if best_k >= 0:
-                policy_out[i] = dtype(best_k)
+            value_out[i] = found[0]
+            if found[1] >= 0.0:
+                policy_out[i] = dtype(int(found[1]))
             else:
                 policy_out[i] = dtype(scene.no_input)
 

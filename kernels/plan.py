@@ -63,7 +63,8 @@ class StepPlan:
     interpolation: Interpolation
     free_axes: tuple[int, ...] = ()
     table_axes: tuple[int, ...] = ()
-    #: Inputs split into `input_blocks` blocks of `block_size`, one thread per (block, node).
+    #: Inputs split into `input_blocks` blocks of `block_size`, one thread per (block, node); the
+    #: block passes by levels split their minimising pass's combinations of the earlier blocks' values.
     input_blocks: int = 1
     block_size: int = 0
     policy: PolicyType = PolicyType.UINT8
@@ -99,7 +100,7 @@ class StepPlan:
     def kernel_key(self) -> "StepPlan":
         """The plan with its launch-only numbers normalised: what the compiled kernels depend on."""
         return dataclasses.replace(self, input_blocks=2 if self.split else 1, block_size=0, graph=False,
-                                   pass_levels=False)
+                                   pass_levels=self.split and self.pass_levels)  # a split's passes: by levels
 
     def for_rollout(self) -> "StepPlan":
         """The rollout re-optimises at off-grid states, one thread per start: no per-node tables,

@@ -133,8 +133,8 @@ def _double_integrator() -> gbe.Problem:
 
 
 def test_the_plan_rules_of_the_block_passes():
-    """Default where only the blend would fit; fewest input values first; never split; on a slab
-    too; the rollout's plan is the blend; a plan with other blocks is refused."""
+    """Default where only the blend would fit; fewest input values first; the tree never split; on
+    a slab too; the rollout's plan is the blend; a plan with other blocks is refused."""
     problem = _double_integrator()
     plan = gbe.plan_step(problem, "cpu")
     assert plan.interpolation is Interpolation.PASSES and plan.table_axes == ()
@@ -143,8 +143,10 @@ def test_the_plan_rules_of_the_block_passes():
     assert plan.for_rollout().interpolation is Interpolation.BLEND and plan.for_rollout().pass_blocks == ()
     assert plan.for_slab().interpolation is Interpolation.PASSES and plan.for_slab().slab  # test_distributed.py
     with pytest.raises(ProblemError) as error:
-        gbe.plan_step(problem, "cpu", interpolation="passes", input_blocks=2)
+        gbe.plan_step(problem, "cpu", interpolation="passes", pass_levels=False, input_blocks=2)
     assert error.value.key == "plan.input_blocks"
+    split = gbe.plan_step(problem, "cpu", interpolation="passes", input_blocks=2)
+    assert split.split and split.pass_levels and split.block_size == 2  # 3 combinations before the last pass
     import dataclasses
 
     with pytest.raises(ProblemError) as error:
@@ -165,9 +167,10 @@ def _point_mass() -> gbe.Problem:
 
 @pytest.mark.parametrize("build", [_double_integrator, _point_mass])
 def test_a_launch_a_level_gives_the_tree_bit_for_bit(monkeypatch, device, build):
-    """The levels' launches (pass arrays of every combination so far) against the tree's (one
-    launch a value): the same sums in the same order, so the same V and policy bit for bit, in
-    a launch a level."""
+    """The levels' launches (pass arrays of every combination so far), unsplit and with the
+    minimising pass split over blocks of combinations, against the tree's (one launch a value):
+    the same sums in the same order, so the same V and policy bit for bit, in a launch a level
+    (two for the split's minimising pass)."""
     from gbe_warp import sweep as sweep_module
 
     problem = build()
@@ -176,20 +179,22 @@ def test_a_launch_a_level_gives_the_tree_bit_for_bit(monkeypatch, device, build)
     monkeypatch.setattr(sweep_module.Sweep, "_launch_pieces",
                         lambda self, kernel, *rest, **kw: (launches.append(kernel.key), real(self, kernel, *rest, **kw)))
     solved = {}
-    for levels in (True, False):
-        plan = _passes(problem, device, pass_levels=levels)
-        assert plan.pass_levels is levels
+    for way, overrides in (("levels", {}), ("split", {"input_blocks": 2}), ("tree", {"pass_levels": False})):
+        plan = _passes(problem, device, **overrides)
+        assert plan.pass_levels is (way != "tree") and plan.split is (way == "split")
         launches.clear()
         values = gbe.solve(problem, device=device, keep="values", plan=plan)
-        solved[levels] = (values, gbe.solve(problem, device=device, keep="policy", plan=plan),
-                          sum("gbe_block" in key for key in launches))
-    (levels, levels_policy, levels_launches), (tree, tree_policy, tree_launches) = solved[True], solved[False]
+        solved[way] = (values, gbe.solve(problem, device=device, keep="policy", plan=plan),
+                       sum("gbe_block" in key for key in launches))
+    levels, levels_policy, levels_launches = solved["levels"]
     assert levels_launches == 2 * len(levels.plan.pass_blocks) * problem.horizon  # two solves
-    assert tree_launches > 2 * levels_launches
-    for t in range(problem.horizon + 1):
-        assert np.array_equal(levels.value(t), tree.value(t)), t
-    for t in range(problem.horizon):
-        assert np.array_equal(levels_policy.policy(t), tree_policy.policy(t)), t
+    assert solved["split"][2] == levels_launches + 2 * problem.horizon
+    assert solved["tree"][2] > 2 * levels_launches
+    for other, other_policy, _ in (solved["split"], solved["tree"]):
+        for t in range(problem.horizon + 1):
+            assert np.array_equal(levels.value(t), other.value(t)), t
+        for t in range(problem.horizon):
+            assert np.array_equal(levels_policy.policy(t), other_policy.policy(t)), t
     assert np.isfinite(levels.value(0)).any() and len(np.unique(levels_policy.policy(0))) > 3
 
 

@@ -120,6 +120,7 @@ def test_the_problems_reach_every_plan_kind():
     passes = [p for p in plans if p.interpolation is Interpolation.PASSES]
     assert {p.obstacles for p in passes} == set(ObstacleTest)
     assert {len(b) for p in passes for b in p.pass_blocks} == {1, 2} and {p.policy for p in passes} == set(PolicyType)
+    assert {p.split for p in passes} == {False, True} and all(p.pass_levels for p in passes if p.split)
     assert len(plans) == len(set(plans)) > 60
 
 

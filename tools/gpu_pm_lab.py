@@ -529,20 +529,26 @@ def main(argv=None) -> int:
                       "engine_step_us": round(engine["step_us"], 2), "engine_plan": engine["plan"]}))
     if "engine_stencil" in args.only.split(","):  # the engine's own CPU stencil and block passes, on this device
         engine_plans(problem, device, args.step, args.repeats, engine, {"engine_stencil": {"interpolation": "stencil"},
-                                                                        "engine_passes": {"interpolation": "passes"},
-                                                                        "engine_passes_tree": {"interpolation": "passes",
-                                                                                               "pass_levels": False}})
+                                                                        **_passes_plans("engine")})
         moving = gbe.load_scene(SCENE.with_name("point_mass_moving.toml"))
         default = engine_step(moving, device, args.step, args.repeats)
         print(json.dumps({"variant": "moving_engine", "step_us": round(default["step_us"], 2), "plan": default["plan"]}))
         engine_plans(moving, device, args.step, args.repeats, default,
                      {"moving_engine_stencil": {"interpolation": "stencil"},
-                      "moving_engine_passes": {"interpolation": "passes"},
-                      "moving_engine_passes_tree": {"interpolation": "passes", "pass_levels": False}})
+                      **_passes_plans("moving_engine")})
     time_and_check(device, variants, step, value_out, policy_out, engine,
                    lambda got: (flags == 0) & (got < DEAD_END), args.launches, args.repeats,
                    lambda v: {"shared_bytes": tile_kernels[v][2], "halo": halo} if v in tile_kernels else {})
     return 0
+
+
+def _passes_plans(prefix: str) -> dict:
+    """The engine's block passes: its default on this device (by levels, the minimising pass split
+    on a GPU), unsplit, split in 5 (the lab's passes_split), and the tree of launches."""
+    return {f"{prefix}_passes": {"interpolation": "passes"},
+            f"{prefix}_passes_unsplit": {"interpolation": "passes", "input_blocks": 1},
+            f"{prefix}_passes_split5": {"interpolation": "passes", "input_blocks": 5},
+            f"{prefix}_passes_tree": {"interpolation": "passes", "pass_levels": False}}
 
 
 if __name__ == "__main__":
