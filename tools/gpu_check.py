@@ -58,7 +58,8 @@ def ablations(plan, problem=None) -> dict:
     if problem is not None and own["interpolation"] != "stencil" and stencil_fits(problem, plan.table_axes):
         out["interpolation_stencil"] = {"interpolation": "stencil"}
     if problem is not None and own["interpolation"] != "passes" and _passes_fit(problem):
-        out["interpolation_passes"] = {"interpolation": "passes"}  # the point masses' 2.4× lab structure's kin
+        out["interpolation_passes"] = {"interpolation": "passes"}  # by levels, split on a GPU's small grids
+        out["interpolation_passes_unsplit"] = {"interpolation": "passes", "input_blocks": 1}
     if own["obstacles"] not in ("none", "each"):
         out["obstacles_each"] = {"obstacles": "each"}
     if own["obstacles"] == "mask":
@@ -105,6 +106,8 @@ def main(argv=None):
                 variant_s, _ = median_sweep(problem, args.device, args.repeats, changed)
                 row[f"{variant}_sweep_s"] = variant_s
                 row[f"{variant}_slowdown"] = variant_s / gpu_s
+            # The default once more, last: run 8's moving point mass took longer first than every variant.
+            row["default_again_sweep_s"], _ = median_sweep(problem, args.device, args.repeats, plan)
         if not args.skip_cpu:
             cpu = gbe.solve(problem, device="cpu", keep="final")
             a, b = gpu.value(0).astype(np.float64), cpu.value(0).astype(np.float64)
