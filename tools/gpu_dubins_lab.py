@@ -36,7 +36,7 @@ import numpy as np
 import warp as wp
 
 import gbe_warp as gbe
-from kernel_lab import DEAD_END, combine_kernel, engine_step, time_and_check
+from kernel_lab import DEAD_END, combine_kernel, engine_plans, engine_step, time_and_check
 
 wp.set_module_options({"enable_backward": False})  # forward kernels only: half the compile
 
@@ -240,6 +240,9 @@ def main(argv=None) -> int:
 
     print(json.dumps({"device": device.name, "warp": wp.__version__, "nodes": N, "inputs": K, "step": args.step,
                       "engine_step_us": round(engine["step_us"], 2), "engine_plan": engine["plan"]}))
+    # The engine's own split step (its runs in input blocks, a combine) at the lab's split5's block count.
+    engine_plans(problem, device, args.step, args.repeats, engine,
+                 {f"engine_split{b}": {"input_blocks": b} for b in (3, 5)})
     time_and_check(device, args.only.split(","), step, value_out, policy_out, engine,
                    lambda got: (flags == 0) & (got < DEAD_END), args.launches, args.repeats)
     return 0
