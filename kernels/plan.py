@@ -141,7 +141,8 @@ class StepPlan:
         if self.meshes:
             parts.append("mesh queries")
         if self.split:
-            parts.append(f"inputs split in {self.input_blocks}")
+            parts.append(f"{'minimising pass' if self.interpolation is Interpolation.PASSES else 'inputs'} split in "
+                         f"{self.input_blocks}")
         if self.slab:
             parts.append("one slab of the grid")
         parts.append(f"{self.policy.value} policy")
