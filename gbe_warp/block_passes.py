@@ -126,32 +126,40 @@ class BlockPasses:
         """V(·, t) and the policy from V(·, t + 1); `launch_all(kernel, arguments, times=1)` runs a
         kernel over every node the device holds (`times` over: a level's combinations),
         `launch_owned` over those whose V it computes (the caller adds the first thread as the last
-        argument); `partial`, a split plan's (value, index) pairs a (block, node). On a slab's window
-        (docs/distributed.md) only the
-        pass of the block holding axis 0 reads other layers: it runs on the owned nodes, whose
-        corners the window holds; every other pass runs on the whole window, so that the layers
-        beyond the owned ones have the values that pass reads."""
+        argument); `partial`: a split plan's (value, index) pairs, one a (block, node)."""
+        common = (inputs, t, scene, tables)
         if self.levels:
-            source, combos = value_next, 1
-            for level, b in enumerate(self.blocks[:-1]):
-                combos *= b.values
-                launch_all(self.pass_kernels[level], [source, self.passes[level], scene.grid, wp.vec3i(*b.axes),
-                                                      self.table, b.at, b.block_nodes, b.values, self.nodes], combos)
-                source = self.passes[level]
-            last = self.blocks[-1]
-            if self.split is not None:
-                blocks, per_block = self.split
-                launch_all(self.minimise_kernels[0], [source, partial, inputs, t, scene, tables, wp.vec3i(*last.axes),
-                                                      self.table, last.at, last.block_nodes, last.values,
-                                                      last.input_stride, self.combo_base, per_block, self.nodes], blocks)
-                launch_owned(self.minimise_kernels[1], [partial, value_out, policy_out, blocks, t, scene, tables,
-                                                        self.nodes])
-                return
-            launch_owned(self.minimise_kernels[0], [source, value_out, policy_out, inputs, t, scene, tables,
-                                                wp.vec3i(*last.axes), self.table, last.at, last.block_nodes,
-                                                last.values, last.input_stride, self.combo_base, 0, combos, 0,
-                                                self.nodes, 1, 1])
+            self._by_levels(value_next, value_out, policy_out, common, launch_all, launch_owned, partial)
+        else:
+            self._by_tree(value_next, value_out, policy_out, common, launch_all, launch_owned)
+
+    def _by_levels(self, value_next, value_out, policy_out, common, launch_all, launch_owned, partial) -> None:
+        """A launch a level over every combination so far; the minimising pass in one launch, or
+        split over blocks of combinations and combined."""
+        inputs, t, scene, tables = common
+        source, combos = value_next, 1
+        for level, b in enumerate(self.blocks[:-1]):
+            combos *= b.values
+            launch_all(self.pass_kernels[level], [source, self.passes[level], scene.grid, wp.vec3i(*b.axes), self.table,
+                                                  b.at, b.block_nodes, b.values, self.nodes], combos)
+            source = self.passes[level]
+        last = self.blocks[-1]
+        cells = (wp.vec3i(*last.axes), self.table, last.at, last.block_nodes, last.values, last.input_stride,
+                 self.combo_base)
+        if self.split is None:
+            launch_owned(self.minimise_kernels[0], [source, value_out, policy_out, *common, *cells, 0, combos, 0,
+                                                    self.nodes, 1, 1])
             return
+        blocks, per_block = self.split
+        launch_all(self.minimise_kernels[0], [source, partial, *common, *cells, per_block, self.nodes], blocks)
+        launch_owned(self.minimise_kernels[1], [partial, value_out, policy_out, blocks, *common[1:], self.nodes])
+
+    def _by_tree(self, value_next, value_out, policy_out, common, launch_all, launch_owned) -> None:
+        """A launch a value, depth first. On a slab's window (docs/distributed.md) only the pass
+        of the block holding axis 0 reads other layers: it runs on the owned nodes, whose corners
+        the window holds; every other pass runs on the whole window, so that the layers beyond
+        the owned ones have the values that pass reads."""
+        scene = common[2]
         opened = [0]
 
         def descend(level: int, source) -> None:
@@ -160,10 +168,10 @@ class BlockPasses:
             if level == len(self.blocks) - 1:
                 k = opened[0]
                 opened[0] += 1
-                launch_owned(self.minimise_kernels[0], [source, value_out, policy_out, inputs, t, scene, tables, axes,
-                                                    self.table, b.at, b.block_nodes, b.values, b.input_stride,
-                                                    self.combo_base, k, 1, 0, self.nodes, int(k == 0),
-                                                    int(k == self.minimise_launches - 1)])
+                launch_owned(self.minimise_kernels[0], [source, value_out, policy_out, *common, axes, self.table, b.at,
+                                                        b.block_nodes, b.values, b.input_stride, self.combo_base, k, 1,
+                                                        0, self.nodes, int(k == 0),
+                                                        int(k == self.minimise_launches - 1)])
                 return
             for r in range(b.values):
                 launch = launch_owned if 0 in b.axes[:b.size] else launch_all
