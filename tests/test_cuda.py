@@ -122,7 +122,7 @@ def test_layer_lists_on_the_gpu_give_the_full_scan_bit_for_bit(monkeypatch):
     the CPU's."""
     import gbe_warp.layer_lists as layer_lists
     import gbe_warp.sweep as sweep_module
-    from test_layer_lists import _moving_spheres
+    from test_layer_lists import _moving_spheres, _nudged_spheres
 
     problem = _moving_spheres()
     plan = gbe.plan_step(problem, "cuda:0")
@@ -137,38 +137,12 @@ def test_layer_lists_on_the_gpu_give_the_full_scan_bit_for_bit(monkeypatch):
     for t in range(problem.horizon + 1):
         assert np.array_equal(listed.value(t), scanned.value(t)), t
     assert np.array_equal(listed.policy(0), scanned.policy(0))
-    # Against the CPU, the spheres nudged off the lattice: this problem puts nodes and next states
-    # on sphere surfaces (at t = 3 the axis-0 slab's face is the layer x = 0.75 − 3 · 0.05 − 0.1 =
-    # 0.5; x + u lands on the first two spheres' surfaces at several steps), where float32 rounding
-    # (an FMA on the GPU) decides inside or out — run 8 saw 142 nodes' feasibility differ.
-    nudged = problem.replace(obstacles=gbe.Region(spheres=tuple(
-        gbe.Sphere(np.asarray(s.center) + 0.0123, s.radius + 0.0071, velocity=s.velocity)
-        for s in problem.obstacles.spheres)))
-    assert _nearest_surface(problem) < 1e-12 and _nearest_surface(nudged) > 1e-5  # float32 rounds near 1e-7
+    # Against the CPU on spheres nudged off the lattice (test_layer_lists.py: ties there decide
+    # inside or out by float32 rounding; run 8 saw 142 nodes differ at t = 3).
+    nudged = _nudged_spheres(problem)
     monkeypatch.undo()
     gpu = gbe.solve(nudged, device="cuda:0", keep="values", plan=plan)
     cpu = gbe.solve(nudged, device="cpu", keep="values", plan=gbe.plan_step(nudged, "cpu",
                                                                             input_blocks=plan.input_blocks))
     for t in range(problem.horizon + 1):
         _close(gpu.value(t), cpu.value(t))
-
-
-def _nearest_surface(problem) -> float:
-    """The smallest distance from a node or a next state (wrapped on the periodic axis, clamped
-    on the clamped one) to a sphere's surface at any step."""
-    from gbe_warp.dynamics import evaluate
-
-    grid, nodes, inputs = problem.grid, problem.grid.nodes(), problem.inputs
-    following = evaluate(problem.dynamics, np.repeat(nodes, len(inputs), 0), np.tile(inputs, (len(nodes), 1)))
-    lower, upper = np.asarray(grid.lower), np.asarray(grid.upper)
-    periodic, clamped = np.asarray(grid.periodic, bool), np.asarray(grid.clamped, bool)
-    wrapped = lower + np.mod(following - lower, upper - lower)
-    following = np.where(periodic, wrapped, np.where(clamped, np.clip(following, lower, upper), following))
-    points = np.concatenate([nodes, following])
-    gaps = []
-    for sphere in problem.obstacles.spheres:
-        axes = len(sphere.center)
-        for t in range(problem.horizon + 1):
-            center = np.asarray(sphere.center) + t * np.asarray(sphere.velocity)
-            gaps.append(np.abs(np.linalg.norm(points[:, :axes] - center, axis=1) - sphere.radius).min())
-    return float(min(gaps))

@@ -30,6 +30,61 @@ def _moving_spheres():
     return problem.replace(obstacles=gbe.Region(spheres=spheres), horizon=6)
 
 
+def _nudged_spheres(problem=None):
+    """`_moving_spheres` with every sphere moved and grown off the lattice. Its nodes and next
+    states lie on sphere surfaces (at t = 3 the axis-0 slab's face is the layer x = 0.75 − 3 · 0.05
+    − 0.1 = 0.5; x + u lands on the first two spheres' surfaces at several steps), where float32
+    rounding — an FMA on a GPU — decides inside or out: a GPU-vs-CPU comparison needs these."""
+    problem = problem or _moving_spheres()
+    return _moved(problem, 0.0123, 0.0071)
+
+
+def _moved(problem, center: float, radius: float):
+    return problem.replace(obstacles=gbe.Region(spheres=tuple(
+        gbe.Sphere(np.asarray(s.center) + center, s.radius + radius, velocity=s.velocity)
+        for s in problem.obstacles.spheres)))
+
+
+def nearest_surface(problem) -> float:
+    """The smallest distance from a node or a next state (wrapped on the periodic axis, clamped
+    on the clamped one) to a sphere's surface at any step."""
+    from gbe_warp.dynamics import evaluate
+
+    grid, nodes, inputs = problem.grid, problem.grid.nodes(), problem.inputs
+    following = evaluate(problem.dynamics, np.repeat(nodes, len(inputs), 0), np.tile(inputs, (len(nodes), 1)))
+    lower, upper = np.asarray(grid.lower), np.asarray(grid.upper)
+    periodic, clamped = np.asarray(grid.periodic, bool), np.asarray(grid.clamped, bool)
+    wrapped = lower + np.mod(following - lower, upper - lower)
+    following = np.where(periodic, wrapped, np.where(clamped, np.clip(following, lower, upper), following))
+    points = np.concatenate([nodes, following])
+    gaps = []
+    for sphere in problem.obstacles.spheres:
+        axes = len(sphere.center)
+        for t in range(problem.horizon + 1):
+            center = np.asarray(sphere.center) + t * np.asarray(sphere.velocity)
+            gaps.append(np.abs(np.linalg.norm(points[:, :axes] - center, axis=1) - sphere.radius).min())
+    return float(min(gaps))
+
+
+def test_the_nudged_spheres_are_far_from_every_tie():
+    """The premise of test_cuda.py's GPU-vs-CPU check of the lists: moving every sphere by 10⁻⁶
+    (far more than float32 rounding of c + v·t) changes nothing on the nudged spheres, while on
+    `_moving_spheres` it flips the 142 nodes of the slab's face at t = 3 that run 8's GPU saw
+    differ (and the values reached through them, by up to 8 %)."""
+    original = _moving_spheres()
+    nudged = _nudged_spheres(original)
+    assert nearest_surface(original) < 1e-12 and nearest_surface(nudged) > 1e-5
+    for problem, flips in ((original, 142), (nudged, 0)):
+        base = gbe.solve(problem, device="cpu", keep="values", threads=1)
+        moved = gbe.solve(_moved(problem, -1e-6, 0.0), device="cpu", keep="values", threads=1, plan=base.plan)
+        changed = sum(int(np.sum(np.isinf(moved.value(t)) != np.isinf(base.value(t))))
+                      for t in range(problem.horizon + 1))
+        assert changed == flips
+        if not flips:
+            for t in range(problem.horizon + 1):
+                assert np.array_equal(moved.value(t), base.value(t)), t
+
+
 @pytest.mark.parametrize("held", [True, False])
 def test_listed_spheres_give_the_full_scan_bit_for_bit(monkeypatch, held):
     """Every step's lists built before the sweep (`held`), or one block refilled before each
