@@ -116,7 +116,8 @@ class _Setup:
         threads = rank_threads(threads, on_host)
         chosen = plan is None
         plan = plan_step(problem, self.device) if chosen else check_plan(problem, plan)
-        self.plan = dataclasses.replace(plan, input_blocks=1, block_size=0)  # the one-process plan, unsplit
+        # The one-process plan, unsplit, its block passes as the tree (what a slab runs: for_slab).
+        self.plan = dataclasses.replace(plan, input_blocks=1, block_size=0, pass_levels=False)
         if convergence is not None:  # as a one-process fixed point plans it
             self.plan = dataclasses.replace(self.plan, graph=False)
         self.slabs = slab_layers(problem.grid.points[0], ranks.size)
@@ -149,8 +150,7 @@ class _Setup:
             if chosen:  # the mask is an optimisation: without it the results are the same
                 self.plan = dataclasses.replace(plan_step(problem, self.device, mask_fits=False,
                                                           passes_ok=self.plan.interpolation is Interpolation.PASSES),
-                                                input_blocks=1,
-                                                block_size=0)
+                                                input_blocks=1, block_size=0, pass_levels=False)
         self.memory, self.gathered = _plan_memory(problem, self.window, self.plan, keep, memory_budget, free,
                                                   self.device, ranks, gather)
         self.sweep = None

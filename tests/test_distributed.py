@@ -44,7 +44,7 @@ def test_bit_identical_to_one_process(name, ranks):
     assert all(r is None for r in results[1:])
     many = results[0]
     assert same_solution(one, many) == []
-    assert many.timings["ranks"] == ranks and many.plan == dataclasses.replace(one.plan, input_blocks=1, block_size=0)
+    assert many.timings["ranks"] == ranks and many.plan == dataclasses.replace(one.plan, input_blocks=1, block_size=0, pass_levels=False)
     assert len(many.timings["halo_bytes_per_step"]) == ranks
 
 
@@ -158,6 +158,22 @@ def test_the_block_passes_run_on_slabs():
         assert plan.interpolation is Interpolation.PASSES
         assert (0 in plan.pass_blocks[0]) is (name == "double_integrator_4d")
         assert _many(CASES[name](), 2)[0].plan.interpolation is Interpolation.PASSES
+
+
+def test_a_slab_plans_the_block_passes_by_the_trees_arrays(monkeypatch):
+    """A slab runs the passes as the tree (plan.for_slab): whether they fit a rank is asked of
+    the tree's arrays, not of the larger by-levels ones the one-process plan would take."""
+    import gbe_warp.distributed as distributed
+
+    problem = CASES["double_integrator_4d"]()
+    assert gbe.plan_step(problem, "cpu").pass_levels
+    asked = []
+    real = distributed.passes_bytes
+    monkeypatch.setattr(distributed, "passes_bytes",
+                        lambda problem, plan, nodes=None: (asked.append(plan), real(problem, plan, nodes))[1])
+    many = _many(problem, 2, keep="final")[0]
+    assert many.plan.interpolation is Interpolation.PASSES and not many.plan.pass_levels
+    assert asked and not any(plan.pass_levels for plan in asked)
 
 
 def test_more_ranks_than_layers_is_refused():
