@@ -20,7 +20,8 @@ import warp as wp
 from .errors import ProblemError
 from .kernels.plan import StepPlan
 from .memory import available_bytes, plan_memory
-from .plan import check_plan, plan_step
+from .fitting import bare, fitted_plan, mask_bytes, scratch_bytes
+from .plan import check_plan
 from .problem import Convergence, Problem
 from .solution import Solution
 from .sweep import Sweep, allocation_error
@@ -58,10 +59,17 @@ def solve_until_converged(problem: Problem, device: str, convergence: Convergenc
     check_convergent(problem)
     nodes = problem.grid.size
     min_time = problem.objective.kind == "min_time"
-    plan = plan_step(problem, device, graph=False) if plan is None else check_plan(problem, plan)
-    one_step = problem.with_horizon(1)
-    memory = plan_memory(one_step, available_bytes(device), "final", memory_budget, device,
-                         (4 * nodes if min_time else 0) + 8)
+    one_step, free = problem.with_horizon(1), available_bytes(device)
+    # One V and its policy, the previous V for min_time and the change counters; the plan's
+    # optional arrays (block passes, tables, mask) fitted as `solve` fits them.
+    own = (4 * nodes if min_time else 0) + 8
+    if plan is None:
+        plan, memory = fitted_plan(problem, device, free, lambda p: plan_memory(
+            one_step, free, "final", memory_budget, device, own + scratch_bytes(problem, bare(p))), graph=False)
+    else:
+        plan = check_plan(problem, plan)
+        memory = plan_memory(one_step, free, "final", memory_budget, device,
+                             own + scratch_bytes(problem, plan) + mask_bytes(problem, plan))
     funcs = converging_funcs(problem, plan)
     started = time.perf_counter()
     sweep = Sweep(problem, device, plan, memory, funcs, threads, companions=_companions(problem, plan))

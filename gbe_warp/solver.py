@@ -1,12 +1,12 @@
 """`solve`: the backward sweep of the GBE, one step plan and one fused kernel launch per time step.
 
-Chooses the `StepPlan` (plan.py) and the memory plan (memory.py) before allocating anything,
-packs the problem for the device once (args.py), launches the terminal kernel then T step
-kernels; on CUDA the T launches are captured in CUDA graphs and replayed."""
+Chooses the `StepPlan` (plan.py; its memory-dependent choices: fitting.py) and the memory plan
+(memory.py) before allocating anything, packs the problem for the device once (args.py),
+launches the terminal kernel then T step kernels; on CUDA the T launches are captured in CUDA
+graphs and replayed."""
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Callable
 
@@ -14,14 +14,12 @@ import numpy as np
 import warp as wp
 
 from . import _warp
-from .args import mask_words
 from .errors import ProblemError
-from .kernels.plan import ObstacleTest, StepPlan
+from .fitting import bare, fitted_plan, mask_bytes, scratch_bytes
+from .kernels.plan import StepPlan
 from .kernels.status import MAX_INDEX
-from .block_passes import passes_bytes
-from .layer_lists import lists_bytes
-from .memory import available_bytes, plan_memory, tables_bytes
-from .plan import check_plan, plan_step
+from .memory import available_bytes, plan_memory
+from .plan import check_plan
 from .problem import Problem
 from .slab_solution import SlabSolution
 from .solution import Solution
@@ -97,33 +95,12 @@ def solve(
         raise ProblemError("states.points", f"the grid has {n_nodes} nodes; at most {MAX_INDEX} are supported")
     free_bytes = available_bytes(device)
     if plan is None:
-        plan = plan_step(problem, device)
-        memory = plan_memory(problem, free_bytes, keep, memory_budget, device, _scratch_bytes(problem, _bare(plan)))
-        # The block passes' arrays, tables and the mask are optimisations: together they take at
-        # most half of what the memory plan leaves free (in that order), and never change what the
-        # solve keeps.
-        spare = (free_bytes - memory.device_bytes) // 2
-        passes_ok = passes_bytes(problem, plan) <= spare
-        if not passes_ok and plan.pass_levels:  # the tree's arrays: one slice a level
-            plan = plan_step(problem, device, pass_levels=False)
-            passes_ok = passes_bytes(problem, plan) <= spare
-        if not passes_ok:
-            plan = plan_step(problem, device, passes_ok=False)
-            memory = plan_memory(problem, free_bytes, keep, memory_budget, device, _scratch_bytes(problem, _bare(plan)))
-            spare = (free_bytes - memory.device_bytes) // 2
-        spare -= passes_bytes(problem, plan)
-        if plan.table_axes and tables_bytes(problem, plan) > spare:
-            plan = plan_step(problem, device, tables=False, passes_ok=passes_ok, pass_levels=plan.pass_levels)
-        spare -= tables_bytes(problem, plan)
-        if plan.obstacles is ObstacleTest.MASK and not _mask_fits(problem, spare):
-            plan = plan_step(problem, device, tables=bool(plan.table_axes), mask_fits=False, passes_ok=passes_ok,
-                             pass_levels=plan.pass_levels)
-        memory = dataclasses.replace(memory, device_bytes=memory.device_bytes + tables_bytes(problem, plan)
-                                     + _mask_bytes(problem, plan) + passes_bytes(problem, plan))
+        plan, memory = fitted_plan(problem, device, free_bytes, lambda p: plan_memory(
+            problem, free_bytes, keep, memory_budget, device, scratch_bytes(problem, bare(p))))
     else:
         plan = check_plan(problem, plan)
         memory = plan_memory(problem, free_bytes, keep, memory_budget, device,
-                             _scratch_bytes(problem, plan) + _mask_bytes(problem, plan))
+                             scratch_bytes(problem, plan) + mask_bytes(problem, plan))
     started = time.perf_counter()
     sweep = Sweep(problem, device, plan, memory, threads=threads, companions=_rollout_kernels(problem, plan, memory))
     try:
@@ -278,22 +255,3 @@ def _ranks(comm) -> int:
     return Ranks(comm).size
 
 
-def _scratch_bytes(problem: Problem, plan: StepPlan) -> int:
-    """The split kernel's partial results — one (value, index) pair per (block, node) — and the
-    plan's axis tables, layer lists and block passes."""
-    return ((8 * problem.grid.size * plan.input_blocks if plan.split else 0) + tables_bytes(problem, plan)
-            + lists_bytes(problem, plan) + passes_bytes(problem, plan))
-
-
-def _bare(plan: StepPlan) -> StepPlan:
-    """The plan without its optional arrays (tables, block passes) for the memory plan's scratch."""
-    return dataclasses.replace(plan, table_axes=(), pass_blocks=(), pass_inputs=())
-
-
-def _mask_bytes(problem: Problem, plan: StepPlan) -> int:
-    return (4 * mask_words(problem) + 1) * problem.grid.size if plan.obstacles is ObstacleTest.MASK else 0
-
-
-def _mask_fits(problem: Problem, spare_bytes: int) -> bool:
-    words = mask_words(problem)
-    return (4 * words + 1) * problem.grid.size <= spare_bytes and words * problem.grid.size <= MAX_INDEX

@@ -245,6 +245,25 @@ def test_without_memory_for_a_launch_a_level_the_solve_takes_the_tree(monkeypatc
     assert np.array_equal(tight.value(0), roomy.value(0))
 
 
+def test_a_converging_solve_fits_the_pass_arrays_as_solve_does(monkeypatch):
+    """A converging solve (one V, iterated) counts the block passes' arrays in its memory plan and,
+    where they do not fit, runs the tree (the same fixed point) — its memory plan counted neither."""
+    from gbe_warp import convergence
+    from gbe_warp.block_passes import passes_bytes
+
+    problem = _double_integrator()
+    roomy = gbe.solve(problem, device="cpu", until_converged=True, max_steps=2000)
+    assert roomy.plan.pass_levels and roomy.converged
+    levels_bytes = passes_bytes(problem, roomy.plan)
+    tree_bytes = passes_bytes(problem, dataclasses_replace(roomy.plan, pass_levels=False))
+    assert roomy.memory.device_bytes >= levels_bytes > tree_bytes + 1
+    own = roomy.memory.device_bytes - levels_bytes
+    monkeypatch.setattr(convergence, "available_bytes", lambda device: own + 2 * tree_bytes + 2)
+    tight = gbe.solve(problem, device="cpu", until_converged=True, max_steps=2000)
+    assert tight.plan.interpolation is Interpolation.PASSES and not tight.plan.pass_levels
+    assert tight.converged == roomy.converged and np.array_equal(tight.value(0), roomy.value(0))
+
+
 def dataclasses_replace(plan, **changes):
     import dataclasses
 
