@@ -99,9 +99,8 @@ class BlockPasses:
         self.split = (plan.input_blocks, plan.block_size) if plan.split else None
         self.minimise_kernels = minimise if plan.split else (minimise,)
         self.kernels = (*self.pass_kernels, *self.minimise_kernels, self.table_kernel)
-        #: Launches of the minimising pass a step: one per combination of the other blocks' values.
-        self.minimise_launches = int(np.prod([b.values for b in self.blocks[:-1]]))
         self.slices = slices(self.blocks, plan)
+        #: Each combination of the earlier blocks' values: the tree's minimising launches, one each.
         self.bases = combo_bases(self.blocks)
         self.table = self.combo_base = None
         self.passes: list = []
@@ -171,7 +170,7 @@ class BlockPasses:
                 launch_owned(self.minimise_kernels[0], [source, value_out, policy_out, *common, axes, self.table, b.at,
                                                         b.block_nodes, b.values, b.input_stride, self.combo_base, k, 1,
                                                         0, self.nodes, int(k == 0),
-                                                        int(k == self.minimise_launches - 1)])
+                                                        int(k == len(self.bases) - 1)])
                 return
             for r in range(b.values):
                 launch = launch_owned if 0 in b.axes[:b.size] else launch_all

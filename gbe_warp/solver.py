@@ -243,7 +243,7 @@ def _sweep(problem: Problem, device: str, plan: StepPlan, memory, sweep: Sweep, 
 def _capturable(device: str) -> bool:
     """A CUDA graph is captured on the device's current stream, and the legacy null stream cannot
     be. Warp's `array.numpy()` swaps the null stream in for its copy, and two threads doing so at
-    once can leave it in place (docs/kernels.md, "CUDA graphs"): the steps are then launched one
+    once can leave it in place (docs/kernels.md, the plan's `graph`): the steps are then launched one
     by one, with the same results."""
     return bool(wp.get_device(device).stream.cuda_stream)
 

@@ -322,8 +322,9 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
             now = float(t)
             begin = b * per_block
             count = wp.min(per_block, combo_base.shape[0] - begin)
-            partial_out[g] = wp.vec2(wp.inf, -1.0)
-            if count > 0:
+            if count <= 0:  # a block past the combinations (split_blocks makes none; a hand-made plan may)
+                partial_out[g] = wp.vec2(wp.inf, -1.0)
+            else:
                 partial_out[g] = best_of(source, inputs, t, scene, tables, axes, table, at, block_nodes, values,
                                          input_stride, combo_base, begin, count, begin, slice_nodes, i, node, x,
                                          contains(scene.target, x, now), node_levels(scene, x, now), wp.inf, -1)

@@ -113,4 +113,4 @@ def _device_streams() -> list:
     stream current; put back what was there, so later tests capture their CUDA graphs as before."""
     import warp as wp
 
-    return [(device, device.stream) for device in wp.get_cuda_devices() if device.is_cuda]
+    return [(device, device.stream) for device in wp.get_cuda_devices()]
