@@ -18,6 +18,9 @@
 #   options  threads per block and a register cap of the step kernels (tools/gpu_launch_options.py)
 #   peers    issue 16 item 3: the paper workloads against every peer on this card
 #   passes   issue 16 item 3: the 6-D 32⁶ × 27 sweep, the block passes against the corner blend
+#   kerneltimes issue 16 item 3: where a step's time goes, kernel by kernel (Warp's CUDA activity timing),
+#            the 6-D at 32⁶ and the point mass and Dubins (tools/gpu_kernel_times.py)
+#   ncu6d    issue 16 item 3: Nsight Compute on the 6-D's block-pass kernels (20⁶, one step's launches)
 #   lab      issue 16 item 2: the point mass's and Dubins' steps as bare kernels of other
 #            structures, against the engine's step on the same V (tools/gpu_pm_lab.py, gpu_dubins_lab.py)
 # Run from the repository root after unpacking Warp (../shared/device/README.md), with PYTHONPATH
@@ -68,6 +71,19 @@ for step in ${STEPS:-tests threads}; do
             timeout ${LAB_S:-90} python3 $lab.py --device ${LAB_DEVICE:-cuda:0} 2>&1 | sed "s|^{|{\"lab\": \"$lab\", |" \
                 | tee -a "$OUT/lab.jsonl"
           done) ;;
+    kerneltimes) timeout ${KERNELTIMES_S:-150} python3 tools/gpu_kernel_times.py --points ${PASSES_POINTS:-32} 2>&1 \
+               | tee "$OUT/kerneltimes.jsonl" ;;
+    ncu6d) timeout ${NCU_S:-120} ncu --clock-control none --target-processes all --kernel-name regex:gbe_block \
+             --launch-skip 0 --launch-count 6 --section SpeedOfLight --section Occupancy --section LaunchStats \
+             --section WarpStateStats --section MemoryWorkloadAnalysis --section InstructionStats python3 -c "
+import sys
+sys.path.insert(0, 'tools')
+import gbe_warp as gbe
+from bench_passes import problem
+p = problem(${NCU6D_POINTS:-20}, 1)
+gbe.solve(p, device='cuda:0', keep='final', plan=gbe.plan_step(p, "cuda:0", graph=False, pass_levels=False))
+" > "$OUT/ncu_sixd.txt" 2>&1
+           grep -E "gbe_block|Duration|Compute \(SM\) Throughput|Memory Throughput|DRAM Throughput|Registers Per|Achieved Occupancy|Issue Slots Busy|Warp Cycles Per Issued|Executed Instructions  " "$OUT/ncu_sixd.txt" ;;
     passes) timeout ${PASSES_S:-150} python3 tools/bench_passes.py --device cuda:0 --points ${PASSES_POINTS:-32} \
                --horizon 10 --blend-horizon 1 --repeats 3 2>&1 | tee "$OUT/passes.jsonl" ;;
     *) echo "gpu_wave2: unknown step $step" >&2 ;;
