@@ -8,7 +8,7 @@ its compile and sweep seconds (from the result file's meta), on every core and o
 Prints one JSON line per run and a summary to paste into README.md ("The two commands").
 `--phases` adds where a warm run's wall goes: fresh processes that only start Python, import
 gbe_warp, and import and initialise Warp on the device (median of 3 each), and the warm solve's
-hottest calls under cProfile.
+hottest calls under cProfile (cumulative, then own time).
 
 A pip-installed Warp comes with its modules' bytecode compiled; a checkout run with
 PYTHONDONTWRITEBYTECODE set (this machine and the GPU machine's sandbox, where Warp is unpacked
@@ -73,7 +73,8 @@ def phases(scene: str, device: str, cache: str, tmp: Path) -> None:
     """The warm run's wall, piece by piece (one JSON line each), then its cProfile top 25."""
     env = dict(os.environ, WARP_CACHE_PATH=cache)
     steps = {"python": "pass", "import gbe_warp": "import gbe_warp",
-             "import and init warp": f"import warp; warp.init(); warp.get_device({device!r})"}
+             "import and init warp": f"import warp; warp.init(); warp.get_device({device!r})",
+             "and the device's context": f"import warp; warp.init(); d = warp.get_device({device!r}); d.is_cuda and d.context"}
     for label, code in steps.items():
         walls = []
         for _ in range(3):
@@ -86,7 +87,8 @@ def phases(scene: str, device: str, cache: str, tmp: Path) -> None:
                     "--device", device, "-o", str(tmp / "out.npz"), "-q"], env=env, capture_output=True, check=True)
     import pstats
 
-    pstats.Stats(str(stats)).sort_stats("cumulative").print_stats(25)
+    pstats.Stats(str(stats)).sort_stats("cumulative").print_stats(60)
+    pstats.Stats(str(stats)).sort_stats("tottime").print_stats(25)
 
 
 def main() -> None:
