@@ -7,7 +7,9 @@
     paths = solution.rollout(problem.starts)
 """
 
+import importlib as _importlib
 import os as _os
+from typing import TYPE_CHECKING
 
 # Running from a source checkout (not installed): the top-level kernels/ folder is
 # `gbe_warp.kernels`, as the installed package maps it.
@@ -17,25 +19,77 @@ if not _os.path.isdir(_os.path.join(_here, "kernels")) and _os.path.isfile(
 ):
     __path__.append(_os.path.join(_here, _os.pardir))  # noqa: F821
 
-from . import dynamics, objectives  # noqa: E402
 from ._version import __version__  # noqa: E402
-from .disturbance import Disturbance, disturbance_grid  # noqa: E402
-from .dynamics import Dynamics  # noqa: E402
-from .errors import GbeError, MemoryBudgetError, ProblemError, ResultError, SceneError  # noqa: E402
-from .grid import Grid  # noqa: E402
-from .masks import region_mask  # noqa: E402
-from .plan import StepPlan, all_plans, plan_step  # noqa: E402
-from .objectives import Objective  # noqa: E402
-from .problem import Convergence, Problem, input_grid  # noqa: E402
-from .regions import Box, Mesh, Polygon, Region, Sphere  # noqa: E402
-from .results import read_result  # noqa: E402
-from .slab_solution import SlabSolution  # noqa: E402
-from .solution import Solution  # noqa: E402
-from .trajectory import Trajectory  # noqa: E402
-from .solver import solve  # noqa: E402
+
+# Each public name is imported on first use (PEP 562): `import gbe_warp` itself imports neither
+# Warp nor NumPy, so the command line can start Warp's native initialisation in a thread while
+# the rest imports (cli.py), and `gbe-warp --help` answers at once.
+_EXPORTS = {
+    "dynamics": "gbe_warp.dynamics",
+    "objectives": "gbe_warp.objectives",
+    "Disturbance": "gbe_warp.disturbance",
+    "disturbance_grid": "gbe_warp.disturbance",
+    "Dynamics": "gbe_warp.dynamics",
+    "GbeError": "gbe_warp.errors",
+    "MemoryBudgetError": "gbe_warp.errors",
+    "ProblemError": "gbe_warp.errors",
+    "ResultError": "gbe_warp.errors",
+    "SceneError": "gbe_warp.errors",
+    "Grid": "gbe_warp.grid",
+    "region_mask": "gbe_warp.masks",
+    "StepPlan": "gbe_warp.plan",
+    "all_plans": "gbe_warp.plan",
+    "plan_step": "gbe_warp.plan",
+    "Objective": "gbe_warp.objectives",
+    "Convergence": "gbe_warp.problem",
+    "Problem": "gbe_warp.problem",
+    "input_grid": "gbe_warp.problem",
+    "Box": "gbe_warp.regions",
+    "Mesh": "gbe_warp.regions",
+    "Polygon": "gbe_warp.regions",
+    "Region": "gbe_warp.regions",
+    "Sphere": "gbe_warp.regions",
+    "read_result": "gbe_warp.results",
+    "SlabSolution": "gbe_warp.slab_solution",
+    "Solution": "gbe_warp.solution",
+    "Trajectory": "gbe_warp.trajectory",
+    "solve": "gbe_warp.solver",
+}
+
+if TYPE_CHECKING:  # what the names are, for type checkers and editors
+    from . import dynamics, objectives
+    from .disturbance import Disturbance, disturbance_grid
+    from .dynamics import Dynamics
+    from .errors import GbeError, MemoryBudgetError, ProblemError, ResultError, SceneError
+    from .grid import Grid
+    from .masks import region_mask
+    from .objectives import Objective
+    from .plan import StepPlan, all_plans, plan_step
+    from .problem import Convergence, Problem, input_grid
+    from .regions import Box, Mesh, Polygon, Region, Sphere
+    from .results import read_result
+    from .slab_solution import SlabSolution
+    from .solution import Solution
+    from .solver import solve
+    from .trajectory import Trajectory
 
 
-def load_scene(path, **overrides) -> Problem:
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'gbe_warp' has no attribute {name!r}")
+    value = _importlib.import_module(module)
+    if module.rpartition(".")[2] != name:
+        value = getattr(value, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+def load_scene(path, **overrides) -> "Problem":
     """Read and validate a TOML scene file into a `Problem` (see docs/scenes.md)."""
     from .scene import load_scene as _load
 

@@ -288,15 +288,19 @@ def _main(argv: list[str]) -> int:
 
 
 def _cmd_solve(args) -> int:
-    from ._scene_catalog import resolve_scene
-    from .scene import load_scene
+    start = _WarpStart(args.device)
+    try:
+        from ._scene_catalog import resolve_scene
+        from .scene import load_scene
 
-    scene_path = resolve_scene(args.scene)
-    problem = load_scene(scene_path, horizon=args.horizon)
-    out = _output_path(args.output, scene_path, args.view)
-    _init_warp()
-    from .solver import solve
-
+        scene_path = resolve_scene(args.scene)
+        problem = load_scene(scene_path, horizon=args.horizon)
+        out = _output_path(args.output, scene_path, args.view)
+        from .solver import solve
+    except BaseException:
+        start.join(report=False)  # this error is the one to tell
+        raise
+    start.join()
     from .ranks import world
 
     comm = world()
@@ -418,6 +422,48 @@ def _init_warp() -> None:
     wp.config.quiet = True
     with _native_stderr_filtered("Could not find or load the NVIDIA CUDA driver"):
         wp.init()
+
+
+class _WarpStart:
+    """Warp's native start — the CUDA driver and, for one process on a GPU, the device's context —
+    in a thread, while the solve's own imports (NumPy among them) and the scene load run in this
+    one: on the GPU machine half a second that no longer comes on top (BENCHMARKS.md, the first
+    solve). `join()` waits for it and raises what it raised. Warp itself is imported here first:
+    an import is Python's work, which a thread would not overlap."""
+
+    def __init__(self, device: str):
+        import threading
+
+        import warp  # noqa: F401
+
+        self._device, self._error = device, None
+        self._thread = threading.Thread(target=self._run, name="gbe-warp start", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            _init_warp()
+            from .ranks import launched_ranks
+
+            if self._device != "cpu" and launched_ranks() == 1:  # ranks choose their devices later
+                from . import _warp
+
+                try:
+                    name = _warp.resolve_device(self._device)
+                except ProblemError:  # the solve reports a device it does not have
+                    return
+                import warp as wp
+
+                device = wp.get_device(name)
+                if device.is_cuda:
+                    device.context  # noqa: B018 - acquired now, not by the solve's first allocation
+        except BaseException as exc:  # noqa: BLE001 - handed to join(), raised in the main thread
+            self._error = exc
+
+    def join(self, report: bool = True) -> None:
+        self._thread.join()
+        if report and self._error is not None:
+            raise self._error
 
 
 @contextlib.contextmanager

@@ -452,3 +452,63 @@ def test_bench_refuses_an_output_folder_that_does_not_exist_before_benchmarking(
     assert cli.main(["bench", "--smoke", "--allow-missing", "-o", str(out)]) == 2
     err = capsys.readouterr().err
     assert "does not exist" in err and err.count("\n") == 1 and not out.parent.exists()
+
+
+# ---- Warp's start in a thread (cli._WarpStart) ---------------------------------------------------
+
+
+def test_importing_the_package_and_asking_for_help_import_neither_warp_nor_numpy():
+    """`import gbe_warp` is lazy (PEP 562): the command line then starts Warp in a thread while the
+    rest imports, and `--help` answers without Warp's half-second import."""
+    code = ("import sys, gbe_warp; before = {m for m in ('warp', 'numpy') if m in sys.modules}; "
+            "from gbe_warp import cli; assert cli.main(['--help']) == 0; "
+            "print(sorted(before), sorted(m for m in ('warp', 'numpy') if m in sys.modules)); "
+            "gbe_warp.Box, gbe_warp.solve; print('warp' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines()[-2:] == ["[] []", "True"], proc.stdout
+
+
+def test_warp_starts_in_a_thread_while_the_scene_loads(tmp_path, capfd, monkeypatch):
+    import threading
+    import time as clock
+
+    import gbe_warp.scene
+
+    events = []
+    real_init, real_load = cli._init_warp, gbe_warp.scene.load_scene
+
+    def slow_init():
+        events.append(("init begins", threading.current_thread() is threading.main_thread()))
+        clock.sleep(0.5)
+        real_init()
+        events.append(("init ends", None))
+
+    def load(*args, **kwargs):
+        events.append(("scene loads", threading.current_thread() is threading.main_thread()))
+        return real_load(*args, **kwargs)
+
+    monkeypatch.setattr(cli, "_init_warp", slow_init)
+    monkeypatch.setattr(gbe_warp.scene, "load_scene", load)
+    scene = tmp_path / "tiny.toml"
+    scene.write_text(BASE)
+    code, out, err = run_cli(["solve", scene, "-o", tmp_path / "o.npz", "--device", "cpu"], capfd)
+    assert code == 0, err
+    assert events == [("init begins", False), ("scene loads", True), ("init ends", None)], events
+    assert written(tmp_path, scene) == ["o.npz"]
+
+
+def test_an_error_in_warps_start_is_the_solves_and_a_scene_error_comes_first(tmp_path, capfd, monkeypatch):
+    def broken():
+        raise RuntimeError("no driver today")
+
+    monkeypatch.setattr(cli, "_init_warp", broken)
+    scene = tmp_path / "tiny.toml"
+    scene.write_text(BASE)
+    code, out, err = run_cli(["solve", scene, "-o", tmp_path / "o.npz"], capfd)
+    assert code == 1 and "Traceback" in err and "no driver today" in err, err
+    bad = tmp_path / "bad.toml"
+    bad.write_text(BASE.replace("radius = 0.3", "radius = -0.3"))
+    code, out, err = run_cli(["solve", bad, "-o", tmp_path / "o.npz"], capfd)
+    assert_one_line_error(code, err, "obstacles.spheres[0].radius")
+    assert not (tmp_path / "o.npz").exists()

@@ -57,8 +57,10 @@ for step in ${STEPS:-tests threads}; do
                --workloads paper --solvers ${CPUBENCH_SOLVERS:-engine,jax_scan,torch_sparse} ${CPUBENCH_HORIZON:---horizon 5} --repeats 3 --budget-s 20 --format json \
                -o "$OUT/cpubench.json" 2>&1 | tail -30 | tee "$OUT/cpubench.log" ;;
     ncu) WORKLOADS=${NCU_WORKLOADS:-dubins point_mass} CAP_S=${NCU_S:-100} bash tools/gpu_profile.sh ;;
-    first) (env | grep ^PYTHON; timeout ${FIRST_S:-60} python3 tools/readme_figures.py --device cuda --bytecode --phases) 2>&1 \
-             | tee "$OUT/first_solve.log" ;;
+    first) for root in ${FIRST_ROOTS:-.}; do  # e.g. FIRST_ROOTS="_baseline ." (a checkout, untracked) for old vs new
+             (echo "== tree $root"; env | grep ^PYTHON; PYTHONPATH=${SITE:-/tmp/site}:$PWD/$root timeout ${FIRST_S:-60} \
+                python3 tools/readme_figures.py --device cuda --bytecode --phases) 2>&1 | tee -a "$OUT/first_solve.log"
+           done ;;
     ablation) timeout ${ABLATION_S:-90} python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --skip-cpu \
                --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/ablation.jsonl" ;;
     options) (cd tools && timeout ${OPTIONS_S:-150} python3 gpu_launch_options.py --repeats 5 2>&1 \
