@@ -140,19 +140,21 @@ def test_viewer_modules_never_import_the_engine():
 
 def test_exporting_loads_no_engine_module(point_mass_result, tmp_path):
     """At run time: after `import gbe_warp`, the viewer's import and an export add no warp or
-    kernel module."""
+    kernel module — but the kernels' two plain-data modules, which import nothing (the plan a
+    result records, the trajectory status codes)."""
     code = (
         "import sys, gbe_warp\n"
         "before = set(sys.modules)\n"
         "import gbe_warp.viewer as v\n"
         f"v.export_html({str(point_mass_result)!r}, {str(tmp_path / 'x.html')!r})\n"
-        "new = sorted(m for m in set(sys.modules) - before if m.split('.')[0] == 'warp'"
+        "data = {'gbe_warp.kernels', 'gbe_warp.kernels.plan', 'gbe_warp.kernels.status'}\n"
+        "new = sorted(m for m in set(sys.modules) - before - data if m.split('.')[0] == 'warp'"
         " or m.startswith(('gbe_warp.kernels', 'gbe_warp.solver', 'gbe_warp.rollout')))\n"
-        "print('NEW', new)\n"
+        "print('NEW', new, 'warp' in sys.modules)\n"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
-    assert "NEW []" in done.stdout, done.stdout
+    assert "NEW [] False" in done.stdout, done.stdout
 
 
 def test_dubins_export_holds_scene_trajectories_and_slices(dubins_result, tmp_path):
