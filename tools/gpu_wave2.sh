@@ -69,9 +69,12 @@ for step in ${STEPS:-tests threads}; do
                --solvers ${PEER_SOLVERS:-engine,jax_scan,torch_compile,torch_sparse,torch_eager} \
                --budget-s 20 --case-timeout 60 --format markdown -o "$OUT/peers.md" 2>&1 | tail -30 \
                | tee "$OUT/peers.log" ;;
-    lab) (cd tools && for lab in gpu_pm_lab gpu_dubins_lab; do
-            timeout ${LAB_S:-90} python3 $lab.py --device ${LAB_DEVICE:-cuda:0} 2>&1 | sed "s|^{|{\"lab\": \"$lab\", |" \
-                | tee -a "$OUT/lab.jsonl"
+    lab) # PM_LAB_ONLY / DUBINS_LAB_ONLY: the labs' --only (e.g. "engine_stencil,passes_split" and "split5": the
+         # engine's own plans run first in either)
+         (cd tools && for lab in gpu_pm_lab gpu_dubins_lab; do
+            only=$([ $lab = gpu_pm_lab ] && echo "${PM_LAB_ONLY:-}" || echo "${DUBINS_LAB_ONLY:-}")
+            timeout ${LAB_S:-90} python3 $lab.py --device ${LAB_DEVICE:-cuda:0} ${only:+--only $only} 2>&1 \
+                | sed "s|^{|{\"lab\": \"$lab\", |" | tee -a "$OUT/lab.jsonl"
           done) ;;
     kerneltimes) timeout ${KERNELTIMES_S:-150} python3 tools/gpu_kernel_times.py --points ${PASSES_POINTS:-32} 2>&1 \
                | tee "$OUT/kerneltimes.jsonl" ;;
