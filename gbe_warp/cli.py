@@ -11,13 +11,13 @@ import importlib
 import importlib.util
 import os
 import sys
-import tempfile
 import time
 import traceback
 from pathlib import Path
 
 from ._version import __version__
 from .errors import GbeError, ProblemError
+from .warp_start import WarpStart
 
 PROG = "gbe-warp"
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -287,7 +287,7 @@ def _main(argv: list[str]) -> int:
 
 
 def _cmd_solve(args) -> int:
-    start = _WarpStart(args.device)
+    start = WarpStart(args.device)
     try:
         from ._scene_catalog import resolve_scene
         from .scene import load_scene
@@ -410,86 +410,6 @@ def _view(out: Path) -> int:
     except KeyboardInterrupt:  # Ctrl-C ends the live viewer; the result is already written
         pass
     return 0
-
-
-def _init_warp() -> None:
-    """Initialise Warp without its banner, and without the native 'no CUDA driver' warning on
-    CPU-only machines (asking for --device cuda there still gives our own clear error)."""
-    import warp as wp
-
-    if hasattr(wp, "LOG_WARNING"):
-        wp.config.log_level = wp.LOG_WARNING
-    wp.config.quiet = True
-    with _native_stderr_filtered("Could not find or load the NVIDIA CUDA driver"):
-        wp.init()
-
-
-class _WarpStart:
-    """Warp's native start — the CUDA driver and, for one process on a GPU, the device's context —
-    in a thread, while the solve's own imports (NumPy among them) and the scene load run in this
-    one: on the GPU machine half a second that no longer comes on top (BENCHMARKS.md, the first
-    solve). `join()` waits for it and raises what it raised. Warp itself is imported here first:
-    an import is Python's work, which a thread would not overlap."""
-
-    def __init__(self, device: str):
-        import threading
-
-        import warp  # noqa: F401
-
-        self._device, self._error = device, None
-        self._thread = threading.Thread(target=self._run, name="gbe-warp start", daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        try:
-            _init_warp()
-            from .ranks import launched_ranks
-
-            if self._device != "cpu" and launched_ranks() == 1:  # ranks choose their devices later
-                from . import _warp
-
-                try:
-                    name = _warp.resolve_device(self._device)
-                except ProblemError:  # the solve reports a device it does not have
-                    return
-                import warp as wp
-
-                device = wp.get_device(name)
-                if device.is_cuda:
-                    device.context  # noqa: B018 - acquired now, not by the solve's first allocation
-        except BaseException as exc:  # noqa: BLE001 - handed to join(), raised in the main thread
-            self._error = exc
-
-    def join(self, report: bool = True) -> None:
-        self._thread.join()
-        if report and self._error is not None:
-            raise self._error
-
-
-@contextlib.contextmanager
-def _native_stderr_filtered(drop: str):
-    try:
-        fd = sys.stderr.fileno()
-    except (AttributeError, OSError, ValueError):
-        fd = 2
-    try:
-        sys.stderr.flush()
-        saved = os.dup(fd)
-    except OSError:
-        yield
-        return
-    with tempfile.TemporaryFile(mode="w+b") as capture:
-        os.dup2(capture.fileno(), fd)
-        try:
-            yield
-        finally:
-            os.dup2(saved, fd)
-            os.close(saved)
-            capture.seek(0)
-            text = capture.read().decode("utf-8", "replace")
-            kept = [line for line in text.splitlines() if drop not in line]
-            if kept:
-                print("\n".join(kept), file=sys.stderr)
 
 
 # ---- scenes, reproduce, bench -----------------------------------------------------------------

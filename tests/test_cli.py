@@ -454,7 +454,7 @@ def test_bench_refuses_an_output_folder_that_does_not_exist_before_benchmarking(
     assert "does not exist" in err and err.count("\n") == 1 and not out.parent.exists()
 
 
-# ---- Warp's start in a thread (cli._WarpStart) ---------------------------------------------------
+# ---- Warp's start in a thread (warp_start.WarpStart) -----------------------------------------------
 
 
 def test_importing_the_package_and_asking_for_help_import_neither_warp_nor_numpy():
@@ -476,7 +476,9 @@ def test_warp_starts_in_a_thread_while_the_scene_loads(tmp_path, capfd, monkeypa
     import gbe_warp.scene
 
     events = []
-    real_init, real_load = cli._init_warp, gbe_warp.scene.load_scene
+    import gbe_warp.warp_start as warp_start
+
+    real_init, real_load = warp_start.init_warp, gbe_warp.scene.load_scene
 
     def slow_init():
         events.append(("init begins", threading.current_thread() is threading.main_thread()))
@@ -488,7 +490,7 @@ def test_warp_starts_in_a_thread_while_the_scene_loads(tmp_path, capfd, monkeypa
         events.append(("scene loads", threading.current_thread() is threading.main_thread()))
         return real_load(*args, **kwargs)
 
-    monkeypatch.setattr(cli, "_init_warp", slow_init)
+    monkeypatch.setattr(warp_start, "init_warp", slow_init)
     monkeypatch.setattr(gbe_warp.scene, "load_scene", load)
     scene = tmp_path / "tiny.toml"
     scene.write_text(BASE)
@@ -499,10 +501,12 @@ def test_warp_starts_in_a_thread_while_the_scene_loads(tmp_path, capfd, monkeypa
 
 
 def test_an_error_in_warps_start_is_the_solves_and_a_scene_error_comes_first(tmp_path, capfd, monkeypatch):
+    import gbe_warp.warp_start as warp_start
+
     def broken():
         raise RuntimeError("no driver today")
 
-    monkeypatch.setattr(cli, "_init_warp", broken)
+    monkeypatch.setattr(warp_start, "init_warp", broken)
     scene = tmp_path / "tiny.toml"
     scene.write_text(BASE)
     code, out, err = run_cli(["solve", scene, "-o", tmp_path / "o.npz"], capfd)
