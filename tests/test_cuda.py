@@ -27,9 +27,10 @@ def _close(a, b):
 def test_graphs_and_the_automatic_split_match_the_cpu(name):
     problem = PROBLEMS[name]()[0]
     automatic = gbe.plan_step(problem, "cuda:0")
-    # These grids are small: the GPU plan splits the inputs — but for the block passes, which serve
-    # a node's inputs in launches of their own (graphs capture the step's tree of launches).
-    assert automatic.split is (automatic.interpolation is not Interpolation.PASSES)
+    # These grids are small: the GPU plan splits the inputs — by levels, the block passes split their
+    # minimising pass (over blocks of the earlier blocks' combinations); only their tree of launches
+    # serves a node's inputs unsplit (graphs capture the step's launches either way).
+    assert automatic.split is (automatic.interpolation is not Interpolation.PASSES or automatic.pass_levels)
     cpu = gbe.solve(problem, device="cpu", keep="values", plan=gbe.plan_step(problem, "cpu",
                                                                              input_blocks=automatic.input_blocks))
     for graph in (True, False):
