@@ -25,11 +25,14 @@ from .problem import Problem
 
 @dataclass(frozen=True)
 class PassBlock:
-    """One block as its launches see it: its axes (padded to 3), their count, the values of its
-    input (1 when none drives it) and that input's stride in the flat input index, the nodes of its
-    own axes, and where its cells start in the table (vec4 entries)."""
+    """One block as its launches see it: its axes (padded to 3) with their strides and point counts
+    in the grid (the kernels index these, not the grid's vectors: kernels/passes.py), their count,
+    the values of its input (1 when none drives it) and that input's stride in the flat input index,
+    the nodes of its own axes, and where its cells start in the table (vec4 entries)."""
 
     axes: tuple[int, int, int]
+    strides: tuple[int, int, int]
+    points: tuple[int, int, int]
     size: int
     values: int
     input_stride: int
@@ -45,9 +48,12 @@ def pass_blocks(problem: Problem, plan: StepPlan) -> list[PassBlock]:
     """The plan's blocks, in pass order, with their table offsets."""
     points = cartesian_points(problem.inputs)
     strides = [int(np.prod(points[c + 1:], dtype=np.int64)) for c in range(len(points))]
+    grid = problem.grid
     blocks, at = [], 0
     for axes, c in zip(plan.pass_blocks, plan.pass_inputs):
-        block = PassBlock(tuple(list(axes) + [0] * (3 - len(axes))), len(axes), points[c] if c >= 0 else 1,
+        pad = [0] * (3 - len(axes))
+        block = PassBlock(tuple(list(axes) + pad), tuple([grid.strides[a] for a in axes] + [1] * len(pad)),
+                          tuple([grid.points[a] for a in axes] + [1] * len(pad)), len(axes), points[c] if c >= 0 else 1,
                           strides[c] if c >= 0 else 0, int(np.prod([problem.grid.points[a] for a in axes])), at)
         blocks.append(block)
         at += block.entries
@@ -139,12 +145,11 @@ class BlockPasses:
         source, combos = value_next, 1
         for level, b in enumerate(self.blocks[:-1]):
             combos *= b.values
-            launch_all(self.pass_kernels[level], [source, self.passes[level], scene.grid, wp.vec3i(*b.axes), self.table,
-                                                  b.at, b.block_nodes, b.values, self.nodes], combos)
+            launch_all(self.pass_kernels[level], [source, self.passes[level], scene.grid, *_shape(b), self.table, b.at,
+                                                  b.block_nodes, b.values, self.nodes], combos)
             source = self.passes[level]
         last = self.blocks[-1]
-        cells = (wp.vec3i(*last.axes), self.table, last.at, last.block_nodes, last.values, last.input_stride,
-                 self.combo_base)
+        cells = (*_shape(last), self.table, last.at, last.block_nodes, last.values, last.input_stride, self.combo_base)
         if self.split is None:
             launch_owned(self.minimise_kernels[0], [source, value_out, policy_out, *common, *cells, 0, combos, 0,
                                                     self.nodes, 1, 1])
@@ -163,19 +168,24 @@ class BlockPasses:
 
         def descend(level: int, source) -> None:
             b = self.blocks[level]
-            axes = wp.vec3i(*b.axes)
+            shape = _shape(b)
             if level == len(self.blocks) - 1:
                 k = opened[0]
                 opened[0] += 1
-                launch_owned(self.minimise_kernels[0], [source, value_out, policy_out, *common, axes, self.table, b.at,
+                launch_owned(self.minimise_kernels[0], [source, value_out, policy_out, *common, *shape, self.table, b.at,
                                                         b.block_nodes, b.values, b.input_stride, self.combo_base, k, 1,
                                                         0, self.nodes, int(k == 0),
                                                         int(k == len(self.bases) - 1)])
                 return
             for r in range(b.values):
                 launch = launch_owned if 0 in b.axes[:b.size] else launch_all
-                launch(self.pass_kernels[level], [source, self.passes[level], scene.grid, axes, self.table,
+                launch(self.pass_kernels[level], [source, self.passes[level], scene.grid, *shape, self.table,
                                                   b.at + r * b.block_nodes * b.size, b.block_nodes, 1, self.nodes])
                 descend(level + 1, self.passes[level])
 
         descend(0, value_next)
+
+
+def _shape(block: PassBlock) -> tuple:
+    """A block's axes, strides and point counts as its kernels take them."""
+    return wp.vec3i(*block.axes), wp.vec3i(*block.strides), wp.vec3i(*block.points)

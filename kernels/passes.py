@@ -78,59 +78,36 @@ def build_block_table_kernel(n: int, m: int, dynamics):
 
 @functools.cache
 def _block_cell_func(n: int, size: int):
-    """`block_cell(i, grid, axes) -> vec2i(q, base)`: node i's index q among the nodes of the block's
-    own axes (the last fastest, as `gbe_block_table` lays them out) and i with those coordinates at 0."""
+    """`block_cell(i, grid, axes, strides, points) -> vec2i(q, base)`: node i's index q among the
+    nodes of the block's own axes (the last fastest, as `gbe_block_table` lays them out) and i with
+    those coordinates at 0. The block's strides and point counts come as arguments, indexed by the
+    unrolled j: `grid.strides[axes[j]]` would index the grid's vectors at run time, which puts a copy
+    of them in each thread's local memory (the 6-D passes were L2-bound on it: BENCHMARKS.md)."""
     Grid = grid_struct(n)
     SIZE = int(size)
 
     @wp.func
-    def block_cell(i: int, grid: Grid, axes: wp.vec3i) -> wp.vec2i:
+    def block_cell(i: int, grid: Grid, axes: wp.vec3i, strides: wp.vec3i, points: wp.vec3i) -> wp.vec2i:
         q = int(0)
         base = i
         for j in range(SIZE):
-            a = axes[j]
-            c = (i / grid.strides[a]) % grid.points[a]
-            base = base - c * grid.strides[a]
-            if a == 0:  # a slab's local layer c is grid layer c + window_start (node_index)
+            c = (i / strides[j]) % points[j]
+            base = base - c * strides[j]
+            if axes[j] == 0:  # a slab's local layer c is grid layer c + window_start (node_index)
                 c = c + grid.window_start
-                if c >= grid.points[0]:
-                    c = c - grid.points[0]
+                if c >= points[j]:
+                    c = c - points[j]
                 elif c < 0:
-                    c = c + grid.points[0]
-            q = q * grid.points[a] + c
+                    c = c + points[j]
+            q = q * points[j] + c
         return wp.vec2i(q, base)
 
     return block_cell
 
 
 @functools.cache
-def _block_cell_of_node_func(n: int, size: int):
-    """`block_cell_of(i, node, grid, axes) -> vec2i(q, base)`: `block_cell` from the node's indices
-    already decoded (no divisions)."""
-    Grid = grid_struct(n)
-    ivec = index_type(n)
-    window_layer = window_layer_func(n)
-    SIZE = int(size)
-
-    @wp.func
-    def block_cell_of(i: int, node: ivec, grid: Grid, axes: wp.vec3i) -> wp.vec2i:
-        q = int(0)
-        base = i
-        for j in range(SIZE):
-            a = axes[j]
-            q = q * grid.points[a] + node[a]
-            if a == 0:
-                base = base - window_layer(grid, node[0]) * grid.strides[0]
-            else:
-                base = base - node[a] * grid.strides[a]
-        return wp.vec2i(q, base)
-
-    return block_cell_of
-
-
-@functools.cache
 def _corner_sum_func(n: int, size: int, from_values: bool):
-    """`block_sum(source, grid, axes, table, entry, base) -> vec2(Σ w·v, Σ w)` over the block's
+    """`block_sum(source, grid, axes, strides, table, entry, base) -> vec2(Σ w·v, Σ w)` over the block's
     2^size corners of the cell at table[entry..], skipping zero weights; from V (`from_values`:
     +inf corners left out) or from an earlier pass's pairs. Σ w is exactly 1.0 when no corner here
     or below was left out, OUTSIDE when the cell or an earlier block's is outside the grid."""
@@ -142,8 +119,8 @@ def _corner_sum_func(n: int, size: int, from_values: bool):
     window_layer = window_layer_func(n)
 
     @wp.func
-    def block_sum(source: wp.array(dtype=source_type), grid: Grid, axes: wp.vec3i, table: wp.array(dtype=wp.vec4),
-                  entry: int, base: int) -> wp.vec2:
+    def block_sum(source: wp.array(dtype=source_type), grid: Grid, axes: wp.vec3i, strides: wp.vec3i,
+                  table: wp.array(dtype=wp.vec4), entry: int, base: int) -> wp.vec2:
         low = wp.vec3i()
         high = wp.vec3i()
         frac = wp.vec3()
@@ -152,7 +129,7 @@ def _corner_sum_func(n: int, size: int, from_values: bool):
             cell = table[entry + j]
             if cell[0] == 0.0:
                 inside = 0
-            stride = grid.strides[axes[j]]
+            stride = strides[j]
             lo = int(cell[1])
             hi = int(cell[2])
             if axes[j] == 0:  # grid layers of axis 0 in a slab's window (the whole grid: the same)
@@ -217,15 +194,15 @@ def build_block_pass_kernel(n: int, size: int, from_values: bool):
 
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
     def gbe_block_pass(source: wp.array(dtype=source_type), pass_out: wp.array(dtype=wp.vec2), grid: Grid,
-                       axes: wp.vec3i, table: wp.array(dtype=wp.vec4), at: int, block_nodes: int, values: int,
-                       slice_nodes: int, first: int):
+                       axes: wp.vec3i, strides: wp.vec3i, points: wp.vec3i, table: wp.array(dtype=wp.vec4), at: int,
+                       block_nodes: int, values: int, slice_nodes: int, first: int):
         g = first + wp.tid()
         c = g / slice_nodes
         i = g - c * slice_nodes
         p = c / values
         r = c - p * values
-        cell = block_cell(i, grid, axes)
-        pass_out[g] = block_sum(source, grid, axes, table, at + (r * block_nodes + cell[0]) * SIZE,
+        cell = block_cell(i, grid, axes, strides, points)
+        pass_out[g] = block_sum(source, grid, axes, strides, table, at + (r * block_nodes + cell[0]) * SIZE,
                                 cell[1] + p * slice_nodes)
 
     return gbe_block_pass
@@ -257,7 +234,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     node_levels = node_levels_func(n, plan.distances, plan.meshes)
     node_blocked, store, store_infeasible = _node_funcs(n, empty, plan.policy, plan.obstacles, plan.meshes)
     prepare, blocked = obstacle_test_funcs(plan.obstacles, n, m, dynamics, (), (), plan.meshes)
-    block_cell_of = _block_cell_of_node_func(n, size)
+    block_cell = _block_cell_func(n, size)
     block_sum = _corner_sum_func(n, size, False)
     dtype = policy_dtype(plan.policy)
     SIZE = int(size)
@@ -266,10 +243,10 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
 
     @wp.func
     def best_of(source: wp.array(dtype=wp.vec2), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
-                tables: AxisTables, axes: wp.vec3i, table: wp.array(dtype=wp.vec4), at: int, block_nodes: int,
-                values: int, input_stride: int, combo_base: wp.array(dtype=wp.int32), combo_first: int, combos: int,
-                first_slice: int, slice_nodes: int, i: int, node: ivec, x: vec, in_target: int, levels: wp.vec3,
-                best: float, best_k: int) -> wp.vec2:
+                tables: AxisTables, axes: wp.vec3i, strides: wp.vec3i, points: wp.vec3i, table: wp.array(dtype=wp.vec4),
+                at: int, block_nodes: int, values: int, input_stride: int, combo_base: wp.array(dtype=wp.int32),
+                combo_first: int, combos: int, first_slice: int, slice_nodes: int, i: int, node: ivec, x: vec,
+                in_target: int, levels: wp.vec3, best: float, best_k: int) -> wp.vec2:
         """(best, its input index; -1: none) over the combinations combo_first.. combo_first +
         combos, from the best so far; combination combo_first + p is slice first_slice + p of
         `source` (a tree's launch holds one slice)."""
@@ -283,7 +260,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
             if cand[0] != 0:
                 admissible = 0
         if admissible != 0:
-            cell = block_cell_of(i, node, grid, axes)
+            cell = block_cell(i, grid, axes, strides, points)
             for p in range(combos):
                 base_k = combo_base[combo_first + p]
                 for r in range(values):
@@ -292,7 +269,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
                         y = wrap(grid, dynamics(x, inputs[k], t, scene.dynamics_params))
                     if blocked(cand, k, y, t, scene, tables) != 0:
                         continue
-                    s = block_sum(source, grid, axes, table, at + (r * block_nodes + cell[0]) * SIZE,
+                    s = block_sum(source, grid, axes, strides, table, at + (r * block_nodes + cell[0]) * SIZE,
                                   cell[1] + (first_slice + p) * slice_nodes)
                     if s[1] < 0.0:
                         continue
@@ -309,9 +286,9 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
         @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
         def gbe_block_partial(source: wp.array(dtype=wp.vec2), partial_out: wp.array(dtype=wp.vec2),
                               inputs: wp.array(dtype=uvec), t: int, scene: Scene, tables: AxisTables, axes: wp.vec3i,
-                              table: wp.array(dtype=wp.vec4), at: int, block_nodes: int, values: int,
-                              input_stride: int, combo_base: wp.array(dtype=wp.int32), per_block: int,
-                              slice_nodes: int, first: int):
+                              strides: wp.vec3i, points: wp.vec3i, table: wp.array(dtype=wp.vec4), at: int,
+                              block_nodes: int, values: int, input_stride: int, combo_base: wp.array(dtype=wp.int32),
+                              per_block: int, slice_nodes: int, first: int):
             g = first + wp.tid()
             b = g / slice_nodes
             i = g - b * slice_nodes
@@ -325,9 +302,10 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
             if count <= 0:  # a block past the combinations (split_blocks makes none; a hand-made plan may)
                 partial_out[g] = wp.vec2(wp.inf, -1.0)
             else:
-                partial_out[g] = best_of(source, inputs, t, scene, tables, axes, table, at, block_nodes, values,
-                                         input_stride, combo_base, begin, count, begin, slice_nodes, i, node, x,
-                                         contains(scene.target, x, now), node_levels(scene, x, now), wp.inf, -1)
+                partial_out[g] = best_of(source, inputs, t, scene, tables, axes, strides, points, table, at,
+                                         block_nodes, values, input_stride, combo_base, begin, count, begin,
+                                         slice_nodes, i, node, x, contains(scene.target, x, now),
+                                         node_levels(scene, x, now), wp.inf, -1)
 
         @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
         def gbe_block_combine(partial_in: wp.array(dtype=wp.vec2), value_out: wp.array(dtype=wp.float32),
@@ -353,9 +331,10 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
     def gbe_block_minimise(source: wp.array(dtype=wp.vec2), value_out: wp.array(dtype=wp.float32),
                            policy_out: wp.array(dtype=dtype), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
-                           tables: AxisTables, axes: wp.vec3i, table: wp.array(dtype=wp.vec4), at: int, block_nodes: int,
-                           values: int, input_stride: int, combo_base: wp.array(dtype=wp.int32), combo_first: int,
-                           combos: int, first_slice: int, slice_nodes: int, opening: int, closing: int, first: int):
+                           tables: AxisTables, axes: wp.vec3i, strides: wp.vec3i, points: wp.vec3i,
+                           table: wp.array(dtype=wp.vec4), at: int, block_nodes: int, values: int, input_stride: int,
+                           combo_base: wp.array(dtype=wp.int32), combo_first: int, combos: int, first_slice: int,
+                           slice_nodes: int, opening: int, closing: int, first: int):
         i = first + wp.tid()
         grid = scene.grid
         node = node_index(grid, i)
@@ -374,9 +353,9 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
             if kept != scene.no_input:
                 best = value_out[i]
                 best_k = kept
-        found = best_of(source, inputs, t, scene, tables, axes, table, at, block_nodes, values, input_stride,
-                        combo_base, combo_first, combos, first_slice, slice_nodes, i, node, x, in_target, levels, best,
-                        best_k)
+        found = best_of(source, inputs, t, scene, tables, axes, strides, points, table, at, block_nodes, values,
+                        input_stride, combo_base, combo_first, combos, first_slice, slice_nodes, i, node, x,
+                        in_target, levels, best, best_k)
         if closing != 0:
             store(value_out, policy_out, i, x, t, in_target, levels, found, scene)
         else:
