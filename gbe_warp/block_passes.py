@@ -46,15 +46,16 @@ class PassBlock:
 
 def pass_blocks(problem: Problem, plan: StepPlan) -> list[PassBlock]:
     """The plan's blocks, in pass order, with their table offsets."""
-    points = cartesian_points(problem.inputs)
-    strides = [int(np.prod(points[c + 1:], dtype=np.int64)) for c in range(len(points))]
+    values = cartesian_points(problem.inputs)
+    input_strides = [int(np.prod(values[c + 1:], dtype=np.int64)) for c in range(len(values))]
     grid = problem.grid
     blocks, at = [], 0
     for axes, c in zip(plan.pass_blocks, plan.pass_inputs):
-        pad = [0] * (3 - len(axes))
-        block = PassBlock(tuple(list(axes) + pad), tuple([grid.strides[a] for a in axes] + [1] * len(pad)),
-                          tuple([grid.points[a] for a in axes] + [1] * len(pad)), len(axes), points[c] if c >= 0 else 1,
-                          strides[c] if c >= 0 else 0, int(np.prod([problem.grid.points[a] for a in axes])), at)
+        pad = 3 - len(axes)
+        points = [grid.points[a] for a in axes]
+        block = PassBlock(tuple(axes) + (0,) * pad, tuple(grid.strides[a] for a in axes) + (1,) * pad,
+                          tuple(points) + (1,) * pad, len(axes), values[c] if c >= 0 else 1,
+                          input_strides[c] if c >= 0 else 0, int(np.prod(points)), at)
         blocks.append(block)
         at += block.entries
     return blocks
