@@ -21,6 +21,11 @@
 #   kerneltimes issue 16 item 3: where a step's time goes, kernel by kernel (Warp's CUDA activity timing),
 #            the 6-D at 32⁶ and the point mass and Dubins (tools/gpu_kernel_times.py)
 #   ncu6d    issue 16 item 3: Nsight Compute on the 6-D's block-pass kernels (20⁶, one step's launches)
+#   ncusrc   issue 16 item 3: Nsight Compute's full set on one second-level pass and one minimising
+#            launch of the 6-D (20⁶, the tree), compiled with line info: where their warps stall, by
+#            SASS instruction and source line (the report and its source page as CSV)
+#   mempool  whether memory a solve freed counts as free for the next solve's memory plan (a
+#            second 32⁶ solve in one process was refused on an H100: run 10)
 #   lab      issue 16 item 2: the point mass's and Dubins' steps as bare kernels of other
 #            structures, against the engine's step on the same V (tools/gpu_pm_lab.py, gpu_dubins_lab.py)
 # Run from the repository root after unpacking Warp (../shared/device/README.md), with PYTHONPATH
@@ -86,9 +91,56 @@ sys.path.insert(0, 'tools')
 import gbe_warp as gbe
 from bench_passes import problem
 p = problem(${NCU6D_POINTS:-20}, 1)
-gbe.solve(p, device='cuda:0', keep='final', plan=gbe.plan_step(p, "cuda:0", graph=False, pass_levels=False))
+gbe.solve(p, device='cuda:0', keep='final', plan=gbe.plan_step(p, 'cuda:0', graph=False, pass_levels=False))
 " > "$OUT/ncu_sixd.txt" 2>&1
            grep -E "gbe_block|Duration|Compute \(SM\) Throughput|Memory Throughput|DRAM Throughput|Registers Per|Achieved Occupancy|Issue Slots Busy|Warp Cycles Per Issued|Executed Instructions  " "$OUT/ncu_sixd.txt" ;;
+    ncusrc) timeout ${NCU_S:-240} ncu --clock-control none --kernel-name regex:"gbe_block_(pass|minimise)" \
+             --launch-skip 1 --launch-count 2 --set full --import-source yes -f -o "$OUT/sixd_src" python3 -c "
+import sys
+sys.path.insert(0, 'tools')
+import warp as wp
+wp.config.lineinfo = True
+import gbe_warp as gbe
+from bench_passes import problem
+p = problem(${NCU6D_POINTS:-20}, 1)
+gbe.solve(p, device='cuda:0', keep='final', plan=gbe.plan_step(p, 'cuda:0', graph=False, pass_levels=False))
+" > "$OUT/ncusrc.log" 2>&1; tail -3 "$OUT/ncusrc.log"
+           for src in sass cuda; do
+             ncu -i "$OUT/sixd_src.ncu-rep" --page source --csv --print-source $src > "$OUT/sixd_source_$src.csv" 2>&1
+             echo "$src: $(wc -l < "$OUT/sixd_source_$src.csv") lines"; done
+           ncu -i "$OUT/sixd_src.ncu-rep" --page details > "$OUT/sixd_details.txt" 2>&1
+           grep -E "gbe_block|Duration|Throughput|Registers Per|Achieved Occupancy|Issue Slots Busy|Executed Instructions  |Local" "$OUT/sixd_details.txt" | head -60 ;;
+    mempool) timeout ${MEMPOOL_S:-120} python3 -c "
+import gc, sys, json
+sys.path.insert(0, 'tools')
+import warp as wp
+import gbe_warp as gbe
+from gbe_warp.memory import available_bytes
+from bench_passes import problem
+wp.init()
+d = wp.get_device('cuda:0')
+row = {'mempool': wp.is_mempool_enabled(d), 'threshold': wp.get_mempool_release_threshold(d), 'free0': d.free_memory}
+a = wp.empty(int(d.free_memory * 0.5) // 4, dtype=wp.float32, device=d)
+row['allocated'] = d.free_memory
+del a
+row['deleted'] = d.free_memory
+wp.synchronize_device(d)
+row['synchronized'] = d.free_memory
+p = problem(${MEMPOOL_POINTS:-30}, 1)
+s = gbe.solve(p, device='cuda:0', keep='final')
+row['solve_bytes'] = s.memory.device_bytes
+del s
+gc.collect()
+row['after_solve'] = available_bytes('cuda:0')
+wp.synchronize_device(d)
+row['after_sync'] = available_bytes('cuda:0')
+t = wp.get_mempool_release_threshold(d)
+wp.set_mempool_release_threshold(d, 0)
+wp.synchronize_device(d)
+row['after_release'] = available_bytes('cuda:0')
+wp.set_mempool_release_threshold(d, t)
+print(json.dumps({k: (round(v / 2**30, 2) if isinstance(v, int) and v > 2**20 else v) for k, v in row.items()}))
+" 2>&1 | tail -5 | tee "$OUT/mempool.json" ;;
     passes) timeout ${PASSES_S:-150} python3 tools/bench_passes.py --device cuda:0 --points ${PASSES_POINTS:-32} \
                --horizon 10 --blend-horizon 1 --repeats 3 2>&1 | tee "$OUT/passes.jsonl" ;;
     *) echo "gpu_wave2: unknown step $step" >&2 ;;
