@@ -48,17 +48,21 @@ class DeviceArgs:
 def grid_args(grid: Grid, window=None):
     """The kernels' `GridArgs` of a grid, or of one slab's `window` of it (slabs.Window: the nodes
     a rank holds)."""
+    from .kernels.fastdiv import divisor_magic
     from .kernels.status import MAX_INDEX
     from .kernels.types import grid_struct, index_type, state_type
 
     n = grid.ndim
     vec, ivec = state_type(n), index_type(n)
     g = grid_struct(n)()
+    magic = [divisor_magic(p) for p in grid.points]
     g.lower = vec(*grid.lower)
     g.upper = vec(*grid.upper)
     g.spacing = vec(*grid.spacing)
     g.inv_spacing = vec(*[1.0 / s for s in grid.spacing])
     g.points = ivec(*grid.points)
+    g.points_magic = wp.types.vector(length=n, dtype=wp.uint32)(*[m for m, _ in magic])
+    g.points_shift = ivec(*[s for _, s in magic])
     g.strides = ivec(*grid.strides)
     g.periodic = ivec(*[1 if p else 0 for p in grid.periodic])
     g.clamped = ivec(*[1 if c else 0 for c in grid.clamped])

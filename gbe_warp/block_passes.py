@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from .kernels.fastdiv import divisor, divisor_magic
 from .kernels.plan import StepPlan
 from .plan import cartesian_points
 from .problem import Problem
@@ -109,6 +110,11 @@ class BlockPasses:
         self.slices = slices(self.blocks, plan)
         #: Each combination of the earlier blocks' values: the tree's minimising launches, one each.
         self.bases = combo_bases(self.blocks)
+        #: The kernels' view of each block, its values' divisor, and 1's (a tree's launch: one value).
+        self.shapes = [_shape(b) for b in self.blocks]
+        self.value_divisors = [divisor(b.values) for b in self.blocks]
+        self.one = divisor(1)
+        self.node_divisor = None
         self.table = self.combo_base = None
         self.passes: list = []
         self.nodes = 0
@@ -117,6 +123,7 @@ class BlockPasses:
         """The cell table and the pass arrays over the device's `nodes` (a device's refusal
         propagates as RuntimeError)."""
         self.nodes = nodes
+        self.node_divisor = divisor(nodes)
         self.table = wp.empty(sum(b.entries for b in self.blocks), dtype=wp.vec4, device=self.device)
         self.combo_base = wp.array(self.bases, dtype=wp.int32, device=self.device)
         self.passes = [wp.empty(count * nodes, dtype=wp.vec2, device=self.device) for count in self.slices]
@@ -146,17 +153,18 @@ class BlockPasses:
         source, combos = value_next, 1
         for level, b in enumerate(self.blocks[:-1]):
             combos *= b.values
-            launch_all(self.pass_kernels[level], [source, self.passes[level], scene.grid, *_shape(b), self.table, b.at,
-                                                  b.block_nodes, b.values, self.nodes], combos)
+            launch_all(self.pass_kernels[level], [source, self.passes[level], scene.grid, self.shapes[level], self.table,
+                                                  b.at, b.block_nodes, self.value_divisors[level], self.node_divisor],
+                       combos)
             source = self.passes[level]
         last = self.blocks[-1]
-        cells = (*_shape(last), self.table, last.at, last.block_nodes, last.values, last.input_stride, self.combo_base)
+        cells = (self.shapes[-1], self.table, last.at, last.block_nodes, last.values, last.input_stride, self.combo_base)
         if self.split is None:
             launch_owned(self.minimise_kernels[0], [source, value_out, policy_out, *common, *cells, 0, combos, 0,
                                                     self.nodes, 1, 1])
             return
         blocks, per_block = self.split
-        launch_all(self.minimise_kernels[0], [source, partial, *common, *cells, per_block, self.nodes], blocks)
+        launch_all(self.minimise_kernels[0], [source, partial, *common, *cells, per_block, self.node_divisor], blocks)
         launch_owned(self.minimise_kernels[1], [partial, value_out, policy_out, blocks, *common[1:], self.nodes])
 
     def _by_tree(self, value_next, value_out, policy_out, common, launch_all, launch_owned) -> None:
@@ -169,24 +177,38 @@ class BlockPasses:
 
         def descend(level: int, source) -> None:
             b = self.blocks[level]
-            shape = _shape(b)
+            shape = self.shapes[level]
             if level == len(self.blocks) - 1:
                 k = opened[0]
                 opened[0] += 1
-                launch_owned(self.minimise_kernels[0], [source, value_out, policy_out, *common, *shape, self.table, b.at,
+                launch_owned(self.minimise_kernels[0], [source, value_out, policy_out, *common, shape, self.table, b.at,
                                                         b.block_nodes, b.values, b.input_stride, self.combo_base, k, 1,
                                                         0, self.nodes, int(k == 0),
                                                         int(k == len(self.bases) - 1)])
                 return
             for r in range(b.values):
                 launch = launch_owned if 0 in b.axes[:b.size] else launch_all
-                launch(self.pass_kernels[level], [source, self.passes[level], scene.grid, *shape, self.table,
-                                                  b.at + r * b.block_nodes * b.size, b.block_nodes, 1, self.nodes])
+                launch(self.pass_kernels[level], [source, self.passes[level], scene.grid, shape, self.table,
+                                                  b.at + r * b.block_nodes * b.size, b.block_nodes, self.one,
+                                                  self.node_divisor])
                 descend(level + 1, self.passes[level])
 
         descend(0, value_next)
 
 
-def _shape(block: PassBlock) -> tuple:
-    """A block's axes, strides and point counts as its kernels take them."""
-    return wp.vec3i(*block.axes), wp.vec3i(*block.strides), wp.vec3i(*block.points)
+def _shape(block: PassBlock):
+    """A block's axes, strides and point counts as its kernels take them (kernels/passes.py
+    `BlockShape`, with fastdiv.py's multipliers and shifts)."""
+    from .kernels.passes import BlockShape
+
+    shape = BlockShape()
+    shape.axes = wp.vec3i(*block.axes)
+    shape.strides = wp.vec3i(*block.strides)
+    shape.points = wp.vec3i(*block.points)
+    strides = [divisor_magic(d) for d in block.strides]
+    points = [divisor_magic(d) for d in block.points]
+    shape.stride_magic = wp.vec3ui(*[m for m, _ in strides])
+    shape.stride_shift = wp.vec3i(*[k for _, k in strides])
+    shape.point_magic = wp.vec3ui(*[m for m, _ in points])
+    shape.point_shift = wp.vec3i(*[k for _, k in points])
+    return shape

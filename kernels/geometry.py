@@ -6,6 +6,7 @@ import functools
 
 import warp as wp
 
+from .fastdiv import fast_div
 from .types import SNAP, grid_struct, index_type, state_type
 
 
@@ -13,7 +14,7 @@ from .types import SNAP, grid_struct, index_type, state_type
 def node_index_func(n: int):
     """Per-axis indices of the device's node `i` (flat, row-major). In a slab's window its local
     layer is grid layer + grid.window_start (wrapped round a periodic axis 0): the indices stay
-    within int32 however many nodes the whole grid has."""
+    within int32 however many nodes the whole grid has. Each axis's division is fastdiv.py's."""
     ivec = index_type(n)
     Grid = grid_struct(n)
 
@@ -23,8 +24,9 @@ def node_index_func(n: int):
         rest = i
         for kk in range(n):
             k = n - 1 - kk
-            j[k] = rest % grid.points[k]
-            rest = rest / grid.points[k]
+            q = fast_div(rest, grid.points_magic[k], grid.points_shift[k])
+            j[k] = rest - q * grid.points[k]
+            rest = q
         layer = j[0] + grid.window_start
         if layer >= grid.points[0]:
             layer = layer - grid.points[0]

@@ -27,6 +27,7 @@ import functools
 
 import warp as wp
 
+from .fastdiv import Divisor, divide, fast_div
 from .floats import infinite
 from .geometry import index_state_func, node_index_func, window_layer_func, wrap_func
 from .interpolation import locate_func, renormalised
@@ -40,6 +41,23 @@ from .types import AxisTables, disturbance_type, grid_struct, index_type, input_
 
 #: Outside the grid on a block already applied: the pass value's Σ w.
 OUTSIDE = -1.0
+
+
+@wp.struct
+class BlockShape:
+    """A block of axes as its kernels index it (gbe_warp/block_passes.py fills it): the axes (padded
+    to 3), their strides and point counts in the grid, and fastdiv.py's multipliers and shifts for
+    both. The kernels index these by the unrolled j, never the grid's vectors by axes[j]: that
+    indexes them at run time and puts a copy of them in each thread's local memory (the 6-D passes
+    were L2-bound on it: BENCHMARKS.md, runs 9 and 10)."""
+
+    axes: wp.vec3i
+    strides: wp.vec3i
+    points: wp.vec3i
+    stride_magic: wp.vec3ui
+    stride_shift: wp.vec3i
+    point_magic: wp.vec3ui
+    point_shift: wp.vec3i
 
 
 @functools.cache
@@ -78,28 +96,27 @@ def build_block_table_kernel(n: int, m: int, dynamics):
 
 @functools.cache
 def _block_cell_func(n: int, size: int):
-    """`block_cell(i, grid, axes, strides, points) -> vec2i(q, base)`: node i's index q among the
-    nodes of the block's own axes (the last fastest, as `gbe_block_table` lays them out) and i with
-    those coordinates at 0. The block's strides and point counts come as arguments, indexed by the
-    unrolled j: `grid.strides[axes[j]]` would index the grid's vectors at run time, which puts a copy
-    of them in each thread's local memory (the 6-D passes were L2-bound on it: BENCHMARKS.md)."""
+    """`block_cell(i, grid, shape) -> vec2i(q, base)`: node i's index q among the nodes of the
+    block's own axes (the last fastest, as `gbe_block_table` lays them out) and i with those
+    coordinates at 0."""
     Grid = grid_struct(n)
     SIZE = int(size)
 
     @wp.func
-    def block_cell(i: int, grid: Grid, axes: wp.vec3i, strides: wp.vec3i, points: wp.vec3i) -> wp.vec2i:
+    def block_cell(i: int, grid: Grid, shape: BlockShape) -> wp.vec2i:
         q = int(0)
         base = i
         for j in range(SIZE):
-            c = (i / strides[j]) % points[j]
-            base = base - c * strides[j]
-            if axes[j] == 0:  # a slab's local layer c is grid layer c + window_start (node_index)
+            above = fast_div(i, shape.stride_magic[j], shape.stride_shift[j])  # i // strides[j]
+            c = above - fast_div(above, shape.point_magic[j], shape.point_shift[j]) * shape.points[j]
+            base = base - c * shape.strides[j]
+            if shape.axes[j] == 0:  # a slab's local layer c is grid layer c + window_start (node_index)
                 c = c + grid.window_start
-                if c >= points[j]:
-                    c = c - points[j]
+                if c >= shape.points[j]:
+                    c = c - shape.points[j]
                 elif c < 0:
-                    c = c + points[j]
-            q = q * points[j] + c
+                    c = c + shape.points[j]
+            q = q * shape.points[j] + c
         return wp.vec2i(q, base)
 
     return block_cell
@@ -107,7 +124,7 @@ def _block_cell_func(n: int, size: int):
 
 @functools.cache
 def _corner_sum_func(n: int, size: int, from_values: bool):
-    """`block_sum(source, grid, axes, strides, table, entry, base) -> vec2(Σ w·v, Σ w)` over the block's
+    """`block_sum(source, grid, shape, table, entry, base) -> vec2(Σ w·v, Σ w)` over the block's
     2^size corners of the cell at table[entry..], skipping zero weights; from V (`from_values`:
     +inf corners left out) or from an earlier pass's pairs. Σ w is exactly 1.0 when no corner here
     or below was left out, OUTSIDE when the cell or an earlier block's is outside the grid."""
@@ -119,7 +136,7 @@ def _corner_sum_func(n: int, size: int, from_values: bool):
     window_layer = window_layer_func(n)
 
     @wp.func
-    def block_sum(source: wp.array(dtype=source_type), grid: Grid, axes: wp.vec3i, strides: wp.vec3i,
+    def block_sum(source: wp.array(dtype=source_type), grid: Grid, shape: BlockShape,
                   table: wp.array(dtype=wp.vec4), entry: int, base: int) -> wp.vec2:
         low = wp.vec3i()
         high = wp.vec3i()
@@ -129,10 +146,10 @@ def _corner_sum_func(n: int, size: int, from_values: bool):
             cell = table[entry + j]
             if cell[0] == 0.0:
                 inside = 0
-            stride = strides[j]
+            stride = shape.strides[j]
             lo = int(cell[1])
             hi = int(cell[2])
-            if axes[j] == 0:  # grid layers of axis 0 in a slab's window (the whole grid: the same)
+            if shape.axes[j] == 0:  # grid layers of axis 0 in a slab's window (the whole grid: the same)
                 lo = window_layer(grid, lo)
                 hi = window_layer(grid, hi)
             low[j] = lo * stride
@@ -184,7 +201,7 @@ def build_block_pass_kernel(n: int, size: int, from_values: bool):
     or from the previous level's pass array, into `pass_out`. Thread g = first + tid (the CPU
     splits a launch over threads) is node i = g mod `slice_nodes` of combination c = g div
     `slice_nodes`: c = p · values + r, r this block's input value and p the combination of the
-    earlier blocks' values, whose slice of `source` it reads. A launch of the tree (block_passes.py)
+    earlier blocks' values, whose slice of `source` it reads (both divisions fastdiv.py's). A launch of the tree (block_passes.py)
     has one combination (values = 1, its value's cells at `at`); a level's launch has them all."""
     Grid = grid_struct(n)
     block_cell = _block_cell_func(n, size)
@@ -194,16 +211,16 @@ def build_block_pass_kernel(n: int, size: int, from_values: bool):
 
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
     def gbe_block_pass(source: wp.array(dtype=source_type), pass_out: wp.array(dtype=wp.vec2), grid: Grid,
-                       axes: wp.vec3i, strides: wp.vec3i, points: wp.vec3i, table: wp.array(dtype=wp.vec4), at: int,
-                       block_nodes: int, values: int, slice_nodes: int, first: int):
+                       shape: BlockShape, table: wp.array(dtype=wp.vec4), at: int, block_nodes: int, values: Divisor,
+                       slice_nodes: Divisor, first: int):
         g = first + wp.tid()
-        c = g / slice_nodes
-        i = g - c * slice_nodes
-        p = c / values
-        r = c - p * values
-        cell = block_cell(i, grid, axes, strides, points)
-        pass_out[g] = block_sum(source, grid, axes, strides, table, at + (r * block_nodes + cell[0]) * SIZE,
-                                cell[1] + p * slice_nodes)
+        c = divide(g, slice_nodes)
+        i = g - c * slice_nodes.d
+        p = divide(c, values)
+        r = c - p * values.d
+        cell = block_cell(i, grid, shape)
+        pass_out[g] = block_sum(source, grid, shape, table, at + (r * block_nodes + cell[0]) * SIZE,
+                                cell[1] + p * slice_nodes.d)
 
     return gbe_block_pass
 
@@ -243,8 +260,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
 
     @wp.func
     def best_of(source: wp.array(dtype=wp.vec2), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
-                tables: AxisTables, axes: wp.vec3i, strides: wp.vec3i, points: wp.vec3i, table: wp.array(dtype=wp.vec4),
-                at: int, block_nodes: int, values: int, input_stride: int, combo_base: wp.array(dtype=wp.int32),
+                tables: AxisTables, shape: BlockShape, table: wp.array(dtype=wp.vec4), at: int, block_nodes: int, values: int, input_stride: int, combo_base: wp.array(dtype=wp.int32),
                 combo_first: int, combos: int, first_slice: int, slice_nodes: int, i: int, node: ivec, x: vec,
                 in_target: int, levels: wp.vec3, best: float, best_k: int) -> wp.vec2:
         """(best, its input index; -1: none) over the combinations combo_first.. combo_first +
@@ -260,7 +276,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
             if cand[0] != 0:
                 admissible = 0
         if admissible != 0:
-            cell = block_cell(i, grid, axes, strides, points)
+            cell = block_cell(i, grid, shape)
             for p in range(combos):
                 base_k = combo_base[combo_first + p]
                 for r in range(values):
@@ -269,7 +285,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
                         y = wrap(grid, dynamics(x, inputs[k], t, scene.dynamics_params))
                     if blocked(cand, k, y, t, scene, tables) != 0:
                         continue
-                    s = block_sum(source, grid, axes, strides, table, at + (r * block_nodes + cell[0]) * SIZE,
+                    s = block_sum(source, grid, shape, table, at + (r * block_nodes + cell[0]) * SIZE,
                                   cell[1] + (first_slice + p) * slice_nodes)
                     if s[1] < 0.0:
                         continue
@@ -285,13 +301,12 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     if plan.split:
         @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
         def gbe_block_partial(source: wp.array(dtype=wp.vec2), partial_out: wp.array(dtype=wp.vec2),
-                              inputs: wp.array(dtype=uvec), t: int, scene: Scene, tables: AxisTables, axes: wp.vec3i,
-                              strides: wp.vec3i, points: wp.vec3i, table: wp.array(dtype=wp.vec4), at: int,
-                              block_nodes: int, values: int, input_stride: int, combo_base: wp.array(dtype=wp.int32),
-                              per_block: int, slice_nodes: int, first: int):
+                              inputs: wp.array(dtype=uvec), t: int, scene: Scene, tables: AxisTables, shape: BlockShape,
+                              table: wp.array(dtype=wp.vec4), at: int, block_nodes: int, values: int, input_stride: int,
+                              combo_base: wp.array(dtype=wp.int32), per_block: int, slice_nodes: Divisor, first: int):
             g = first + wp.tid()
-            b = g / slice_nodes
-            i = g - b * slice_nodes
+            b = divide(g, slice_nodes)
+            i = g - b * slice_nodes.d
             grid = scene.grid
             node = node_index(grid, i)
             x = index_state(grid, node)
@@ -302,9 +317,9 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
             if count <= 0:  # a block past the combinations (split_blocks makes none; a hand-made plan may)
                 partial_out[g] = wp.vec2(wp.inf, -1.0)
             else:
-                partial_out[g] = best_of(source, inputs, t, scene, tables, axes, strides, points, table, at,
+                partial_out[g] = best_of(source, inputs, t, scene, tables, shape, table, at,
                                          block_nodes, values, input_stride, combo_base, begin, count, begin,
-                                         slice_nodes, i, node, x, contains(scene.target, x, now),
+                                         slice_nodes.d, i, node, x, contains(scene.target, x, now),
                                          node_levels(scene, x, now), wp.inf, -1)
 
         @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
@@ -331,7 +346,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
     def gbe_block_minimise(source: wp.array(dtype=wp.vec2), value_out: wp.array(dtype=wp.float32),
                            policy_out: wp.array(dtype=dtype), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
-                           tables: AxisTables, axes: wp.vec3i, strides: wp.vec3i, points: wp.vec3i,
+                           tables: AxisTables, shape: BlockShape,
                            table: wp.array(dtype=wp.vec4), at: int, block_nodes: int, values: int, input_stride: int,
                            combo_base: wp.array(dtype=wp.int32), combo_first: int, combos: int, first_slice: int,
                            slice_nodes: int, opening: int, closing: int, first: int):
@@ -353,7 +368,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
             if kept != scene.no_input:
                 best = value_out[i]
                 best_k = kept
-        found = best_of(source, inputs, t, scene, tables, axes, strides, points, table, at, block_nodes, values,
+        found = best_of(source, inputs, t, scene, tables, shape, table, at, block_nodes, values,
                         input_stride, combo_base, combo_first, combos, first_slice, slice_nodes, i, node, x,
                         in_target, levels, best, best_k)
         if closing != 0:

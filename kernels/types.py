@@ -34,9 +34,11 @@ def grid_struct(n: int):
     `nodes` are the nodes this device holds: all of them, or one slab's window of axis-0 layers
     in a distributed solve (gbe_warp/slabs.py), whose local layer 0 is grid layer `window_start`
     (mod the axis: a periodic axis 0 wraps), 0 for a whole grid. Only window-local flat indices
-    appear in the kernels, so a grid of more than 2³¹ nodes runs when each window has fewer."""
+    appear in the kernels, so a grid of more than 2³¹ nodes runs when each window has fewer.
+    `points_magic` and `points_shift` divide by each axis's node count (fastdiv.py)."""
     vec = state_type(n)
     ivec = index_type(n)
+    uvec = wp.types.vector(length=n, dtype=wp.uint32)
 
     @wp.struct
     class GridArgs:
@@ -45,6 +47,8 @@ def grid_struct(n: int):
         spacing: vec
         inv_spacing: vec
         points: ivec
+        points_magic: uvec
+        points_shift: ivec
         strides: ivec
         periodic: ivec
         clamped: ivec

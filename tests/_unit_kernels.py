@@ -12,6 +12,7 @@ from types import SimpleNamespace
 
 import warp as wp
 
+from gbe_warp.kernels.fastdiv import divisor_magic
 from gbe_warp.kernels.geometry import node_index_func, node_lookup_funcs, node_state_func, wrap_func
 from gbe_warp.kernels.interpolation import blend_func, layer_func, locate_func
 from gbe_warp.kernels.objectives import objective_funcs
@@ -269,8 +270,8 @@ def geometry_kernels() -> dict:
 # -- arguments and launching ---------------------------------------------------------------------
 
 #: The fields of `grid_struct(n)` that `grid_args` fills; a field added there must be added here.
-GRID_FIELDS = ("lower", "upper", "spacing", "inv_spacing", "points", "strides", "periodic", "clamped", "nodes",
-               "window_start")
+GRID_FIELDS = ("lower", "upper", "spacing", "inv_spacing", "points", "points_magic", "points_shift", "strides",
+               "periodic", "clamped", "nodes", "window_start")
 
 
 def grid_args(grid, window_start: int = 0, nodes: int | None = None):
@@ -286,6 +287,9 @@ def grid_args(grid, window_start: int = 0, nodes: int | None = None):
     g.spacing = vec(*grid.spacing)
     g.inv_spacing = vec(*[1.0 / s for s in grid.spacing])
     g.points = ivec(*grid.points)
+    magic = [divisor_magic(p) for p in grid.points]  # fastdiv.py's: its own test checks it against //
+    g.points_magic = wp.types.vector(length=n, dtype=wp.uint32)(*[m for m, _ in magic])
+    g.points_shift = ivec(*[k for _, k in magic])
     g.strides = ivec(*grid.strides)
     g.periodic = ivec(*[int(p) for p in grid.periodic])
     g.clamped = ivec(*[int(c) for c in grid.clamped])

@@ -13,6 +13,7 @@ figures compare), and the largest |ΔV(·, 0)| between the plans at that horizon
 numpy, warp and gbe_warp."""
 
 import argparse
+import gc
 import json
 import statistics
 import sys
@@ -35,10 +36,14 @@ def problem(points: int, horizon: int) -> gbe.Problem:
 
 
 def timed(p: gbe.Problem, device: str, interpolation: str, repeats: int):
-    plan = gbe.plan_step(p, device, interpolation=interpolation)
+    """The median sweep of `repeats` solves; the passes as the solver fits them (by levels where
+    their arrays fit, else the tree: plan_step alone would take the levels, 103 GB at 32⁶), the
+    blend as plan_step gives it."""
+    plan = None if interpolation == "passes" else gbe.plan_step(p, device, interpolation=interpolation)
     sweeps, solution = [], None
     for _ in range(repeats):
         solution = None  # the last solve's 30 GB freed before the next allocates (run 7 ran out)
+        gc.collect()
         solution = gbe.solve(p, device=device, keep="final", plan=plan)
         sweeps.append(solution.timings["sweep_s"])
     return statistics.median(sweeps), solution
@@ -69,7 +74,7 @@ def main() -> None:
             solution = None
             _, solution = timed(p.with_horizon(args.blend_horizon), args.device, way, 1)
         values[way] = solution.value(0).astype(np.float64)
-        print(json.dumps({"plan": way, "horizon": horizon, "sweep_s": round(sweep, 4),
+        print(json.dumps({"plan": way, "described": solution.plan.describe(), "horizon": horizon, "sweep_s": round(sweep, 4),
                           "step_s": round(sweep / horizon, 4), "finite_share": round(float(
                               np.isfinite(values[way]).mean()), 4)}), flush=True)
         del solution

@@ -120,7 +120,7 @@ from bench_passes import problem
 wp.init()
 d = wp.get_device('cuda:0')
 row = {'mempool': wp.is_mempool_enabled(d), 'threshold': wp.get_mempool_release_threshold(d), 'free0': d.free_memory}
-a = wp.empty(int(d.free_memory * 0.5) // 4, dtype=wp.float32, device=d)
+a = wp.empty((int(d.free_memory * 0.5) >> 30, 1 << 28), dtype=wp.float32, device=d)
 row['allocated'] = d.free_memory
 del a
 row['deleted'] = d.free_memory

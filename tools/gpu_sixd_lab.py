@@ -1,0 +1,69 @@
+#!/usr/bin/env python3
+"""The 6-D's block-pass kernels under other launch options: a register cap (CUDA launch bounds)
+on the minimising pass, which ran at 81 registers and 23 % occupancy (BENCHMARKS.md, run 11).
+
+    PYTHONPATH=/tmp/site:$PWD python3 tools/gpu_sixd_lab.py --variant bounds256x4 --points 32
+
+One variant a process (each compiles its own kernels): the solver's fitted plan, graphs off, at
+`--horizon` steps after an untimed first solve; one JSON line with the sweep, each block kernel's
+mean launch (Warp's CUDA activity timing) and a digest of V(·, 0) and the policy, which every
+variant must share (a register cap changes no arithmetic)."""
+
+import argparse
+import dataclasses
+import hashlib
+import json
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import warp as wp  # noqa: E402
+
+import gbe_warp.kernels.passes as passes  # noqa: E402
+from bench_passes import problem  # noqa: E402
+
+#: Extra `wp.kernel` options of the block-pass kernels, by variant.
+VARIANTS = {
+    "default": {},
+    "bounds256x3": {"launch_bounds": (256, 3)},  # ≤ 85 registers
+    "bounds256x4": {"launch_bounds": (256, 4)},  # ≤ 64 registers: 50 % occupancy
+    "bounds256x5": {"launch_bounds": (256, 5)},  # ≤ 51 registers
+    "maxreg72": {"cuda_max_registers": 72},
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variant", choices=sorted(VARIANTS), default="default")
+    ap.add_argument("--points", type=int, default=32)
+    ap.add_argument("--horizon", type=int, default=2)
+    ap.add_argument("--device", default="cuda:0")
+    args = ap.parse_args()
+    passes.KERNEL_OPTIONS = {**passes.KERNEL_OPTIONS, **VARIANTS[args.variant]}  # read when a factory builds
+
+    import gbe_warp as gbe
+
+    p = problem(args.points, args.horizon)
+    first = gbe.solve(p, device=args.device, keep="final")
+    plan = dataclasses.replace(first.plan, graph=False)
+    del first
+    wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
+    solution = gbe.solve(p, device=args.device, keep="final", plan=plan)
+    results = wp.timing_end()
+    kernels = defaultdict(list)
+    for r in results:
+        if "gbe_block" in r.name:
+            kernels[r.name.split("__locals__")[-1].rsplit("_", 1)[0]].append(r.elapsed)
+    digest = hashlib.sha256(solution.value(0).tobytes() + solution.policy(0).tobytes()).hexdigest()[:16]
+    print(json.dumps({"variant": args.variant, "options": str(VARIANTS[args.variant]), "points": args.points,
+                      "horizon": args.horizon, "plan": solution.plan.describe(),
+                      "sweep_s": round(solution.timings["sweep_s"], 4),
+                      "kernels_ms": {k: {"launches": len(v), "mean": round(sum(v) / len(v), 3)}
+                                     for k, v in sorted(kernels.items())},
+                      "digest": digest}), flush=True)
+
+
+if __name__ == "__main__":
+    main()
