@@ -71,11 +71,17 @@ def policy_history_bytes(problem: Problem) -> int:
 
 
 def available_bytes(device: str) -> int:
-    """Free memory of a Warp device (for 'cpu', the host's available RAM)."""
+    """Free memory of a Warp device (for 'cpu', the host's available RAM), after the device's
+    memory pool has handed back what earlier solves freed."""
     import warp as wp
 
     dev = wp.get_device(device)
     if dev.is_cuda:
+        if wp.is_mempool_enabled(dev):
+            # Memory freed into the stream-ordered pool returns to the device at a synchronize (the
+            # pool's release threshold), not before: without it a second solve in one process
+            # counted its predecessor's arrays as in use (BENCHMARKS.md run 12: 119 GiB free of 139).
+            wp.synchronize_device(dev)
         return int(dev.free_memory)
     available = host_available_bytes(None)
     return available if available is not None else int(getattr(dev, "total_memory", 0) or 8 << 30)

@@ -42,6 +42,16 @@ from .types import AxisTables, disturbance_type, grid_struct, index_type, input_
 #: Outside the grid on a block already applied: the pass value's Σ w.
 OUTSIDE = -1.0
 
+#: CUDA launch bounds of the minimising pass: 256 threads a block, 5 blocks an SM, so at most 51
+#: registers. Left alone it took 81 and ran at 23 % occupancy, latency-bound on its corner loads;
+#: capped, the 6-D's launch is 48.4 ms against 60.8 (H200, BENCHMARKS.md run 12; 4 blocks: 50.6).
+MINIMISE_BOUNDS = (256, 5)
+
+
+def _minimise_options() -> dict:
+    """The shared kernel options with the minimising pass's launch bounds (read when it is built)."""
+    return {**KERNEL_OPTIONS, "launch_bounds": MINIMISE_BOUNDS}
+
 
 @wp.struct
 class BlockShape:
@@ -343,7 +353,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
 
         return gbe_block_partial, gbe_block_combine
 
-    @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
+    @wp.kernel(module_options=module_options(n), **_minimise_options())
     def gbe_block_minimise(source: wp.array(dtype=wp.vec2), value_out: wp.array(dtype=wp.float32),
                            policy_out: wp.array(dtype=dtype), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
                            tables: AxisTables, shape: BlockShape,

@@ -147,3 +147,22 @@ def test_layer_lists_on_the_gpu_give_the_full_scan_bit_for_bit(monkeypatch):
                                                                             input_blocks=plan.input_blocks))
     for t in range(problem.horizon + 1):
         _close(gpu.value(t), cpu.value(t))
+
+
+def test_memory_a_solve_freed_counts_as_free_for_the_next():
+    """Warp's stream-ordered pool keeps freed memory until a synchronize: the memory plan of a
+    second solve in one process must see it as free (a second 32⁶ solve was refused on an H100)."""
+    import gc
+
+    import warp as wp
+
+    from gbe_warp.memory import available_bytes
+
+    device = wp.get_device("cuda:0")
+    before = available_bytes("cuda:0")
+    block = wp.empty((max(1, before // 4 >> 30), 1 << 28), dtype=wp.float32, device=device)  # a quarter, in GiB rows
+    held = available_bytes("cuda:0")
+    assert held < before - (1 << 30)
+    del block
+    gc.collect()
+    assert available_bytes("cuda:0") > before - (256 << 20)

@@ -128,7 +128,8 @@ def test_the_stencil_is_the_cpu_default_where_it_fits_and_never_split():
     plan = plan_step(point_mass, "cpu")
     assert plan.interpolation is Interpolation.STENCIL and plan.input_points == (3, 3, 3)
     assert plan.for_rollout().interpolation is Interpolation.LAYERS and plan.for_rollout().input_points == ()
-    assert plan_step(point_mass, "cuda:0").interpolation is Interpolation.LAYERS  # not yet timed on a GPU
+    on_gpu = plan_step(point_mass, "cuda:0")  # the stencil ran 3.3x slower than the layer cache there (run 13)
+    assert on_gpu.interpolation is Interpolation.PASSES and on_gpu.pass_levels  # with the mask: the passes
     with pytest.raises(gbe.ProblemError, match="plan.input_blocks"):
         plan_step(point_mass, "cpu", interpolation="stencil", input_blocks=2)
     # Inputs that are not a Cartesian grid, or too many values an axis, or a state axis no input

@@ -36,9 +36,8 @@ def problem(points: int, horizon: int) -> gbe.Problem:
 
 
 def timed(p: gbe.Problem, device: str, interpolation: str, repeats: int):
-    """The median sweep of `repeats` solves; the passes as the solver fits them (by levels where
-    their arrays fit, else the tree: plan_step alone would take the levels, 103 GB at 32⁶), the
-    blend as plan_step gives it."""
+    """The median sweep of `repeats` solves; the passes as the solver fits them (the plan a user
+    gets: by levels where their arrays fit, else the tree), the blend as plan_step gives it."""
     plan = None if interpolation == "passes" else gbe.plan_step(p, device, interpolation=interpolation)
     sweeps, solution = [], None
     for _ in range(repeats):

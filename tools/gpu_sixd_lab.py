@@ -1,13 +1,14 @@
 #!/usr/bin/env python3
-"""The 6-D's block-pass kernels under other launch options: a register cap (CUDA launch bounds)
-on the minimising pass, which ran at 81 registers and 23 % occupancy (BENCHMARKS.md, run 11).
+"""The 6-D's block-pass kernels under other launch options: CUDA launch bounds (a register cap) on
+the minimising pass, which ran at 81 registers and 23 % occupancy (BENCHMARKS.md, run 11), and on
+the passes (48 registers, 5 blocks an SM).
 
     PYTHONPATH=/tmp/site:$PWD python3 tools/gpu_sixd_lab.py --variant bounds256x4 --points 32
 
 One variant a process (each compiles its own kernels): the solver's fitted plan, graphs off, at
 `--horizon` steps after an untimed first solve; one JSON line with the sweep, each block kernel's
 mean launch (Warp's CUDA activity timing) and a digest of V(·, 0) and the policy, which every
-variant must share (a register cap changes no arithmetic)."""
+variant must share (a register cap changes no arithmetic). Every launch has Warp's 256 threads a block."""
 
 import argparse
 import dataclasses
@@ -24,13 +25,14 @@ import warp as wp  # noqa: E402
 import gbe_warp.kernels.passes as passes  # noqa: E402
 from bench_passes import problem  # noqa: E402
 
-#: Extra `wp.kernel` options of the block-pass kernels, by variant.
+#: By variant: the minimising pass's launch bounds (kernels/passes.py MINIMISE_BOUNDS; None: none)
+#: and the other pass kernels' extra `wp.kernel` options.
 VARIANTS = {
-    "default": {},
-    "bounds256x3": {"launch_bounds": (256, 3)},  # ≤ 85 registers
-    "bounds256x4": {"launch_bounds": (256, 4)},  # ≤ 64 registers: 50 % occupancy
-    "bounds256x5": {"launch_bounds": (256, 5)},  # ≤ 51 registers
-    "maxreg72": {"cuda_max_registers": 72},
+    "default": (passes.MINIMISE_BOUNDS, {}),
+    "unbounded": (None, {}),  # the minimising pass at 81 registers (run 11)
+    "minimise256x4": ((256, 4), {}),  # ≤ 64 registers
+    "minimise256x6": ((256, 6), {}),  # ≤ 42 registers
+    "passes256x6": (passes.MINIMISE_BOUNDS, {"launch_bounds": (256, 6)}),  # the passes ≤ 42 registers
 }
 
 
@@ -41,7 +43,8 @@ def main() -> None:
     ap.add_argument("--horizon", type=int, default=2)
     ap.add_argument("--device", default="cuda:0")
     args = ap.parse_args()
-    passes.KERNEL_OPTIONS = {**passes.KERNEL_OPTIONS, **VARIANTS[args.variant]}  # read when a factory builds
+    passes.MINIMISE_BOUNDS, extra = VARIANTS[args.variant]  # both read when a factory builds
+    passes.KERNEL_OPTIONS = {**passes.KERNEL_OPTIONS, **extra}
 
     import gbe_warp as gbe
 
