@@ -153,12 +153,13 @@ class BlockPasses:
         source, combos = value_next, 1
         for level, b in enumerate(self.blocks[:-1]):
             combos *= b.values
-            launch_all(self.pass_kernels[level], [source, self.passes[level], scene.grid, self.shapes[level], self.table,
-                                                  b.at, b.block_nodes, self.value_divisors[level], self.node_divisor],
-                       combos)
+            launch_all(self.pass_kernels[level], [source, self.passes[level], scene.grid, self.shapes[level],
+                                                  self.table, b.at, b.block_nodes, self.value_divisors[level],
+                                                  self.node_divisor], combos)
             source = self.passes[level]
         last = self.blocks[-1]
-        cells = (self.shapes[-1], self.table, last.at, last.block_nodes, last.values, last.input_stride, self.combo_base)
+        cells = (self.shapes[-1], self.table, last.at, last.block_nodes, last.values, last.input_stride,
+                 self.combo_base)
         if self.split is None:
             launch_owned(self.minimise_kernels[0], [source, value_out, policy_out, *common, *cells, 0, combos, 0,
                                                     self.nodes, 1, 1])

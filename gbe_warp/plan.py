@@ -66,7 +66,7 @@ def plan_step(
             way = Interpolation.STENCIL  # CUDA: 3.3x slower than the layer cache (BENCHMARKS.md run 13)
         elif (Interpolation.PASSES in ways and passes_ok and _is_cuda(device) and test is ObstacleTest.MASK
               and _pass_levels(problem, Interpolation.PASSES, pass_levels)):
-            way = Interpolation.PASSES  # by levels on a GPU with the mask: the point mass's step 1.28x the layer cache's
+            way = Interpolation.PASSES  # by levels, a GPU, the mask: the point mass's step 1.28x the layer cache's
         elif Interpolation.LAYERS in ways and layers_pay(problem):
             way = Interpolation.LAYERS
         elif Interpolation.PASSES in ways and passes_ok:

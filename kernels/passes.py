@@ -44,7 +44,8 @@ OUTSIDE = -1.0
 
 #: CUDA launch bounds of the minimising pass: 256 threads a block, 5 blocks an SM, so at most 51
 #: registers. Left alone it took 81 and ran at 23 % occupancy, latency-bound on its corner loads;
-#: capped, the 6-D's launch is 48.4 ms against 60.8 (H200, BENCHMARKS.md run 12; 4 blocks: 50.6).
+#: capped, the 6-D's launch takes 48.7 ms against 61.0 (H200, BENCHMARKS.md run 13; 4 blocks an SM:
+#: 50.8 ms, 6: 49.2 ms).
 MINIMISE_BOUNDS = (256, 5)
 
 
@@ -211,8 +212,9 @@ def build_block_pass_kernel(n: int, size: int, from_values: bool):
     or from the previous level's pass array, into `pass_out`. Thread g = first + tid (the CPU
     splits a launch over threads) is node i = g mod `slice_nodes` of combination c = g div
     `slice_nodes`: c = p · values + r, r this block's input value and p the combination of the
-    earlier blocks' values, whose slice of `source` it reads (both divisions fastdiv.py's). A launch of the tree (block_passes.py)
-    has one combination (values = 1, its value's cells at `at`); a level's launch has them all."""
+    earlier blocks' values, whose slice of `source` it reads (both divisions fastdiv.py's). A
+    launch of the tree (block_passes.py) has one combination (values = 1, its value's cells at
+    `at`); a level's launch has them all."""
     Grid = grid_struct(n)
     block_cell = _block_cell_func(n, size)
     block_sum = _corner_sum_func(n, size, from_values)
