@@ -1,17 +1,19 @@
 #!/usr/bin/env python3
 """Launch and compile options of the step kernels on a GPU, one variant at a time in one process:
-threads per block (Warp's `block_dim`, 256 by default) and a register cap (`cuda_max_registers`,
-CUDA's __maxnreg__: fewer registers a thread, more warps an SM to hide the gathers' latency —
-the kernel is latency-bound, BENCHMARKS.md "Roofline"). Each variant's sweep on the bundled
-scenes is the median of `--repeats` solves after a warm-up, with whether V(·, 0) is bit-identical
-to the first variant's.
+threads per block (Warp's `block_dim`, 256 by default), a register cap (`cuda_max_registers`,
+CUDA's __maxnreg__) and launch bounds (256 threads, k blocks an SM: at most 65536 / (256 k)
+registers) — fewer registers a thread, more warps an SM to hide the gathers' latency (the Dubins
+step ran at 95 registers, 21 % occupancy; the 6-D's minimising pass took 1.25x less time under
+bounds (256, 5): BENCHMARKS.md run 13). Each variant's sweep on the bundled scenes is the median
+of `--repeats` solves after a warm-up, with whether V(·, 0) is bit-identical to the first's.
 
-    PYTHONPATH=/tmp/site:$PWD python3 tools/gpu_launch_options.py [--variants bd256,bd128,regs64] [--only dubins]
+    PYTHONPATH=/tmp/site:$PWD python3 tools/gpu_launch_options.py [--variants bd256,lb4,regs64] [--only dubins]
 
-A variant is `bd<threads per block>` or `regs<registers>` (at 256 threads a block). The tool
-wraps `wp.launch` to pass `block_dim` and sets the register cap in the kernels' shared options
-before rebuilding the step kernels; the engine's code is left as it is. Imports only numpy,
-warp and gbe_warp."""
+A variant is `bd<threads per block>`, `regs<registers>` or `lb<blocks an SM>` (the last two at
+256 threads a block). The tool wraps `wp.launch` to pass `block_dim` and sets the option in the
+kernels' shared options before rebuilding the step kernels and the block passes (whose minimising
+pass keeps its own bounds, kernels/passes.py); the engine's code is left as it is. Imports only
+numpy, warp and gbe_warp."""
 
 import argparse
 import json
@@ -22,21 +24,30 @@ import warp as wp
 
 import gbe_warp as gbe
 from gpu_compare import workloads
-from gbe_warp.kernels import step
+from gbe_warp.kernels import passes, step
 from gbe_warp.kernels.options import KERNEL_OPTIONS
+
+#: Every factory whose kernels the options reach (each caches its kernels: all cleared per variant).
+FACTORIES = (step.build_step_kernels, step._step_kernel, step._split_step_kernels, passes.build_block_pass_kernel,
+             passes.build_block_minimise_kernel)
 
 
 def apply(variant: str, launch):
     """Set `variant` up: wp.launch passing its block_dim, the step kernels rebuilt with its options."""
     KERNEL_OPTIONS.pop("cuda_max_registers", None)
+    KERNEL_OPTIONS.pop("launch_bounds", None)
     block_dim = 256
     if variant.startswith("bd"):
         block_dim = int(variant[2:])
     elif variant.startswith("regs"):
         KERNEL_OPTIONS["cuda_max_registers"] = int(variant[4:])
+    elif variant.startswith("lb"):
+        KERNEL_OPTIONS["launch_bounds"] = (256, int(variant[2:]))
     else:
-        raise SystemExit(f"gpu_launch_options: unknown variant {variant!r} (bd<threads> or regs<registers>)")
-    step.build_step_kernels.cache_clear()
+        raise SystemExit(f"gpu_launch_options: unknown variant {variant!r} (bd<threads>, regs<registers> or "
+                         "lb<blocks an SM>)")
+    for factory in FACTORIES:
+        factory.cache_clear()
     wp.launch = lambda *a, **k: launch(*a, **{"block_dim": block_dim, **k})
 
 
@@ -44,7 +55,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--device", default="cuda:0")
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--variants", default="bd256,bd128,bd64,bd512,regs64,regs48")
+    ap.add_argument("--variants", default="bd256,bd128,regs64,regs48,lb3,lb4,lb5")
     ap.add_argument("--only", default="dubins,point_mass,point_mass_moving,dubins_large")
     args = ap.parse_args(argv)
     launch, chosen = wp.launch, workloads()
@@ -60,6 +71,8 @@ def main(argv=None) -> int:
                     sweeps.append(solution.timings["sweep_s"])
             finally:
                 wp.launch = launch
+                KERNEL_OPTIONS.pop("cuda_max_registers", None)
+                KERNEL_OPTIONS.pop("launch_bounds", None)
             v0, sweep = solution.value(0), statistics.median(sweeps)
             if base is None:
                 base, base_sweep = v0, sweep
