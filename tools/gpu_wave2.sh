@@ -6,6 +6,9 @@
 #   cudadiag issue 11: does a ranks-as-threads solve leave the null stream current (tools/gpu_cuda_diag.sh)
 #   threads  issue 16 item 4: CPU step threads on this machine's cores with --trace (where the time
 #            goes) on the three paper workloads, and lscpu
+#   ceiling  issue 16 item 4: N independent one-thread solves at once against one alone (the host's
+#            own ceiling for N threads: all-core clocks, shared caches; tools/cpu_ceiling.py), then
+#            the threaded solve on the same counts (tools/cpu_threads.py)
 #   pool     issue 16 item 4: the launch pool against the thread pool before it (_pool_base/, a
 #            checkout of e1f1ec0's gbe_warp and kernels, untracked), one thread and every core
 #   cpubench issue 16 item 4: the engine against JAX and torch sparse CSR (the fastest CPU peers on 2
@@ -51,6 +54,9 @@ for step in ${STEPS:-tests threads}; do
             done; wait)
            tail -n 25 "$OUT"/tests-*.log | tee "$OUT/tests.log" ;;
     cudadiag) timeout ${CUDADIAG_S:-240} bash tools/gpu_cuda_diag.sh 2>&1 | tee "$OUT/cudadiag.log" ;;
+    ceiling) (timeout ${CEILING_S:-200} python3 tools/cpu_ceiling.py --horizon 5 --repeats 3 --only dubins,point_mass,point_mass_moving
+              timeout ${THREADS_S:-150} python3 tools/cpu_threads.py --horizon 5 --repeats 3 \
+                  --only dubins,point_mass,point_mass_moving) 2>&1 | grep '^{' | tee "$OUT/ceiling.jsonl" ;;
     threads) timeout ${THREADS_S:-150} python3 tools/cpu_threads.py --trace --horizon 5 --repeats 3 --pieces 1,2,8,16 \
                --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/threads.jsonl" ;;
     pool) for root in _pool_base .; do
