@@ -1,7 +1,11 @@
 #!/usr/bin/env python3
 """The 6-D's block-pass kernels under other launch options: CUDA launch bounds (a register cap) on
 the minimising pass, which ran at 81 registers and 23 % occupancy (BENCHMARKS.md, run 11), and on
-the passes (48 registers, 5 blocks an SM).
+the passes (48 registers, 5 blocks an SM); and another schedule of the same kernels, `hybrid`:
+the tree over the first block's values, the second block's pass by levels under each (one launch
+over its values, into as many slices), the minimising pass one launch over those slices — 3
+minimising launches a step at 32⁶ instead of 9 (each repeats the node's decoding and tests:
+about 310 of its 1,012 instructions a node, BENCHMARKS.md run 12), for 2 more slices (17 GB).
 
     PYTHONPATH=/tmp/site:$PWD python3 tools/gpu_sixd_lab.py --variant bounds256x4 --points 32
 
@@ -33,7 +37,41 @@ VARIANTS = {
     "minimise256x4": ((256, 4), {}),  # ≤ 64 registers
     "minimise256x6": ((256, 6), {}),  # ≤ 42 registers
     "passes256x6": (passes.MINIMISE_BOUNDS, {"launch_bounds": (256, 6)}),  # the passes ≤ 42 registers
+    "hybrid": (passes.MINIMISE_BOUNDS, {}),  # the default kernels, the schedule below
 }
+
+
+def use_hybrid_schedule() -> None:
+    """Three blocks' passes as the tree over the first block's values with the second's by levels
+    beneath (the engine's kernels and arguments; gbe_warp/block_passes.py left as it is)."""
+    import gbe_warp.block_passes as bp
+
+    tree_slices = bp.slices
+
+    def slices(blocks, plan):
+        if plan.pass_levels or len(blocks) != 3:
+            return tree_slices(blocks, plan)
+        return [1, blocks[1].values]
+
+    def by_hybrid(self, value_next, value_out, policy_out, common, launch_all, launch_owned) -> None:
+        scene = common[2]
+        first, second, last = self.blocks
+        for r in range(first.values):
+            launch = launch_owned if 0 in first.axes[:first.size] else launch_all
+            launch(self.pass_kernels[0], [value_next, self.passes[0], scene.grid, self.shapes[0], self.table,
+                                          first.at + r * first.block_nodes * first.size, first.block_nodes,
+                                          self.one, self.node_divisor])
+            launch_all(self.pass_kernels[1], [self.passes[0], self.passes[1], scene.grid, self.shapes[1], self.table,
+                                              second.at, second.block_nodes, self.value_divisors[1],
+                                              self.node_divisor], second.values)
+            launch_owned(self.minimise_kernels[0], [self.passes[1], value_out, policy_out, *common, self.shapes[2],
+                                                    self.table, last.at, last.block_nodes, last.values,
+                                                    last.input_stride, self.combo_base, r * second.values,
+                                                    second.values, 0, self.nodes, int(r == 0),
+                                                    int(r == first.values - 1)])
+
+    bp.slices = slices
+    bp.BlockPasses._by_tree = by_hybrid
 
 
 def main() -> None:
@@ -42,15 +80,18 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=32)
     ap.add_argument("--horizon", type=int, default=2)
     ap.add_argument("--device", default="cuda:0")
+    ap.add_argument("--tree", action="store_true", help="the passes' tree even where levels fit (small grids)")
     args = ap.parse_args()
     passes.MINIMISE_BOUNDS, extra = VARIANTS[args.variant]  # both read when a factory builds
     passes.KERNEL_OPTIONS = {**passes.KERNEL_OPTIONS, **extra}
 
     import gbe_warp as gbe
 
+    if args.variant == "hybrid":
+        use_hybrid_schedule()
     p = problem(args.points, args.horizon)
     first = gbe.solve(p, device=args.device, keep="final")
-    plan = dataclasses.replace(first.plan, graph=False)
+    plan = dataclasses.replace(first.plan, graph=False, **({"pass_levels": False} if args.tree else {}))
     del first
     wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
     solution = gbe.solve(p, device=args.device, keep="final", plan=plan)
