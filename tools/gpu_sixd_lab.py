@@ -5,7 +5,8 @@ the passes (48 registers, 5 blocks an SM); and another schedule of the same kern
 the tree over the first block's values, the second block's pass by levels under each (one launch
 over its values, into as many slices), the minimising pass one launch over those slices — 3
 minimising launches a step at 32⁶ instead of 9 (each repeats the node's decoding and tests:
-about 310 of its 1,012 instructions a node, BENCHMARKS.md run 12), for 2 more slices (17 GB).
+about 310 of its 1,012 instructions a node, BENCHMARKS.md run 12), for 2 more slices. Its
+3-slice array is indexed in int32, as every pass array is: up to 715·10⁶ nodes (28⁶, not 32⁶).
 
     PYTHONPATH=/tmp/site:$PWD python3 tools/gpu_sixd_lab.py --variant bounds256x4 --points 32
 
@@ -27,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import warp as wp  # noqa: E402
 
 import gbe_warp.kernels.passes as passes  # noqa: E402
+from gbe_warp.kernels.status import MAX_INDEX  # noqa: E402
 from bench_passes import problem  # noqa: E402
 
 #: By variant: the minimising pass's launch bounds (kernels/passes.py MINIMISE_BOUNDS; None: none)
@@ -53,6 +55,14 @@ def use_hybrid_schedule() -> None:
             return tree_slices(blocks, plan)
         return [1, blocks[1].values]
 
+    def checked_allocate(self, nodes: int) -> None:
+        if len(self.blocks) == 3 and self.blocks[1].values * nodes > MAX_INDEX:  # the kernels index in int32
+            raise SystemExit(f"gpu_sixd_lab: the hybrid's {self.blocks[1].values} slices of {nodes:,} nodes exceed "
+                             f"int32 indices (at most {MAX_INDEX // self.blocks[1].values:,} nodes: 28^6, not 32^6)")
+        allocate(self, nodes)
+
+    allocate = bp.BlockPasses.allocate
+
     def by_hybrid(self, value_next, value_out, policy_out, common, launch_all, launch_owned) -> None:
         scene = common[2]
         first, second, last = self.blocks
@@ -71,6 +81,7 @@ def use_hybrid_schedule() -> None:
                                                     int(r == first.values - 1)])
 
     bp.slices = slices
+    bp.BlockPasses.allocate = checked_allocate
     bp.BlockPasses._by_tree = by_hybrid
 
 
