@@ -1,4 +1,4 @@
-"""The block passes of one solve (kernels/passes.py) on its device: each block's cell table, the
+"""The block passes of one solve (kernels/passes.py) on its device: each block's corner table, the
 pass arrays between blocks, and the launches of one step — what `Sweep` runs for a plan whose
 interpolation is `Interpolation.PASSES`.
 
@@ -29,7 +29,7 @@ class PassBlock:
     """One block as its launches see it: its axes (padded to 3) with their strides and point counts
     in the grid (the kernels index these, not the grid's vectors: kernels/passes.py), their count,
     the values of its input (1 when none drives it) and that input's stride in the flat input index,
-    the nodes of its own axes, and where its cells start in the table (vec4 entries)."""
+    and the nodes of its own axes."""
 
     axes: tuple[int, int, int]
     strides: tuple[int, int, int]
@@ -38,27 +38,29 @@ class PassBlock:
     values: int
     input_stride: int
     block_nodes: int
-    at: int
 
     @property
     def entries(self) -> int:
-        return self.values * self.block_nodes * self.size
+        """Its table's entries: one a (value, node of its axes), 2^size weights and offsets each."""
+        return self.values * self.block_nodes
+
+    @property
+    def table_bytes(self) -> int:
+        return self.entries * (1 << self.size) * 8
 
 
 def pass_blocks(problem: Problem, plan: StepPlan) -> list[PassBlock]:
-    """The plan's blocks, in pass order, with their table offsets."""
+    """The plan's blocks, in pass order."""
     values = cartesian_points(problem.inputs)
     input_strides = [int(np.prod(values[c + 1:], dtype=np.int64)) for c in range(len(values))]
     grid = problem.grid
-    blocks, at = [], 0
+    blocks = []
     for axes, c in zip(plan.pass_blocks, plan.pass_inputs):
         pad = 3 - len(axes)
         points = [grid.points[a] for a in axes]
-        block = PassBlock(tuple(axes) + (0,) * pad, tuple(grid.strides[a] for a in axes) + (1,) * pad,
-                          tuple(points) + (1,) * pad, len(axes), values[c] if c >= 0 else 1,
-                          input_strides[c] if c >= 0 else 0, int(np.prod(points)), at)
-        blocks.append(block)
-        at += block.entries
+        blocks.append(PassBlock(tuple(axes) + (0,) * pad, tuple(grid.strides[a] for a in axes) + (1,) * pad,
+                                tuple(points) + (1,) * pad, len(axes), values[c] if c >= 0 else 1,
+                                input_strides[c] if c >= 0 else 0, int(np.prod(points))))
     return blocks
 
 
@@ -80,13 +82,13 @@ def slices(blocks: list[PassBlock], plan: StepPlan) -> list[int]:
 
 def passes_bytes(problem: Problem, plan: StepPlan, nodes: int | None = None) -> int:
     """Device bytes of the block passes on `nodes` nodes (default: the grid; a slab's window): a
-    (Σ w·v, Σ w) pair a node per slice of each block's pass array but the last's, the cell tables
+    (Σ w·v, Σ w) pair a node per slice of each block's pass array but the last's, the corner tables
     and the combinations' first inputs."""
     if not plan.pass_blocks:
         return 0
     blocks = pass_blocks(problem, plan)
     nodes = problem.grid.size if nodes is None else int(nodes)
-    return 8 * nodes * sum(slices(blocks, plan)) + 16 * sum(b.entries for b in blocks) + 4 * len(combo_bases(blocks))
+    return 8 * nodes * sum(slices(blocks, plan)) + sum(b.table_bytes for b in blocks) + 4 * len(combo_bases(blocks))
 
 
 class BlockPasses:
@@ -95,18 +97,20 @@ class BlockPasses:
     an f that reads t), `step(...)` for one step."""
 
     def __init__(self, problem: Problem, device: str, plan: StepPlan, stage, empty):
-        from .kernels.passes import build_block_minimise_kernel, build_block_pass_kernel, build_block_table_kernel
+        from .kernels.passes import (build_block_minimise_kernel, build_block_pass_kernel, build_block_table_kernel,
+                                     corner_types)
 
         n, m = problem.state_dim, problem.input_dim
         self.problem, self.device, self.levels = problem, device, plan.pass_levels
         self.blocks = pass_blocks(problem, plan)
         last = self.blocks[-1]
-        self.table_kernel = build_block_table_kernel(n, m, problem.dynamics.func)
+        self.table_kernels = [build_block_table_kernel(n, m, problem.dynamics.func, b.size) for b in self.blocks]
+        self.corner_types = [corner_types(b.size) for b in self.blocks]
         self.pass_kernels = [build_block_pass_kernel(n, b.size, level == 0) for level, b in enumerate(self.blocks[:-1])]
         minimise = build_block_minimise_kernel(n, m, last.size, problem.dynamics.func, stage, empty, plan.kernel_key)
         self.split = (plan.input_blocks, plan.block_size) if plan.split else None
         self.minimise_kernels = minimise if plan.split else (minimise,)
-        self.kernels = (*self.pass_kernels, *self.minimise_kernels, self.table_kernel)
+        self.kernels = (*self.pass_kernels, *self.minimise_kernels, *dict.fromkeys(self.table_kernels))
         self.slices = slices(self.blocks, plan)
         #: Each combination of the earlier blocks' values: the tree's minimising launches, one each.
         self.bases = combo_bases(self.blocks)
@@ -115,24 +119,31 @@ class BlockPasses:
         self.value_divisors = [divisor(b.values) for b in self.blocks]
         self.one = divisor(1)
         self.node_divisor = None
-        self.table = self.combo_base = None
+        self.weights: list = []
+        self.offsets: list = []
+        self.combo_base = None
         self.passes: list = []
         self.nodes = 0
 
     def allocate(self, nodes: int) -> None:
-        """The cell table and the pass arrays over the device's `nodes` (a device's refusal
+        """The corner tables and the pass arrays over the device's `nodes` (a device's refusal
         propagates as RuntimeError)."""
         self.nodes = nodes
         self.node_divisor = divisor(nodes)
-        self.table = wp.empty(sum(b.entries for b in self.blocks), dtype=wp.vec4, device=self.device)
+        self.weights = [wp.empty(b.entries, dtype=w, device=self.device) for b, (w, _) in zip(self.blocks, self.corner_types)]
+        self.offsets = [wp.empty(b.entries, dtype=o, device=self.device) for b, (_, o) in zip(self.blocks, self.corner_types)]
         self.combo_base = wp.array(self.bases, dtype=wp.int32, device=self.device)
         self.passes = [wp.empty(count * nodes, dtype=wp.vec2, device=self.device) for count in self.slices]
 
     def fill_tables(self, t: int, inputs, scene) -> None:
-        for b in self.blocks:
-            wp.launch(self.table_kernel, dim=b.values * b.block_nodes,
-                      inputs=[wp.vec3i(*b.axes), b.size, b.input_stride, inputs, t, scene, self.table, b.at],
-                      device=self.device)
+        for level, b in enumerate(self.blocks):
+            wp.launch(self.table_kernels[level], dim=b.entries,
+                      inputs=[self.shapes[level], b.input_stride, inputs, t, scene, self.weights[level],
+                              self.offsets[level]], device=self.device)
+
+    def corners(self, level: int) -> tuple:
+        """Block `level`'s corner table as its kernels take it: weights, offsets."""
+        return self.weights[level], self.offsets[level]
 
     def step(self, t: int, value_next, value_out, policy_out, inputs, scene, tables, launch_all, launch_owned,
              partial=None) -> None:
@@ -154,11 +165,11 @@ class BlockPasses:
         for level, b in enumerate(self.blocks[:-1]):
             combos *= b.values
             launch_all(self.pass_kernels[level], [source, self.passes[level], scene.grid, self.shapes[level],
-                                                  self.table, b.at, b.block_nodes, self.value_divisors[level],
+                                                  *self.corners(level), 0, b.block_nodes, self.value_divisors[level],
                                                   self.node_divisor], combos)
             source = self.passes[level]
         last = self.blocks[-1]
-        cells = (self.shapes[-1], self.table, last.at, last.block_nodes, last.values, last.input_stride,
+        cells = (self.shapes[-1], *self.corners(-1), 0, last.block_nodes, last.values, last.input_stride,
                  self.combo_base)
         if self.split is None:
             launch_owned(self.minimise_kernels[0], [source, value_out, policy_out, *common, *cells, 0, combos, 0,
@@ -182,16 +193,15 @@ class BlockPasses:
             if level == len(self.blocks) - 1:
                 k = opened[0]
                 opened[0] += 1
-                launch_owned(self.minimise_kernels[0], [source, value_out, policy_out, *common, shape, self.table, b.at,
-                                                        b.block_nodes, b.values, b.input_stride, self.combo_base, k, 1,
+                launch_owned(self.minimise_kernels[0], [source, value_out, policy_out, *common, shape, *self.corners(level),
+                                                        0, b.block_nodes, b.values, b.input_stride, self.combo_base, k, 1,
                                                         0, self.nodes, int(k == 0),
                                                         int(k == len(self.bases) - 1)])
                 return
             for r in range(b.values):
                 launch = launch_owned if 0 in b.axes[:b.size] else launch_all
-                launch(self.pass_kernels[level], [source, self.passes[level], scene.grid, shape, self.table,
-                                                  b.at + r * b.block_nodes * b.size, b.block_nodes, self.one,
-                                                  self.node_divisor])
+                launch(self.pass_kernels[level], [source, self.passes[level], scene.grid, shape, *self.corners(level),
+                                                  r * b.block_nodes, b.block_nodes, self.one, self.node_divisor])
                 descend(level + 1, self.passes[level])
 
         descend(0, value_next)

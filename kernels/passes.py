@@ -18,7 +18,8 @@ with Σ w < 0 marks a next state outside the grid on a block already applied. An
 blend's sums: float32 rounding only (docs/kernels.md).
 
 `gbe_block_table` tabulates, once per solve for a time-invariant f (else every step), each
-block's cells per (value of its input, node of the block's own axes); `gbe_block_pass` is one
+block's corners per (value of its input, node of the block's own axes) — each corner's weight and
+its offset in the grid, so that a pass reads them instead of working them out; `gbe_block_pass` is one
 pass into a (Σ w·v, Σ w) array; `gbe_block_minimise` is the last pass, which also tests Γ and
 stores V(·, t) and the policy after its final launch (each launch keeps the best so far in
 value_out and policy_out, ties to the lowest input index, as one input loop would)."""
@@ -71,36 +72,81 @@ class BlockShape:
     point_shift: wp.vec3i
 
 
+def corner_types(size: int) -> tuple:
+    """The table's entry types for a block of `size` axes: 2^size weights, 2^size offsets."""
+    corners = 1 << int(size)
+    return wp.types.vector(length=corners, dtype=wp.float32), wp.types.vector(length=corners, dtype=wp.int32)
+
+
 @functools.cache
-def build_block_table_kernel(n: int, m: int, dynamics):
+def build_block_table_kernel(n: int, m: int, dynamics, size: int):
     """Kernel `gbe_block_table`, one thread per (value r of the block's input, node q of the block's
-    own axes, the last fastest): the cell (in_bounds, low, high, frac) of each of the block's axes
-    at y = f(x, u) with x's block coordinates at node q (the others at `lower`: the block does not
-    read them) and u the input `r · input_stride`, at `table_out[at + (r · Q + q) · size + j]`."""
+    own axes, the last fastest): the 2^size corners of the cell of y = f(x, u) on the block's axes,
+    x's block coordinates at node q (the others at `lower`: the block does not read them) and u the
+    input `r · input_stride`, at entry r · Q + q — each corner's weight (the product of its axes'
+    fractions, axis by axis, the order the corner blend multiplies in) and its offset from the node
+    with the block's coordinates at 0 (axis 0's layers in a slab's window); corner 0's weight is
+    OUTSIDE where the cell is outside the grid."""
     uvec = input_type(m)
     Scene = scene_struct(n)
     wrap = wrap_func(n)
     locate = locate_func(n)
+    window_layer = window_layer_func(n)
+    weights_type, offsets_type = corner_types(size)
+    SIZE = int(size)
+    CORNERS = 1 << SIZE
 
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
-    def gbe_block_table(axes: wp.vec3i, size: int, input_stride: int, inputs: wp.array(dtype=uvec), t: int,
-                        scene: Scene, table_out: wp.array(dtype=wp.vec4), at: int):
+    def gbe_block_table(shape: BlockShape, input_stride: int, inputs: wp.array(dtype=uvec), t: int, scene: Scene,
+                        weights_out: wp.array(dtype=weights_type), offsets_out: wp.array(dtype=offsets_type)):
         tid = wp.tid()
         grid = scene.grid
         block_nodes = int(1)
-        for j in range(size):
-            block_nodes = block_nodes * grid.points[axes[j]]
+        for j in range(SIZE):
+            block_nodes = block_nodes * shape.points[j]
         r = tid / block_nodes
         rest = tid - r * block_nodes
         x = grid.lower
-        for jj in range(size):
-            a = axes[size - 1 - jj]
-            c = rest % grid.points[a]
-            rest = rest / grid.points[a]
-            x[a] = grid.lower[a] + float(c) * grid.spacing[a]
+        for jj in range(SIZE):
+            j = SIZE - 1 - jj
+            c = rest % shape.points[j]
+            rest = rest / shape.points[j]
+            x[shape.axes[j]] = grid.lower[shape.axes[j]] + float(c) * grid.spacing[shape.axes[j]]
         y = wrap(grid, dynamics(x, inputs[r * input_stride], t, scene.dynamics_params))
-        for j in range(size):
-            table_out[at + tid * size + j] = locate(grid, axes[j], y[axes[j]])
+        low = wp.vec3i()
+        high = wp.vec3i()
+        frac = wp.vec3()
+        inside = int(1)
+        for j in range(SIZE):
+            cell = locate(grid, shape.axes[j], y[shape.axes[j]])
+            if cell[0] == 0.0:
+                inside = 0
+            lo = int(cell[1])
+            hi = int(cell[2])
+            if shape.axes[j] == 0:  # grid layers of axis 0 in a slab's window (the whole grid: the same)
+                lo = window_layer(grid, lo)
+                hi = window_layer(grid, hi)
+            low[j] = lo * shape.strides[j]
+            high[j] = hi * shape.strides[j]
+            frac[j] = cell[3]
+        weights = weights_type()
+        offsets = offsets_type()
+        for c in range(CORNERS):
+            w = float(1.0)
+            offset = int(0)
+            for j in range(SIZE):
+                if (c >> j) & 1 != 0:
+                    w = w * frac[j]
+                    offset = offset + high[j]
+                else:
+                    w = w * (1.0 - frac[j])
+                    offset = offset + low[j]
+            weights[c] = w
+            offsets[c] = offset
+        if inside == 0:
+            weights[0] = OUTSIDE
+        weights_out[tid] = weights
+        offsets_out[tid] = offsets
 
     return gbe_block_table
 
@@ -135,53 +181,31 @@ def _block_cell_func(n: int, size: int):
 
 @functools.cache
 def _corner_sum_func(n: int, size: int, from_values: bool):
-    """`block_sum(source, grid, shape, table, entry, base) -> vec2(Σ w·v, Σ w)` over the block's
-    2^size corners of the cell at table[entry..], skipping zero weights; from V (`from_values`:
-    +inf corners left out) or from an earlier pass's pairs. Σ w is exactly 1.0 when no corner here
-    or below was left out, OUTSIDE when the cell or an earlier block's is outside the grid."""
-    Grid = grid_struct(n)
-    SIZE = int(size)
-    CORNERS = 1 << SIZE
+    """`block_sum(source, weights, offsets, entry, base) -> vec2(Σ w·v, Σ w)` over the block's 2^size
+    corners of table entry `entry` (`gbe_block_table`'s weights and offsets from `base`), skipping
+    zero weights; from V (`from_values`: +inf corners left out) or from an earlier pass's pairs.
+    Σ w is exactly 1.0 when no corner here or below was left out, OUTSIDE when the cell or an
+    earlier block's is outside the grid."""
     FROM_VALUES = bool(from_values)
     source_type = wp.float32 if FROM_VALUES else wp.vec2
-    window_layer = window_layer_func(n)
+    weights_type, offsets_type = corner_types(size)
+    CORNERS = 1 << int(size)
 
     @wp.func
-    def block_sum(source: wp.array(dtype=source_type), grid: Grid, shape: BlockShape,
-                  table: wp.array(dtype=wp.vec4), entry: int, base: int) -> wp.vec2:
-        low = wp.vec3i()
-        high = wp.vec3i()
-        frac = wp.vec3()
-        inside = int(1)
-        for j in range(SIZE):
-            cell = table[entry + j]
-            if cell[0] == 0.0:
-                inside = 0
-            stride = shape.strides[j]
-            lo = int(cell[1])
-            hi = int(cell[2])
-            if shape.axes[j] == 0:  # grid layers of axis 0 in a slab's window (the whole grid: the same)
-                lo = window_layer(grid, lo)
-                hi = window_layer(grid, hi)
-            low[j] = lo * stride
-            high[j] = hi * stride
-            frac[j] = cell[3]
-        if inside == 0:
+    def block_sum(source: wp.array(dtype=source_type), weights: wp.array(dtype=weights_type),
+                  offsets: wp.array(dtype=offsets_type), entry: int, base: int) -> wp.vec2:
+        corner_weights = weights[entry]
+        if corner_weights[0] < 0.0:
             return wp.vec2(0.0, OUTSIDE)
+        corner_offsets = offsets[entry]
+        inside = int(1)
         total = float(0.0)
         weight = float(0.0)
         left_out = int(0)
         for c in range(CORNERS):
-            w = float(1.0)
-            idx = base
-            for j in range(SIZE):
-                if (c >> j) & 1 != 0:
-                    w = w * frac[j]
-                    idx = idx + high[j]
-                else:
-                    w = w * (1.0 - frac[j])
-                    idx = idx + low[j]
+            w = corner_weights[c]
             if w > 0.0:
+                idx = base + corner_offsets[c]
                 if wp.static(FROM_VALUES):
                     v = source[idx]
                     if infinite(v):
@@ -213,26 +237,25 @@ def build_block_pass_kernel(n: int, size: int, from_values: bool):
     splits a launch over threads) is node i = g mod `slice_nodes` of combination c = g div
     `slice_nodes`: c = p · values + r, r this block's input value and p the combination of the
     earlier blocks' values, whose slice of `source` it reads (both divisions fastdiv.py's). A
-    launch of the tree (block_passes.py) has one combination (values = 1, its value's cells at
+    launch of the tree (block_passes.py) has one combination (values = 1, its value's entries from
     `at`); a level's launch has them all."""
     Grid = grid_struct(n)
     block_cell = _block_cell_func(n, size)
     block_sum = _corner_sum_func(n, size, from_values)
     source_type = wp.float32 if from_values else wp.vec2
-    SIZE = int(size)
+    weights_type, offsets_type = corner_types(size)
 
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
     def gbe_block_pass(source: wp.array(dtype=source_type), pass_out: wp.array(dtype=wp.vec2), grid: Grid,
-                       shape: BlockShape, table: wp.array(dtype=wp.vec4), at: int, block_nodes: int, values: Divisor,
-                       slice_nodes: Divisor, first: int):
+                       shape: BlockShape, weights: wp.array(dtype=weights_type), offsets: wp.array(dtype=offsets_type),
+                       at: int, block_nodes: int, values: Divisor, slice_nodes: Divisor, first: int):
         g = first + wp.tid()
         c = divide(g, slice_nodes)
         i = g - c * slice_nodes.d
         p = divide(c, values)
         r = c - p * values.d
         cell = block_cell(i, grid, shape)
-        pass_out[g] = block_sum(source, grid, shape, table, at + (r * block_nodes + cell[0]) * SIZE,
-                                cell[1] + p * slice_nodes.d)
+        pass_out[g] = block_sum(source, weights, offsets, at + r * block_nodes + cell[0], cell[1] + p * slice_nodes.d)
 
     return gbe_block_pass
 
@@ -266,13 +289,14 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     block_cell = _block_cell_func(n, size)
     block_sum = _corner_sum_func(n, size, False)
     dtype = policy_dtype(plan.policy)
-    SIZE = int(size)
+    weights_type, offsets_type = corner_types(size)
     HOIST = plan.obstacles is ObstacleTest.HOIST
     NEED_Y = plan.obstacles in (ObstacleTest.CULL, ObstacleTest.EACH)
 
     @wp.func
     def best_of(source: wp.array(dtype=wp.vec2), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
-                tables: AxisTables, shape: BlockShape, table: wp.array(dtype=wp.vec4), at: int, block_nodes: int, values: int, input_stride: int, combo_base: wp.array(dtype=wp.int32),
+                tables: AxisTables, shape: BlockShape, weights: wp.array(dtype=weights_type),
+                offsets: wp.array(dtype=offsets_type), at: int, block_nodes: int, values: int, input_stride: int, combo_base: wp.array(dtype=wp.int32),
                 combo_first: int, combos: int, first_slice: int, slice_nodes: int, i: int, node: ivec, x: vec,
                 in_target: int, levels: wp.vec3, best: float, best_k: int) -> wp.vec2:
         """(best, its input index; -1: none) over the combinations combo_first.. combo_first +
@@ -297,7 +321,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
                         y = wrap(grid, dynamics(x, inputs[k], t, scene.dynamics_params))
                     if blocked(cand, k, y, t, scene, tables) != 0:
                         continue
-                    s = block_sum(source, grid, shape, table, at + (r * block_nodes + cell[0]) * SIZE,
+                    s = block_sum(source, weights, offsets, at + r * block_nodes + cell[0],
                                   cell[1] + (first_slice + p) * slice_nodes)
                     if s[1] < 0.0:
                         continue
@@ -314,7 +338,8 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
         @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
         def gbe_block_partial(source: wp.array(dtype=wp.vec2), partial_out: wp.array(dtype=wp.vec2),
                               inputs: wp.array(dtype=uvec), t: int, scene: Scene, tables: AxisTables, shape: BlockShape,
-                              table: wp.array(dtype=wp.vec4), at: int, block_nodes: int, values: int, input_stride: int,
+                              weights: wp.array(dtype=weights_type), offsets: wp.array(dtype=offsets_type), at: int,
+                              block_nodes: int, values: int, input_stride: int,
                               combo_base: wp.array(dtype=wp.int32), per_block: int, slice_nodes: Divisor, first: int):
             g = first + wp.tid()
             b = divide(g, slice_nodes)
@@ -329,7 +354,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
             if count <= 0:  # a block past the combinations (split_blocks makes none; a hand-made plan may)
                 partial_out[g] = wp.vec2(wp.inf, -1.0)
             else:
-                partial_out[g] = best_of(source, inputs, t, scene, tables, shape, table, at,
+                partial_out[g] = best_of(source, inputs, t, scene, tables, shape, weights, offsets, at,
                                          block_nodes, values, input_stride, combo_base, begin, count, begin,
                                          slice_nodes.d, i, node, x, contains(scene.target, x, now),
                                          node_levels(scene, x, now), wp.inf, -1)
@@ -358,8 +383,8 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     @wp.kernel(module_options=module_options(n), **_minimise_options())
     def gbe_block_minimise(source: wp.array(dtype=wp.vec2), value_out: wp.array(dtype=wp.float32),
                            policy_out: wp.array(dtype=dtype), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
-                           tables: AxisTables, shape: BlockShape,
-                           table: wp.array(dtype=wp.vec4), at: int, block_nodes: int, values: int, input_stride: int,
+                           tables: AxisTables, shape: BlockShape, weights: wp.array(dtype=weights_type),
+                           offsets: wp.array(dtype=offsets_type), at: int, block_nodes: int, values: int, input_stride: int,
                            combo_base: wp.array(dtype=wp.int32), combo_first: int, combos: int, first_slice: int,
                            slice_nodes: int, opening: int, closing: int, first: int):
         i = first + wp.tid()
@@ -380,7 +405,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
             if kept != scene.no_input:
                 best = value_out[i]
                 best_k = kept
-        found = best_of(source, inputs, t, scene, tables, shape, table, at, block_nodes, values,
+        found = best_of(source, inputs, t, scene, tables, shape, weights, offsets, at, block_nodes, values,
                         input_stride, combo_base, combo_first, combos, first_slice, slice_nodes, i, node, x,
                         in_target, levels, best, best_k)
         if closing != 0:

@@ -68,14 +68,13 @@ def use_hybrid_schedule() -> None:
         first, second, last = self.blocks
         for r in range(first.values):
             launch = launch_owned if 0 in first.axes[:first.size] else launch_all
-            launch(self.pass_kernels[0], [value_next, self.passes[0], scene.grid, self.shapes[0], self.table,
-                                          first.at + r * first.block_nodes * first.size, first.block_nodes,
-                                          self.one, self.node_divisor])
-            launch_all(self.pass_kernels[1], [self.passes[0], self.passes[1], scene.grid, self.shapes[1], self.table,
-                                              second.at, second.block_nodes, self.value_divisors[1],
+            launch(self.pass_kernels[0], [value_next, self.passes[0], scene.grid, self.shapes[0], *self.corners(0),
+                                          r * first.block_nodes, first.block_nodes, self.one, self.node_divisor])
+            launch_all(self.pass_kernels[1], [self.passes[0], self.passes[1], scene.grid, self.shapes[1],
+                                              *self.corners(1), 0, second.block_nodes, self.value_divisors[1],
                                               self.node_divisor], second.values)
             launch_owned(self.minimise_kernels[0], [self.passes[1], value_out, policy_out, *common, self.shapes[2],
-                                                    self.table, last.at, last.block_nodes, last.values,
+                                                    *self.corners(2), 0, last.block_nodes, last.values,
                                                     last.input_stride, self.combo_base, r * second.values,
                                                     second.values, 0, self.nodes, int(r == 0),
                                                     int(r == first.values - 1)])
