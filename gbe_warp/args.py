@@ -50,7 +50,7 @@ def grid_args(grid: Grid, window=None):
     a rank holds)."""
     from .kernels.fastdiv import divisor_magic
     from .kernels.status import MAX_INDEX
-    from .kernels.types import grid_struct, index_type, state_type
+    from .kernels.types import grid_struct, index_type, multiplier_type, state_type
 
     n = grid.ndim
     vec, ivec = state_type(n), index_type(n)
@@ -61,7 +61,7 @@ def grid_args(grid: Grid, window=None):
     g.spacing = vec(*grid.spacing)
     g.inv_spacing = vec(*[1.0 / s for s in grid.spacing])
     g.points = ivec(*grid.points)
-    g.points_magic = wp.types.vector(length=n, dtype=wp.uint32)(*[m for m, _ in magic])
+    g.points_magic = multiplier_type(n)(*[m for m, _ in magic])
     g.points_shift = ivec(*[s for _, s in magic])
     g.strides = ivec(*grid.strides)
     g.periodic = ivec(*[1 if p else 0 for p in grid.periodic])

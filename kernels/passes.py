@@ -296,9 +296,10 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     @wp.func
     def best_of(source: wp.array(dtype=wp.vec2), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
                 tables: AxisTables, shape: BlockShape, weights: wp.array(dtype=weights_type),
-                offsets: wp.array(dtype=offsets_type), at: int, block_nodes: int, values: int, input_stride: int, combo_base: wp.array(dtype=wp.int32),
-                combo_first: int, combos: int, first_slice: int, slice_nodes: int, i: int, node: ivec, x: vec,
-                in_target: int, levels: wp.vec3, best: float, best_k: int) -> wp.vec2:
+                offsets: wp.array(dtype=offsets_type), at: int, block_nodes: int, values: int, input_stride: int,
+                combo_base: wp.array(dtype=wp.int32), combo_first: int, combos: int, first_slice: int,
+                slice_nodes: int, i: int, node: ivec, x: vec, in_target: int, levels: wp.vec3, best: float,
+                best_k: int) -> wp.vec2:
         """(best, its input index; -1: none) over the combinations combo_first.. combo_first +
         combos, from the best so far; combination combo_first + p is slice first_slice + p of
         `source` (a tree's launch holds one slice)."""

@@ -28,6 +28,12 @@ def index_type(n: int):
 
 
 @functools.cache
+def multiplier_type(n: int):
+    """A vector of fastdiv.py's multipliers, one an axis."""
+    return wp.types.vector(length=n, dtype=wp.uint32)
+
+
+@functools.cache
 def grid_struct(n: int):
     """Kernel view of a `Grid`: origin, spacing, node counts, row-major strides, periodic flags.
 
@@ -38,7 +44,7 @@ def grid_struct(n: int):
     `points_magic` and `points_shift` divide by each axis's node count (fastdiv.py)."""
     vec = state_type(n)
     ivec = index_type(n)
-    uvec = wp.types.vector(length=n, dtype=wp.uint32)
+    uvec = multiplier_type(n)
 
     @wp.struct
     class GridArgs:

@@ -16,7 +16,7 @@ from gbe_warp.kernels.fastdiv import divisor_magic
 from gbe_warp.kernels.geometry import node_index_func, node_lookup_funcs, node_state_func, wrap_func
 from gbe_warp.kernels.interpolation import blend_func, layer_func, locate_func
 from gbe_warp.kernels.objectives import objective_funcs
-from gbe_warp.kernels.types import disturbance_type, grid_struct, index_type, input_type, state_type
+from gbe_warp.kernels.types import disturbance_type, grid_struct, index_type, input_type, multiplier_type, state_type
 from gbe_warp.objectives import KINDS
 
 from gbe_warp.kernels.interpolation import between_layers, combine_layers, renormalised
@@ -288,7 +288,7 @@ def grid_args(grid, window_start: int = 0, nodes: int | None = None):
     g.inv_spacing = vec(*[1.0 / s for s in grid.spacing])
     g.points = ivec(*grid.points)
     magic = [divisor_magic(p) for p in grid.points]  # fastdiv.py's: its own test checks it against //
-    g.points_magic = wp.types.vector(length=n, dtype=wp.uint32)(*[m for m, _ in magic])
+    g.points_magic = multiplier_type(n)(*[m for m, _ in magic])
     g.points_shift = ivec(*[k for _, k in magic])
     g.strides = ivec(*grid.strides)
     g.periodic = ivec(*[int(p) for p in grid.periodic])
