@@ -9,7 +9,10 @@ launches a step over the whole grid, against one launch of the corner blend that
 Where its arrays fit (`plan.pass_levels`), each level is one launch over all the combinations so
 far instead — a pass array of Π values × nodes a level — and the minimising pass one launch that
 reads them all: one launch a level, not one a value (the point mass: 3 launches a step, not 55;
-the same kernels, the same sums, bit for bit)."""
+the same kernels, the same sums, bit for bit). A packed tree (`plan.pass_packed`) runs its last
+level before the minimising pass in one launch over that level's values, side by side in each
+node's entry, which the minimising pass reads whole: the 6-D's step 3 + 3 + 3 launches, not
+3 + 9 + 9, each corner's table entry and load shared by 3 inputs (the same sums bit for bit)."""
 
 from __future__ import annotations
 
@@ -74,9 +77,10 @@ def combo_bases(blocks: list[PassBlock]) -> list[int]:
 
 
 def slices(blocks: list[PassBlock], plan: StepPlan) -> list[int]:
-    """Each pass array's slices of nodes: one (the tree), or the combinations up to its level."""
+    """Each pass array's slices of nodes (a packed level's pairs counted as slices): one (the tree;
+    a packed level: its values), or the combinations up to its level."""
     if not plan.pass_levels:
-        return [1] * (len(blocks) - 1)
+        return [1] * (len(blocks) - 2) + [blocks[-2].values if plan.pass_packed else 1]
     return [int(np.prod([b.values for b in blocks[:level + 1]], dtype=np.int64)) for level in range(len(blocks) - 1)]
 
 
@@ -97,8 +101,8 @@ class BlockPasses:
     an f that reads t), `step(...)` for one step."""
 
     def __init__(self, problem: Problem, device: str, plan: StepPlan, stage, empty):
-        from .kernels.passes import (build_block_minimise_kernel, build_block_pass_kernel, build_block_table_kernel,
-                                     corner_types)
+        from .kernels.passes import (build_block_minimise_kernel, build_block_pack_kernel, build_block_pass_kernel,
+                                     build_block_table_kernel, corner_types, packed_type)
 
         n, m = problem.state_dim, problem.input_dim
         self.problem, self.device, self.levels = problem, device, plan.pass_levels
@@ -106,8 +110,14 @@ class BlockPasses:
         last = self.blocks[-1]
         self.table_kernels = [build_block_table_kernel(n, m, problem.dynamics.func, b.size) for b in self.blocks]
         self.corner_types = [corner_types(b.size) for b in self.blocks]
-        self.pass_kernels = [build_block_pass_kernel(n, b.size, level == 0) for level, b in enumerate(self.blocks[:-1])]
-        minimise = build_block_minimise_kernel(n, m, last.size, problem.dynamics.func, stage, empty, plan.kernel_key)
+        #: A packed level's values (0: none): the last before the minimising pass.
+        self.packed = self.blocks[-2].values if plan.pass_packed else 0
+        self.pass_kernels = [build_block_pack_kernel(n, b.size, level == 0, b.values)
+                             if self.packed and level == len(self.blocks) - 2 else
+                             build_block_pass_kernel(n, b.size, level == 0) for level, b in enumerate(self.blocks[:-1])]
+        self.packed_type = packed_type(self.packed) if self.packed else None
+        minimise = build_block_minimise_kernel(n, m, last.size, problem.dynamics.func, stage, empty, plan.kernel_key,
+                                               self.packed)
         self.split = (plan.input_blocks, plan.block_size) if plan.split else None
         self.minimise_kernels = minimise if plan.split else (minimise,)
         self.kernels = (*self.pass_kernels, *self.minimise_kernels, *dict.fromkeys(self.table_kernels))
@@ -134,6 +144,9 @@ class BlockPasses:
         self.offsets = [wp.empty(b.entries, dtype=o, device=self.device) for b, (_, o) in zip(self.blocks, self.corner_types)]
         self.combo_base = wp.array(self.bases, dtype=wp.int32, device=self.device)
         self.passes = [wp.empty(count * nodes, dtype=wp.vec2, device=self.device) for count in self.slices]
+        if self.packed:  # the same pairs, a node's side by side: a slice per combination before them
+            self.passes[-1] = wp.empty(self.slices[-1] // self.packed * nodes, dtype=self.packed_type,
+                                       device=self.device)
 
     def fill_tables(self, t: int, inputs, scene) -> None:
         for level, b in enumerate(self.blocks):
@@ -163,10 +176,15 @@ class BlockPasses:
         inputs, t, scene, tables = common
         source, combos = value_next, 1
         for level, b in enumerate(self.blocks[:-1]):
-            combos *= b.values
-            launch_all(self.pass_kernels[level], [source, self.passes[level], scene.grid, self.shapes[level],
-                                                  *self.corners(level), 0, b.block_nodes, self.value_divisors[level],
-                                                  self.node_divisor], combos)
+            if self.packed and level == len(self.blocks) - 2:  # a launch a slice, its values side by side
+                launch_all(self.pass_kernels[level], [source, self.passes[level], scene.grid, self.shapes[level],
+                                                      *self.corners(level), b.block_nodes, self.node_divisor], combos)
+                combos *= b.values
+            else:
+                combos *= b.values
+                launch_all(self.pass_kernels[level], [source, self.passes[level], scene.grid, self.shapes[level],
+                                                      *self.corners(level), 0, b.block_nodes,
+                                                      self.value_divisors[level], self.node_divisor], combos)
             source = self.passes[level]
         last = self.blocks[-1]
         cells = (self.shapes[-1], *self.corners(-1), 0, last.block_nodes, last.values, last.input_stride,
@@ -186,10 +204,23 @@ class BlockPasses:
         the owned ones have the values that pass reads."""
         scene = common[2]
         opened = [0]
+        last = self.blocks[-1]
 
         def descend(level: int, source) -> None:
             b = self.blocks[level]
             shape = self.shapes[level]
+            launch = launch_owned if 0 in b.axes[:b.size] else launch_all
+            if self.packed and level == len(self.blocks) - 2:  # its values in one launch, minimised in one
+                launch(self.pass_kernels[level], [source, self.passes[level], scene.grid, shape, *self.corners(level),
+                                                  b.block_nodes, self.node_divisor])
+                k = opened[0]
+                opened[0] += 1
+                launch_owned(self.minimise_kernels[0], [self.passes[level], value_out, policy_out, *common,
+                                                        self.shapes[-1], *self.corners(-1), 0, last.block_nodes,
+                                                        last.values, last.input_stride, self.combo_base, k * b.values,
+                                                        b.values, 0, self.nodes, int(k == 0),
+                                                        int((k + 1) * b.values == len(self.bases))])
+                return
             if level == len(self.blocks) - 1:
                 k = opened[0]
                 opened[0] += 1
@@ -199,7 +230,6 @@ class BlockPasses:
                                                         int(k == len(self.bases) - 1)])
                 return
             for r in range(b.values):
-                launch = launch_owned if 0 in b.axes[:b.size] else launch_all
                 launch(self.pass_kernels[level], [source, self.passes[level], scene.grid, shape, *self.corners(level),
                                                   r * b.block_nodes, b.block_nodes, self.one, self.node_divisor])
                 descend(level + 1, self.passes[level])

@@ -43,13 +43,19 @@ def fitted_plan(problem: Problem, device: str, free_bytes: int, memory_for: Call
     """The default plan (`plan_step(problem, device, **choices)`) and its memory plan
     (`memory_for(plan)`, which counts the bare plan's scratch), its optional arrays taking together
     at most half of what the memory plan leaves free, in this order: the block passes (by levels,
-    else as the tree, else none), the axis tables, the mask. The memory plan returned counts them."""
+    else as the packed tree, else the tree, else none), the axis tables, the mask — but the mask
+    before a packed level (the mask saves the minimising pass Γ's tests; the packing, launches).
+    The memory plan returned counts them."""
     plan = plan_step(problem, device, **choices)
     memory = memory_for(plan)
     spare = (free_bytes - memory.device_bytes) // 2
     passes_ok = passes_bytes(problem, plan) <= spare
-    if not passes_ok and plan.pass_levels:  # the tree's arrays: one slice a level
+    if not passes_ok and plan.pass_levels:  # the tree's arrays: one slice a level (a packed one its values)
         plan = plan_step(problem, device, pass_levels=False, **choices)
+        passes_ok = passes_bytes(problem, plan) <= spare
+    if plan.pass_packed and (not passes_ok or (plan.obstacles is ObstacleTest.MASK and not mask_fits(
+            problem, spare - passes_bytes(problem, plan) - tables_bytes(problem, plan)))):
+        plan = plan_step(problem, device, pass_levels=False, pass_packed=False, **choices)
         passes_ok = passes_bytes(problem, plan) <= spare
     if not passes_ok:
         plan = plan_step(problem, device, passes_ok=False, **choices)
@@ -57,10 +63,11 @@ def fitted_plan(problem: Problem, device: str, free_bytes: int, memory_for: Call
         spare = (free_bytes - memory.device_bytes) // 2
     spare -= passes_bytes(problem, plan)
     if plan.table_axes and tables_bytes(problem, plan) > spare:
-        plan = plan_step(problem, device, tables=False, passes_ok=passes_ok, pass_levels=plan.pass_levels, **choices)
+        plan = plan_step(problem, device, tables=False, passes_ok=passes_ok, pass_levels=plan.pass_levels,
+                         pass_packed=plan.pass_packed, **choices)
     spare -= tables_bytes(problem, plan)
     if plan.obstacles is ObstacleTest.MASK and not mask_fits(problem, spare):
         plan = plan_step(problem, device, tables=bool(plan.table_axes), mask_fits=False, passes_ok=passes_ok,
-                         pass_levels=plan.pass_levels, **choices)
+                         pass_levels=plan.pass_levels, pass_packed=plan.pass_packed, **choices)
     return plan, dataclasses.replace(memory, device_bytes=memory.device_bytes + tables_bytes(problem, plan)
                                      + mask_bytes(problem, plan) + passes_bytes(problem, plan))

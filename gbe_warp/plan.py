@@ -38,12 +38,15 @@ def plan_step(
     mask_fits: bool = True,
     passes_ok: bool = True,
     pass_levels: bool | None = None,
+    pass_packed: bool | None = None,
 ) -> StepPlan:
     """The plan for `problem` on `device`; each override None means the engine's choice, and an
     override that does not fit the problem raises ProblemError. `mask_fits` and `passes_ok` (the
     solver's memory plan) let the default take the feasibility mask and the block passes;
     `pass_levels` (the block passes only) runs each level of the passes in one launch, by default
-    where its index fits int32 (the solver turns it off where its arrays do not fit). A game
+    where its index fits int32 (the solver turns it off where its arrays do not fit);
+    `pass_packed` packs the last level before the minimising pass into each node's entry, by
+    default where it has at most MAX_PACKED values. A game
     (a problem with a disturbance set) takes games.py's piece: obstacles tested at every next
     state, the corner blend."""
     _is_cuda(device)  # its name checked, whichever choices below ask
@@ -74,6 +77,7 @@ def plan_step(
         else:
             way = Interpolation.BLEND
     levels = _pass_levels(problem, way, pass_levels)
+    packed = _pass_packed(problem, way, pass_packed)
     if way is Interpolation.STENCIL or (way is Interpolation.PASSES and not levels):
         if input_blocks is not None and input_blocks > 1:
             raise ProblemError("plan.input_blocks", "the stencil and the block passes' tree serve all of a node's "
@@ -82,8 +86,14 @@ def plan_step(
     if way is Interpolation.PASSES:
         table_axes = ()  # the passes read their own per-block tables
     order = pass_order(problem) if way is Interpolation.PASSES else ((), ())
-    if levels:  # the minimising pass split over blocks of the earlier blocks' combinations
-        blocks, size = split_blocks(problem, level_combinations(problem), device, input_blocks)
+    if levels:  # the minimising pass split over blocks of the earlier blocks' combinations (whole entries)
+        whole = packed_values(problem) if packed else 1
+        blocks, size = split_blocks(problem, level_combinations(problem) // whole, device, input_blocks)
+        size *= whole
+        if blocks == 1 and packed and pass_packed is None and split_blocks(
+                problem, level_combinations(problem), device, input_blocks)[0] > 1:
+            packed = False  # a split asked for (or a GPU's small grid) that whole entries cannot give
+            blocks, size = split_blocks(problem, level_combinations(problem), device, input_blocks)
     else:
         blocks, size = split_blocks(problem, problem.input_count, device, input_blocks, input_run(problem.inputs))
     return StepPlan(obstacles=test, interpolation=way, free_axes=free, table_axes=table_axes, input_blocks=blocks,
@@ -91,7 +101,28 @@ def plan_step(
                     graph=True if graph is None else bool(graph), distances=problem.objective.obstacles_are_levels,
                     meshes=problem.has_meshes,
                     input_points=cartesian_points(problem.inputs) if way is Interpolation.STENCIL else (),
-                    pass_blocks=order[0], pass_inputs=order[1], pass_levels=levels)
+                    pass_blocks=order[0], pass_inputs=order[1], pass_levels=levels, pass_packed=packed)
+
+
+def packed_values(problem: Problem) -> int:
+    """The values of the block before the minimising one: what a packed level carries a node."""
+    inputs = pass_order(problem)[1]
+    return cartesian_points(problem.inputs)[inputs[-2]] if len(inputs) > 1 and inputs[-2] >= 0 else 1
+
+
+def _pass_packed(problem: Problem, way: Interpolation, asked: bool | None) -> bool:
+    from .kernels.passes import MAX_PACKED
+
+    if asked is not None and not isinstance(asked, (bool, np.bool_)):
+        raise ProblemError("plan.pass_packed", f"must be True or False, got {asked!r}")
+    if way is not Interpolation.PASSES:
+        if asked:
+            raise ProblemError("plan.pass_packed", "only the block passes pack a level")
+        return False
+    fits = len(pass_order(problem)[0]) > 1 and packed_values(problem) <= MAX_PACKED
+    if asked and not fits:
+        raise ProblemError("plan.pass_packed", f"{packed_values(problem)} values to pack; at most {MAX_PACKED}")
+    return fits if asked is None else bool(asked)
 
 
 def _pass_levels(problem: Problem, way: Interpolation, asked: bool | None) -> bool:
@@ -146,8 +177,11 @@ def all_plans(problem: Problem, input_blocks=(1, 2)) -> list[StepPlan]:
         for way in interpolations(problem, test, table_axes):
             if way is Interpolation.STENCIL and blocks > 1:
                 continue
-            plans.add(plan_step(problem, "cpu", obstacles=test, interpolation=way, tables=tables,
-                                input_blocks=blocks).kernel_key)
+            plan = plan_step(problem, "cpu", obstacles=test, interpolation=way, tables=tables, input_blocks=blocks)
+            plans.add(plan.kernel_key)
+            if plan.pass_packed:  # the memory plan's fallback: the passes without their packed level
+                plans.add(plan_step(problem, "cpu", obstacles=test, interpolation=way, tables=tables,
+                                    input_blocks=blocks, pass_packed=False).kernel_key)
     return sorted(plans, key=lambda p: str(p.as_dict()))
 
 
@@ -178,6 +212,11 @@ def check_plan(problem: Problem, plan: StepPlan) -> StepPlan:
                                                 else ((), ())):
         raise ProblemError("plan.pass_blocks", "must be the dynamics' blocks in pass order for the block passes, () "
                                                "otherwise")
+    if plan.pass_packed:
+        _pass_packed(problem, plan.interpolation, True)
+        if plan.split and plan.block_size % packed_values(problem):
+            raise ProblemError("plan.block_size", f"a packed level's minimising pass splits whole entries: "
+                                                  f"a multiple of {packed_values(problem)} combinations")
     if plan.pass_levels:
         _pass_levels(problem, plan.interpolation, True)
         if plan.slab:

@@ -260,8 +260,98 @@ def build_block_pass_kernel(n: int, size: int, from_values: bool):
     return gbe_block_pass
 
 
+#: The most values a packed level carries in a node's vector (2 floats each: registers and loads).
+MAX_PACKED = 8
+
+
 @functools.cache
-def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empty, plan: StepPlan):
+def packed_type(packed: int):
+    """A packed level's entry: the (Σ w·v, Σ w) pairs of `packed` values of one node, side by side."""
+    return wp.types.vector(length=2 * int(packed), dtype=wp.float32)
+
+
+@functools.cache
+def _packed_sum_func(size: int, packed: int):
+    """`packed_sum(source, weights, offsets, entry, base) -> packed_type`: `block_sum` from a packed
+    level, for each of its `packed` pairs at once — the corners' table entry and loads shared by
+    all of them, each pair's sums in block_sum's order (the same floats bit for bit)."""
+    pack_type = packed_type(packed)
+    flags_type = wp.types.vector(length=int(packed), dtype=wp.int32)
+    weights_type, offsets_type = corner_types(size)
+    CORNERS = 1 << int(size)
+    PACKED = int(packed)
+
+    @wp.func
+    def packed_sum(source: wp.array(dtype=pack_type), weights: wp.array(dtype=weights_type),
+                   offsets: wp.array(dtype=offsets_type), entry: int, base: int) -> pack_type:
+        sums = pack_type()
+        corner_weights = weights[entry]
+        if corner_weights[0] < 0.0:
+            for p in range(PACKED):
+                sums[2 * p + 1] = OUTSIDE
+            return sums
+        corner_offsets = offsets[entry]
+        outside = flags_type()
+        left_out = flags_type()
+        for c in range(CORNERS):
+            w = corner_weights[c]
+            if w > 0.0:
+                s = source[base + corner_offsets[c]]
+                for p in range(PACKED):
+                    if s[2 * p + 1] < 0.0:
+                        outside[p] = 1
+                    if s[2 * p + 1] != 1.0:
+                        left_out[p] = 1
+                    sums[2 * p] = sums[2 * p] + w * s[2 * p]
+                    sums[2 * p + 1] = sums[2 * p + 1] + w * s[2 * p + 1]
+        for p in range(PACKED):
+            if outside[p] != 0:
+                sums[2 * p] = 0.0
+                sums[2 * p + 1] = OUTSIDE
+            elif left_out[p] == 0:
+                sums[2 * p + 1] = 1.0
+        return sums
+
+    return packed_sum
+
+
+@functools.cache
+def build_block_pack_kernel(n: int, size: int, from_values: bool, packed: int):
+    """Kernel `gbe_block_pack`: one block's weights for each of its `packed` input values applied at
+    a node, from V (`from_values`) or from the previous level's pass array, into the node's packed
+    entry — the last level before the minimising pass, which that pass then reads whole
+    (block_passes.py). Thread g = first + tid is node i = g mod `slice_nodes` of slice q = g div
+    `slice_nodes`: the combination of the earlier blocks' values whose slice of `source` it reads
+    (a tree's launch: one)."""
+    Grid = grid_struct(n)
+    block_cell = _block_cell_func(n, size)
+    block_sum = _corner_sum_func(n, size, from_values)
+    source_type = wp.float32 if from_values else wp.vec2
+    weights_type, offsets_type = corner_types(size)
+    pack_type = packed_type(packed)
+    PACKED = int(packed)
+
+    @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
+    def gbe_block_pack(source: wp.array(dtype=source_type), pass_out: wp.array(dtype=pack_type), grid: Grid,
+                       shape: BlockShape, weights: wp.array(dtype=weights_type), offsets: wp.array(dtype=offsets_type),
+                       block_nodes: int, slice_nodes: Divisor, first: int):
+        g = first + wp.tid()
+        q = divide(g, slice_nodes)
+        i = g - q * slice_nodes.d
+        cell = block_cell(i, grid, shape)
+        base = cell[1] + q * slice_nodes.d
+        sums = pack_type()
+        for r in range(PACKED):
+            s = block_sum(source, weights, offsets, r * block_nodes + cell[0], base)
+            sums[2 * r] = s[0]
+            sums[2 * r + 1] = s[1]
+        pass_out[g] = sums
+
+    return gbe_block_pack
+
+
+@functools.cache
+def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empty, plan: StepPlan, packed: int = 0):
     """Kernel `gbe_block_minimise`: the last block's pass for `combos` combinations p of the earlier
     blocks' values (slice p of `source`; a tree's launch has one, a level's launch all) and its own
     `values` input values r (input index combo_base[combo_first + p] + r · input_stride), Γ's
@@ -271,7 +361,9 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     admissible). A split plan (`plan.split`, by levels only) returns (`gbe_block_partial`,
     `gbe_block_combine`) instead: one thread per (block of combinations, node) keeping its block's
     best in `partial_out`, then one per node taking the first block holding the minimum (ties
-    still go to the lowest input index) and storing it, as the split step does (step.py)."""
+    still go to the lowest input index) and storing it, as the split step does (step.py). With
+    `packed` > 0 the source is a packed level (`gbe_block_pack`): its `packed` pairs a node are the
+    launch's `combos` combinations, read in one load a corner and summed by one table entry."""
     from .step import _node_funcs, policy_dtype
 
     uvec = input_type(m)
@@ -292,9 +384,13 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     weights_type, offsets_type = corner_types(size)
     HOIST = plan.obstacles is ObstacleTest.HOIST
     NEED_Y = plan.obstacles in (ObstacleTest.CULL, ObstacleTest.EACH)
+    PACKED = int(packed)
+    SLICE_COMBOS = max(PACKED, 1)  # the combinations a slice of the source holds
+    source_type = packed_type(packed) if PACKED else wp.vec2
+    packed_sum = _packed_sum_func(size, packed) if PACKED else None
 
     @wp.func
-    def best_of(source: wp.array(dtype=wp.vec2), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
+    def best_of_slices(source: wp.array(dtype=wp.vec2), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
                 tables: AxisTables, shape: BlockShape, weights: wp.array(dtype=weights_type),
                 offsets: wp.array(dtype=offsets_type), at: int, block_nodes: int, values: int, input_stride: int,
                 combo_base: wp.array(dtype=wp.int32), combo_first: int, combos: int, first_slice: int,
@@ -335,9 +431,58 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
                         best_k = k
         return wp.vec2(best, float(best_k))
 
+    @wp.func
+    def best_of_packed(source: wp.array(dtype=source_type), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
+                       tables: AxisTables, shape: BlockShape, weights: wp.array(dtype=weights_type),
+                       offsets: wp.array(dtype=offsets_type), at: int, block_nodes: int, values: int,
+                       input_stride: int, combo_base: wp.array(dtype=wp.int32), combo_first: int, combos: int,
+                       first_slice: int, slice_nodes: int, i: int, node: ivec, x: vec, in_target: int,
+                       levels: wp.vec3, best: float, best_k: int) -> wp.vec2:
+        """best_of_slices over a packed source: combination combo_first + q · PACKED + j is pair j
+        of slice first_slice + q (`combos` a multiple of PACKED), a slice's pairs read at once for
+        each value r of the last block (after Γ's tests of those inputs)."""
+        grid = scene.grid
+        y = x
+        if wp.static(HOIST):
+            y = wrap(grid, dynamics(x, inputs[combo_base[combo_first]], t, scene.dynamics_params))
+        cand = prepare(x, y, node, 0, inputs.shape[0], t, inputs, scene, tables)
+        admissible = int(1)
+        if wp.static(HOIST):
+            if cand[0] != 0:
+                admissible = 0
+        if admissible != 0:
+            cell = block_cell(i, grid, shape)
+            for q in range(combos / PACKED):
+                first_combo = combo_first + q * PACKED
+                base = cell[1] + (first_slice + q) * slice_nodes
+                for r in range(values):
+                    open_bits = int(0)
+                    for p in range(PACKED):
+                        k = combo_base[first_combo + p] + r * input_stride
+                        if wp.static(NEED_Y):
+                            y = wrap(grid, dynamics(x, inputs[k], t, scene.dynamics_params))
+                        if blocked(cand, k, y, t, scene, tables) == 0:
+                            open_bits = open_bits | (1 << p)
+                    if open_bits == 0:
+                        continue
+                    s = packed_sum(source, weights, offsets, at + r * block_nodes + cell[0], base)
+                    for p in range(PACKED):
+                        if (open_bits >> p) & 1 != 0 and s[2 * p + 1] >= 0.0:
+                            z = renormalised(s[2 * p], s[2 * p + 1])
+                            if not infinite(z):
+                                k = combo_base[first_combo + p] + r * input_stride
+                                c = stage(x, inputs[k], dvec(), t, z, in_target, levels,
+                                          scene.objective_params)
+                                if c < best or (c == best and best_k >= 0 and k < best_k):
+                                    best = c
+                                    best_k = k
+        return wp.vec2(best, float(best_k))
+
+    best_of = best_of_packed if PACKED else best_of_slices
+
     if plan.split:
         @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
-        def gbe_block_partial(source: wp.array(dtype=wp.vec2), partial_out: wp.array(dtype=wp.vec2),
+        def gbe_block_partial(source: wp.array(dtype=source_type), partial_out: wp.array(dtype=wp.vec2),
                               inputs: wp.array(dtype=uvec), t: int, scene: Scene, tables: AxisTables, shape: BlockShape,
                               weights: wp.array(dtype=weights_type), offsets: wp.array(dtype=offsets_type), at: int,
                               block_nodes: int, values: int, input_stride: int,
@@ -356,7 +501,8 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
                 partial_out[g] = wp.vec2(wp.inf, -1.0)
             else:
                 partial_out[g] = best_of(source, inputs, t, scene, tables, shape, weights, offsets, at,
-                                         block_nodes, values, input_stride, combo_base, begin, count, begin,
+                                         block_nodes, values, input_stride, combo_base, begin, count,
+                                         begin / SLICE_COMBOS,
                                          slice_nodes.d, i, node, x, contains(scene.target, x, now),
                                          node_levels(scene, x, now), wp.inf, -1)
 
@@ -382,7 +528,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
         return gbe_block_partial, gbe_block_combine
 
     @wp.kernel(module_options=module_options(n), **_minimise_options())
-    def gbe_block_minimise(source: wp.array(dtype=wp.vec2), value_out: wp.array(dtype=wp.float32),
+    def gbe_block_minimise(source: wp.array(dtype=source_type), value_out: wp.array(dtype=wp.float32),
                            policy_out: wp.array(dtype=dtype), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
                            tables: AxisTables, shape: BlockShape, weights: wp.array(dtype=weights_type),
                            offsets: wp.array(dtype=offsets_type), at: int, block_nodes: int, values: int, input_stride: int,

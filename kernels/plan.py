@@ -91,6 +91,10 @@ class StepPlan:
     #: (pass arrays of Π values × nodes), not a tree of launches a value (gbe_warp/block_passes.py;
     #: the same kernels).
     pass_levels: bool = False
+    #: The tree's last level before the minimising pass runs in one launch over its values, packed
+    #: side by side in each node's entry, and the minimising pass reads them all in one launch
+    #: (kernels/passes.py `gbe_block_pack`): a launch a combination of the other levels' values.
+    pass_packed: bool = False
 
     @property
     def split(self) -> bool:
@@ -112,7 +116,7 @@ class StepPlan:
                          Interpolation.PASSES: Interpolation.BLEND}.get(self.interpolation, self.interpolation)
         return dataclasses.replace(self, obstacles=obstacles, interpolation=interpolation, table_axes=(),
                                    input_blocks=1, block_size=0, graph=False, input_points=(), pass_blocks=(),
-                                   pass_inputs=(), pass_levels=False)
+                                   pass_inputs=(), pass_levels=False, pass_packed=False)
 
     def for_slab(self) -> "StepPlan":
         """The plan of one rank's slab in a distributed solve: the same pieces, reading V through
@@ -132,7 +136,8 @@ class StepPlan:
         parts.append({Interpolation.BLEND: "corner blend", Interpolation.LAYERS: "layer cache",
                       Interpolation.RUNS: "input runs", Interpolation.STENCIL: "axis stencil",
                       Interpolation.PASSES: f"block passes over {len(self.pass_blocks)} blocks"
-                                            + (", a launch a level" if self.pass_levels else "")}[self.interpolation])
+                                            + (", a launch a level" if self.pass_levels else "")
+                                            + (", the last level packed" if self.pass_packed else "")}[self.interpolation])
         if self.game is not Game.NONE:
             parts.append(f"{self.game.value}-case game over {self.disturbance_dim}-D disturbances"
                          if self.game is Game.WORST else f"expectation over {self.disturbance_dim}-D disturbances")
@@ -157,4 +162,4 @@ class StepPlan:
                 "meshes": self.meshes, **({"input_points": list(self.input_points)} if self.input_points else {}),
                 **({"slab": True} if self.slab else {}),
                 **({"pass_blocks": [list(b) for b in self.pass_blocks], "pass_inputs": list(self.pass_inputs),
-                    "pass_levels": self.pass_levels} if self.pass_blocks else {})}
+                    "pass_levels": self.pass_levels, "pass_packed": self.pass_packed} if self.pass_blocks else {})}

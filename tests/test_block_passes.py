@@ -10,7 +10,7 @@ import gbe_warp as gbe
 from gbe_warp import dynamics as dyn
 from gbe_warp import objectives as obj
 from gbe_warp.errors import ProblemError
-from gbe_warp.plan import Interpolation
+from gbe_warp.plan import Interpolation, ObstacleTest
 
 from _reference import integrator_model, linear_model, solve_reference
 from test_solver import assert_values_close
@@ -147,6 +147,7 @@ def test_the_plan_rules_of_the_block_passes():
     assert error.value.key == "plan.input_blocks"
     split = gbe.plan_step(problem, "cpu", interpolation="passes", input_blocks=2)
     assert split.split and split.pass_levels and split.block_size == 2  # 3 combinations before the last pass
+    assert plan.pass_packed and not split.pass_packed  # a packed level's 3 combinations are one entry: no split
     import dataclasses
 
     with pytest.raises(ProblemError) as error:
@@ -165,13 +166,20 @@ def _point_mass() -> gbe.Problem:
                                                                            velocity=[0.1, 0.0, -0.05]),)))
 
 
+SCHEDULES = {"tree": {"pass_levels": False, "pass_packed": False}, "levels": {"pass_packed": False},
+             "split": {"pass_packed": False, "input_blocks": 2}, "packed tree": {"pass_levels": False},
+             "packed levels": {}, "packed split": {"input_blocks": 2}}
+
+
 @pytest.mark.parametrize("build", [_double_integrator, _point_mass])
-def test_a_launch_a_level_gives_the_tree_bit_for_bit(monkeypatch, device, build):
+def test_every_schedule_of_the_passes_gives_the_tree_bit_for_bit(monkeypatch, device, build):
     """The levels' launches (pass arrays of every combination so far), unsplit and with the
-    minimising pass split over blocks of combinations, against the tree's (one launch a value):
-    the same sums in the same order, so the same V and policy bit for bit, in a launch a level
-    (two for the split's minimising pass)."""
+    minimising pass split over blocks of combinations, and each with its last level packed (a
+    node's values side by side, summed by one table entry), against the tree's (one launch a
+    value): the same sums in the same order, so the same V and policy bit for bit, in the launches
+    each schedule promises."""
     from gbe_warp import sweep as sweep_module
+    from gbe_warp.block_passes import pass_blocks
 
     problem = build()
     launches = []
@@ -179,23 +187,31 @@ def test_a_launch_a_level_gives_the_tree_bit_for_bit(monkeypatch, device, build)
     monkeypatch.setattr(sweep_module.Sweep, "_launch_pieces",
                         lambda self, kernel, *rest, **kw: (launches.append(kernel.key), real(self, kernel, *rest, **kw)))
     solved = {}
-    for way, overrides in (("levels", {}), ("split", {"input_blocks": 2}), ("tree", {"pass_levels": False})):
+    for way, overrides in SCHEDULES.items():
         plan = _passes(problem, device, **overrides)
-        assert plan.pass_levels is (way != "tree") and plan.split is (way == "split")
+        # Two blocks: the packed level is one entry, and the split asked for wins over the packing.
+        packs = way.startswith("packed") and not (way == "packed split" and len(plan.pass_blocks) == 2)
+        assert (plan.pass_levels, plan.split, plan.pass_packed) == (not way.endswith("tree"), way.endswith("split"),
+                                                                    packs), way
         launches.clear()
         values = gbe.solve(problem, device=device, keep="values", plan=plan)
         solved[way] = (values, gbe.solve(problem, device=device, keep="policy", plan=plan),
-                       sum("gbe_block" in key for key in launches))
-    levels, levels_policy, levels_launches = solved["levels"]
-    assert levels_launches == 2 * len(levels.plan.pass_blocks) * problem.horizon  # two solves
-    assert solved["split"][2] == levels_launches + 2 * problem.horizon
-    assert solved["tree"][2] > 2 * levels_launches
-    for other, other_policy, _ in (solved["split"], solved["tree"]):
+                       sum("gbe_block" in key for key in launches) // (2 * problem.horizon))  # a step's
+    values = [b.values for b in pass_blocks(problem, solved["tree"][0].plan)]
+    combos = np.cumprod(values[:-1])  # the combinations so far at each level: the tree's launches there
+    levels = len(values)
+    outer = int(combos[-2]) if levels > 2 else 1  # the combinations before the packed level
+    tree_launches = int(combos.sum() + combos[-1])  # each level's passes, and a minimising one a combination
+    packed_tree_launches = int(combos[:-1].sum()) + 2 * outer  # a pack and a minimising launch each
+    assert [solved[way][2] for way in SCHEDULES] == [tree_launches, levels, levels + 1, packed_tree_launches, levels,
+                                                      levels + 1]
+    tree, tree_policy, _ = solved["tree"]
+    for way, (other, other_policy, _) in solved.items():
         for t in range(problem.horizon + 1):
-            assert np.array_equal(levels.value(t), other.value(t)), t
+            assert np.array_equal(tree.value(t), other.value(t)), (way, t)
         for t in range(problem.horizon):
-            assert np.array_equal(levels_policy.policy(t), other_policy.policy(t)), t
-    assert np.isfinite(levels.value(0)).any() and len(np.unique(levels_policy.policy(0))) > 3
+            assert np.array_equal(tree_policy.policy(t), other_policy.policy(t)), (way, t)
+    assert np.isfinite(tree.value(0)).any() and len(np.unique(tree_policy.policy(0))) > 3
 
 
 def test_the_plan_rules_of_a_launch_a_level():
@@ -225,6 +241,71 @@ def test_the_plan_rules_of_a_launch_a_level():
     assert error.value.key == "plan.pass_levels" and "exceed" in str(error.value)
 
 
+def test_the_plan_rules_of_a_packed_level():
+    """By default where the level has at most MAX_PACKED values and a level comes before the
+    minimising one; by levels or the tree; only for the block passes; its own kernels (the cache
+    key keeps it); a split's blocks are whole entries."""
+    import dataclasses
+
+    from gbe_warp import plan as plan_module
+    from gbe_warp.kernels.passes import MAX_PACKED
+
+    problem = _point_mass()  # 3, then 4 values packed, then the minimising 5
+    plan = gbe.plan_step(problem, "cpu", interpolation="passes")
+    assert plan.pass_packed and "the last level packed" in plan.describe() and plan.as_dict()["pass_packed"] is True
+    assert plan_module.packed_values(problem) == 4
+    tree = gbe.plan_step(problem, "cpu", interpolation="passes", pass_levels=False)
+    assert tree.pass_packed and not tree.pass_levels and tree.kernel_key == plan.kernel_key
+    unpacked = gbe.plan_step(problem, "cpu", interpolation="passes", pass_packed=False)
+    assert not unpacked.pass_packed and unpacked.kernel_key != plan.kernel_key
+    assert not plan.for_rollout().pass_packed and plan.for_slab().pass_packed == tree.for_slab().pass_packed
+    split = gbe.plan_step(problem, "cpu", interpolation="passes", input_blocks=2)
+    assert split.pass_packed and split.split and split.block_size == 8  # 3 entries of 4 combinations: 2 + 1
+    for bad, overrides in (("blend", {"pass_packed": True}), ("passes", {"pass_packed": 1})):
+        with pytest.raises(ProblemError) as error:
+            gbe.plan_step(problem, "cpu", interpolation=bad, **overrides)
+        assert error.value.key == "plan.pass_packed"
+    with pytest.raises(ProblemError) as error:
+        plan_module.check_plan(problem, dataclasses.replace(split, block_size=6, input_blocks=2))
+    assert error.value.key == "plan.block_size"
+    wide = problem.replace(inputs=gbe.input_grid([-0.3] * 3, [0.3] * 3, [3, MAX_PACKED + 1, MAX_PACKED + 2]))
+    assert plan_module.packed_values(wide) == MAX_PACKED + 1
+    assert not gbe.plan_step(wide, "cpu", interpolation="passes").pass_packed
+    with pytest.raises(ProblemError) as error:
+        gbe.plan_step(wide, "cpu", interpolation="passes", pass_packed=True)
+    assert error.value.key == "plan.pass_packed" and str(MAX_PACKED) in str(error.value)
+
+
+def test_the_mask_is_kept_before_a_packed_level(monkeypatch):
+    """Where the packed tree's arrays fit but not with the mask beside them, the solve unpacks the
+    tree and keeps the mask (the same values bit for bit)."""
+    from gbe_warp import solver
+    from gbe_warp.block_passes import passes_bytes
+    from gbe_warp.fitting import mask_bytes
+
+    dt, eye = 0.5, np.eye(3)
+    A, B = np.block([[eye, dt * eye], [0 * eye, eye]]), np.vstack([0.5 * dt * dt * eye, dt * eye])
+    problem = gbe.Problem(grid=gbe.Grid([-1] * 6, [1] * 6, [5, 4, 5, 4, 5, 4]), inputs=gbe.input_grid(
+        [-1] * 3, [1] * 3, [3] * 3), dynamics=dyn.linear(A, B), objective=obj.min_time(), horizon=2,
+        obstacles=gbe.Region(spheres=(gbe.Sphere([0.2, 0.1, -0.3], 0.4),)),
+        target=gbe.Region(boxes=(gbe.Box([0.3] * 3, [1.0] * 3),)))
+    roomy = gbe.solve(problem, device="cpu", keep="final")
+    assert roomy.plan.pass_packed and roomy.plan.pass_levels and roomy.plan.obstacles is ObstacleTest.MASK
+    packed_tree = dataclasses_replace(roomy.plan, pass_levels=False)
+    tree = dataclasses_replace(packed_tree, pass_packed=False)
+    mask = mask_bytes(problem, roomy.plan)
+    spare = passes_bytes(problem, packed_tree) + mask - 1
+    assert passes_bytes(problem, tree) + mask <= spare < passes_bytes(problem, roomy.plan)
+    own = roomy.memory.device_bytes - passes_bytes(problem, roomy.plan) - mask
+    monkeypatch.setattr(solver, "available_bytes", lambda device: own + 2 * spare + 1)
+    tight = gbe.solve(problem, device="cpu", keep="final")
+    assert (tight.plan.interpolation, tight.plan.obstacles, tight.plan.pass_levels, tight.plan.pass_packed) == (
+        Interpolation.PASSES, ObstacleTest.MASK, False, False), tight.plan.describe()
+    monkeypatch.setattr(solver, "available_bytes", lambda device: own + 2 * (spare + 1) + 1)  # just enough: packed
+    assert gbe.solve(problem, device="cpu", keep="final").plan.pass_packed
+    assert np.array_equal(tight.value(0), roomy.value(0)) and np.isfinite(roomy.value(0)).any()
+
+
 def test_without_memory_for_a_launch_a_level_the_solve_takes_the_tree(monkeypatch):
     """The levels' arrays are the larger: where only the tree's fit, the default plan runs the
     tree (the same values bit for bit)."""
@@ -234,7 +315,7 @@ def test_without_memory_for_a_launch_a_level_the_solve_takes_the_tree(monkeypatc
     problem = _double_integrator()
     roomy = gbe.solve(problem, device="cpu", keep="final")
     assert roomy.plan.pass_levels
-    tree_plan = dataclasses_replace(roomy.plan, pass_levels=False)
+    tree_plan = dataclasses_replace(roomy.plan, pass_levels=False, pass_packed=False)
     levels_bytes, tree_bytes = passes_bytes(problem, roomy.plan), passes_bytes(problem, tree_plan)
     assert levels_bytes > tree_bytes + 1
     # Half of what is left beyond the solve's own arrays holds the tree's arrays but not the levels'.
@@ -255,7 +336,7 @@ def test_a_converging_solve_fits_the_pass_arrays_as_solve_does(monkeypatch):
     roomy = gbe.solve(problem, device="cpu", until_converged=True, max_steps=2000)
     assert roomy.plan.pass_levels and roomy.converged
     levels_bytes = passes_bytes(problem, roomy.plan)
-    tree_bytes = passes_bytes(problem, dataclasses_replace(roomy.plan, pass_levels=False))
+    tree_bytes = passes_bytes(problem, dataclasses_replace(roomy.plan, pass_levels=False, pass_packed=False))
     assert roomy.memory.device_bytes >= levels_bytes > tree_bytes + 1
     own = roomy.memory.device_bytes - levels_bytes
     monkeypatch.setattr(convergence, "available_bytes", lambda device: own + 2 * tree_bytes + 2)

@@ -53,7 +53,7 @@ def test_the_passes_cuda_code_has_no_local_memory_and_no_division(workload, over
     assert plan.interpolation.value == "passes"  # the point mass's CUDA default since run 13
     found = {name: _report(module) for name, module in report.launched_kernels(problem, plan).items()
              if "gbe_block" in name}
-    passes = {k: v for k, v in found.items() if "gbe_block_pass" in k}
+    passes = {k: v for k, v in found.items() if "gbe_block_pass" in k or "gbe_block_pack" in k}
     minimising = {k: v for k, v in found.items() if "gbe_block_minimise" in k or "gbe_block_partial" in k}
     assert passes and minimising, sorted(found)
     for name, c in passes.items():

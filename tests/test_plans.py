@@ -121,6 +121,7 @@ def test_the_problems_reach_every_plan_kind():
     assert {p.obstacles for p in passes} == set(ObstacleTest)
     assert {len(b) for p in passes for b in p.pass_blocks} == {1, 2} and {p.policy for p in passes} == set(PolicyType)
     assert {p.split for p in passes} == {False, True} and all(p.pass_levels for p in passes if p.split)
+    assert {(p.pass_packed, p.split) for p in passes} == {(False, False), (False, True), (True, False), (True, True)}
     assert len(plans) == len(set(plans)) > 60
 
 
@@ -129,7 +130,7 @@ def test_plan_matches_the_float64_reference(name, plan, device):
     problem, ref, ref_policy, gaps = _reference(name)
     solution = gbe.solve(problem, device=device, keep="values", plan=gbe.plan_step(
         problem, device, obstacles=plan.obstacles, interpolation=plan.interpolation, tables=bool(plan.table_axes),
-        input_blocks=2 if plan.split else 1))
+        input_blocks=2 if plan.split else 1, **({"pass_packed": plan.pass_packed} if plan.pass_blocks else {})))
     assert solution.plan.kernel_key == plan
     for t in range(problem.horizon + 1):
         assert_values_close(solution.value(t), ref[t])

@@ -60,6 +60,9 @@ def ablations(plan, problem=None) -> dict:
     if problem is not None and own["interpolation"] != "passes" and _passes_fit(problem):
         out["interpolation_passes"] = {"interpolation": "passes"}  # by levels, split on a GPU's small grids
         out["interpolation_passes_unsplit"] = {"interpolation": "passes", "input_blocks": 1}
+        out["interpolation_passes_unpacked"] = {"interpolation": "passes", "pass_packed": False}
+    if own.get("pass_packed"):
+        out["unpacked"] = {"pass_packed": False}
     if own["obstacles"] not in ("none", "each"):
         out["obstacles_each"] = {"obstacles": "each"}
     if own["obstacles"] == "mask":

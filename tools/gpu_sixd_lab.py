@@ -1,14 +1,11 @@
 #!/usr/bin/env python3
 """The 6-D's block-pass kernels under other launch options: CUDA launch bounds (a register cap) on
 the minimising pass, which ran at 81 registers and 23 % occupancy (BENCHMARKS.md, run 11), and on
-the passes (48 registers, 5 blocks an SM); and another schedule of the same kernels, `hybrid`:
-the tree over the first block's values, the second block's pass by levels under each (one launch
-over its values, into as many slices), the minimising pass one launch over those slices — 3
-minimising launches a step at 32⁶ instead of 9 (each repeats the node's decoding and tests:
-about 310 of its 1,012 instructions a node, BENCHMARKS.md run 12), for 2 more slices. Its
-3-slice array is indexed in int32, as every pass array is: up to 715·10⁶ nodes (28⁶, not 32⁶).
+the passes (48 registers, 5 blocks an SM); and `unpacked`: the tree without its packed last level
+(plan.pass_packed; the lab's `hybrid` of session 38, the second block by levels under each value
+of the first, measured the first step towards it: BENCHMARKS.md run 14).
 
-    PYTHONPATH=/tmp/site:$PWD python3 tools/gpu_sixd_lab.py --variant bounds256x4 --points 32
+    PYTHONPATH=/tmp/site:$PWD python3 tools/gpu_sixd_lab.py --variant minimise256x4 --points 32
 
 One variant a process (each compiles its own kernels): the solver's fitted plan, graphs off, at
 `--horizon` steps after an untimed first solve; one JSON line with the sweep, each block kernel's
@@ -28,7 +25,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import warp as wp  # noqa: E402
 
 import gbe_warp.kernels.passes as passes  # noqa: E402
-from gbe_warp.kernels.status import MAX_INDEX  # noqa: E402
 from bench_passes import problem  # noqa: E402
 
 #: By variant: the minimising pass's launch bounds (kernels/passes.py MINIMISE_BOUNDS; None: none)
@@ -39,49 +35,8 @@ VARIANTS = {
     "minimise256x4": ((256, 4), {}),  # ≤ 64 registers
     "minimise256x6": ((256, 6), {}),  # ≤ 42 registers
     "passes256x6": (passes.MINIMISE_BOUNDS, {"launch_bounds": (256, 6)}),  # the passes ≤ 42 registers
-    "hybrid": (passes.MINIMISE_BOUNDS, {}),  # the default kernels, the schedule below
+    "unpacked": (passes.MINIMISE_BOUNDS, {}),  # the tree without its packed level (plan.pass_packed)
 }
-
-
-def use_hybrid_schedule() -> None:
-    """Three blocks' passes as the tree over the first block's values with the second's by levels
-    beneath (the engine's kernels and arguments; gbe_warp/block_passes.py left as it is)."""
-    import gbe_warp.block_passes as bp
-
-    tree_slices = bp.slices
-
-    def slices(blocks, plan):
-        if plan.pass_levels or len(blocks) != 3:
-            return tree_slices(blocks, plan)
-        return [1, blocks[1].values]
-
-    def checked_allocate(self, nodes: int) -> None:
-        if len(self.blocks) == 3 and self.blocks[1].values * nodes > MAX_INDEX:  # the kernels index in int32
-            raise SystemExit(f"gpu_sixd_lab: the hybrid's {self.blocks[1].values} slices of {nodes:,} nodes exceed "
-                             f"int32 indices (at most {MAX_INDEX // self.blocks[1].values:,} nodes: 28^6, not 32^6)")
-        allocate(self, nodes)
-
-    allocate = bp.BlockPasses.allocate
-
-    def by_hybrid(self, value_next, value_out, policy_out, common, launch_all, launch_owned) -> None:
-        scene = common[2]
-        first, second, last = self.blocks
-        for r in range(first.values):
-            launch = launch_owned if 0 in first.axes[:first.size] else launch_all
-            launch(self.pass_kernels[0], [value_next, self.passes[0], scene.grid, self.shapes[0], *self.corners(0),
-                                          r * first.block_nodes, first.block_nodes, self.one, self.node_divisor])
-            launch_all(self.pass_kernels[1], [self.passes[0], self.passes[1], scene.grid, self.shapes[1],
-                                              *self.corners(1), 0, second.block_nodes, self.value_divisors[1],
-                                              self.node_divisor], second.values)
-            launch_owned(self.minimise_kernels[0], [self.passes[1], value_out, policy_out, *common, self.shapes[2],
-                                                    *self.corners(2), 0, last.block_nodes, last.values,
-                                                    last.input_stride, self.combo_base, r * second.values,
-                                                    second.values, 0, self.nodes, int(r == 0),
-                                                    int(r == first.values - 1)])
-
-    bp.slices = slices
-    bp.BlockPasses.allocate = checked_allocate
-    bp.BlockPasses._by_tree = by_hybrid
 
 
 def main() -> None:
@@ -97,11 +52,10 @@ def main() -> None:
 
     import gbe_warp as gbe
 
-    if args.variant == "hybrid":
-        use_hybrid_schedule()
     p = problem(args.points, args.horizon)
     first = gbe.solve(p, device=args.device, keep="final")
-    plan = dataclasses.replace(first.plan, graph=False, **({"pass_levels": False} if args.tree else {}))
+    plan = dataclasses.replace(first.plan, graph=False, **({"pass_levels": False} if args.tree else {}),
+                               **({"pass_packed": False} if args.variant == "unpacked" else {}))
     del first
     wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
     solution = gbe.solve(p, device=args.device, keep="final", plan=plan)
