@@ -29,6 +29,18 @@ def bare(plan: StepPlan) -> StepPlan:
     return dataclasses.replace(plan, table_axes=(), pass_blocks=(), pass_inputs=())
 
 
+def spare_bytes(free_bytes: int, own_bytes: int) -> int:
+    """What the optional arrays may take: three quarters of what the solve's own arrays leave free
+    (the rest: the allocator's slack, and what else runs on the device meanwhile). Half was too
+    little for the 6-D at 32⁶ on an 80 GB card: its packed tree and mask, 39.7 GB beside 9.7 GB."""
+    return (free_bytes - own_bytes) * 3 // 4
+
+
+def free_bytes_for(own_bytes: int, spare: int) -> int:
+    """The least free memory for which `spare_bytes` is at least `spare` (what tests ask for)."""
+    return own_bytes + -(-4 * spare // 3)
+
+
 def mask_bytes(problem: Problem, plan: StepPlan) -> int:
     return (4 * mask_words(problem) + 1) * problem.grid.size if plan.obstacles is ObstacleTest.MASK else 0
 
@@ -42,13 +54,13 @@ def fitted_plan(problem: Problem, device: str, free_bytes: int, memory_for: Call
                 **choices) -> tuple[StepPlan, MemoryPlan]:
     """The default plan (`plan_step(problem, device, **choices)`) and its memory plan
     (`memory_for(plan)`, which counts the bare plan's scratch), its optional arrays taking together
-    at most half of what the memory plan leaves free, in this order: the block passes (by levels,
+    at most three quarters of what the memory plan leaves free (`spare_bytes`), in this order: the block passes (by levels,
     else as the packed tree, else the tree, else none), the axis tables, the mask — but the mask
     before a packed level (the mask saves the minimising pass Γ's tests; the packing, launches).
     The memory plan returned counts them."""
     plan = plan_step(problem, device, **choices)
     memory = memory_for(plan)
-    spare = (free_bytes - memory.device_bytes) // 2
+    spare = spare_bytes(free_bytes, memory.device_bytes)
     passes_ok = passes_bytes(problem, plan) <= spare
     if not passes_ok and plan.pass_levels:  # the tree's arrays: one slice a level (a packed one its values)
         plan = plan_step(problem, device, pass_levels=False, **choices)
@@ -60,7 +72,7 @@ def fitted_plan(problem: Problem, device: str, free_bytes: int, memory_for: Call
     if not passes_ok:
         plan = plan_step(problem, device, passes_ok=False, **choices)
         memory = memory_for(plan)
-        spare = (free_bytes - memory.device_bytes) // 2
+        spare = spare_bytes(free_bytes, memory.device_bytes)
     spare -= passes_bytes(problem, plan)
     if plan.table_axes and tables_bytes(problem, plan) > spare:
         plan = plan_step(problem, device, tables=False, passes_ok=passes_ok, pass_levels=plan.pass_levels,

@@ -281,7 +281,7 @@ def test_the_mask_is_kept_before_a_packed_level(monkeypatch):
     tree and keeps the mask (the same values bit for bit)."""
     from gbe_warp import solver
     from gbe_warp.block_passes import passes_bytes
-    from gbe_warp.fitting import mask_bytes
+    from gbe_warp.fitting import free_bytes_for, mask_bytes
 
     dt, eye = 0.5, np.eye(3)
     A, B = np.block([[eye, dt * eye], [0 * eye, eye]]), np.vstack([0.5 * dt * dt * eye, dt * eye])
@@ -297,11 +297,11 @@ def test_the_mask_is_kept_before_a_packed_level(monkeypatch):
     spare = passes_bytes(problem, packed_tree) + mask - 1
     assert passes_bytes(problem, tree) + mask <= spare < passes_bytes(problem, roomy.plan)
     own = roomy.memory.device_bytes - passes_bytes(problem, roomy.plan) - mask
-    monkeypatch.setattr(solver, "available_bytes", lambda device: own + 2 * spare + 1)
+    monkeypatch.setattr(solver, "available_bytes", lambda device: free_bytes_for(own, spare))
     tight = gbe.solve(problem, device="cpu", keep="final")
     assert (tight.plan.interpolation, tight.plan.obstacles, tight.plan.pass_levels, tight.plan.pass_packed) == (
         Interpolation.PASSES, ObstacleTest.MASK, False, False), tight.plan.describe()
-    monkeypatch.setattr(solver, "available_bytes", lambda device: own + 2 * (spare + 1) + 1)  # just enough: packed
+    monkeypatch.setattr(solver, "available_bytes", lambda device: free_bytes_for(own, spare + 1))  # just enough
     assert gbe.solve(problem, device="cpu", keep="final").plan.pass_packed
     assert np.array_equal(tight.value(0), roomy.value(0)) and np.isfinite(roomy.value(0)).any()
 
@@ -311,6 +311,7 @@ def test_without_memory_for_a_launch_a_level_the_solve_takes_the_tree(monkeypatc
     tree (the same values bit for bit)."""
     from gbe_warp import solver
     from gbe_warp.block_passes import passes_bytes
+    from gbe_warp.fitting import free_bytes_for
 
     problem = _double_integrator()
     roomy = gbe.solve(problem, device="cpu", keep="final")
@@ -318,9 +319,9 @@ def test_without_memory_for_a_launch_a_level_the_solve_takes_the_tree(monkeypatc
     tree_plan = dataclasses_replace(roomy.plan, pass_levels=False, pass_packed=False)
     levels_bytes, tree_bytes = passes_bytes(problem, roomy.plan), passes_bytes(problem, tree_plan)
     assert levels_bytes > tree_bytes + 1
-    # Half of what is left beyond the solve's own arrays holds the tree's arrays but not the levels'.
+    # The spare share of what is left beyond the solve's own arrays holds the tree's arrays, not the levels'.
     own = roomy.memory.device_bytes - levels_bytes
-    monkeypatch.setattr(solver, "available_bytes", lambda device: own + 2 * tree_bytes + 2)
+    monkeypatch.setattr(solver, "available_bytes", lambda device: free_bytes_for(own, tree_bytes + 1))
     tight = gbe.solve(problem, device="cpu", keep="final")
     assert tight.plan.interpolation is Interpolation.PASSES and not tight.plan.pass_levels
     assert np.array_equal(tight.value(0), roomy.value(0))
@@ -331,6 +332,7 @@ def test_a_converging_solve_fits_the_pass_arrays_as_solve_does(monkeypatch):
     where they do not fit, runs the tree (the same fixed point) — its memory plan counted neither."""
     from gbe_warp import convergence
     from gbe_warp.block_passes import passes_bytes
+    from gbe_warp.fitting import free_bytes_for
 
     problem = _double_integrator()
     roomy = gbe.solve(problem, device="cpu", until_converged=True, max_steps=2000)
@@ -339,7 +341,7 @@ def test_a_converging_solve_fits_the_pass_arrays_as_solve_does(monkeypatch):
     tree_bytes = passes_bytes(problem, dataclasses_replace(roomy.plan, pass_levels=False, pass_packed=False))
     assert roomy.memory.device_bytes >= levels_bytes > tree_bytes + 1
     own = roomy.memory.device_bytes - levels_bytes
-    monkeypatch.setattr(convergence, "available_bytes", lambda device: own + 2 * tree_bytes + 2)
+    monkeypatch.setattr(convergence, "available_bytes", lambda device: free_bytes_for(own, tree_bytes + 1))
     tight = gbe.solve(problem, device="cpu", until_converged=True, max_steps=2000)
     assert tight.plan.interpolation is Interpolation.PASSES and not tight.plan.pass_levels
     assert tight.converged == roomy.converged and np.array_equal(tight.value(0), roomy.value(0))
@@ -361,10 +363,14 @@ def test_without_memory_for_the_pass_arrays_the_solve_takes_the_blend(monkeypatc
     assert roomy.plan.interpolation is Interpolation.PASSES
     from gbe_warp.block_passes import passes_bytes
 
+    from gbe_warp.fitting import free_bytes_for
+
     arrays = passes_bytes(problem, roomy.plan)
-    assert arrays > 0
-    # What the solve needs besides the pass arrays, and those arrays again: half of the rest is too little.
-    monkeypatch.setattr(solver, "available_bytes", lambda device: roomy.memory.device_bytes)
+    smallest = passes_bytes(problem, dataclasses_replace(roomy.plan, pass_levels=False, pass_packed=False))
+    assert arrays >= smallest > 0
+    # What the solve needs besides the pass arrays, and a byte too little for the smallest of them (the tree's).
+    own = roomy.memory.device_bytes - arrays
+    monkeypatch.setattr(solver, "available_bytes", lambda device: free_bytes_for(own, smallest) - 1)
     tight = gbe.solve(problem, device="cpu", keep="final")
     assert tight.plan.interpolation is Interpolation.BLEND
     assert_values_close(tight.value(0), roomy.value(0).astype(np.float64))

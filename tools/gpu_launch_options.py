@@ -29,6 +29,7 @@ from gbe_warp.kernels.options import KERNEL_OPTIONS
 
 #: Every factory whose kernels the options reach (each caches its kernels: all cleared per variant).
 FACTORIES = (step.build_step_kernels, step._step_kernel, step._split_step_kernels, passes.build_block_pass_kernel,
+             passes.build_block_pack_kernel,
              passes.build_block_minimise_kernel)
 
 
