@@ -35,6 +35,7 @@ VARIANTS = {
     "minimise256x4": ((256, 4), {}),  # ≤ 64 registers
     "minimise256x6": ((256, 6), {}),  # ≤ 42 registers
     "passes256x6": (passes.MINIMISE_BOUNDS, {"launch_bounds": (256, 6)}),  # the passes ≤ 42 registers
+    "passes256x4": (passes.MINIMISE_BOUNDS, {"launch_bounds": (256, 4)}),  # ≤ 64: the pack kernel took 78
     "unpacked": (passes.MINIMISE_BOUNDS, {}),  # the tree without its packed level (plan.pass_packed)
 }
 
