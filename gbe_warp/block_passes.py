@@ -143,10 +143,10 @@ class BlockPasses:
         self.weights = [wp.empty(b.entries, dtype=w, device=self.device) for b, (w, _) in zip(self.blocks, self.corner_types)]
         self.offsets = [wp.empty(b.entries, dtype=o, device=self.device) for b, (_, o) in zip(self.blocks, self.corner_types)]
         self.combo_base = wp.array(self.bases, dtype=wp.int32, device=self.device)
-        self.passes = [wp.empty(count * nodes, dtype=wp.vec2, device=self.device) for count in self.slices]
-        if self.packed:  # the same pairs, a node's side by side: a slice per combination before them
-            self.passes[-1] = wp.empty(self.slices[-1] // self.packed * nodes, dtype=self.packed_type,
-                                       device=self.device)
+        # A packed level: the same pairs, a node's side by side, an entry a node and combination before them.
+        self.passes = [wp.empty(count // self.packed * nodes, dtype=self.packed_type, device=self.device)
+                       if self.packed and level == len(self.slices) - 1 else
+                       wp.empty(count * nodes, dtype=wp.vec2, device=self.device) for level, count in enumerate(self.slices)]
 
     def fill_tables(self, t: int, inputs, scene) -> None:
         for level, b in enumerate(self.blocks):

@@ -67,9 +67,13 @@ def plan_step(
             way = Interpolation.RUNS
         elif Interpolation.STENCIL in ways and not _is_cuda(device) and not (input_blocks or 1) > 1:
             way = Interpolation.STENCIL  # CUDA: 3.3x slower than the layer cache (BENCHMARKS.md run 13)
-        elif (Interpolation.PASSES in ways and passes_ok and _is_cuda(device) and test is ObstacleTest.MASK
-              and _pass_levels(problem, Interpolation.PASSES, pass_levels)):
-            way = Interpolation.PASSES  # by levels, a GPU, the mask: the point mass's step 1.28x the layer cache's
+        elif (Interpolation.PASSES in ways and passes_ok and _is_cuda(device)
+              and _pass_levels(problem, Interpolation.PASSES, pass_levels)
+              and (test is ObstacleTest.MASK or (test is ObstacleTest.CULL
+                                                 and _pass_packed(problem, Interpolation.PASSES, pass_packed)))):
+            # By levels on a GPU: the point mass's sweep 1.33x the layer cache's with the mask, the
+            # moving one's 1.30x with the cull and a packed level (BENCHMARKS.md runs 13, 15).
+            way = Interpolation.PASSES
         elif Interpolation.LAYERS in ways and layers_pay(problem):
             way = Interpolation.LAYERS
         elif Interpolation.PASSES in ways and passes_ok:

@@ -268,12 +268,39 @@ def test_the_plan_rules_of_a_packed_level():
     with pytest.raises(ProblemError) as error:
         plan_module.check_plan(problem, dataclasses.replace(split, block_size=6, input_blocks=2))
     assert error.value.key == "plan.block_size"
+    # A GPU takes the packed levels with the cull too (the moving point mass: 1.30x the layer cache), not unpacked.
+    on_gpu = gbe.plan_step(problem, "cuda:0")
+    assert problem.obstacles.shapes[0].velocity is not None and on_gpu.obstacles is ObstacleTest.CULL
+    assert on_gpu.interpolation is Interpolation.PASSES and on_gpu.pass_levels and on_gpu.pass_packed
+    assert gbe.plan_step(problem, "cuda:0", pass_packed=False).interpolation is Interpolation.LAYERS
     wide = problem.replace(inputs=gbe.input_grid([-0.3] * 3, [0.3] * 3, [3, MAX_PACKED + 1, MAX_PACKED + 2]))
     assert plan_module.packed_values(wide) == MAX_PACKED + 1
     assert not gbe.plan_step(wide, "cpu", interpolation="passes").pass_packed
+    assert gbe.plan_step(wide, "cuda:0").interpolation is Interpolation.LAYERS
     with pytest.raises(ProblemError) as error:
         gbe.plan_step(wide, "cpu", interpolation="passes", pass_packed=True)
     assert error.value.key == "plan.pass_packed" and str(MAX_PACKED) in str(error.value)
+
+
+@pytest.mark.parametrize("overrides", [{}, {"pass_levels": False}, {"pass_packed": False},
+                                       {"pass_levels": False, "pass_packed": False}])
+def test_the_pass_arrays_allocated_are_the_planned_ones(monkeypatch, overrides):
+    """Every device array the block passes allocate, summed, is what the memory plan counted — no
+    array of another level's layout on the way (a packed level's pairs once allocated unpacked
+    first: 3 · 32⁶ pairs, past Warp's int32 shapes)."""
+    from gbe_warp import block_passes
+    from gbe_warp.block_passes import BlockPasses, passes_bytes
+
+    problem = _point_mass()
+    plan = _passes(problem, "cpu", **overrides)
+    passes = BlockPasses(problem, "cpu", plan, *problem.objective.funcs(3, 3, 0)[::2])
+    allocated = []
+    real = block_passes.wp.empty
+    monkeypatch.setattr(block_passes.wp, "empty", lambda shape, dtype, **kw: (
+        allocated.append(int(np.prod(shape)) * wp.types.type_size_in_bytes(dtype)), real(shape, dtype=dtype, **kw))[1])
+    passes.allocate(problem.grid.size)
+    combos = 4 * len(passes.bases)  # the combinations' first inputs, an array made by wp.array
+    assert sum(allocated) + combos == passes_bytes(problem, plan) and len(allocated) == 2 * 3 + len(passes.slices)
 
 
 def test_the_mask_is_kept_before_a_packed_level(monkeypatch):

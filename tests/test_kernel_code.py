@@ -46,11 +46,11 @@ def test_the_report_sees_local_memory_and_divisions():
 
 
 @pytest.mark.parametrize("workload, overrides", [("double_integrator_6d", {"pass_levels": False}),
-                                                 ("point_mass", {})])
+                                                 ("point_mass", {}), ("point_mass_moving", {})])
 def test_the_passes_cuda_code_has_no_local_memory_and_no_division(workload, overrides):
     problem = WORKLOADS[workload].problem(smoke=True)
     plan = gbe.plan_step(problem, "cuda:0", graph=False, **overrides)
-    assert plan.interpolation.value == "passes"  # the point mass's CUDA default since run 13
+    assert plan.interpolation.value == "passes"  # the point masses' CUDA default since runs 13 and 15
     found = {name: _report(module) for name, module in report.launched_kernels(problem, plan).items()
              if "gbe_block" in name}
     passes = {k: v for k, v in found.items() if "gbe_block_pass" in k or "gbe_block_pack" in k}

@@ -29,6 +29,10 @@
 #            SASS instruction and source line (the report and its source page as CSV)
 #   mempool  whether memory a solve freed counts as free for the next solve's memory plan (a
 #            second 32⁶ solve in one process was refused on an H100: run 10)
+#   sixdlab  issue 16 item 3: the 6-D's schedules and launch options side by side (tools/gpu_sixd_lab.py,
+#            SIXDLAB_VARIANTS, default "default unpacked"; SIXDLAB_POINTS, default 32)
+#   cold6d   issue 16 item 3: the 6-D's first solve from process start with an empty kernel cache
+#            (its cold wall), then its T = 10 sweep (median of 3)
 #   lab      issue 16 item 2: the point mass's and Dubins' steps as bare kernels of other
 #            structures, against the engine's step on the same V (tools/gpu_pm_lab.py, gpu_dubins_lab.py)
 # Run from the repository root after unpacking Warp (../shared/device/README.md), with PYTHONPATH
@@ -73,7 +77,7 @@ for step in ${STEPS:-tests threads}; do
                 python3 tools/readme_figures.py --device cuda --bytecode --phases) 2>&1 | tee -a "$OUT/first_solve.log"
            done ;;
     ablation) timeout ${ABLATION_S:-90} python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --skip-cpu \
-               --only dubins,point_mass,point_mass_moving 2>&1 | tee "$OUT/ablation.jsonl" ;;
+               --only ${ABLATION_ONLY:-dubins,point_mass,point_mass_moving} 2>&1 | tee "$OUT/ablation.jsonl" ;;
     options) (cd tools && timeout ${OPTIONS_S:-150} python3 gpu_launch_options.py --repeats 5 2>&1 \
                | tee "$OUT/options.jsonl") ;;
     peers) timeout ${PEERS_S:-280} python3 tools/bench.py --device cuda:0 --workloads paper --repeats 5 \
@@ -147,6 +151,12 @@ row['after_release'] = available_bytes('cuda:0')
 wp.set_mempool_release_threshold(d, t)
 print(json.dumps({k: (round(v / 2**30, 2) if isinstance(v, int) and v > 2**20 else v) for k, v in row.items()}))
 " 2>&1 | tail -5 | tee "$OUT/mempool.json" ;;
+    sixdlab) for v in ${SIXDLAB_VARIANTS:-default unpacked}; do
+               timeout ${SIXDLAB_S:-100} python3 tools/gpu_sixd_lab.py --variant $v --points ${SIXDLAB_POINTS:-32} 2>&1 \
+                   | tail -1 | tee -a "$OUT/sixdlab.jsonl"
+             done ;;
+    cold6d) WARP_CACHE_PATH=$(mktemp -d) timeout ${COLD6D_S:-120} python3 tools/bench_passes.py --device cuda:0 \
+               --points 32 --plans passes --horizon 10 --repeats 3 2>&1 | tail -2 | tee "$OUT/cold6d.jsonl" ;;
     passes) timeout ${PASSES_S:-150} python3 tools/bench_passes.py --device cuda:0 --points ${PASSES_POINTS:-32} \
                --horizon 10 --blend-horizon 1 --repeats 3 2>&1 | tee "$OUT/passes.jsonl" ;;
     *) echo "gpu_wave2: unknown step $step" >&2 ;;
