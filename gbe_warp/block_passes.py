@@ -9,10 +9,11 @@ launches a step over the whole grid, against one launch of the corner blend that
 Where its arrays fit (`plan.pass_levels`), each level is one launch over all the combinations so
 far instead — a pass array of Π values × nodes a level — and the minimising pass one launch that
 reads them all: one launch a level, not one a value (the point mass: 3 launches a step, not 55;
-the same kernels, the same sums, bit for bit). A packed tree (`plan.pass_packed`) runs its last
-level before the minimising pass in one launch over that level's values, side by side in each
-node's entry, which the minimising pass reads whole: the 6-D's step 3 + 3 + 3 launches, not
-3 + 9 + 9, each corner's table entry and load shared by 3 inputs (the same sums bit for bit)."""
+the same kernels, the same sums, bit for bit). A packed level (`plan.pass_packed`, by levels or in
+the tree) is the last before the minimising pass run in one launch over its values, a node's pairs
+side by side in one entry, which the minimising pass reads whole: the 6-D's tree 3 + 3 + 3
+launches a step, not 3 + 9 + 9, each corner's table entry and load shared by 3 inputs (the same
+sums bit for bit; BENCHMARKS.md run 15: its step 1.54× faster)."""
 
 from __future__ import annotations
 
@@ -143,10 +144,14 @@ class BlockPasses:
         self.weights = [wp.empty(b.entries, dtype=w, device=self.device) for b, (w, _) in zip(self.blocks, self.corner_types)]
         self.offsets = [wp.empty(b.entries, dtype=o, device=self.device) for b, (_, o) in zip(self.blocks, self.corner_types)]
         self.combo_base = wp.array(self.bases, dtype=wp.int32, device=self.device)
-        # A packed level: the same pairs, a node's side by side, an entry a node and combination before them.
-        self.passes = [wp.empty(count // self.packed * nodes, dtype=self.packed_type, device=self.device)
-                       if self.packed and level == len(self.slices) - 1 else
-                       wp.empty(count * nodes, dtype=wp.vec2, device=self.device) for level, count in enumerate(self.slices)]
+        self.passes = [self._pass_array(level, count, nodes) for level, count in enumerate(self.slices)]
+
+    def _pass_array(self, level: int, count: int, nodes: int):
+        """Level `level`'s pass array: `count` slices of pairs, a packed level's side by side (an
+        entry a node and combination before it) — allocated in its own layout only."""
+        if self.packed and level == len(self.slices) - 1:
+            return wp.empty(count // self.packed * nodes, dtype=self.packed_type, device=self.device)
+        return wp.empty(count * nodes, dtype=wp.vec2, device=self.device)
 
     def fill_tables(self, t: int, inputs, scene) -> None:
         for level, b in enumerate(self.blocks):

@@ -54,10 +54,10 @@ def fitted_plan(problem: Problem, device: str, free_bytes: int, memory_for: Call
                 **choices) -> tuple[StepPlan, MemoryPlan]:
     """The default plan (`plan_step(problem, device, **choices)`) and its memory plan
     (`memory_for(plan)`, which counts the bare plan's scratch), its optional arrays taking together
-    at most three quarters of what the memory plan leaves free (`spare_bytes`), in this order: the block passes (by levels,
-    else as the packed tree, else the tree, else none), the axis tables, the mask — but the mask
-    before a packed level (the mask saves the minimising pass Γ's tests; the packing, launches).
-    The memory plan returned counts them."""
+    at most three quarters of what the memory plan leaves free (`spare_bytes`), in this order: the
+    block passes (by levels, else as the packed tree, else the tree, else none), the axis tables,
+    the mask — but the mask before a packed level (the mask saves the minimising pass Γ's tests;
+    the packing, loads). The memory plan returned counts them."""
     plan = plan_step(problem, device, **choices)
     memory = memory_for(plan)
     spare = spare_bytes(free_bytes, memory.device_bytes)
