@@ -86,6 +86,35 @@ def test_resume_restores_what_the_solve_keeps(tmp_path, keep):
         assert all(np.array_equal(resumed.policy(t), full.policy(t)) for t in range(problem.horizon))
 
 
+def test_a_solve_resumes_with_or_without_a_packed_level(tmp_path):
+    """The memory plan may pack the block passes' last level on one machine and not on another;
+    the floats are the same, so a checkpoint of either resumes under the other, bit for bit."""
+    import dataclasses
+
+    from test_block_passes import _point_mass
+
+    problem = _point_mass().replace(horizon=9)
+    packed = gbe.plan_step(problem, "cpu", interpolation="passes")
+    assert packed.pass_packed
+    unpacked = dataclasses.replace(packed, pass_packed=False)
+    full = gbe.solve(problem, keep="values", plan=unpacked)
+    done = []
+
+    def stop_after_six(k):
+        done.append(k)
+        if len(done) == 6:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        gbe.solve(problem, keep="values", plan=packed, checkpoint=tmp_path, every=4, progress=stop_after_six)
+    steps = []
+    resumed = gbe.solve(problem, keep="values", plan=unpacked, checkpoint=tmp_path, every=4, resume=True,
+                        progress=steps.append)
+    assert len(steps) == problem.horizon - 4  # from the checkpoint after 4 steps, not from the start
+    assert all(np.array_equal(resumed.value(t), full.value(t)) for t in range(problem.horizon + 1))
+    assert np.isfinite(full.value(0)).any()
+
+
 def test_a_checkpoint_of_another_problem_is_refused(tmp_path, capfd):
     scene = _scene(tmp_path)
     problem = gbe.load_scene(scene, horizon=12)
