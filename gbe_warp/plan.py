@@ -216,6 +216,9 @@ def check_plan(problem: Problem, plan: StepPlan) -> StepPlan:
                                                 else ((), ())):
         raise ProblemError("plan.pass_blocks", "must be the dynamics' blocks in pass order for the block passes, () "
                                                "otherwise")
+    for key in ("pass_levels", "pass_packed", "graph"):
+        if not isinstance(getattr(plan, key), (bool, np.bool_)):
+            raise ProblemError(f"plan.{key}", f"must be True or False, got {getattr(plan, key)!r}")
     if plan.pass_packed:
         _pass_packed(problem, plan.interpolation, True)
         if plan.split and plan.block_size % packed_values(problem):

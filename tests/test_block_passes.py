@@ -268,6 +268,14 @@ def test_the_plan_rules_of_a_packed_level():
     with pytest.raises(ProblemError) as error:
         plan_module.check_plan(problem, dataclasses.replace(split, block_size=6, input_blocks=2))
     assert error.value.key == "plan.block_size"
+    for key in ("pass_packed", "pass_levels", "graph"):
+        with pytest.raises(ProblemError) as error:
+            gbe.solve(problem, device="cpu", plan=dataclasses.replace(plan, **{key: "yes"}))
+        assert error.value.key == f"plan.{key}"
+    with pytest.raises(ProblemError) as error:
+        gbe.solve(problem, device="cpu", plan=dataclasses.replace(gbe.plan_step(problem, "cpu", interpolation="blend"),
+                                                                  pass_packed=True))
+    assert error.value.key == "plan.pass_packed"
     # A GPU takes the packed levels with the cull too (the moving point mass: 1.30x the layer cache), not unpacked.
     on_gpu = gbe.plan_step(problem, "cuda:0")
     assert problem.obstacles.shapes[0].velocity is not None and on_gpu.obstacles is ObstacleTest.CULL
