@@ -69,6 +69,11 @@ def ablations(plan, problem=None) -> dict:
         out["obstacles_cull"] = {"obstacles": "cull"}
     if own["interpolation"] == "runs":
         out["interpolation_layers"] = {"interpolation": "layers"}
+        # The Dubins lab's fastest kernel was the layer cache split in 5 (BENCHMARKS.md run 8: 75.5
+        # against the engine's 129.9 µs a step): the engine's own split plans, beside it.
+        out["interpolation_layers_split5"] = {"interpolation": "layers", "input_blocks": 5}
+        if own["input_blocks"] == 1:
+            out["split5"] = {"input_blocks": 5}
     if own["interpolation"] != "blend":
         out["interpolation_blend"] = {"interpolation": "blend"}
     if own["table_axes"]:
