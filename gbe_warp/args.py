@@ -12,6 +12,7 @@ import warp as wp
 from . import _warp
 from .grid import Grid
 from .kernels.plan import StepPlan
+from .plan import cartesian_points
 from .problem import Problem
 from .regions import Region
 from .shapes import SHAPES
@@ -124,6 +125,21 @@ def axis_tables_args(problem: Problem, plan: StepPlan | None, device: str, mask_
     ranges = problem.state_dim * points if plan is not None and plan.input_points else 0
     tables.ranges = wp.zeros(max(1, ranges), dtype=wp.vec2, device=device)
     return tables
+
+
+def mask_box_inputs(problem: Problem) -> np.ndarray:
+    """The inputs whose next states bound every input's, for the mask's cull (kernels/tables.py):
+    with a block-separable f (`Dynamics.blocks`: each block's next coordinates read the block and
+    one input component) on a Cartesian input grid, input i of these steps every component to
+    its value min(i, count - 1) at once, so max(counts) inputs give every block every next
+    coordinate it takes over all the inputs — the same box, in 3 evaluations of f instead of 27
+    (the 6-D). Empty: every input, a box a 32-input word."""
+    points = cartesian_points(problem.inputs)
+    if not problem.dynamics.blocks or points is None:
+        return np.zeros(0, dtype=np.int32)
+    strides = [int(np.prod(points[c + 1:], dtype=np.int64)) for c in range(len(points))]
+    samples = [sum(min(i, count - 1) * stride for count, stride in zip(points, strides)) for i in range(max(points))]
+    return np.asarray(samples, dtype=np.int32)
 
 
 def mask_words(problem: Problem) -> int:

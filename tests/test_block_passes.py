@@ -335,6 +335,44 @@ def test_the_pass_arrays_allocated_are_the_planned_ones(monkeypatch, overrides, 
     assert sum(allocated) + combos == passes_bytes(problem, plan) and len(allocated) == 2 * 3 + len(passes.slices)
 
 
+@pytest.mark.parametrize("device_name", ["cpu", "cuda"])
+def test_the_mask_of_a_block_separable_f_culls_from_a_few_inputs_bit_for_bit(monkeypatch, device_name):
+    """A block-separable f on a Cartesian input grid: the mask's cull box from max(counts) inputs
+    that step every component at once (args.py mask_box_inputs) spans every input's next states,
+    so the mask is bit for bit the one from every input's (a box a 32-input word), for a CPU
+    thread's words of a node and a GPU thread's one word (the launch split the CUDA way), with a
+    periodic and a clamped axis and shapes at the grid's edges."""
+    from gbe_warp import args, sweep as sweep_module
+    from gbe_warp.memory import plan_memory
+
+    grid = gbe.Grid([-1] * 3, [1] * 3, [9, 8, 7], periodic=[False, True, False], clamped=[True, False, False])
+    obstacles = gbe.Region(spheres=(gbe.Sphere([0.9, -0.95, 0.1], 0.3), gbe.Sphere([-0.2, 0.3, -0.8], 0.25)),
+                           boxes=(gbe.Box([-1.2, 0.6, -0.2], [-0.6, 1.2, 0.3]),))
+    problem = gbe.Problem(grid=grid, inputs=gbe.input_grid([-0.3] * 3, [0.3] * 3, [3, 4, 5]),
+                          dynamics=dyn.integrator(3), objective=obj.additive(step_cost=1.0), horizon=2,
+                          obstacles=obstacles)
+    samples = args.mask_box_inputs(problem)
+    assert list(samples) == [0, 26, 52, 58, 59]  # (0,0,0), (1,1,1), (2,2,2), (2,3,3), (2,3,4)
+    plan = gbe.plan_step(problem, "cpu", obstacles="mask", interpolation="blend")
+    memory = plan_memory(problem, 1 << 30, "final", None, "cpu", 0)
+    def mask_bits(box_inputs):
+        monkeypatch.setattr(sweep_module, "mask_box_inputs", lambda p: box_inputs)
+        sweep = sweep_module.Sweep(problem, "cpu", plan, memory, threads=1)
+        assert sweep.words == 2 and sweep.mask_words_a_thread == 2
+        if device_name == "cuda":  # a GPU's launch: a thread a (node, word), on this CPU
+            sweep.mask_words_a_thread = 1
+        sweep.prepare()
+        return sweep.tables.feasible.numpy(), sweep.tables.blocked.numpy()
+
+    few, every = mask_bits(samples), mask_bits(np.zeros(0, dtype=np.int32))
+    assert np.array_equal(few[0], every[0]) and np.array_equal(few[1], every[1])
+    bits = np.unpackbits(every[0].view(np.uint8)).reshape(-1)
+    assert 0 < bits.mean() < 1 and every[1].any()  # some (node, input) pairs blocked, some nodes inside
+    assert len(args.mask_box_inputs(problem.replace(dynamics=dyn.dubins(0.3, 0.5), grid=gbe.Grid(
+        [-1, -1, 0], [1, 1, 6.28], [5, 5, 5], periodic=[False, False, True]), inputs=gbe.input_grid([-1], [1], [5]),
+        obstacles=gbe.Region()))) == 0  # no blocks: every input
+
+
 def test_the_mask_is_kept_before_a_packed_level(monkeypatch):
     """Where the packed tree's arrays fit but not with the mask beside them, the solve unpacks the
     tree and keeps the mask (the same values bit for bit)."""
