@@ -36,7 +36,7 @@ from .levels import node_levels_func
 from .obstacle_tests import obstacle_test_funcs
 from .options import KERNEL_OPTIONS, module_options
 from .plan import ObstacleTest, StepPlan
-from .regions import region_funcs
+from .regions import candidate_type, region_funcs
 from .scene import scene_struct
 from .types import AxisTables, disturbance_type, grid_struct, index_type, input_type, state_type
 
@@ -447,10 +447,28 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     weights_type, offsets_type = corner_types(size)
     HOIST = plan.obstacles is ObstacleTest.HOIST
     NEED_Y = plan.obstacles in (ObstacleTest.CULL, ObstacleTest.EACH)
+    cvec = candidate_type()
     PACKED = int(packed)
     SLICE_COMBOS = max(PACKED, 1)  # the combinations a slice of the source holds
     source_array = packed_array_type(packed, words) if PACKED else wp.array(dtype=wp.vec2)
     packed_sum = _packed_sum_func(size, packed, words) if PACKED else None
+
+    @wp.func
+    def node_candidates(x: vec, node: ivec, inputs: wp.array(dtype=uvec), combo_base: wp.array(dtype=wp.int32),
+                        combo_first: int, t: int, scene: Scene, tables: AxisTables) -> cvec:
+        """Γ's part for the node (obstacle_tests.py `prepare`): the hoisted test at the next state of
+        the launch's first input (cand[0] = 1: all blocked), the mask's node, the cull's shapes."""
+        y = x
+        if wp.static(HOIST):
+            y = wrap(scene.grid, dynamics(x, inputs[combo_base[combo_first]], t, scene.dynamics_params))
+        return prepare(x, y, node, 0, inputs.shape[0], t, inputs, scene, tables)
+
+    @wp.func
+    def all_blocked(cand: cvec) -> int:
+        """1 where the hoisted test blocks every input of the node (cand[0] is the mask's node otherwise)."""
+        if wp.static(HOIST):
+            return cand[0]
+        return 0
 
     @wp.func
     def best_of_slices(source: wp.array(dtype=wp.vec2), inputs: wp.array(dtype=uvec), t: int, scene: Scene,
@@ -464,14 +482,8 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
         `source` (a tree's launch holds one slice)."""
         grid = scene.grid
         y = x
-        if wp.static(HOIST):
-            y = wrap(grid, dynamics(x, inputs[combo_base[combo_first]], t, scene.dynamics_params))
-        cand = prepare(x, y, node, 0, inputs.shape[0], t, inputs, scene, tables)
-        admissible = int(1)
-        if wp.static(HOIST):
-            if cand[0] != 0:
-                admissible = 0
-        if admissible != 0:
+        cand = node_candidates(x, node, inputs, combo_base, combo_first, t, scene, tables)
+        if all_blocked(cand) == 0:
             cell = block_cell(i, grid, shape)
             for p in range(combos):
                 base_k = combo_base[combo_first + p]
@@ -506,14 +518,8 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
         each value r of the last block (after Γ's tests of those inputs)."""
         grid = scene.grid
         y = x
-        if wp.static(HOIST):
-            y = wrap(grid, dynamics(x, inputs[combo_base[combo_first]], t, scene.dynamics_params))
-        cand = prepare(x, y, node, 0, inputs.shape[0], t, inputs, scene, tables)
-        admissible = int(1)
-        if wp.static(HOIST):
-            if cand[0] != 0:
-                admissible = 0
-        if admissible != 0:
+        cand = node_candidates(x, node, inputs, combo_base, combo_first, t, scene, tables)
+        if all_blocked(cand) == 0:
             cell = block_cell(i, grid, shape)
             for q in range(combos / PACKED):
                 first_combo = combo_first + q * PACKED

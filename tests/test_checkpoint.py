@@ -60,7 +60,7 @@ def _small_dubins() -> gbe.Problem:
                                          problem.grid.clamped), horizon=17)
 
 
-def _stopped_after_six_steps(problem: gbe.Problem, keep: str, folder: Path) -> None:
+def _stopped_after_six_steps(problem: gbe.Problem, keep: str, folder: Path, **solve_args) -> None:
     """A solve interrupted after its sixth step, its checkpoint (every 4 steps) left in `folder`."""
     done = []
 
@@ -70,7 +70,7 @@ def _stopped_after_six_steps(problem: gbe.Problem, keep: str, folder: Path) -> N
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        gbe.solve(problem, keep=keep, checkpoint=folder, every=4, progress=stop_after_six)
+        gbe.solve(problem, keep=keep, checkpoint=folder, every=4, progress=stop_after_six, **solve_args)
 
 
 @pytest.mark.parametrize("keep", ["values", "policy", "final"])
@@ -98,15 +98,7 @@ def test_a_solve_resumes_with_or_without_a_packed_level(tmp_path):
     assert packed.pass_packed
     unpacked = dataclasses.replace(packed, pass_packed=False)
     full = gbe.solve(problem, keep="values", plan=unpacked)
-    done = []
-
-    def stop_after_six(k):
-        done.append(k)
-        if len(done) == 6:
-            raise KeyboardInterrupt
-
-    with pytest.raises(KeyboardInterrupt):
-        gbe.solve(problem, keep="values", plan=packed, checkpoint=tmp_path, every=4, progress=stop_after_six)
+    _stopped_after_six_steps(problem, "values", tmp_path, plan=packed)
     steps = []
     resumed = gbe.solve(problem, keep="values", plan=unpacked, checkpoint=tmp_path, every=4, resume=True,
                         progress=steps.append)
