@@ -152,12 +152,14 @@ def test_each_keep(keep):
 
 def test_the_block_passes_run_on_slabs():
     """Both cases step with the block passes on every rank: axis 0's block first (reading V's halo),
-    and last, on a periodic axis 0 (reading the halo of a pass the whole window ran)."""
+    and last, on a periodic axis 0 (reading the halo of a pass the whole window ran) — the first
+    block's pass a packed level (its one launch on the owned nodes, or on the whole window)."""
     for name in ("double_integrator_4d", "double_integrator_wrap"):
         plan = gbe.plan_step(CASES[name](), "cpu")
         assert plan.interpolation is Interpolation.PASSES
         assert (0 in plan.pass_blocks[0]) is (name == "double_integrator_4d")
-        assert _many(CASES[name](), 2)[0].plan.interpolation is Interpolation.PASSES
+        many = _many(CASES[name](), 2)[0].plan
+        assert many.interpolation is Interpolation.PASSES and many.pass_packed and not many.pass_levels
 
 
 def test_a_slab_plans_the_block_passes_by_the_trees_arrays(monkeypatch):
