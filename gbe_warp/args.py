@@ -124,16 +124,19 @@ def axis_tables_args(problem: Problem, plan: StepPlan | None, device: str, mask_
     tables.row_lists = 0
     ranges = problem.state_dim * points if plan is not None and plan.input_points else 0
     tables.ranges = wp.zeros(max(1, ranges), dtype=wp.vec2, device=device)
+    tables.box_inputs = wp.array(box_inputs(problem) if plan is not None else np.zeros(0, dtype=np.int32),
+                                 dtype=wp.int32, device=device)
     return tables
 
 
-def mask_box_inputs(problem: Problem) -> np.ndarray:
-    """The inputs whose next states bound every input's, for the mask's cull (kernels/tables.py):
+def box_inputs(problem: Problem) -> np.ndarray:
+    """The inputs whose next states bound every input's, for the box of a node's next states the
+    mask and the cull build (kernels/tables.py, obstacle_tests.py):
     with a block-separable f (`Dynamics.blocks`: each block's next coordinates read the block and
     one input component) on a Cartesian input grid, input i of these steps every component to
     its value min(i, count - 1) at once, so max(counts) inputs give every block every next
     coordinate it takes over all the inputs — the same box, in 3 evaluations of f instead of 27
-    (the 6-D). Empty: every input, a box a 32-input word."""
+    (the 6-D). Empty: every input."""
     points = cartesian_points(problem.inputs)
     if not problem.dynamics.blocks or points is None:
         return np.zeros(0, dtype=np.int32)

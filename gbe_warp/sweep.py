@@ -17,7 +17,7 @@ import time
 import warp as wp
 
 from ._warp import load_kernels
-from .args import DeviceArgs, axis_tables_args, mask_box_inputs, mask_words
+from .args import DeviceArgs, axis_tables_args, mask_words
 from .block_passes import BlockPasses
 from .errors import MemoryBudgetError, ProblemError
 from .launch_pool import LaunchPool
@@ -120,8 +120,6 @@ class Sweep:
         try:
             self.args = DeviceArgs(problem, device, plan, window)
             self.words = mask_words(problem) if self.mask_kernel else 0
-            self.box_inputs = (wp.array(mask_box_inputs(problem), dtype=wp.int32, device=device)
-                               if self.mask_kernel else None)
             # A CPU thread takes all of a node's words (one cull of the obstacles a node), a GPU one.
             self.mask_words_a_thread = 1 if wp.get_device(device).is_cuda else max(self.words, 1)
             self.tables = axis_tables_args(problem, plan, device, self.words, nodes)
@@ -182,7 +180,7 @@ class Sweep:
         if self.mask_kernel is not None:
             per = self.mask_words_a_thread
             self._launch_pieces(self.mask_kernel, -(-self.words // per) * self.nodes,
-                               [self.args.inputs, self.box_inputs, self.args.scene, self.tables, per])
+                               [self.args.inputs, self.args.scene, self.tables, per])
         if self.table_kernel is not None and self.tables_once:
             self._launch_tables(0)
         if self.passes is not None and self.tables_once:

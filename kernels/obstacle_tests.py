@@ -61,7 +61,17 @@ def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes:
                     lo[a] = box[0]
                     hi[a] = box[1]
             else:
-                for k in range(k_begin, k_end):
+                # Over every input: the few whose next states span them all (args.py box_inputs), if any.
+                samples = tables.box_inputs.shape[0]
+                count = k_end - k_begin
+                if samples > 0 and k_begin == 0 and k_end == inputs.shape[0]:
+                    count = samples
+                else:
+                    samples = 0
+                for s in range(count):
+                    k = k_begin + s
+                    if samples > 0:
+                        k = tables.box_inputs[s]
                     y = next_state(x, y0, node, k, t, inputs, scene, tables)
                     for a in range(n):
                         lo[a] = wp.min(lo[a], y[a])

@@ -175,8 +175,8 @@ def build_feasible_mask_kernel(n: int, m: int, dynamics, meshes: bool = False):
     (the solver checks both). The box of the thread's next states culls the obstacles once for
     its words (the cull's exact candidate list: the bits are the full test's for any box holding
     them), so a CPU thread takes all of a node's words (one cull, not one a word) and a GPU
-    thread one word (four times the threads). Where `box_inputs` lists inputs (a block-separable
-    f on a Cartesian input grid: gbe_warp/args.py `mask_box_inputs`), the box is theirs: their next
+    thread one word (four times the threads). Where `tables.box_inputs` lists inputs (a block-separable
+    f on a Cartesian input grid: gbe_warp/args.py `box_inputs`), the box is theirs: their next
     states span every input's on every block, in a few evaluations of f instead of one an input.
     Threads first.. (a slab: the CPU splits the build over threads)."""
     uvec = input_type(m)
@@ -188,8 +188,7 @@ def build_feasible_mask_kernel(n: int, m: int, dynamics, meshes: bool = False):
     vec = state_type(n)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
-    def gbe_feasible_mask(inputs: wp.array(dtype=uvec), box_inputs: wp.array(dtype=wp.int32), scene: Scene,
-                          tables: AxisTables, per: int, first: int):
+    def gbe_feasible_mask(inputs: wp.array(dtype=uvec), scene: Scene, tables: AxisTables, per: int, first: int):
         tid = first + wp.tid()
         group = tid / scene.grid.nodes
         i = tid - group * scene.grid.nodes
@@ -201,14 +200,14 @@ def build_feasible_mask_kernel(n: int, m: int, dynamics, meshes: bool = False):
         for a in range(n):
             lo[a] = wp.inf
             hi[a] = -wp.inf
-        samples = box_inputs.shape[0]
+        samples = tables.box_inputs.shape[0]
         count = k_end - k_begin
         if samples > 0:
             count = samples
         for s in range(count):
             k = k_begin + s
             if samples > 0:
-                k = box_inputs[s]
+                k = tables.box_inputs[s]
             y = wrap(scene.grid, dynamics(x, inputs[k], 0, scene.dynamics_params))
             for a in range(n):
                 lo[a] = wp.min(lo[a], y[a])

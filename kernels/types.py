@@ -102,6 +102,10 @@ class AxisTables:
     #: For the stencil's cull (`gbe_axis_ranges`): the least and greatest next coordinate of axis a
     #: over the values of input axis a, at node index j: `ranges[a · points + j]`.
     ranges: wp.array(dtype=wp.vec2)
+    #: Inputs whose next states span every input's (a block-separable f on a Cartesian input grid:
+    #: gbe_warp/args.py `box_inputs`), for the box of a node's next states that the mask and the
+    #: cull build; empty: every input's.
+    box_inputs: wp.array(dtype=wp.int32)
 
 
 @functools.cache

@@ -338,7 +338,7 @@ def test_the_pass_arrays_allocated_are_the_planned_ones(monkeypatch, overrides, 
 @pytest.mark.parametrize("device_name", ["cpu", "cuda"])
 def test_the_mask_of_a_block_separable_f_culls_from_a_few_inputs_bit_for_bit(monkeypatch, device_name):
     """A block-separable f on a Cartesian input grid: the mask's cull box from max(counts) inputs
-    that step every component at once (args.py mask_box_inputs) spans every input's next states,
+    that step every component at once (args.py box_inputs) spans every input's next states,
     so the mask is bit for bit the one from every input's (a box a 32-input word), for a CPU
     thread's words of a node and a GPU thread's one word (the launch split the CUDA way), with a
     periodic and a clamped axis and shapes at the grid's edges."""
@@ -351,12 +351,12 @@ def test_the_mask_of_a_block_separable_f_culls_from_a_few_inputs_bit_for_bit(mon
     problem = gbe.Problem(grid=grid, inputs=gbe.input_grid([-0.3] * 3, [0.3] * 3, [3, 4, 5]),
                           dynamics=dyn.integrator(3), objective=obj.additive(step_cost=1.0), horizon=2,
                           obstacles=obstacles)
-    samples = args.mask_box_inputs(problem)
+    samples = args.box_inputs(problem)
     assert list(samples) == [0, 26, 52, 58, 59]  # (0,0,0), (1,1,1), (2,2,2), (2,3,3), (2,3,4)
     plan = gbe.plan_step(problem, "cpu", obstacles="mask", interpolation="blend")
     memory = plan_memory(problem, 1 << 30, "final", None, "cpu", 0)
     def mask_bits(box_inputs):
-        monkeypatch.setattr(sweep_module, "mask_box_inputs", lambda p: box_inputs)
+        monkeypatch.setattr(args, "box_inputs", lambda p: box_inputs)
         sweep = sweep_module.Sweep(problem, "cpu", plan, memory, threads=1)
         assert sweep.words == 2 and sweep.mask_words_a_thread == 2
         if device_name == "cuda":  # a GPU's launch: a thread a (node, word), on this CPU
@@ -368,9 +368,30 @@ def test_the_mask_of_a_block_separable_f_culls_from_a_few_inputs_bit_for_bit(mon
     assert np.array_equal(few[0], every[0]) and np.array_equal(few[1], every[1])
     bits = np.unpackbits(every[0].view(np.uint8)).reshape(-1)
     assert 0 < bits.mean() < 1 and every[1].any()  # some (node, input) pairs blocked, some nodes inside
-    assert len(args.mask_box_inputs(problem.replace(dynamics=dyn.dubins(0.3, 0.5), grid=gbe.Grid(
+    assert len(args.box_inputs(problem.replace(dynamics=dyn.dubins(0.3, 0.5), grid=gbe.Grid(
         [-1, -1, 0], [1, 1, 6.28], [5, 5, 5], periodic=[False, False, True]), inputs=gbe.input_grid([-1], [1], [5]),
         obstacles=gbe.Region()))) == 0  # no blocks: every input
+
+
+@pytest.mark.parametrize("interpolation, blocks", [("passes", 1), ("layers", 1), ("blend", 1), ("blend", 2)])
+def test_the_cull_of_a_block_separable_f_boxes_a_few_inputs_bit_for_bit(monkeypatch, interpolation, blocks):
+    """The cull's box over all of a node's inputs from args.py box_inputs (moving spheres: a box
+    every step) gives the same V and policy bit for bit as the box of every input, in the plans
+    that build it over all the inputs (the passes' minimising pass, the fused step unsplit) and
+    in a split one (each block's own inputs: every input's box, as before)."""
+    from gbe_warp import args
+
+    problem = _point_mass()
+    plan = gbe.plan_step(problem, "cpu", obstacles="cull", interpolation=interpolation, input_blocks=blocks,
+                         tables=False)
+    assert len(args.box_inputs(problem)) == 5 < problem.input_count
+    few = gbe.solve(problem, device="cpu", keep="policy", plan=plan)
+    monkeypatch.setattr(args, "box_inputs", lambda p: np.zeros(0, dtype=np.int32))
+    every = gbe.solve(problem, device="cpu", keep="policy", plan=plan)
+    for t in range(problem.horizon):
+        assert np.array_equal(few.policy(t), every.policy(t)), t
+    assert np.array_equal(few.value(0), every.value(0))
+    assert np.isinf(few.value(0)).any() and np.isfinite(few.value(0)).any()
 
 
 def test_the_mask_is_kept_before_a_packed_level(monkeypatch):
