@@ -68,7 +68,7 @@ def plan_step(
         elif Interpolation.STENCIL in ways and not _is_cuda(device) and not (input_blocks or 1) > 1:
             way = Interpolation.STENCIL  # CUDA: 3.3x slower than the layer cache (BENCHMARKS.md run 13)
         elif (Interpolation.PASSES in ways and passes_ok and _is_cuda(device)
-              and _pass_levels(problem, Interpolation.PASSES, pass_levels)
+              and _pass_levels(problem, Interpolation.PASSES, pass_levels) and _passes_fill_a_gpu(problem)
               and (test is ObstacleTest.MASK or (test is ObstacleTest.CULL
                                                  and _pass_packed(problem, Interpolation.PASSES, pass_packed)))):
             # By levels on a GPU: the point mass's sweep 1.33x the layer cache's with the mask, the
@@ -106,6 +106,12 @@ def plan_step(
                     meshes=problem.has_meshes,
                     input_points=cartesian_points(problem.inputs) if way is Interpolation.STENCIL else (),
                     pass_blocks=order[0], pass_inputs=order[1], pass_levels=levels, pass_packed=packed)
+
+
+def _passes_fill_a_gpu(problem: Problem) -> bool:
+    """The passes' minimising pass has threads enough for a GPU: a grid the fused step would not
+    split, or combinations to split it over (one, and a small grid's few nodes would run alone)."""
+    return problem.grid.size >= SPLIT_BELOW or level_combinations(problem) > packed_values(problem)
 
 
 def packed_values(problem: Problem) -> int:

@@ -301,6 +301,9 @@ def test_the_plan_rules_of_a_packed_level():
     assert problem.obstacles.shapes[0].velocity is not None and on_gpu.obstacles is ObstacleTest.CULL
     assert on_gpu.interpolation is Interpolation.PASSES and on_gpu.pass_levels and on_gpu.pass_packed
     assert gbe.plan_step(problem, "cuda:0", pass_packed=False).interpolation is Interpolation.LAYERS
+    # Not where the minimising pass could not split over a small grid's few nodes (one combination).
+    lone = problem.replace(inputs=gbe.input_grid([-0.3] * 3, [0.3] * 3, [1, 4, 5]))
+    assert gbe.plan_step(lone, "cuda:0").interpolation is Interpolation.LAYERS
     wide = problem.replace(inputs=gbe.input_grid([-0.3] * 3, [0.3] * 3, [3, MAX_PACKED + 1, MAX_PACKED + 2]))
     assert plan_module.packed_values(wide) == MAX_PACKED + 1
     assert not gbe.plan_step(wide, "cpu", interpolation="passes").pass_packed

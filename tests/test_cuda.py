@@ -126,7 +126,7 @@ def test_layer_lists_on_the_gpu_give_the_full_scan_bit_for_bit(monkeypatch):
     from test_layer_lists import _moving_spheres, _nudged_spheres
 
     problem = _moving_spheres()
-    plan = gbe.plan_step(problem, "cuda:0")
+    plan = gbe.plan_step(problem, "cuda:0", interpolation="layers")  # the default there is the passes (run 15)
     assert layer_lists.layer_lists_apply(problem, plan, "cuda:0", None)
     filled = []
     real_fill = layer_lists.LayerLists.fill_held
