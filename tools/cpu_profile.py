@@ -9,7 +9,7 @@ instruction starts of the module's `.ltext` (objdump); the base where nearly all
 Then the hot instructions read directly off the disassembly (session 25 found the stencil's last
 pass and the sphere tests this way; BENCHMARKS.md, "The point masses on the CPU, second pass").
 
-    python3 tools/cpu_profile.py [--top 40] [--modules 40] -- python3 my_solve.py
+    python3 tools/cpu_profile.py [--top 40] [--modules N] -- python3 my_solve.py
     python3 tools/cpu_profile.py --lines -- python3 my_solve.py   # by Python source line
     python3 tools/cpu_profile.py --data perf.data          # an existing recording
 
@@ -57,10 +57,13 @@ def disassembly(obj: str) -> dict[int, str]:
 
 
 def locate(hot, objects):
-    """(matches, object, base, code) of the module and page base that explain the hot addresses."""
+    """(matches, object, base, code) of the module and page base that explain the hot addresses:
+    `objects` tried in order (newest first), stopping at one that explains nearly all of them."""
     top = [a for _, a in hot[:150]]
     best = (0, None, 0, {})
     for obj in objects:
+        if best[0] >= 0.9 * len(top):
+            break
         code = disassembly(obj)
         if not code:
             continue
@@ -158,7 +161,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", help="an existing perf.data (default: record the command after --)")
     ap.add_argument("--top", type=int, default=40, help="hottest instructions to print")
-    ap.add_argument("--modules", type=int, default=40, help="most recently built kernel modules to try")
+    ap.add_argument("--modules", type=int, default=0, help="most recently built kernel modules to try "
+                                                              "(default all, newest first: a module reused "
+                                                              "from the cache may be old)")
     ap.add_argument("--cache", default=None, help="Warp's kernel cache (default: warp.config.kernel_cache_dir; "
                                                   "with --lines, the line-table builds' cache beside it)")
     ap.add_argument("--lines", action="store_true", help="by Python source line (see the docstring)")
@@ -186,7 +191,8 @@ def main() -> None:
         if subprocess.run(["perf", "record", "-o", data, "--", *command], env=env).returncode != 0:
             sys.exit(f"cpu_profile: the recorded command failed: {' '.join(command)}")
     # (Warp puts its version below $WARP_CACHE_PATH: the line-table cache's modules are a level down.)
-    objects = sorted(glob.glob(os.path.join(cache, "**", "*.o"), recursive=True), key=os.path.getmtime)[-args.modules:]
+    objects = sorted(glob.glob(os.path.join(cache, "**", "*.o"), recursive=True), key=os.path.getmtime, reverse=True)
+    objects = objects[:args.modules] if args.modules > 0 else objects
     hot = hot_addresses(data)
     if not hot:
         sys.exit("cpu_profile: no unnamed (JIT) samples in the recording")
