@@ -96,17 +96,18 @@ def device_mesh(shape, device: str):
 
 
 def axis_tables_args(problem: Problem, plan: StepPlan | None, device: str, mask_words: int = 0,
-                     nodes: int | None = None):
+                     nodes: int | None = None, node_flags: bool = False):
     """The `AxisTables` struct for `plan` (None: the empty tables of an off-grid rollout): axis
-    tables of the plan's table axes, a feasibility mask of `mask_words` words a node, and room
-    for the input runs (one placeholder entry where there are none). `nodes`: the nodes the device
-    holds (default the grid's; a slab's window in a distributed solve)."""
+    tables of the plan's table axes, a feasibility mask of `mask_words` words a node, a byte a
+    node for the mask's or the `node_flags`' node tests, and room for the input runs (one
+    placeholder entry where there are none). `nodes`: the nodes the device holds (default the
+    grid's; a slab's window in a distributed solve)."""
     from .kernels.plan import Interpolation
     from .kernels.types import AxisTables
 
     points = max(problem.grid.points) if plan is not None and plan.table_axes else 0
     size = problem.state_dim * points * problem.input_count
-    nodes = (problem.grid.size if nodes is None else nodes) if mask_words else 0
+    nodes = (problem.grid.size if nodes is None else nodes) if mask_words or node_flags else 0
     run_inputs = problem.input_count if plan is not None and plan.interpolation is Interpolation.RUNS else 0
     tables = AxisTables()
     tables.cells = wp.zeros(max(1, size), dtype=wp.vec4, device=device)

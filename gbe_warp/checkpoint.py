@@ -30,8 +30,10 @@ def fingerprint(problem: Problem, plan: StepPlan, memory: MemoryPlan) -> str:
         "objective": [o.kind, repr(sorted(o.options.items())), o.params,
                       [getattr(f, "key", None) for f in (o.stage, o.terminal, o.empty)]],
         "regions": [repr(problem.obstacles), repr(problem.target), repr(problem.keep_in)],
-        # A packed level (or none) gives the same floats, and the memory plan may choose either.
-        "horizon": problem.horizon, "plan": dataclasses.replace(plan.kernel_key, pass_packed=False).as_dict(),
+        # A packed level (or none) gives the same floats, and the memory plan may choose either;
+        # the node flags (or the tests they hold, made each step) too.
+        "horizon": problem.horizon,
+        "plan": dataclasses.replace(plan.kernel_key, pass_packed=False, node_flags=False).as_dict(),
         "keep": [memory.keep_values, memory.keep_policy],
         "disturbance": None if problem.disturbance is None else [
             problem.disturbance.mode, hashlib.sha256(problem.disturbance.values.tobytes()).hexdigest(),

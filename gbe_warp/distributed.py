@@ -444,7 +444,7 @@ def _rank_bytes(problem: Problem, window: Window, plan: StepPlan, keep: str) -> 
     whole = base_bytes(problem) - problem.grid.size * (8 + pb)  # inputs, shapes, meshes, rollouts
     values = (T + 1 if keep == "values" else 2) * W * 4
     policy = (T if keep == "policy" else 1) * W * pb
-    mask = _mask_bytes(problem, window) if plan.obstacles is ObstacleTest.MASK else 0
+    mask = _mask_bytes(problem, window) if plan.obstacles is ObstacleTest.MASK else W if plan.node_flags else 0
     return whole + values + policy + mask + tables_bytes(problem, plan) + passes_bytes(problem, plan, W)
 
 

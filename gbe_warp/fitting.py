@@ -42,7 +42,10 @@ def free_bytes_for(own_bytes: int, spare: int) -> int:
 
 
 def mask_bytes(problem: Problem, plan: StepPlan) -> int:
-    return (4 * mask_words(problem) + 1) * problem.grid.size if plan.obstacles is ObstacleTest.MASK else 0
+    """The mask's words and node bytes, or the node flags' bytes (`StepPlan.node_flags`)."""
+    if plan.obstacles is ObstacleTest.MASK:
+        return (4 * mask_words(problem) + 1) * problem.grid.size
+    return problem.grid.size if plan.node_flags else 0
 
 
 def mask_fits(problem: Problem, spare_bytes: int) -> bool:

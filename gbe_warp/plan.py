@@ -6,6 +6,7 @@ checked against the exact references. What each strategy does: docs/kernels.md."
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import numbers
 
@@ -39,6 +40,7 @@ def plan_step(
     passes_ok: bool = True,
     pass_levels: bool | None = None,
     pass_packed: bool | None = None,
+    node_flags: bool | None = None,
 ) -> StepPlan:
     """The plan for `problem` on `device`; each override None means the engine's choice, and an
     override that does not fit the problem raises ProblemError. `mask_fits` and `passes_ok` (the
@@ -46,11 +48,14 @@ def plan_step(
     `pass_levels` (the block passes only) runs each level of the passes in one launch, by default
     where its index fits int32 (the solver turns it off where its arrays do not fit);
     `pass_packed` packs the last level before the minimising pass into each node's entry, by
-    default where it has at most MAX_PACKED values. A game
+    default where it has at most MAX_PACKED values; `node_flags` makes the hoisted obstacle test
+    once per solve, by default where it gives the same answer at every t. A game
     (a problem with a disturbance set) takes games.py's piece: obstacles tested at every next
     state, the corner blend."""
     _is_cuda(device)  # its name checked, whichever choices below ask
     if problem.disturbance is not None:
+        if node_flags:
+            raise ProblemError("plan.node_flags", "a game tests its obstacles at every next state")
         return _game_plan(problem, device, obstacles, interpolation, tables, input_blocks, graph)
     free = tuple(problem.dynamics.input_free_axes)
     table_axes = tabulable_axes(problem) if tables is None or tables else ()
@@ -105,7 +110,24 @@ def plan_step(
                     graph=True if graph is None else bool(graph), distances=problem.objective.obstacles_are_levels,
                     meshes=problem.has_meshes,
                     input_points=cartesian_points(problem.inputs) if way is Interpolation.STENCIL else (),
-                    pass_blocks=order[0], pass_inputs=order[1], pass_levels=levels, pass_packed=packed)
+                    pass_blocks=order[0], pass_inputs=order[1], pass_levels=levels, pass_packed=packed,
+                    node_flags=_node_flags(problem, test, node_flags))
+
+
+def _node_flags(problem: Problem, test: ObstacleTest, asked: bool | None) -> bool:
+    """The hoisted test once per solve (`StepPlan.node_flags`): where its answers hold at every t."""
+    if asked is not None and not isinstance(asked, (bool, np.bool_)):
+        raise ProblemError("plan.node_flags", f"must be True or False, got {asked!r}")
+    fits = test is ObstacleTest.HOIST and flags_hold(problem)
+    if asked and not fits:
+        raise ProblemError("plan.node_flags", "the node flags hold the hoisted test of static obstacles under an f "
+                                              "that ignores t")
+    return fits if asked is None else bool(asked)
+
+
+def flags_hold(problem: Problem) -> bool:
+    """The obstacle tests at a node give the same answers at every t: static obstacles, f ignoring t."""
+    return problem.dynamics.time_invariant and not problem.hard_obstacles.moving
 
 
 def _passes_fill_a_gpu(problem: Problem) -> bool:
@@ -192,6 +214,9 @@ def all_plans(problem: Problem, input_blocks=(1, 2)) -> list[StepPlan]:
             if plan.pass_packed:  # the memory plan's fallback: the passes without their packed level
                 plans.add(plan_step(problem, "cpu", obstacles=test, interpolation=way, tables=tables,
                                     input_blocks=blocks, pass_packed=False).kernel_key)
+    default = plan_step(problem, "cpu")
+    if default.node_flags:  # the hoisted test made each step: once, in the default's plan
+        plans.add(dataclasses.replace(default, node_flags=False).kernel_key)
     return sorted(plans, key=lambda p: str(p.as_dict()))
 
 
@@ -222,7 +247,7 @@ def check_plan(problem: Problem, plan: StepPlan) -> StepPlan:
                                                 else ((), ())):
         raise ProblemError("plan.pass_blocks", "must be the dynamics' blocks in pass order for the block passes, () "
                                                "otherwise")
-    for key in ("pass_levels", "pass_packed", "graph"):
+    for key in ("pass_levels", "pass_packed", "graph", "node_flags"):
         if not isinstance(getattr(plan, key), (bool, np.bool_)):
             raise ProblemError(f"plan.{key}", f"must be True or False, got {getattr(plan, key)!r}")
     if plan.pass_packed:
@@ -230,6 +255,8 @@ def check_plan(problem: Problem, plan: StepPlan) -> StepPlan:
         if plan.split and plan.block_size % packed_values(problem):
             raise ProblemError("plan.block_size", f"a packed level's minimising pass splits whole entries: "
                                                   f"a multiple of {packed_values(problem)} combinations")
+    if plan.node_flags:
+        _node_flags(problem, plan.obstacles, True)
     if plan.pass_levels:
         _pass_levels(problem, plan.interpolation, True)
         if plan.slab:
@@ -273,7 +300,7 @@ def obstacle_tests(problem: Problem) -> list[ObstacleTest]:
     tests = []
     if obstacles.tested_axes <= set(problem.dynamics.input_free_axes):
         tests.append(ObstacleTest.HOIST)
-    if problem.dynamics.time_invariant and not obstacles.moving:
+    if flags_hold(problem):
         tests.append(ObstacleTest.MASK)
     return tests + [ObstacleTest.CULL, ObstacleTest.EACH]
 

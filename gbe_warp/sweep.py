@@ -82,6 +82,7 @@ class Sweep:
             build_axis_table_kernel,
             build_feasible_mask_kernel,
             build_input_runs_kernel,
+            build_node_flags_kernel,
             build_row_lists_kernel,
         )
 
@@ -103,6 +104,7 @@ class Sweep:
         self.table_kernel = build_axis_table_kernel(n, m, dynamics) if plan.table_axes else None
         self.mask_kernel = (build_feasible_mask_kernel(n, m, dynamics, plan.meshes)
                             if plan.obstacles is ObstacleTest.MASK else None)
+        self.flags_kernel = build_node_flags_kernel(n, m, dynamics, plan.meshes) if plan.node_flags else None
         self.runs_kernel = build_input_runs_kernel() if plan.interpolation is Interpolation.RUNS else None
         # The stencil's cull reads each node's box of next states from per-axis ranges of the tables.
         self.ranges_kernel = (build_axis_ranges_kernel(plan.input_points)
@@ -122,7 +124,7 @@ class Sweep:
             self.words = mask_words(problem) if self.mask_kernel else 0
             # A CPU thread takes all of a node's words (one cull of the obstacles a node), a GPU one.
             self.mask_words_a_thread = 1 if wp.get_device(device).is_cuda else max(self.words, 1)
-            self.tables = axis_tables_args(problem, plan, device, self.words, nodes)
+            self.tables = axis_tables_args(problem, plan, device, self.words, nodes, plan.node_flags)
             self.lists = LayerLists(problem, self.tables, device, rows) if listed else None
             if self.lists is not None:
                 self.tables.listed, self.tables.layers = self.lists.array, self.lists.layers
@@ -163,8 +165,8 @@ class Sweep:
             self.pool = None
 
     def _setup_kernels(self):
-        return [k for k in (self.table_kernel, self.mask_kernel, self.runs_kernel, self.ranges_kernel,
-                            self.rows_kernel) if k is not None]
+        return [k for k in (self.table_kernel, self.mask_kernel, self.flags_kernel, self.runs_kernel,
+                            self.ranges_kernel, self.rows_kernel) if k is not None]
 
     def _launch_tables(self, t: int) -> None:
         wp.launch(self.table_kernel, dim=self.tables.cells.shape[0],
@@ -174,13 +176,16 @@ class Sweep:
                       inputs=[self.problem.input_count, self.tables], device=self.device)
 
     def prepare(self) -> None:
-        """What the plan computes once before the first step: the obstacle mask (it replaces every
-        step's obstacle tests), the tables of a time-invariant f, the input runs."""
+        """What the plan computes once before the first step: the obstacle mask or the node flags
+        (they replace every step's obstacle tests), the tables of a time-invariant f, the input runs."""
         problem, device = self.problem, self.device
         if self.mask_kernel is not None:
             per = self.mask_words_a_thread
             self._launch_pieces(self.mask_kernel, -(-self.words // per) * self.nodes,
                                [self.args.inputs, self.args.scene, self.tables, per])
+        if self.flags_kernel is not None:
+            self._launch_pieces(self.flags_kernel, self.nodes, [self.args.inputs, self.args.scene, self.tables],
+                               self.all_pieces)
         if self.table_kernel is not None and self.tables_once:
             self._launch_tables(0)
         if self.passes is not None and self.tables_once:

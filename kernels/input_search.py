@@ -50,7 +50,7 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
     blend = blend_func(n, plan.slab)
     next_state, next_cell = move_funcs(n, m, dynamics, plan.free_axes, plan.table_axes)
     prepare, blocked = obstacle_test_funcs(plan.obstacles, n, m, dynamics, plan.free_axes, plan.table_axes,
-                                           plan.meshes, plan.input_points)
+                                           plan.meshes, plan.input_points, plan.node_flags)
     FREE = axis_mask(plan.free_axes)
     TABLE = axis_mask(plan.table_axes) & ~FREE
     MOVING = [a for a in range(n) if (FREE >> a) & 1 == 0]

@@ -22,11 +22,12 @@ from .types import AxisTables, index_type, input_type, state_type
 
 @functools.cache
 def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes: tuple, table_axes: tuple,
-                        meshes: bool = False, input_points: tuple = ()):
+                        meshes: bool = False, input_points: tuple = (), node_flags: bool = False):
     """`input_points` (the stencil's Cartesian inputs, input axis a driving state axis a): the
     cull's box of all next states is the product of each axis's range over its own values,
     read from the per-axis ranges (tables.build_axis_ranges_kernel: n loads a node instead of Π of
-    the values; the same box)."""
+    the values; the same box). `node_flags`: the hoisted test is bit 1 of the node's byte in
+    `tables.blocked` (`StepPlan.node_flags`: the same test, made once per solve)."""
     vec = state_type(n)
     ivec = index_type(n)
     uvec = input_type(m)
@@ -40,13 +41,17 @@ def obstacle_test_funcs(test: ObstacleTest, n: int, m: int, dynamics, free_axes:
     TEST = test
     PER_AXIS = len(input_points) == n
     ROWS = PER_AXIS and n >= 3  # the row lists (gbe_warp/layer_lists.py) exist for the stencil's cull only
+    FLAGS = bool(node_flags)
 
     @wp.func
     def prepare(x: vec, y0: vec, node: ivec, k_begin: int, k_end: int, t: int, inputs: wp.array(dtype=uvec),
                 scene: Scene, tables: AxisTables) -> cvec:
         cand = cvec()
         if wp.static(TEST == ObstacleTest.HOIST):
-            cand[0] = contains(scene.obstacles, y0, float(t + 1))
+            if wp.static(FLAGS):
+                cand[0] = (int(tables.blocked[local_index(scene.grid, node)]) >> 1) & 1
+            else:
+                cand[0] = contains(scene.obstacles, y0, float(t + 1))
         if wp.static(TEST == ObstacleTest.MASK):
             cand[0] = local_index(scene.grid, node)  # the node's index in the device's nodes (a slab's window)
         if wp.static(TEST == ObstacleTest.CULL):

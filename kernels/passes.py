@@ -439,8 +439,10 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     index_state = index_state_func(n)
     contains = region_funcs(n, plan.meshes).contains
     node_levels = node_levels_func(n, plan.distances, plan.meshes)
-    node_blocked, store, store_infeasible = _node_funcs(n, empty, plan.policy, plan.obstacles, plan.meshes)
-    prepare, blocked = obstacle_test_funcs(plan.obstacles, n, m, dynamics, (), (), plan.meshes)
+    node_blocked, store, store_infeasible = _node_funcs(n, empty, plan.policy, plan.obstacles, plan.meshes,
+                                                        flags=plan.node_flags)
+    prepare, blocked = obstacle_test_funcs(plan.obstacles, n, m, dynamics, (), (), plan.meshes,
+                                           node_flags=plan.node_flags)
     block_cell = _block_cell_func(n, size)
     block_sum = _corner_sum_func(n, size, False)
     dtype = policy_dtype(plan.policy)

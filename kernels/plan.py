@@ -95,6 +95,11 @@ class StepPlan:
     #: side by side in each node's entry, and the minimising pass reads them all in one launch
     #: (kernels/passes.py `gbe_block_pack`): a launch a combination of the other levels' values.
     pass_packed: bool = False
+    #: The hoisted test's two answers a node — inside an obstacle at t, and its next state (the
+    #: input-free axes every input shares) inside one at t + 1 — read from a byte a node built once
+    #: per solve (static obstacles, f ignoring t: kernels/tables.py `gbe_node_flags`), not tested
+    #: each step.
+    node_flags: bool = False
 
     @property
     def split(self) -> bool:
@@ -116,7 +121,7 @@ class StepPlan:
                          Interpolation.PASSES: Interpolation.BLEND}.get(self.interpolation, self.interpolation)
         return dataclasses.replace(self, obstacles=obstacles, interpolation=interpolation, table_axes=(),
                                    input_blocks=1, block_size=0, graph=False, input_points=(), pass_blocks=(),
-                                   pass_inputs=(), pass_levels=False, pass_packed=False)
+                                   pass_inputs=(), pass_levels=False, pass_packed=False, node_flags=False)
 
     def for_slab(self) -> "StepPlan":
         """The plan of one rank's slab in a distributed solve: the same pieces, reading V through
@@ -128,7 +133,7 @@ class StepPlan:
         words = {ObstacleTest.NONE: "no obstacles", ObstacleTest.HOIST: "obstacles hoisted",
                  ObstacleTest.MASK: "feasibility mask", ObstacleTest.CULL: "obstacle cull",
                  ObstacleTest.EACH: "obstacles tested at every input"}
-        parts = [words[self.obstacles]]
+        parts = [words[self.obstacles] + (" once per solve" if self.node_flags else "")]
         if self.free_axes:
             parts.append("input-free axes " + ",".join(map(str, self.free_axes)))
         if self.table_axes:
@@ -160,6 +165,6 @@ class StepPlan:
                 "graph": self.graph, "game": self.game.value, "disturbance_dim": self.disturbance_dim,
                 "disturbed_dynamics": self.disturbed_dynamics, "distances": self.distances,
                 "meshes": self.meshes, **({"input_points": list(self.input_points)} if self.input_points else {}),
-                **({"slab": True} if self.slab else {}),
+                **({"slab": True} if self.slab else {}), **({"node_flags": True} if self.node_flags else {}),
                 **({"pass_blocks": [list(b) for b in self.pass_blocks], "pass_inputs": list(self.pass_inputs),
                     "pass_levels": self.pass_levels, "pass_packed": self.pass_packed} if self.pass_blocks else {})}

@@ -29,9 +29,11 @@ def policy_dtype(policy: PolicyType):
 
 
 @functools.cache
-def _node_funcs(n: int, empty, policy: PolicyType, obstacles: ObstacleTest, meshes: bool, rows: bool = False):
+def _node_funcs(n: int, empty, policy: PolicyType, obstacles: ObstacleTest, meshes: bool, rows: bool = False,
+                flags: bool = False):
     """What every step kernel does at a node before and after the minimisation; `rows`: the plan
-    may list spheres per (axis-0, axis-1) row (the stencil's cull: gbe_warp/layer_lists.py)."""
+    may list spheres per (axis-0, axis-1) row (the stencil's cull: gbe_warp/layer_lists.py);
+    `flags`: the node's test is bit 0 of its byte in `tables.blocked` (`StepPlan.node_flags`)."""
     vec = state_type(n)
     Scene = scene_struct(n)
     regions = region_funcs(n, meshes)
@@ -41,13 +43,17 @@ def _node_funcs(n: int, empty, policy: PolicyType, obstacles: ObstacleTest, mesh
     NONE = obstacles is ObstacleTest.NONE
     CULL = obstacles is ObstacleTest.CULL
     ROWS = bool(rows) and n >= 3
+    FLAGS = bool(flags)
 
     @wp.func
     def blocked(i: int, x: vec, t: int, scene: Scene, tables: AxisTables) -> int:
-        """1 when node i is inside an obstacle at t: from the solve's mask when there is one, from
-        the rows listed for its (axis-0, axis-1) row or its axis-0 layer when a cull lists them."""
+        """1 when node i is inside an obstacle at t: from the solve's mask or node flags when there
+        are some, from the rows listed for its (axis-0, axis-1) row or its axis-0 layer when a cull
+        lists them."""
         if wp.static(MASK):
             return int(tables.blocked[i])
+        if wp.static(FLAGS):
+            return int(tables.blocked[i]) & 1
         if wp.static(NONE):
             return 0
         if wp.static(CULL):
@@ -101,7 +107,8 @@ class _Pieces:
         self.node_levels = node_levels_func(n, plan.distances, plan.meshes)
         self.minimise = minimise_func(n, m, dynamics, stage, plan)
         self.blocked, self.store, self.store_infeasible = _node_funcs(n, empty, plan.policy, plan.obstacles,
-                                                                      plan.meshes, bool(plan.input_points))
+                                                                      plan.meshes, bool(plan.input_points),
+                                                                      plan.node_flags)
         self.dtype = policy_dtype(plan.policy)
 
 

@@ -1,6 +1,7 @@
 """What the solver tabulates once per step or once per solve, ahead of the step kernel
 (the `AxisTables` struct, kernels/types.py): axis tables of the separable axes, the
-feasibility mask of static obstacles, and the input runs of the moving axis."""
+feasibility mask of static obstacles (or the hoisted test's node flags), and the input runs of the
+moving axis."""
 
 import functools
 
@@ -226,3 +227,28 @@ def build_feasible_mask_kernel(n: int, m: int, dynamics, meshes: bool = False):
             tables.blocked[i] = wp.uint8(contains(scene.obstacles, x, 0.0))
 
     return gbe_feasible_mask
+
+
+@functools.cache
+def build_node_flags_kernel(n: int, m: int, dynamics, meshes: bool = False):
+    """Kernel `gbe_node_flags` (`StepPlan.node_flags`): the hoisted obstacle test's two answers
+    a node, once per solve — bit 0 of `tables.blocked[i]` is 1 when node i is inside an obstacle,
+    bit 1 when its next state's input-free axes (the same for every input) are. The step makes
+    these tests at t and t + 1 with the same arithmetic; static obstacles and an f that ignores t
+    (the plan checks both) give the same answers at every t. Threads first.. (a slab: the CPU
+    splits the build over threads)."""
+    uvec = input_type(m)
+    Scene = scene_struct(n)
+    node_state = node_state_func(n)
+    wrap = wrap_func(n)
+    contains = region_funcs(n, meshes).contains
+
+    @wp.kernel(module_options=_module_options(n), **_OPTIONS)
+    def gbe_node_flags(inputs: wp.array(dtype=uvec), scene: Scene, tables: AxisTables, first: int):
+        i = first + wp.tid()
+        x = node_state(scene.grid, i)
+        y0 = wrap(scene.grid, dynamics(x, inputs[0], 0, scene.dynamics_params))
+        inside = contains(scene.obstacles, x, 0.0)
+        tables.blocked[i] = wp.uint8(inside | (contains(scene.obstacles, y0, 1.0) << 1))
+
+    return gbe_node_flags

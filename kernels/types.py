@@ -72,7 +72,8 @@ class AxisTables:
     and next coordinate, at [(axis · K + input) · points + node index]. Once per solve, for
     static obstacles and time-invariant dynamics (`gbe_feasible_mask`): bit k % 32 of
     `feasible[(k / 32) · nodes + node]` is 1 when f(x, u_k) is outside every obstacle, and
-    `blocked[node]` is 1 when the node itself is inside one. Once per solve, for the input runs
+    `blocked[node]` is 1 when the node itself is inside one (with the hoisted test's node flags
+    instead: bit 0 that, bit 1 the node's next state inside one). Once per solve, for the input runs
     (`gbe_input_runs`): run r of node index j on the moving axis is `runs[r · points + j]` =
     (first input, last input, low node, high node), `run_counts[j]` of them. Per step, the
     layer lists of a cull (`listed`), every step's at once where they fit; with them the stencil's

@@ -54,6 +54,17 @@ def _many_inputs():
     return problem, linear_model(np.float32(A), np.float32(B))
 
 
+def _static_hoist():
+    """A static disc on the input-free axis of a block-separable f: the block passes with the
+    hoisted test made once per solve (the node flags)."""
+    A, B = np.diag([0.9, 1.0]), np.array([[0.0], [0.3]])
+    problem = gbe.Problem(grid=gbe.Grid([-1, -1], [1, 1], [9, 11], periodic=[False, True]),
+                          inputs=gbe.input_grid([-1], [1], [7]), dynamics=dyn.linear(A, B),
+                          objective=obj.additive(step_cost=0.2, state_weight=[0.5, 1.0]), horizon=4,
+                          obstacles=gbe.Region(spheres=(gbe.Sphere([0.3], 0.12),)))
+    return problem, linear_model(np.float32(A), np.float32(B))
+
+
 def _no_obstacles():
     """No obstacles at all: no obstacle test, and runs without one."""
     A, B = np.array([[1.02]]), np.array([[0.25]])
@@ -78,9 +89,9 @@ def _double_integrator():
 
 
 PROBLEMS = {"dubins": _dubins, "point_mass": _point_mass, "many_inputs": _many_inputs, "no_obstacles": _no_obstacles,
-            "double_integrator": _double_integrator}
+            "double_integrator": _double_integrator, "static_hoist": _static_hoist}
 #: Problems whose plans run only where their interpolation is one of these.
-ONLY = {"double_integrator": {Interpolation.PASSES}}
+ONLY = {"double_integrator": {Interpolation.PASSES}, "static_hoist": {Interpolation.PASSES}}
 
 
 def _plans(name):
@@ -122,6 +133,10 @@ def test_the_problems_reach_every_plan_kind():
     assert {len(b) for p in passes for b in p.pass_blocks} == {1, 2} and {p.policy for p in passes} == set(PolicyType)
     assert {p.split for p in passes} == {False, True} and all(p.pass_levels for p in passes if p.split)
     assert {(p.pass_packed, p.split) for p in passes} == {(False, False), (False, True), (True, False), (True, True)}
+    # The hoisted test made each step and once per solve (the node flags), in the fused step and the passes.
+    assert {(p.node_flags, p.interpolation is Interpolation.PASSES) for p in plans if p.obstacles is ObstacleTest.HOIST} \
+        == {(False, False), (False, True), (True, False), (True, True)}
+    assert not any(p.node_flags for p in plans if p.obstacles is not ObstacleTest.HOIST)
     assert len(plans) == len(set(plans)) > 60
 
 
@@ -130,7 +145,8 @@ def test_plan_matches_the_float64_reference(name, plan, device):
     problem, ref, ref_policy, gaps = _reference(name)
     solution = gbe.solve(problem, device=device, keep="values", plan=gbe.plan_step(
         problem, device, obstacles=plan.obstacles, interpolation=plan.interpolation, tables=bool(plan.table_axes),
-        input_blocks=2 if plan.split else 1, **({"pass_packed": plan.pass_packed} if plan.pass_blocks else {})))
+        input_blocks=2 if plan.split else 1, node_flags=plan.node_flags,
+        **({"pass_packed": plan.pass_packed} if plan.pass_blocks else {})))
     assert solution.plan.kernel_key == plan
     for t in range(problem.horizon + 1):
         assert_values_close(solution.value(t), ref[t])
@@ -145,3 +161,63 @@ def test_plan_matches_the_float64_reference(name, plan, device):
         assert np.array_equal(p[unique], ref_policy[t][unique]), t
         compared += int(unique.sum())
     assert compared > 0.05 * ref_policy.size  # the policy check compared something
+
+
+def test_the_node_flags_hold_the_hoisted_tests(device):
+    """Bit 0 of a node's flags: the node inside an obstacle (the region mask); bit 1: its next
+    (x1, x2), which every input shares, inside one (float64 discs, away from their rims)."""
+    import warp as wp
+
+    from gbe_warp.args import DeviceArgs, axis_tables_args
+    from gbe_warp.kernels.tables import build_node_flags_kernel
+
+    problem, _ = _dubins()
+    problem = problem.replace(grid=gbe.Grid([-1, -1, 0], [1, 1, 2 * np.pi], [23, 19, 17], periodic=[False, False, True]))
+    plan = gbe.plan_step(problem, device)
+    assert plan.node_flags and "hoisted once per solve" in plan.describe() and plan.as_dict()["node_flags"] is True
+    args = DeviceArgs(problem, device, plan)
+    tables = axis_tables_args(problem, plan, device, node_flags=True)
+    kernel = build_node_flags_kernel(3, 1, problem.dynamics.func)
+    wp.launch(kernel, dim=problem.grid.size, inputs=[args.inputs, args.scene, tables, 0], device=device)
+    flags = tables.blocked.numpy().astype(np.int64)
+    inside = gbe.region_mask(problem, "obstacles", 0, device="cpu").reshape(-1)
+    assert np.array_equal(flags & 1, inside) and 0 < inside.sum() < inside.size
+    x = np.stack(np.meshgrid(*[np.linspace(lo, hi, n, endpoint=not p) for lo, hi, n, p in zip(
+        problem.grid.lower, problem.grid.upper, problem.grid.points, problem.grid.periodic)], indexing="ij"), -1)
+    x = x.reshape(-1, 3)
+    y = np.clip(x[:, :2] + 0.3 * np.stack([np.cos(x[:, 2]), np.sin(x[:, 2])], -1), -1.0, 1.0)
+    spheres = problem.obstacles.spheres
+    margin = np.min([np.linalg.norm(y - np.asarray(s.center), axis=1) - s.radius for s in spheres], axis=0)
+    clear = np.abs(margin) > 1e-4
+    assert np.array_equal((flags >> 1 & 1)[clear], (margin < 0)[clear])
+    assert 0 < (margin < 0).sum() and clear.mean() > 0.95 and flags.max() <= 3
+
+
+@pytest.mark.parametrize("blocks", [1, 2])
+def test_the_node_flags_give_the_steps_own_tests_bit_for_bit(blocks, device):
+    problem, _ = _dubins()
+    flagged = gbe.solve(problem, device=device, keep="policy", plan=gbe.plan_step(problem, device, input_blocks=blocks))
+    tested = gbe.solve(problem, device=device, keep="policy",
+                       plan=gbe.plan_step(problem, device, input_blocks=blocks, node_flags=False))
+    assert flagged.plan.node_flags and not tested.plan.node_flags and flagged.plan.split == (blocks > 1)
+    assert np.array_equal(flagged.value(0), tested.value(0))
+    for t in range(problem.horizon):
+        assert np.array_equal(flagged.policy(t), tested.policy(t)), t
+    no_input = flagged.plan.policy.no_input  # nodes the obstacles block and nodes they leave
+    assert (flagged.policy(0) == no_input).any() and (flagged.policy(0) != no_input).any()
+
+
+def test_the_node_flags_are_refused_where_the_tests_change_with_t():
+    moving, _ = _many_inputs()
+    assert not gbe.plan_step(moving, "cpu").node_flags
+    for asked, words in ((True, "static obstacles"), ("yes", "True or False")):
+        with pytest.raises(gbe.ProblemError) as error:
+            gbe.plan_step(moving, "cpu", node_flags=asked)
+        assert error.value.key == "plan.node_flags" and words in str(error.value)
+    static, _ = _dubins()
+    flagged = gbe.plan_step(static, "cpu")
+    with pytest.raises(gbe.ProblemError) as error:  # a static problem's plan given for a moving one
+        gbe.solve(static.replace(obstacles=gbe.Region(spheres=(gbe.Sphere([0.1, 0.2], 0.3, velocity=[0.01, 0.0]),))),
+                  device="cpu", plan=flagged)
+    assert error.value.key == "plan.node_flags"
+    assert not flagged.for_rollout().node_flags

@@ -67,6 +67,8 @@ def ablations(plan, problem=None) -> dict:
         out["obstacles_each"] = {"obstacles": "each"}
     if own["obstacles"] == "mask":
         out["obstacles_cull"] = {"obstacles": "cull"}
+    if own.get("node_flags"):
+        out["hoist_each_step"] = {"node_flags": False}  # the hoisted test made each step, not once
     if own["interpolation"] == "runs":
         out["interpolation_layers"] = {"interpolation": "layers"}
         # The Dubins lab's fastest kernel was the layer cache split in 5 (BENCHMARKS.md run 8: 75.5
