@@ -87,20 +87,14 @@ def slices(blocks: list[PassBlock], plan: StepPlan) -> list[int]:
 
 def passes_bytes(problem: Problem, plan: StepPlan, nodes: int | None = None) -> int:
     """Device bytes of the block passes on `nodes` nodes (default: the grid; a slab's window): a
-    (Σ w·v, Σ w) pair a node per slice of each block's pass array but the last's (a packed level:
-    its entries, as kernels/passes.py PACKED_WORDS lays them out), the corner tables and the
-    combinations' first inputs."""
-    from .kernels import passes
-
+    (Σ w·v, Σ w) pair a node per slice of each block's pass array (a packed level's side by side),
+    the corner tables and the combinations' first inputs."""
     if not plan.pass_blocks:
         return 0
     blocks = pass_blocks(problem, plan)
     nodes = problem.grid.size if nodes is None else int(nodes)
     counts = slices(blocks, plan)
     pairs = 8 * nodes * sum(counts)
-    if plan.pass_packed:
-        values = blocks[-2].values
-        pairs += nodes * counts[-1] // values * (passes.packed_entry_bytes(values, passes.PACKED_WORDS) - 8 * values)
     return pairs + sum(b.table_bytes for b in blocks) + 4 * len(combo_bases(blocks))
 
 
@@ -110,9 +104,8 @@ class BlockPasses:
     an f that reads t), `step(...)` for one step."""
 
     def __init__(self, problem: Problem, device: str, plan: StepPlan, stage, empty):
-        from .kernels import passes
         from .kernels.passes import (build_block_minimise_kernel, build_block_pack_kernel, build_block_pass_kernel,
-                                     build_block_table_kernel, corner_types, packed_words)
+                                     build_block_table_kernel, corner_types)
 
         n, m = problem.state_dim, problem.input_dim
         self.problem, self.device, self.levels = problem, device, plan.pass_levels
@@ -122,13 +115,11 @@ class BlockPasses:
         self.corner_types = [corner_types(b.size) for b in self.blocks]
         #: A packed level's values (0: none): the last before the minimising pass.
         self.packed = self.blocks[-2].values if plan.pass_packed else 0
-        self.words = bool(passes.PACKED_WORDS) and bool(self.packed)  # its entries as 16-byte words
-        self.pass_kernels = [build_block_pack_kernel(n, b.size, level == 0, b.values, self.words)
+        self.pass_kernels = [build_block_pack_kernel(n, b.size, level == 0, b.values)
                              if self.packed and level == len(self.blocks) - 2 else
                              build_block_pass_kernel(n, b.size, level == 0) for level, b in enumerate(self.blocks[:-1])]
-        self.packed_words = packed_words(self.packed) if self.packed else 0
         minimise = build_block_minimise_kernel(n, m, last.size, problem.dynamics.func, stage, empty, plan.kernel_key,
-                                               self.packed, self.words)
+                                               self.packed)
         self.split = (plan.input_blocks, plan.block_size) if plan.split else None
         self.minimise_kernels = minimise if plan.split else (minimise,)
         self.kernels = (*self.pass_kernels, *self.minimise_kernels, *dict.fromkeys(self.table_kernels))
@@ -162,10 +153,7 @@ class BlockPasses:
         if self.packed and level == len(self.slices) - 1:
             from .kernels.passes import packed_type
 
-            entries = count // self.packed * nodes
-            if self.words:
-                return wp.empty((entries, self.packed_words), dtype=wp.vec4, device=self.device)
-            return wp.empty(entries, dtype=packed_type(self.packed), device=self.device)
+            return wp.empty(count // self.packed * nodes, dtype=packed_type(self.packed), device=self.device)
         return wp.empty(count * nodes, dtype=wp.vec2, device=self.device)
 
     def fill_tables(self, t: int, inputs, scene) -> None:

@@ -263,85 +263,25 @@ def build_block_pass_kernel(n: int, size: int, from_values: bool):
 #: The most values a packed level carries in a node's vector (2 floats each: registers and loads).
 MAX_PACKED = 8
 
-#: A packed level's entries held as whole 16-byte words (a row of vec4s a node, the last padded):
-#: Warp loads an array element of exactly 16 bytes in one instruction and one of any other size a
-#: float at a time (a 3-pair entry: 2 loads a corner, not 6), for up to a third more memory. Off
-#: until a card's side by side shows it paying (tools/gpu_sixd_lab.py `--variant words`); read when
-#: a solve's BlockPasses is built.
-PACKED_WORDS = False
-
-
-def packed_words(packed: int) -> int:
-    """The 16-byte words of a packed entry held as words."""
-    return -(-2 * int(packed) // 4)
-
-
-def packed_entry_bytes(packed: int, words: bool) -> int:
-    return 16 * packed_words(packed) if words else 8 * int(packed)
+@functools.cache
+def packed_type(packed: int):
+    """A packed level's entry: the (Σ w·v, Σ w) pairs of `packed` values of one node, side by side."""
+    return wp.types.vector(length=2 * int(packed), dtype=wp.float32)
 
 
 @functools.cache
-def packed_type(packed: int, words: bool = False):
-    """A packed level's entry: the (Σ w·v, Σ w) pairs of `packed` values of one node, side by side
-    (as words: padded to whole words)."""
-    return wp.types.vector(length=4 * packed_words(packed) if words else 2 * int(packed), dtype=wp.float32)
-
-
-def packed_array_type(packed: int, words: bool):
-    """A packed level's array: an entry an element, or a row of words an entry."""
-    return wp.array2d(dtype=wp.vec4) if words else wp.array(dtype=packed_type(packed))
-
-
-@functools.cache
-def _entry_funcs(packed: int, words: bool):
-    """`load_entry(array, e) -> packed_type` and `store_entry(array, e, value)`: entry e of a packed
-    level's array, as one element or as its row of 16-byte words."""
-    pack_type = packed_type(packed, words)
-    WORDS = packed_words(packed)
-
-    if words:
-        @wp.func
-        def load_entry(source: wp.array2d(dtype=wp.vec4), e: int) -> pack_type:
-            value = pack_type()
-            for k in range(WORDS):
-                word = source[e, k]
-                for j in range(4):
-                    value[4 * k + j] = word[j]
-            return value
-
-        @wp.func
-        def store_entry(out: wp.array2d(dtype=wp.vec4), e: int, value: pack_type):
-            for k in range(WORDS):
-                out[e, k] = wp.vec4(value[4 * k], value[4 * k + 1], value[4 * k + 2], value[4 * k + 3])
-
-        return load_entry, store_entry
-
-    @wp.func
-    def load_entry(source: wp.array(dtype=pack_type), e: int) -> pack_type:
-        return source[e]
-
-    @wp.func
-    def store_entry(out: wp.array(dtype=pack_type), e: int, value: pack_type):
-        out[e] = value
-
-    return load_entry, store_entry
-
-
-@functools.cache
-def _packed_sum_func(size: int, packed: int, words: bool = False):
+def _packed_sum_func(size: int, packed: int):
     """`packed_sum(source, weights, offsets, entry, base) -> packed_type`: `block_sum` from a packed
     level, for each of its `packed` pairs at once — the corners' table entry and loads shared by
     all of them, each pair's sums in block_sum's order (the same floats bit for bit)."""
-    pack_type = packed_type(packed, words)
-    source_array = packed_array_type(packed, words)
-    load_entry = _entry_funcs(packed, words)[0]
+    pack_type = packed_type(packed)
     flags_type = wp.types.vector(length=int(packed), dtype=wp.int32)
     weights_type, offsets_type = corner_types(size)
     CORNERS = 1 << int(size)
     PACKED = int(packed)
 
     @wp.func
-    def packed_sum(source: source_array, weights: wp.array(dtype=weights_type),
+    def packed_sum(source: wp.array(dtype=pack_type), weights: wp.array(dtype=weights_type),
                    offsets: wp.array(dtype=offsets_type), entry: int, base: int) -> pack_type:
         sums = pack_type()
         corner_weights = weights[entry]
@@ -355,7 +295,7 @@ def _packed_sum_func(size: int, packed: int, words: bool = False):
         for c in range(CORNERS):
             w = corner_weights[c]
             if w > 0.0:
-                s = load_entry(source, base + corner_offsets[c])
+                s = source[base + corner_offsets[c]]
                 for p in range(PACKED):
                     if s[2 * p + 1] < 0.0:
                         outside[p] = 1
@@ -375,25 +315,23 @@ def _packed_sum_func(size: int, packed: int, words: bool = False):
 
 
 @functools.cache
-def build_block_pack_kernel(n: int, size: int, from_values: bool, packed: int, words: bool = False):
+def build_block_pack_kernel(n: int, size: int, from_values: bool, packed: int):
     """Kernel `gbe_block_pack`: one block's weights for each of its `packed` input values applied at
     a node, from V (`from_values`) or from the previous level's pass array, into the node's packed
     entry — the last level before the minimising pass, which that pass then reads whole
     (block_passes.py). Thread g = first + tid is node i = g mod `slice_nodes` of slice q = g div
     `slice_nodes`: the combination of the earlier blocks' values whose slice of `source` it reads
-    (a tree's launch: one); `words`: PACKED_WORDS's layout."""
+    (a tree's launch: one)."""
     Grid = grid_struct(n)
     block_cell = _block_cell_func(n, size)
     block_sum = _corner_sum_func(n, size, from_values)
     source_type = wp.float32 if from_values else wp.vec2
     weights_type, offsets_type = corner_types(size)
-    pack_type = packed_type(packed, words)
-    out_array = packed_array_type(packed, words)
-    store_entry = _entry_funcs(packed, words)[1]
+    pack_type = packed_type(packed)
     PACKED = int(packed)
 
     @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
-    def gbe_block_pack(source: wp.array(dtype=source_type), pass_out: out_array, grid: Grid,
+    def gbe_block_pack(source: wp.array(dtype=source_type), pass_out: wp.array(dtype=pack_type), grid: Grid,
                        shape: BlockShape, weights: wp.array(dtype=weights_type), offsets: wp.array(dtype=offsets_type),
                        block_nodes: int, slice_nodes: Divisor, first: int):
         g = first + wp.tid()
@@ -406,14 +344,13 @@ def build_block_pack_kernel(n: int, size: int, from_values: bool, packed: int, w
             s = block_sum(source, weights, offsets, r * block_nodes + cell[0], base)
             sums[2 * r] = s[0]
             sums[2 * r + 1] = s[1]
-        store_entry(pass_out, g, sums)
+        pass_out[g] = sums
 
     return gbe_block_pack
 
 
 @functools.cache
-def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empty, plan: StepPlan, packed: int = 0,
-                                words: bool = False):
+def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empty, plan: StepPlan, packed: int = 0):
     """Kernel `gbe_block_minimise`: the last block's pass for `combos` combinations p of the earlier
     blocks' values (slice p of `source`; a tree's launch has one, a level's launch all) and its own
     `values` input values r (input index combo_base[combo_first + p] + r · input_stride), Γ's
@@ -425,8 +362,7 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     best in `partial_out`, then one per node taking the first block holding the minimum (ties
     still go to the lowest input index) and storing it, as the split step does (step.py). With
     `packed` > 0 the source is a packed level (`gbe_block_pack`): its `packed` pairs a node are the
-    launch's `combos` combinations, read in one load a corner and summed by one table entry
-    (`words`: PACKED_WORDS's layout)."""
+    launch's `combos` combinations, read in one load a corner and summed by one table entry."""
     from .step import _node_funcs, policy_dtype
 
     uvec = input_type(m)
@@ -452,8 +388,8 @@ def build_block_minimise_kernel(n: int, m: int, size: int, dynamics, stage, empt
     cvec = candidate_type()
     PACKED = int(packed)
     SLICE_COMBOS = max(PACKED, 1)  # the combinations a slice of the source holds
-    source_array = packed_array_type(packed, words) if PACKED else wp.array(dtype=wp.vec2)
-    packed_sum = _packed_sum_func(size, packed, words) if PACKED else None
+    source_array = wp.array(dtype=packed_type(packed)) if PACKED else wp.array(dtype=wp.vec2)
+    packed_sum = _packed_sum_func(size, packed) if PACKED else None
 
     @wp.func
     def node_candidates(x: vec, node: ivec, inputs: wp.array(dtype=uvec), combo_base: wp.array(dtype=wp.int32),

@@ -214,26 +214,6 @@ def test_every_schedule_of_the_passes_gives_the_tree_bit_for_bit(monkeypatch, de
     assert np.isfinite(tree.value(0)).any() and len(np.unique(tree_policy.policy(0))) > 3
 
 
-@pytest.mark.parametrize("build", [_double_integrator, _point_mass])
-def test_a_packed_level_held_as_words_gives_the_tree_bit_for_bit(monkeypatch, device, build):
-    """PACKED_WORDS's layout (each entry a row of 16-byte words, the last padded) moves the same
-    floats: the packed schedules give the tree's V and policy bit for bit."""
-    from gbe_warp.kernels import passes as kernel_passes
-
-    problem = build()
-    tree = _passes(problem, device, pass_levels=False, pass_packed=False)
-    reference = gbe.solve(problem, device=device, keep="policy", plan=tree)
-    monkeypatch.setattr(kernel_passes, "PACKED_WORDS", True)
-    for overrides in ({"pass_levels": False}, {}):
-        plan = _passes(problem, device, **overrides)
-        assert plan.pass_packed
-        solution = gbe.solve(problem, device=device, keep="policy", plan=plan)
-        for t in range(problem.horizon):
-            assert np.array_equal(solution.policy(t), reference.policy(t)), (overrides, t)
-        assert np.array_equal(solution.value(0), reference.value(0)), overrides
-    assert len(np.unique(reference.policy(0))) > 3
-
-
 def test_the_plan_rules_of_a_launch_a_level():
     """By default where its int32 index fits; only for the block passes; never on a slab; the
     same kernels as the tree (the cache key ignores it)."""
@@ -313,19 +293,15 @@ def test_the_plan_rules_of_a_packed_level():
     assert error.value.key == "plan.pass_packed" and str(MAX_PACKED) in str(error.value)
 
 
-@pytest.mark.parametrize("words", [False, True])
 @pytest.mark.parametrize("overrides", [{}, {"pass_levels": False}, {"pass_packed": False},
                                        {"pass_levels": False, "pass_packed": False}])
-def test_the_pass_arrays_allocated_are_the_planned_ones(monkeypatch, overrides, words):
+def test_the_pass_arrays_allocated_are_the_planned_ones(monkeypatch, overrides):
     """Every device array the block passes allocate, summed, is what the memory plan counted — no
     array of another level's layout on the way (a packed level's pairs once allocated unpacked
-    first: 3 · 32⁶ pairs, past Warp's int32 shapes) — with a packed level's entries as elements or
-    as rows of 16-byte words (kernels/passes.py PACKED_WORDS)."""
+    first: 3 · 32⁶ pairs, past Warp's int32 shapes)."""
     from gbe_warp import block_passes
     from gbe_warp.block_passes import BlockPasses, passes_bytes
-    from gbe_warp.kernels import passes as kernel_passes
 
-    monkeypatch.setattr(kernel_passes, "PACKED_WORDS", words)
     problem = _point_mass()
     plan = _passes(problem, "cpu", **overrides)
     passes = BlockPasses(problem, "cpu", plan, *problem.objective.funcs(3, 3, 0)[::2])

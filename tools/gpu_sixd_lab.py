@@ -3,8 +3,9 @@
 the minimising pass, which ran at 81 registers and 23 % occupancy (BENCHMARKS.md, run 11), and on
 the passes (48 registers, 5 blocks an SM); and `unpacked`: the tree without its packed last level
 (plan.pass_packed; the lab's `hybrid` of session 38, the second block by levels under each value
-of the first, measured the first step towards it: BENCHMARKS.md run 14); `words`: the packed
-level's entries as rows of 16-byte words (kernels/passes.py PACKED_WORDS: 2 loads a corner, not 6).
+of the first, measured the first step towards it: BENCHMARKS.md run 14). (A `words` variant — the
+packed entries as rows of 16-byte words, 2 loads a corner instead of 6 — was slower on an H100 and
+went: run 16.)
 
     PYTHONPATH=/tmp/site:$PWD python3 tools/gpu_sixd_lab.py --variant minimise256x4 --points 32
 
@@ -38,7 +39,6 @@ VARIANTS = {
     "passes256x6": (passes.MINIMISE_BOUNDS, {"launch_bounds": (256, 6)}),  # the passes ≤ 42 registers
     "passes256x4": (passes.MINIMISE_BOUNDS, {"launch_bounds": (256, 4)}),  # ≤ 64: the pack kernel took 78
     "unpacked": (passes.MINIMISE_BOUNDS, {}),  # the tree without its packed level (plan.pass_packed)
-    "words": (passes.MINIMISE_BOUNDS, {}),  # the packed entries as 16-byte words (passes.PACKED_WORDS)
 }
 
 
@@ -52,7 +52,6 @@ def main() -> None:
     args = ap.parse_args()
     passes.MINIMISE_BOUNDS, extra = VARIANTS[args.variant]  # both read when a factory builds
     passes.KERNEL_OPTIONS = {**passes.KERNEL_OPTIONS, **extra}
-    passes.PACKED_WORDS = args.variant == "words"  # read when the solve builds its BlockPasses
 
     import gbe_warp as gbe
 

@@ -30,7 +30,7 @@
 #   mempool  whether memory a solve freed counts as free for the next solve's memory plan (a
 #            second 32⁶ solve in one process was refused on an H100: run 10)
 #   sixdlab  issue 16 item 3: the 6-D's schedules and launch options side by side (tools/gpu_sixd_lab.py,
-#            SIXDLAB_VARIANTS, default "default words passes256x4"; SIXDLAB_POINTS, default 32)
+#            SIXDLAB_VARIANTS, default "default passes256x4"; SIXDLAB_POINTS, default 32)
 #   cold6d   issue 16 item 3: the 6-D's first solve from process start with an empty kernel cache
 #            (its cold wall), then its T = 10 sweep (median of 3)
 #   lab      issue 16 item 2: the point mass's and Dubins' steps as bare kernels of other
@@ -151,7 +151,7 @@ row['after_release'] = available_bytes('cuda:0')
 wp.set_mempool_release_threshold(d, t)
 print(json.dumps({k: (round(v / 2**30, 2) if isinstance(v, int) and v > 2**20 else v) for k, v in row.items()}))
 " 2>&1 | tail -5 | tee "$OUT/mempool.json" ;;
-    sixdlab) for v in ${SIXDLAB_VARIANTS:-default words passes256x4}; do
+    sixdlab) for v in ${SIXDLAB_VARIANTS:-default passes256x4}; do
                timeout ${SIXDLAB_S:-100} python3 tools/gpu_sixd_lab.py --variant $v --points ${SIXDLAB_POINTS:-32} 2>&1 \
                    | tail -1 | tee -a "$OUT/sixdlab.jsonl"
              done ;;
