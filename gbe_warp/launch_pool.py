@@ -7,16 +7,26 @@ packs every argument (about 20 µs), and a ThreadPoolExecutor's future and its w
 again — at 16 threads × 4 pieces, milliseconds a step. Here a piece is a recorded `wp.Launch`
 (packed once; an argument that changed is packed once a call and shared by the pieces), and the
 threads, the calling one among them, claim pieces from one counter, woken and awaited by plain locks.
-Every piece computes what the one launch would, so the result does not depend on who ran what."""
+A recorded launch still builds its argument struct at every call (about 6 µs for four arguments):
+the pool builds each piece's once, refreshes them once a call from one template (the pieces
+differ only in their last argument, the first thread), and calls the kernel's entry point
+itself (`_Direct`: 0.3 µs a piece). Every piece computes what the one launch would, so the result
+does not depend on who ran what."""
 
 from __future__ import annotations
 
 import ctypes
+import functools
 import itertools
 import threading
 from collections import OrderedDict
 
 import warp as wp
+
+try:
+    from warp._src import context as wp_context
+except ImportError:  # a Warp before its _src layout
+    from warp import context as wp_context
 
 #: Recorded launches kept per pool: a solve uses a few (the step's pieces, the terminal's, a
 #: slab's boundary and interior), so the oldest beyond this are dropped rather than kept forever.
@@ -45,7 +55,7 @@ class _Shared:
                 i = next(counter)
                 if i >= len(launches):
                     return
-                launches[i].launch()
+                launches[i]()
         except BaseException as exc:  # reported by the calling thread
             self.errors.append(exc)
 
@@ -77,6 +87,7 @@ class LaunchPool:
         self.threads, self.device = threads, device
         self._shared = _Shared(threads - 1)
         self._recorded: OrderedDict = OrderedDict()  # (kernel, pieces) -> [launches, the inputs they hold]
+        self._direct: dict = {}  # (kernel, pieces) -> their _Direct calls
         self._workers = [threading.Thread(target=_worker, args=(self._shared, i), name=f"gbe-step-{i}", daemon=True)
                          for i in range(threads - 1)]
         for worker in self._workers:
@@ -85,9 +96,16 @@ class LaunchPool:
     def run(self, kernel, inputs: list, pieces: list[tuple[int, int]]) -> None:
         if self._shared is None:
             raise RuntimeError("the launch pool is closed")
-        launches = self._launches(kernel, inputs, [piece for piece in pieces if piece[1] > piece[0]])
+        key = (kernel, tuple(piece for piece in pieces if piece[1] > piece[0]))
+        direct = self._direct.get(key)
+        launches = self._launches(kernel, inputs, list(key[1]), first_only=direct is not None)
+        if direct is None and launches:
+            direct = _Direct.of(launches)
+            if direct is not None:
+                self._direct[key] = direct
         shared = self._shared
-        shared.launches, shared.counter, shared.errors = launches, itertools.count(), []
+        shared.launches = direct.refresh(launches) if direct is not None else [launch.launch for launch in launches]
+        shared.counter, shared.errors = itertools.count(), []
         try:
             for go in shared.go:
                 go.release()
@@ -100,9 +118,10 @@ class LaunchPool:
         if shared.errors:
             raise shared.errors[0]
 
-    def _launches(self, kernel, inputs: list, pieces: list[tuple[int, int]]) -> list:
+    def _launches(self, kernel, inputs: list, pieces: list[tuple[int, int]], first_only: bool = False) -> list:
         """The pieces' recorded launches holding `inputs`: an argument that is not the one they
-        hold (another array, another t) is packed once, by the first, and shared by the rest."""
+        hold (another array, another t) is packed once, by the first, and shared by the rest
+        (`first_only`: by the first alone, whose params the pieces' direct calls copy)."""
         if not pieces:
             return []
         key = (kernel, tuple(pieces))
@@ -112,7 +131,7 @@ class LaunchPool:
                                   record_cmd=True) for begin, end in pieces]
             self._recorded[key] = [launches, list(inputs)]
             while len(self._recorded) > KEPT_LAUNCHES:
-                self._recorded.popitem(last=False)
+                self._direct.pop(self._recorded.popitem(last=False)[0], None)
             return launches
         self._recorded.move_to_end(key)
         launches, held = entry
@@ -122,7 +141,7 @@ class LaunchPool:
                 continue
             first.set_param_at_index(i, value)
             packed = first.params[i + 1]  # params[0] is the launch bounds
-            for launch in launches[1:]:
+            for launch in launches[1:] if not first_only else ():
                 if isinstance(packed, ctypes.Structure):  # an array's or a struct's: read, never written
                     launch.set_param_at_index_from_ctype(i, packed)
                 elif isinstance(packed, ctypes._SimpleCData):  # a number: each launch keeps its own
@@ -143,9 +162,58 @@ class LaunchPool:
                 except RuntimeError:  # not taken yet: the worker takes it and stops
                     pass
             self._recorded.clear()
+            self._direct.clear()
 
     def __del__(self):
         self.close()
+
+
+class _Direct:
+    """The pieces of one recorded launch called at the kernel's CPU entry point, as Warp's
+    `invoke` calls it — `forward(&bounds, &args)` with the kernel's arguments in one ctypes struct
+    — but with each piece's struct built once. `refresh` copies the call's arguments into a
+    template (a struct argument's fields may have changed in place, so every argument is copied
+    once a call) and the template's bytes up to the last argument into every piece's struct."""
+
+    def __init__(self, forward, fields, bounds: list, structs: list, prefix: int):
+        self.forward, self.fields, self.prefix = forward, fields, prefix
+        self.template = type(structs[0])()
+        self.structs = structs
+        self.calls = [functools.partial(forward, ctypes.byref(b), ctypes.byref(a)) for b, a in zip(bounds, structs)]
+
+    @staticmethod
+    def of(launches: list) -> "_Direct | None":
+        """The direct calls of `launches`, or None where a launch is not the plain CPU forward call
+        this knows (another Warp, a cooperative or adjoint kernel, a capture): Warp's launch then."""
+        try:
+            first = launches[0]
+            if (not first.device.is_cpu or first.adjoint or first.block_dim > 1
+                    or getattr(wp_context.runtime, "_apic_capture", None) is not None):
+                return None
+            args = first.kernel.adj.args
+            fields = [(arg.label, type(first.params[1 + i])) for i, arg in enumerate(args)]
+            if len(first.params) != 1 + len(fields) or fields[-1][1] is not ctypes.c_int:
+                return None
+            Args = type("ArgsStruct", (ctypes.Structure,), {"_fields_": fields})
+            structs = []
+            for launch in launches:
+                struct = Args()
+                for i, (name, _) in enumerate(fields):
+                    setattr(struct, name, launch.params[1 + i])
+                structs.append(struct)
+            return _Direct(first.hooks.forward, fields, [launch.params[0] for launch in launches], structs,
+                           getattr(Args, fields[-1][0]).offset)
+        except (AttributeError, TypeError, IndexError):
+            return None
+
+    def refresh(self, launches: list) -> list:
+        """The pieces' calls with this call's arguments (held by `launches`' params)."""
+        params, template = launches[0].params, self.template
+        for i, (name, _) in enumerate(self.fields[:-1]):
+            setattr(template, name, params[1 + i])
+        for struct in self.structs:
+            ctypes.memmove(ctypes.addressof(struct), ctypes.addressof(template), self.prefix)
+        return self.calls
 
 
 def _same(a, b) -> bool:

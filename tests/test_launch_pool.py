@@ -61,7 +61,7 @@ class _Failing:
 def test_a_pieces_error_reaches_the_caller_and_the_pool_goes_on():
     pool = LaunchPool(3)
     try:
-        pool._launches = lambda kernel, inputs, pieces: [_Failing() for _ in pieces]
+        pool._launches = lambda kernel, inputs, pieces, **_: [_Failing() for _ in pieces]
         with pytest.raises(RuntimeError, match="piece failed"):
             pool.run(add_kernel, [], [(0, 1), (1, 2), (2, 3), (3, 4)])
         del pool._launches
@@ -85,3 +85,28 @@ def test_a_closed_pool_stops_its_threads_and_refuses_work():
         pool.run(add_kernel, [], [(0, 1)])
     with pytest.raises(ValueError, match="at least 2"):
         LaunchPool(1)
+
+
+def test_the_pieces_are_called_at_the_kernels_entry_point_with_this_calls_arguments(monkeypatch):
+    """The pool calls each piece's kernel itself, its argument struct built once and refreshed a
+    call (a recorded launch would build it again at every piece): Warp's own launch is never
+    called, and a new array, number or struct field still reaches every piece."""
+    def refused(self, stream=None):
+        raise AssertionError("the pool called Warp's launch")
+
+    pool = LaunchPool(3)
+    try:
+        pieces = [(0, 7), (7, 8), (8, 30)]
+        out = wp.zeros(30, dtype=wp.float32, device="cpu")
+        offset = _offset(0.5, 0.0)
+        monkeypatch.setattr(wp.Launch, "launch", refused)
+        pool.run(add_kernel, [out, 2, 1.0, offset], pieces)
+        assert np.array_equal(out.numpy(), np.full(30, 1002.5, np.float32))
+        offset.shift = 0.25  # the same struct, a changed field: copied at the next call
+        other = wp.zeros(30, dtype=wp.float32, device="cpu")
+        pool.run(add_kernel, [other, 5, 2.0, offset], pieces)
+        assert np.array_equal(other.numpy(), np.full(30, 1010.25, np.float32))
+        assert np.array_equal(out.numpy(), np.full(30, 1002.5, np.float32))
+        assert len(pool._direct) == 1
+    finally:
+        pool.close()
