@@ -11,6 +11,8 @@
 #            the threaded solve on the same counts (tools/cpu_threads.py)
 #   pool     issue 16 item 4: the launch pool against the thread pool before it (_pool_base/, a
 #            checkout of e1f1ec0's gbe_warp and kernels, untracked), one thread and every core
+#   poolcost issue 16 item 4: what the CPU launch pool itself costs a run of 64 pieces on 2 and on every
+#            core's threads (tools/cpu_pool_overhead.py; POOL_BASE, a checkout, for the tree before)
 #   cpubench issue 16 item 4: the engine against JAX and torch sparse CSR (the fastest CPU peers on 2
 #            cores) on this machine's CPU cores, the paper workloads (T = 5; CPUBENCH_HORIZON=" " for
 #            the scenes' own horizons; CPUBENCH_SOLVERS to choose)
@@ -68,6 +70,10 @@ for step in ${STEPS:-tests threads}; do
                 --horizon 5 --repeats 3 --counts "$(nproc)" --only dubins,point_mass 2>&1 | grep '^{"w' \
                 | sed "s|^{|{\"tree\": \"$root\", |" | tee -a "$OUT/pool.jsonl"
           done ;;
+    poolcost) for root in ${POOL_BASE:-} .; do
+                PYTHONPATH=${SITE:-/tmp/site}:$PWD/$root timeout ${POOLCOST_S:-60} python3 tools/cpu_pool_overhead.py 2>&1 \
+                    | grep '^{' | tee -a "$OUT/poolcost.jsonl"
+              done ;;
     cpubench) JAX_PLATFORMS=cpu timeout ${CPUBENCH_S:-120} python3 tools/bench.py --device cpu --no-isolate \
                --workloads paper --solvers ${CPUBENCH_SOLVERS:-engine,jax_scan,torch_sparse} ${CPUBENCH_HORIZON:---horizon 5} --repeats 3 --budget-s 20 --format json \
                -o "$OUT/cpubench.json" 2>&1 | tail -30 | tee "$OUT/cpubench.log" ;;
