@@ -107,6 +107,27 @@ def test_a_solve_resumes_with_or_without_a_packed_level(tmp_path):
     assert np.isfinite(full.value(0)).any()
 
 
+def test_a_solve_resumes_with_or_without_the_node_flags(tmp_path):
+    """A checkpoint written before the hoisted test was made once per solve (or by a plan that
+    makes it each step) resumes under the node flags: the same tests, the same floats."""
+    import dataclasses
+
+    from test_plans import _dubins
+
+    problem = _dubins()[0].replace(horizon=9)
+    flagged = gbe.plan_step(problem, "cpu")
+    assert flagged.node_flags
+    tested = dataclasses.replace(flagged, node_flags=False)
+    full = gbe.solve(problem, keep="values", plan=tested)
+    _stopped_after_six_steps(problem, "values", tmp_path, plan=tested)
+    steps = []
+    resumed = gbe.solve(problem, keep="values", plan=flagged, checkpoint=tmp_path, every=4, resume=True,
+                        progress=steps.append)
+    assert len(steps) == problem.horizon - 4
+    assert all(np.array_equal(resumed.value(t), full.value(t)) for t in range(problem.horizon + 1))
+    assert np.isfinite(full.value(0)).any() and np.ptp(full.value(0)) > 0
+
+
 def test_a_checkpoint_of_another_problem_is_refused(tmp_path, capfd):
     scene = _scene(tmp_path)
     problem = gbe.load_scene(scene, horizon=12)
