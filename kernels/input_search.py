@@ -85,6 +85,8 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
         cells_at = (AXIS * count) * tables.points + j
         for r in range(tables.run_counts[j]):
             run = tables.runs[r * tables.points + j]
+            if run[0] >= k_end:  # the runs are in input order: none after this is the block's
+                break
             k0 = wp.max(run[0], k_begin)
             k1 = wp.min(run[1], k_end - 1)
             if k0 > k1:

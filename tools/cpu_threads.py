@@ -79,12 +79,14 @@ def main() -> None:
 
 
 def _trace_launches() -> list[float]:
-    """Wrap wp.launch and wp.Launch.launch (the pool replays recorded launches, sweep.py and
+    """Wrap wp.launch, wp.Launch.launch and the launch pool's direct calls of its pieces (sweep.py,
     launch_pool.py) so that each launch's seconds land in the returned list (list.append is atomic
     under the GIL); recording a launch is not one."""
     import warp as wp
 
-    busy, launch, replay = [], wp.launch, wp.Launch.launch
+    from gbe_warp import launch_pool
+
+    busy, launch, replay, refresh = [], wp.launch, wp.Launch.launch, launch_pool._Direct.refresh
 
     def timed(*args, **kwargs):
         if kwargs.get("record_cmd"):
@@ -102,8 +104,24 @@ def _trace_launches() -> list[float]:
         finally:
             busy.append(time.perf_counter() - start)
 
+    def timed_call(call):
+        def piece():
+            start = time.perf_counter()
+            try:
+                return call()
+            finally:
+                busy.append(time.perf_counter() - start)
+        return piece
+
+    def timed_refresh(self, launches):
+        calls = refresh(self, launches)
+        if getattr(self, "timed_calls", None) is None:  # the same calls every run: wrapped once
+            self.timed_calls = [timed_call(call) for call in calls]
+        return self.timed_calls
+
     wp.launch = timed
     wp.Launch.launch = timed_replay
+    launch_pool._Direct.refresh = timed_refresh
     return busy
 
 
