@@ -21,6 +21,7 @@ import itertools
 import threading
 from collections import OrderedDict
 
+import numpy as np
 import warp as wp
 
 try:
@@ -171,14 +172,18 @@ class LaunchPool:
 class _Direct:
     """The pieces of one recorded launch called at the kernel's CPU entry point, as Warp's
     `invoke` calls it — `forward(&bounds, &args)` with the kernel's arguments in one ctypes struct
-    — but with each piece's struct built once. `refresh` copies the call's arguments into a
-    template (a struct argument's fields may have changed in place, so every argument is copied
-    once a call) and the template's bytes up to the last argument into every piece's struct."""
+    — but with each piece's struct built once, side by side in one array. `refresh` copies the
+    call's arguments into a template (a struct argument's fields may have changed in place, so
+    every argument is copied once a call) and the template's bytes up to the last argument into
+    every piece's struct at once (a NumPy view of the array: one copy, not one a piece)."""
 
-    def __init__(self, forward, fields, bounds: list, structs: list, prefix: int):
-        self.forward, self.fields, self.prefix = forward, fields, prefix
-        self.template = type(structs[0])()
-        self.structs = structs
+    def __init__(self, forward, fields, bounds: list, structs, prefix: int):
+        self.fields, self.prefix = fields, prefix
+        self.template = structs._type_()
+        self.structs = structs  # kept: the views below and the calls point into it
+        size = ctypes.sizeof(structs._type_)
+        self.rows = np.frombuffer(structs, dtype=np.uint8).reshape(len(structs), size)[:, :prefix]
+        self.template_row = np.frombuffer(self.template, dtype=np.uint8)[:prefix]
         self.calls = [functools.partial(forward, ctypes.byref(b), ctypes.byref(a)) for b, a in zip(bounds, structs)]
 
     @staticmethod
@@ -195,12 +200,10 @@ class _Direct:
             if len(first.params) != 1 + len(fields) or fields[-1][1] is not ctypes.c_int:
                 return None
             Args = type("ArgsStruct", (ctypes.Structure,), {"_fields_": fields})
-            structs = []
-            for launch in launches:
-                struct = Args()
+            structs = (Args * len(launches))()
+            for struct, launch in zip(structs, launches):
                 for i, (name, _) in enumerate(fields):
                     setattr(struct, name, launch.params[1 + i])
-                structs.append(struct)
             return _Direct(first.hooks.forward, fields, [launch.params[0] for launch in launches], structs,
                            getattr(Args, fields[-1][0]).offset)
         except (AttributeError, TypeError, IndexError):
@@ -211,8 +214,7 @@ class _Direct:
         params, template = launches[0].params, self.template
         for i, (name, _) in enumerate(self.fields[:-1]):
             setattr(template, name, params[1 + i])
-        for struct in self.structs:
-            ctypes.memmove(ctypes.addressof(struct), ctypes.addressof(template), self.prefix)
+        self.rows[:] = self.template_row
         return self.calls
 
 
