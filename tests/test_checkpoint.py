@@ -86,6 +86,20 @@ def test_resume_restores_what_the_solve_keeps(tmp_path, keep):
         assert all(np.array_equal(resumed.policy(t), full.policy(t)) for t in range(problem.horizon))
 
 
+def _resumes_under_another_plan(problem: gbe.Problem, written, resuming, folder: Path) -> gbe.Solution:
+    """A checkpoint written under plan `written` (stopped after six steps) resumed under
+    `resuming`: from the checkpoint after 4 steps, not from the start, bit for bit a whole solve
+    under `resuming`; that whole solve, returned."""
+    full = gbe.solve(problem, keep="values", plan=resuming)
+    _stopped_after_six_steps(problem, "values", folder, plan=written)
+    steps = []
+    resumed = gbe.solve(problem, keep="values", plan=resuming, checkpoint=folder, every=4, resume=True,
+                        progress=steps.append)
+    assert len(steps) == problem.horizon - 4
+    assert all(np.array_equal(resumed.value(t), full.value(t)) for t in range(problem.horizon + 1))
+    return full
+
+
 def test_a_solve_resumes_with_or_without_a_packed_level(tmp_path):
     """The memory plan may pack the block passes' last level on one machine and not on another;
     the floats are the same, so a checkpoint of either resumes under the other, bit for bit."""
@@ -96,14 +110,7 @@ def test_a_solve_resumes_with_or_without_a_packed_level(tmp_path):
     problem = _point_mass().replace(horizon=9)
     packed = gbe.plan_step(problem, "cpu", interpolation="passes")
     assert packed.pass_packed
-    unpacked = dataclasses.replace(packed, pass_packed=False)
-    full = gbe.solve(problem, keep="values", plan=unpacked)
-    _stopped_after_six_steps(problem, "values", tmp_path, plan=packed)
-    steps = []
-    resumed = gbe.solve(problem, keep="values", plan=unpacked, checkpoint=tmp_path, every=4, resume=True,
-                        progress=steps.append)
-    assert len(steps) == problem.horizon - 4  # from the checkpoint after 4 steps, not from the start
-    assert all(np.array_equal(resumed.value(t), full.value(t)) for t in range(problem.horizon + 1))
+    full = _resumes_under_another_plan(problem, packed, dataclasses.replace(packed, pass_packed=False), tmp_path)
     assert np.isfinite(full.value(0)).any()
 
 
@@ -117,14 +124,7 @@ def test_a_solve_resumes_with_or_without_the_node_flags(tmp_path):
     problem = _dubins()[0].replace(horizon=9)
     flagged = gbe.plan_step(problem, "cpu")
     assert flagged.node_flags
-    tested = dataclasses.replace(flagged, node_flags=False)
-    full = gbe.solve(problem, keep="values", plan=tested)
-    _stopped_after_six_steps(problem, "values", tmp_path, plan=tested)
-    steps = []
-    resumed = gbe.solve(problem, keep="values", plan=flagged, checkpoint=tmp_path, every=4, resume=True,
-                        progress=steps.append)
-    assert len(steps) == problem.horizon - 4
-    assert all(np.array_equal(resumed.value(t), full.value(t)) for t in range(problem.horizon + 1))
+    full = _resumes_under_another_plan(problem, dataclasses.replace(flagged, node_flags=False), flagged, tmp_path)
     assert np.isfinite(full.value(0)).any() and np.ptp(full.value(0)) > 0
 
 
