@@ -16,7 +16,7 @@ from .geometry import node_index_func, node_state_func
 from .input_search import minimise_func
 from .levels import node_levels_func
 from .options import KERNEL_OPTIONS, module_options
-from .plan import Game, ObstacleTest, PolicyType, StepPlan
+from .plan import Game, Interpolation, ObstacleTest, PolicyType, StepPlan
 from .regions import region_funcs, regions_struct
 from .scene import scene_struct
 from .types import AxisTables, disturbance_type, grid_struct, input_type, state_type
@@ -26,6 +26,21 @@ _POLICY_DTYPES = {PolicyType.UINT8: wp.uint8, PolicyType.UINT16: wp.uint16}
 
 def policy_dtype(policy: PolicyType):
     return _POLICY_DTYPES[policy]
+
+
+#: CUDA launch bounds of the one-thread-a-node step over input runs (Dubins-like problems): 256
+#: threads a block, 5 blocks an SM, so at most 51 registers. Left alone it took 92 and ran at 21 %
+#: occupancy, latency-bound on its dependent loads; capped, Dubins 60³ × 100 sweeps 1.43× and
+#: 128³ × 100 1.46× faster (H200, BENCHMARKS.md run 17). The layer cache's split step is slower
+#: under the same cap (the moving point mass 0.80×), so only the runs take it.
+RUNS_BOUNDS = (256, 5)
+
+
+def _step_options(plan: StepPlan) -> dict:
+    """The shared kernel options, with RUNS_BOUNDS for a plan over input runs (read when built)."""
+    if plan.interpolation is Interpolation.RUNS and RUNS_BOUNDS:
+        return {"launch_bounds": RUNS_BOUNDS, **KERNEL_OPTIONS}
+    return KERNEL_OPTIONS
 
 
 @functools.cache
@@ -119,7 +134,7 @@ def _step_kernel(n: int, m: int, dynamics, stage, empty, plan: StepPlan):
     contains, node_levels, minimise = p.contains, p.node_levels, p.minimise
     blocked, store, store_infeasible = p.blocked, p.store, p.store_infeasible
 
-    @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
+    @wp.kernel(module_options=module_options(n), **_step_options(plan))
     def gbe_step(
         value_in: wp.array(dtype=wp.float32),
         value_out: wp.array(dtype=wp.float32),

@@ -346,6 +346,31 @@ def test_kernel_report_reads_registers_from_the_cubin(tmp_path):
     assert len(kernels) == 2
 
 
+def test_the_runs_step_compiles_within_its_launch_bounds(tmp_path):
+    """kernels/step.py RUNS_BOUNDS reaches the compiled one-thread-a-node step over input runs
+    (Dubins, unsplit, sm_90 by Warp's NVRTC): its registers fit 5 blocks of 256 an SM (92 without)."""
+    import warp as wp
+
+    import gbe_warp as gbe
+    from gbe_warp.kernels.step import RUNS_BOUNDS, build_step_kernels
+
+    spec = importlib.util.spec_from_file_location("kernel_report", ROOT / "tools" / "kernel_report.py")
+    report = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(report)
+    problem = bench.WORKLOADS["dubins"].problem(smoke=True)
+    plan = gbe.plan_step(problem, "cuda:0", input_blocks=1)
+    assert plan.interpolation.value == "runs" and plan.input_blocks == 1
+    stage, _, empty = problem.objective.funcs(3, 1)
+    (kernel,) = build_step_kernels(3, 1, problem.dynamics.func, stage, empty, plan)
+    try:
+        wp.compile_aot_module(kernel.module, arch=90, module_dir=tmp_path, use_ptx=False)
+    except Exception as exc:  # a Warp build without NVRTC
+        pytest.skip(f"no CUDA compiler in this Warp: {exc}")
+    (row,) = [row for cubin in tmp_path.glob("*.cubin") for row in report.cubin_report(cubin)]
+    threads, blocks = RUNS_BOUNDS
+    assert row["kernel"] == "gbe_step" and 16 <= row["registers"] <= 65536 // (threads * blocks)
+
+
 def test_kernel_report_names_each_kernel_of_a_module_by_its_symbol(tmp_path):
     """tools/kernel_report.py on a module of two kernels (the labs' modules hold several): each
     row is named after its own kernel — the one with the long unrolled loop has the more code."""

@@ -29,6 +29,8 @@
 #   ncusrc   issue 16 item 3: Nsight Compute's full set on one second-level pass and one minimising
 #            launch of the 6-D (20⁶, the tree), compiled with line info: where their warps stall, by
 #            SASS instruction and source line (the report and its source page as CSV)
+#   ncustep  issue 16 item 1: Nsight Compute's full set on one Dubins step launch (NCUSTEP_WORKLOAD), with
+#            line info: executed instructions and stalls by source line (the report and its source as CSV)
 #   mempool  whether memory a solve freed counts as free for the next solve's memory plan (a
 #            second 32⁶ solve in one process was refused on an H100: run 10)
 #   sixdlab  issue 16 item 3: the 6-D's schedules and launch options side by side (tools/gpu_sixd_lab.py,
@@ -84,7 +86,8 @@ for step in ${STEPS:-tests threads}; do
            done ;;
     ablation) timeout ${ABLATION_S:-90} python3 tools/gpu_check.py --device cuda:0 --ablation --repeats 3 --skip-cpu \
                --only ${ABLATION_ONLY:-dubins,point_mass,point_mass_moving} 2>&1 | tee "$OUT/ablation.jsonl" ;;
-    options) (cd tools && timeout ${OPTIONS_S:-150} python3 gpu_launch_options.py --repeats 5 2>&1 \
+    options) (cd tools && timeout ${OPTIONS_S:-150} python3 gpu_launch_options.py --repeats 5 \
+               ${OPTIONS_VARIANTS:+--variants $OPTIONS_VARIANTS} ${OPTIONS_ONLY:+--only $OPTIONS_ONLY} 2>&1 \
                | tee "$OUT/options.jsonl") ;;
     peers) timeout ${PEERS_S:-280} python3 tools/bench.py --device cuda:0 --workloads paper --repeats 5 \
                --solvers ${PEER_SOLVERS:-engine,jax_scan,torch_compile,torch_sparse,torch_eager} \
@@ -126,6 +129,24 @@ gbe.solve(p, device='cuda:0', keep='final', plan=gbe.plan_step(p, 'cuda:0', grap
              echo "$src: $(wc -l < "$OUT/sixd_source_$src.csv") lines"; done
            ncu -i "$OUT/sixd_src.ncu-rep" --page details > "$OUT/sixd_details.txt" 2>&1
            grep -E "gbe_block|Duration|Throughput|Registers Per|Achieved Occupancy|Issue Slots Busy|Executed Instructions  |Local" "$OUT/sixd_details.txt" | head -60 ;;
+    ncustep) # Nsight Compute's full set on one launch of a 3-D workload's step kernel (NCUSTEP_WORKLOAD,
+             # default dubins), compiled with line info: executed instructions and stalls by source line
+             timeout ${NCU_S:-200} ncu --clock-control none --kernel-name regex:gbe_step --launch-skip 4 --launch-count 1 \
+               --set full --import-source yes -f -o "$OUT/step_src" python3 -c "
+import sys
+sys.path.insert(0, 'tools')
+import warp as wp
+wp.config.lineinfo = True
+import gbe_warp as gbe
+from benchmarks import WORKLOADS
+problem = WORKLOADS['${NCUSTEP_WORKLOAD:-dubins}'].problem().with_horizon(6)
+gbe.solve(problem, device='cuda:0', keep='final', plan=gbe.plan_step(problem, 'cuda:0', graph=False))
+" > "$OUT/ncustep.log" 2>&1; tail -3 "$OUT/ncustep.log"
+             for src in sass cuda; do
+               ncu -i "$OUT/step_src.ncu-rep" --page source --csv --print-source $src > "$OUT/step_source_$src.csv" 2>&1
+               echo "$src: $(wc -l < "$OUT/step_source_$src.csv") lines"; done
+             ncu -i "$OUT/step_src.ncu-rep" --page details > "$OUT/step_details.txt" 2>&1
+             grep -E "gbe_step|Duration|Throughput|Registers Per|Achieved Occupancy|Issue Slots Busy|Executed Instructions  |Local" "$OUT/step_details.txt" | head -40 ;;
     mempool) timeout ${MEMPOOL_S:-120} python3 -c "
 import gc, sys, json
 sys.path.insert(0, 'tools')
