@@ -31,10 +31,6 @@ from .problem import Problem
 #: Pieces per thread of a CPU step: more than one, so that a thread whose piece is mostly obstacle
 #: nodes (cheap) takes another instead of idling.
 SLABS_PER_THREAD = 4
-#: How a CPU step's threads are cut (`_pieces`): 0, SLABS_PER_THREAD pieces a thread of equal size;
-#: g > 0, guided: pieces of decreasing size, the largest first, down to a (g × threads)-th of the
-#: whole, so the pieces claimed last are small and no thread waits long on another's last one.
-GUIDED = 0
 #: A thread is worth its hand-off (about 0.1 ms a step) only with this many (node, input) pairs
 #: to evaluate: a tiny grid stepped many times runs on one thread.
 MIN_PAIRS_PER_THREAD = 1 << 16
@@ -249,16 +245,8 @@ class Sweep:
 
 
 def _pieces(count: int, threads: int, first: int = 0) -> list[tuple[int, int]]:
-    """Threads first..first + count in contiguous pieces, in order: SLABS_PER_THREAD × `threads` of
-    equal size (fewer when count is small), or GUIDED's: each a 2·threads-th of what is left, at
-    least a GUIDED·threads-th of the whole."""
-    if GUIDED and threads > 1:
-        smallest, pieces, begin = max(1, count // (GUIDED * threads)), [], 0
-        while begin < count:
-            end = min(count, begin + max(smallest, (count - begin) // (2 * threads)))
-            pieces.append((first + begin, first + end))
-            begin = end
-        return pieces
+    """Threads first..first + count in SLABS_PER_THREAD × `threads` contiguous pieces (fewer when
+    count is small)."""
     pieces = max(1, min(count, threads * SLABS_PER_THREAD))
     return [(first + count * k // pieces, first + count * (k + 1) // pieces) for k in range(pieces)]
 

@@ -25,39 +25,6 @@ def test_threads_give_the_one_thread_answer_bit_for_bit(device, name):
     assert np.array_equal(one.policy(0), policy.policy(0))
 
 
-@pytest.mark.parametrize("guided", [0, 3])
-def test_the_pieces_cover_the_threads_once_in_order(monkeypatch, guided):
-    """Even or guided (sweep.GUIDED: decreasing sizes, none below a GUIDED·threads-th), the pieces
-    are contiguous, in order, and cover first..first + count once."""
-    import gbe_warp.sweep as sweep
-
-    monkeypatch.setattr(sweep, "GUIDED", guided)
-    for count, threads, first in [(216000, 16, 0), (1001, 7, 5), (5, 4, 2), (1, 3, 0)]:
-        pieces = sweep._pieces(count, threads, first)
-        assert pieces[0][0] == first and pieces[-1][1] == first + count
-        assert all(a[1] == b[0] and a[0] < a[1] for a, b in zip(pieces, pieces[1:] + [(pieces[-1][1], None)]))
-        sizes = [end - begin for begin, end in pieces]
-        if guided:
-            assert sizes[:-1] == sorted(sizes[:-1], reverse=True) and min(sizes[:-1] or [1]) >= count // (guided * threads)
-    sizes = [end - begin for begin, end in sweep._pieces(216000, 16)]
-    if guided:  # a 32nd of the step first, the smallest last
-        assert sizes[0] == 216000 // 32 and sizes[-2] == 216000 // (guided * 16) and len(sizes) > 16
-    else:
-        assert sizes == [216000 // (16 * sweep.SLABS_PER_THREAD)] * (16 * sweep.SLABS_PER_THREAD)
-
-
-def test_guided_pieces_give_the_one_thread_answer_bit_for_bit(device, monkeypatch):
-    import gbe_warp.sweep as sweep
-
-    if device != "cpu":
-        pytest.skip("threads split CPU steps only")
-    problem = PROBLEMS["dubins"]()[0]
-    one = gbe.solve(problem, device="cpu", keep="final", threads=1)
-    monkeypatch.setattr(sweep, "GUIDED", 4)
-    many = gbe.solve(problem, device="cpu", keep="final", threads=3)
-    assert np.array_equal(one.value(0), many.value(0)) and np.array_equal(one.policy(0), many.policy(0))
-
-
 def test_a_small_grid_runs_on_one_thread_unless_asked(monkeypatch):
     """A hand-off to a thread costs about 0.1 ms a step: not worth it for a few thousand pairs."""
     monkeypatch.setenv("GBE_THREADS", "4")

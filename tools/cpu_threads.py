@@ -11,8 +11,7 @@ to each row where the threads' time goes: `busy_s` (launches' time summed over t
 grows with the threads, the cores themselves slow down — shared caches, memory, hyper-threads,
 clocks), `utilisation` (busy ÷ threads × sweep: the rest is hand-offs and waiting) and `lscpu`'s
 cores and threads per core once. `--pieces` repeats the every-core row with that many pieces a
-thread (sweep.SLABS_PER_THREAD, 4 by default): fewer hand-offs against a better balance; `g<N>`
-there is the guided schedule down to a (N × threads)-th of the step (sweep.GUIDED = N).
+thread (sweep.SLABS_PER_THREAD, 4 by default): fewer hand-offs against a better balance.
 
 Imports only numpy, warp and gbe_warp (it runs on the GPU machine's CPU cores too)."""
 
@@ -39,7 +38,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--only", default="dubins,point_mass")
     ap.add_argument("--trace", action="store_true", help="time each launch (see the docstring)")
-    ap.add_argument("--pieces", default="", help="pieces a thread to try on every core, e.g. 2,8,16,g16")
+    ap.add_argument("--pieces", default="", help="pieces a thread to try on every core, e.g. 2,8,16")
     ap.add_argument("--counts", default="", help="thread counts (default 1, 2, 4, … and every core), e.g. 1,16")
     args = ap.parse_args()
     cores = cpu_threads()
@@ -49,18 +48,15 @@ def main() -> None:
     counts = sorted({1, cores} | {2**k for k in range(1, 8) if 2**k < cores})
     if args.counts:
         counts = sorted({1} | {int(c) for c in args.counts.split(",")})  # 1: the speed-up's base
-    default_pieces = (sweep_module.SLABS_PER_THREAD, sweep_module.GUIDED)
-    default_pieces = str(default_pieces[0]) if not default_pieces[1] else f"g{default_pieces[1]}"
+    default_pieces = sweep_module.SLABS_PER_THREAD
     for name in args.only.split(","):
         problem = gbe.load_scene(SCENES / f"{name}.toml", horizon=args.horizon)
         gbe.solve(problem.with_horizon(1), device="cpu", keep="final", threads=1)  # compile
         base, base_v = None, None
         runs = [(threads, default_pieces) for threads in counts]
-        runs += [(cores, p) for p in args.pieces.split(",") if p]
+        runs += [(cores, int(p)) for p in args.pieces.split(",") if p]
         for threads, pieces in runs:
-            guided = pieces.startswith("g")
-            sweep_module.GUIDED = int(pieces[1:]) if guided else 0
-            sweep_module.SLABS_PER_THREAD = 4 if guided else int(pieces)
+            sweep_module.SLABS_PER_THREAD = pieces
             sweeps, busies, v = [], [], None
             for _ in range(args.repeats):
                 if busy is not None:
