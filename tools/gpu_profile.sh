@@ -4,6 +4,8 @@
 #
 #     export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1; bash tools/gpu_profile.sh
 #
+# NCU_KERNELS (a regex, default gbe_step), NCU_SKIP and NCU_COUNT choose the launches (the point
+# masses' block passes: NCU_KERNELS="gbe_block_(pass|pack|partial|combine|minimise)" NCU_COUNT=4).
 # Writes $OUT/ncu_<workload>.txt: speed of light, occupancy, launch statistics, warp stalls and
 # instruction mix — what the roofline analysis in BENCHMARKS.md needs from the card itself.
 set -u
@@ -12,7 +14,8 @@ mkdir -p "$OUT"
 SECTIONS="--section SpeedOfLight --section Occupancy --section LaunchStats --section WarpStateStats \
  --section SchedulerStats --section ComputeWorkloadAnalysis --section MemoryWorkloadAnalysis --section InstructionStats"
 for workload in ${WORKLOADS:-dubins point_mass}; do
-    timeout ${CAP_S:-120} ncu --clock-control none --target-processes all --kernel-name regex:gbe_step --launch-skip 4 --launch-count 2 \
+    timeout ${CAP_S:-120} ncu --clock-control none --target-processes all --kernel-name regex:${NCU_KERNELS:-gbe_step} \
+        --launch-skip ${NCU_SKIP:-4} --launch-count ${NCU_COUNT:-2} \
         $SECTIONS python3 -c "
 import sys
 sys.path.insert(0, 'tools')
@@ -21,5 +24,5 @@ from benchmarks import WORKLOADS
 problem = WORKLOADS['$workload'].problem().with_horizon(6)
 gbe.solve(problem, device='cuda:0', keep='final', plan=gbe.plan_step(problem, 'cuda:0', graph=False))
 " > "$OUT/ncu_$workload.txt" 2>&1
-    grep -E "Duration|Compute \(SM\) Throughput|Memory Throughput|Registers Per|Achieved Occupancy|Theoretical Occupancy|Executed Ipc|Issue Slots Busy|Warp Cycles Per Issued|Executed Instructions  " "$OUT/ncu_$workload.txt"
+    grep -E "  gbe_|  [a-z_]*__locals__gbe_|Duration|Compute \(SM\) Throughput|Memory Throughput|Registers Per|Achieved Occupancy|Theoretical Occupancy|Executed Ipc|Issue Slots Busy|Warp Cycles Per Issued|Executed Instructions  " "$OUT/ncu_$workload.txt"
 done
