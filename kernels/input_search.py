@@ -104,22 +104,29 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
                 cache.value_b = high_layer
             # The inputs of the run that read a value form one stretch of it (the weights are
             # monotone); V is monotone in the weight over it, so the best is at one of its ends.
+            # Every input reads one where the low layer holds a value and the high one does too
+            # or is never weighted (the usual case: no scan).
             k = k0
-            while k <= k1 and reads_a_value(low_layer, high_layer, tables.cells[cells_at + k * tables.points][3]) == 0:
-                k = k + 1
-            if k > k1:
-                continue
             last = k1
-            while reads_a_value(low_layer, high_layer, tables.cells[cells_at + last * tables.points][3]) == 0:
-                last = last - 1
+            f_last = f1
+            if low_layer[1] <= 0.0 or (high_layer[1] <= 0.0 and f1 > 0.0):
+                while k <= k1 and reads_a_value(low_layer, high_layer,
+                                                tables.cells[cells_at + k * tables.points][3]) == 0:
+                    k = k + 1
+                if k > k1:
+                    continue
+                while reads_a_value(low_layer, high_layer, tables.cells[cells_at + last * tables.points][3]) == 0:
+                    last = last - 1
+                f_last = tables.cells[cells_at + last * tables.points][3]
             c = stage(x, inputs[k], dvec(), t,
                       combine_layers(low_layer, high_layer, tables.cells[cells_at + k * tables.points][3]),
                       in_target, levels, scene.objective_params)
             if last > k:
-                c_last = stage(x, inputs[last], dvec(), t,
-                               combine_layers(low_layer, high_layer, tables.cells[cells_at + last * tables.points][3]),
+                c_last = stage(x, inputs[last], dvec(), t, combine_layers(low_layer, high_layer, f_last),
                                in_target, levels, scene.objective_params)
-                if c_last < c:
+                # The last input's value is the run's least; which input of the run first takes it
+                # matters only if it beats the best so far (ties keep the earlier run's input).
+                if c_last < c and c_last < best:
                     first = k
                     k = last
                     c = c_last
