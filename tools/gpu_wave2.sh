@@ -45,6 +45,14 @@ set -u
 OUT=${OUT:-gpu-out}
 mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv | tee "$OUT/gpu.txt"
+
+report_pages() {  # $1: the report's prefix in $OUT, $2: its kernels' names: source pages as CSV, the details' summary
+  for src in sass cuda; do
+    ncu -i "$OUT/$1_src.ncu-rep" --page source --csv --print-source $src > "$OUT/$1_source_$src.csv" 2>&1
+    echo "$src: $(wc -l < "$OUT/$1_source_$src.csv") lines"; done
+  ncu -i "$OUT/$1_src.ncu-rep" --page details > "$OUT/$1_details.txt" 2>&1
+  grep -E "$2|Duration|Throughput|Registers Per|Achieved Occupancy|Issue Slots Busy|Executed Instructions  |Local" "$OUT/$1_details.txt"
+}
 for step in ${STEPS:-tests threads}; do
   echo "== $step $(date +%T)"
   case $step in
@@ -124,11 +132,7 @@ from bench_passes import problem
 p = problem(${NCU6D_POINTS:-20}, 1)
 gbe.solve(p, device='cuda:0', keep='final', plan=gbe.plan_step(p, 'cuda:0', graph=False, pass_levels=False))
 " > "$OUT/ncusrc.log" 2>&1; tail -3 "$OUT/ncusrc.log"
-           for src in sass cuda; do
-             ncu -i "$OUT/sixd_src.ncu-rep" --page source --csv --print-source $src > "$OUT/sixd_source_$src.csv" 2>&1
-             echo "$src: $(wc -l < "$OUT/sixd_source_$src.csv") lines"; done
-           ncu -i "$OUT/sixd_src.ncu-rep" --page details > "$OUT/sixd_details.txt" 2>&1
-           grep -E "gbe_block|Duration|Throughput|Registers Per|Achieved Occupancy|Issue Slots Busy|Executed Instructions  |Local" "$OUT/sixd_details.txt" | head -60 ;;
+           report_pages sixd gbe_block | head -60 ;;
     ncustep) # Nsight Compute's full set on one launch of a 3-D workload's step kernel (NCUSTEP_WORKLOAD,
              # default dubins), compiled with line info: executed instructions and stalls by source line
              timeout ${NCU_S:-200} ncu --clock-control none --kernel-name regex:gbe_step --launch-skip 4 --launch-count 1 \
@@ -142,11 +146,7 @@ from benchmarks import WORKLOADS
 problem = WORKLOADS['${NCUSTEP_WORKLOAD:-dubins}'].problem().with_horizon(6)
 gbe.solve(problem, device='cuda:0', keep='final', plan=gbe.plan_step(problem, 'cuda:0', graph=False))
 " > "$OUT/ncustep.log" 2>&1; tail -3 "$OUT/ncustep.log"
-             for src in sass cuda; do
-               ncu -i "$OUT/step_src.ncu-rep" --page source --csv --print-source $src > "$OUT/step_source_$src.csv" 2>&1
-               echo "$src: $(wc -l < "$OUT/step_source_$src.csv") lines"; done
-             ncu -i "$OUT/step_src.ncu-rep" --page details > "$OUT/step_details.txt" 2>&1
-             grep -E "gbe_step|Duration|Throughput|Registers Per|Achieved Occupancy|Issue Slots Busy|Executed Instructions  |Local" "$OUT/step_details.txt" | head -40 ;;
+             report_pages step gbe_step | head -40 ;;
     mempool) timeout ${MEMPOOL_S:-120} python3 -c "
 import gc, sys, json
 sys.path.insert(0, 'tools')
