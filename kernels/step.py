@@ -28,11 +28,12 @@ def policy_dtype(policy: PolicyType):
     return _POLICY_DTYPES[policy]
 
 
-#: CUDA launch bounds of the one-thread-a-node step over input runs (Dubins-like problems): 256
-#: threads a block, 5 blocks an SM, so at most 51 registers. Left alone it took 92 and ran at 21 %
-#: occupancy, latency-bound on its dependent loads; capped, Dubins 60³ × 100 sweeps 1.43× and
-#: 128³ × 100 1.46× faster (H200, BENCHMARKS.md run 17). The layer cache's split step is slower
-#: under the same cap (the moving point mass 0.80×), so only the runs take it.
+#: CUDA launch bounds of the step over input runs (Dubins-like problems), one thread a node or a
+#: (block, node): 256 threads a block, 5 blocks an SM, so at most 51 registers. Left alone it took
+#: 92 and ran at 21 % occupancy, latency-bound on its dependent loads; capped, Dubins 60³ × 100
+#: sweeps 1.43× and 128³ × 100 1.46× faster, and its inputs split in 3 or 5 1.24× (H200,
+#: BENCHMARKS.md run 17). The layer cache's split step is slower under the same cap (the moving
+#: point mass 0.80×), so only the runs take it.
 RUNS_BOUNDS = (256, 5)
 
 
@@ -170,7 +171,7 @@ def _split_step_kernels(n: int, m: int, dynamics, stage, empty, plan: StepPlan):
     contains, node_levels, minimise = p.contains, p.node_levels, p.minimise
     blocked, store, store_infeasible = p.blocked, p.store, p.store_infeasible
 
-    @wp.kernel(module_options=module_options(n), **KERNEL_OPTIONS)
+    @wp.kernel(module_options=module_options(n), **_step_options(plan))
     def gbe_step_partial(
         value_in: wp.array(dtype=wp.float32),
         partial_out: wp.array(dtype=wp.vec2),
