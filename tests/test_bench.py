@@ -346,9 +346,11 @@ def test_kernel_report_reads_registers_from_the_cubin(tmp_path):
     assert len(kernels) == 2
 
 
-def test_the_runs_step_compiles_within_its_launch_bounds(tmp_path):
-    """kernels/step.py RUNS_BOUNDS reaches the compiled one-thread-a-node step over input runs
-    (Dubins, unsplit, sm_90 by Warp's NVRTC): its registers fit 5 blocks of 256 an SM (92 without)."""
+@pytest.mark.parametrize("blocks", [1, 2])
+def test_the_runs_step_compiles_within_its_launch_bounds(tmp_path, blocks):
+    """kernels/step.py RUNS_BOUNDS reaches the compiled step over input runs (Dubins, unsplit and
+    the split's partial kernel, sm_90 by Warp's NVRTC): its registers fit 5 blocks of 256 an SM
+    (92 without)."""
     import warp as wp
 
     import gbe_warp as gbe
@@ -358,17 +360,18 @@ def test_the_runs_step_compiles_within_its_launch_bounds(tmp_path):
     report = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(report)
     problem = bench.WORKLOADS["dubins"].problem(smoke=True)
-    plan = gbe.plan_step(problem, "cuda:0", input_blocks=1)
-    assert plan.interpolation.value == "runs" and plan.input_blocks == 1
+    plan = gbe.plan_step(problem, "cuda:0", input_blocks=blocks)
+    assert plan.interpolation.value == "runs" and plan.input_blocks == blocks
     stage, _, empty = problem.objective.funcs(3, 1)
-    (kernel,) = build_step_kernels(3, 1, problem.dynamics.func, stage, empty, plan)
+    kernel = build_step_kernels(3, 1, problem.dynamics.func, stage, empty, plan)[0]
     try:
         wp.compile_aot_module(kernel.module, arch=90, module_dir=tmp_path, use_ptx=False)
     except Exception as exc:  # a Warp build without NVRTC
         pytest.skip(f"no CUDA compiler in this Warp: {exc}")
     (row,) = [row for cubin in tmp_path.glob("*.cubin") for row in report.cubin_report(cubin)]
-    threads, blocks = RUNS_BOUNDS
-    assert row["kernel"] == "gbe_step" and 16 <= row["registers"] <= 65536 // (threads * blocks)
+    threads, per_sm = RUNS_BOUNDS
+    assert row["kernel"] == ("gbe_step" if blocks == 1 else "gbe_step_partial")
+    assert 16 <= row["registers"] <= 65536 // (threads * per_sm)
 
 
 def test_kernel_report_names_each_kernel_of_a_module_by_its_symbol(tmp_path):
