@@ -15,6 +15,13 @@ bilinear blend over the same four (x1, x2) cells. Variants:
              cache without its plan)
     split5, split10   `cached` over blocks of 20 or 10 inputs, one thread per (block, node), then a
              combine (5× or 10× the threads)
+    quads    one thread per node over its heading's input runs (inputs sharing the next heading's
+             cell; V between two layers is monotone in the weight, so a run's best is one of its
+             ends), each layer's four corners read four layers at a time — the heading is the
+             fastest axis, so a corner's consecutive layers are one 16-byte load — and the
+             corners' sums as selects: what a step with ~1/6 of the engine's instructions a node
+             would look like (BENCHMARKS.md run 17). A run's tie goes to its first input (the
+             engine walks back to the lowest input of equal value), so argmins may differ on ties.
 
 Every variant reads the same tables (each node's (x1, x2) cells and weights, each (input,
 heading)'s layer cells and weight, located as the engine does but computed here in float32 NumPy:
@@ -28,6 +35,7 @@ Prints one JSON line per variant (tools/kernel_lab.py). Imports numpy, warp and 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 from pathlib import Path
@@ -42,6 +50,8 @@ wp.set_module_options({"enable_backward": False})  # forward kernels only: half 
 
 SCENE = Path(__file__).resolve().parent.parent / "scenes" / "dubins.toml"
 SNAP = 1.0e-4  # kernels/types.py
+#: CUDA launch bounds of `quads` (256 threads, blocks an SM): as the engine's runs step (kernels/step.py).
+QUAD_BOUNDS = None
 
 
 def locate(s: np.ndarray, last: int, periodic: bool):
@@ -88,6 +98,28 @@ def tables(problem):
     s = r * np.float32(1.0 / grid.spacing[2])
     layer_low, layer_high, layer_f = locate(s, P - 1, True)  # [k, j]
     return cells, (layer_low, layer_high, layer_f)
+
+
+def run_tables(layer_low, layer_high, layer_f):
+    """Per heading j, the inputs in runs sharing the next heading's cell (inputs in increasing
+    order): `counts[j]`, and per (run r, heading j) at r·P + j the run's first and last input, its
+    two layers and the weights of its ends."""
+    K, P = layer_low.shape
+    runs = [[] for _ in range(P)]
+    for j in range(P):
+        for k in range(K):
+            if runs[j] and runs[j][-1][2] == layer_low[k, j] and runs[j][-1][3] == layer_high[k, j]:
+                runs[j][-1][1] = k
+            else:
+                runs[j].append([k, k, int(layer_low[k, j]), int(layer_high[k, j])])
+    R = max(len(r) for r in runs)
+    inputs = np.zeros((R, P, 2), np.int32)
+    layers = np.zeros((R, P, 2), np.int32)
+    weights = np.zeros((R, P, 2), np.float32)
+    for j in range(P):
+        for r, (k0, k1, lo, hi) in enumerate(runs[j]):
+            inputs[r, j], layers[r, j], weights[r, j] = (k0, k1), (lo, hi), (layer_f[k0, j], layer_f[k1, j])
+    return np.array([len(r) for r in runs], np.int32), inputs, layers, weights
 
 
 def flags_of(problem, t: int):
@@ -192,10 +224,95 @@ def build_kernels(P: int, K: int):
                     best = wp.vec2(z, float(k))
         partial_out[tid] = best
 
-    return lab_inputs, combine_kernel(N)
+    @wp.func
+    def corner(total_weight: wp.vec2, w: float, z: float) -> wp.vec2:
+        """`layer`'s per-corner step without a branch: a corner counts when weighted and a value."""
+        ok = w > 0.0 and z < wp.inf
+        return wp.vec2(total_weight[0] + wp.where(ok, w * z, 0.0), total_weight[1] + wp.where(ok, w, 0.0))
+
+    @functools.cache
+    def quads_kernel(bounds):
+        """`lab_quads` compiled under CUDA launch `bounds` (None: none)."""
+
+        @wp.kernel(module="unique", enable_backward=False, **({"launch_bounds": bounds} if bounds else {}))
+        def lab_quads(value4: wp.array(dtype=wp.vec4), cell_low: wp.array(dtype=wp.int32),
+                      cell_f: wp.array(dtype=float), run_counts: wp.array(dtype=wp.int32),
+                      run_inputs: wp.array(dtype=wp.vec2i), run_layers: wp.array(dtype=wp.vec2i),
+                      run_weights: wp.array(dtype=wp.vec2), flags: wp.array(dtype=wp.int32),
+                      partial_out: wp.array(dtype=wp.vec2)):
+            i = wp.tid()
+            best = wp.vec2(wp.inf, -1.0)
+            if flags[i] == 0:
+                ix = i / (P * P)
+                iy = (i / P) % P
+                j = i % P
+                fx = cell_f[j * P + ix]
+                fy = cell_f[(P + j) * P + iy]
+                w00 = (1.0 - fx) * (1.0 - fy)
+                w01 = (1.0 - fx) * fy
+                w10 = fx * (1.0 - fy)
+                w11 = fx * fy
+                quad00 = (cell_low[j * P + ix] * P + cell_low[(P + j) * P + iy]) * (P / 4)  # P % 4 == 0
+                # The layer sums of the quad of layers at_q: read with four 16-byte loads, one a corner.
+                at_q = int(-1)
+                s0 = wp.vec2()
+                s1 = wp.vec2()
+                s2 = wp.vec2()
+                s3 = wp.vec2()
+                at_hi = int(-1)
+                hi = wp.vec2()
+                for r in range(run_counts[j]):
+                    ks = run_inputs[r * P + j]
+                    cs = run_layers[r * P + j]
+                    fs = run_weights[r * P + j]
+                    lo = hi
+                    for side in range(2):
+                        c = cs[side]
+                        # side 0: the first run only (later runs start on the last one's high layer)
+                        if (side == 0 and c != at_hi) or (side == 1 and fs[1] > 0.0):
+                            if c / 4 != at_q:
+                                at_q = c / 4
+                                q00 = value4[quad00 + at_q]
+                                q01 = value4[quad00 + P / 4 + at_q]
+                                q10 = value4[quad00 + P * P / 4 + at_q]
+                                q11 = value4[quad00 + P * P / 4 + P / 4 + at_q]
+                                s0 = corner(corner(corner(corner(wp.vec2(), w00, q00[0]), w01, q01[0]), w10, q10[0]), w11, q11[0])
+                                s1 = corner(corner(corner(corner(wp.vec2(), w00, q00[1]), w01, q01[1]), w10, q10[1]), w11, q11[1])
+                                s2 = corner(corner(corner(corner(wp.vec2(), w00, q00[2]), w01, q01[2]), w10, q10[2]), w11, q11[2])
+                                s3 = corner(corner(corner(corner(wp.vec2(), w00, q00[3]), w01, q01[3]), w10, q10[3]), w11, q11[3])
+                            lane = c % 4
+                            layer = s3
+                            if lane == 0:
+                                layer = s0
+                            elif lane == 1:
+                                layer = s1
+                            elif lane == 2:
+                                layer = s2
+                            if side == 0:
+                                lo = layer
+                            else:
+                                hi = layer
+                    if fs[1] > 0.0:
+                        at_hi = cs[1]
+                    else:
+                        hi = wp.vec2(0.0, 0.0)
+                        at_hi = -1
+                    z_first = between(lo, hi, fs[0])
+                    z_last = between(lo, hi, fs[1])
+                    if z_first <= z_last:
+                        if z_first < best[0]:
+                            best = wp.vec2(z_first, float(ks[0]))
+                    elif z_last < best[0]:
+                        best = wp.vec2(z_last, float(ks[1]))
+            partial_out[i] = best
+        return lab_quads
+
+    return lab_inputs, combine_kernel(N), quads_kernel
 
 
 VARIANTS = {"node": (1, 0), "cached": (1, 1), "split5": (5, 1), "split10": (10, 1)}  # (blocks, cache)
+#: `quads` under CUDA launch bounds (256 threads, blocks an SM; None: none): ~128 registers without.
+QUADS = {"quads": (256, 4), "quads5": (256, 5), "quads_free": None}
 
 
 def main(argv=None) -> int:
@@ -204,7 +321,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--launches", type=int, default=50, help="steps a timed replay (CUDA) or run (CPU)")
     ap.add_argument("--step", type=int, default=25, help="t of the step taken (V(·, t + 1) from the engine)")
-    ap.add_argument("--only", default=",".join(VARIANTS))
+    ap.add_argument("--only", default=",".join([*VARIANTS, *QUADS]))
     args = ap.parse_args(argv)
     wp.config.quiet = True
     wp.init()
@@ -224,7 +341,16 @@ def main(argv=None) -> int:
     cell_f = arr(np.stack([x_cells[1], y_cells[1]]), float)
     lows, highs, fracs = arr(layer_low, wp.int32), arr(layer_high, wp.int32), arr(layer_f, float)
     flags_d = arr(flags, wp.int32)
-    lab_inputs, lab_combine = build_kernels(P, K)
+    if P % 4:
+        print(f"{SCENE}: this lab's quads take a multiple of 4 points an axis", file=sys.stderr)
+        return 2
+    lab_inputs, lab_combine, quads_kernel = build_kernels(P, K)
+    counts, run_inputs, run_layers, run_weights = run_tables(layer_low, layer_high, layer_f)
+    value4 = wp.array(ptr=value_in.ptr, dtype=wp.vec4, shape=(P**3 // 4,), device=device)  # a view of value_in
+    counts_d = arr(counts, wp.int32)
+    inputs_d = wp.array(run_inputs.reshape(-1, 2), dtype=wp.vec2i, device=device)
+    layers_d = wp.array(run_layers.reshape(-1, 2), dtype=wp.vec2i, device=device)
+    weights_d = wp.array(run_weights.reshape(-1, 2), dtype=wp.vec2, device=device)
     N = P**3
     partial = wp.empty(max(b for b, _ in VARIANTS.values()) * N, dtype=wp.vec2, device=device)
     value_out = wp.empty(N, dtype=float, device=device)
@@ -232,6 +358,11 @@ def main(argv=None) -> int:
     t = float(args.step)
 
     def step(variant: str):
+        if variant in QUADS:
+            wp.launch(quads_kernel(QUADS[variant]), dim=N, inputs=[value4, cell_low, cell_f, counts_d, inputs_d, layers_d, weights_d,
+                                                flags_d, partial], device=device)
+            wp.launch(lab_combine, dim=N, inputs=[partial, 1, flags_d, t, value_out, policy_out], device=device)
+            return
         blocks, cache = VARIANTS[variant]
         per = (K + blocks - 1) // blocks
         wp.launch(lab_inputs, dim=blocks * N, inputs=[value_in, cell_low, cell_f, lows, highs, fracs, flags_d, per,
