@@ -144,6 +144,15 @@ def build_kernels(P: int, K: int):
     N = P * P * P
 
     @wp.func
+    def next_cell(cell_low: wp.array(dtype=wp.int32), cell_f: wp.array(dtype=float), i: int) -> wp.vec4:
+        """Node i's next (x1, x2) cell: (low x1, low x2, x1 weight, x2 weight), from its heading's tables."""
+        ix = i / (P * P)
+        iy = (i / P) % P
+        j = i % P
+        return wp.vec4(float(cell_low[j * P + ix]), float(cell_low[(P + j) * P + iy]), cell_f[j * P + ix],
+                       cell_f[(P + j) * P + iy])
+
+    @wp.func
     def layer(value_in: wp.array(dtype=float), base: int, c: int, fx: float, fy: float) -> wp.vec2:
         """(Σ w·v, Σ w) of the four (x1, x2) corners on heading layer c, zero weights skipped and
         corners without a value left out; `base` = the low corner's index at layer 0."""
@@ -194,14 +203,11 @@ def build_kernels(P: int, K: int):
         i = tid - b * N
         best = wp.vec2(wp.inf, -1.0)
         if flags[i] == 0:
-            ix = i / (P * P)
-            iy = (i / P) % P
+            cell = next_cell(cell_low, cell_f, i)
             j = i % P
-            lx = cell_low[j * P + ix]
-            ly = cell_low[(P + j) * P + iy]
-            fx = cell_f[j * P + ix]
-            fy = cell_f[(P + j) * P + iy]
-            base = (lx * P + ly) * P
+            fx = cell[2]
+            fy = cell[3]
+            base = (int(cell[0]) * P + int(cell[1])) * P
             at_lo = int(-1)
             at_hi = int(-1)
             lo = wp.vec2()
@@ -243,16 +249,15 @@ def build_kernels(P: int, K: int):
             i = wp.tid()
             best = wp.vec2(wp.inf, -1.0)
             if flags[i] == 0:
-                ix = i / (P * P)
-                iy = (i / P) % P
+                cell = next_cell(cell_low, cell_f, i)
                 j = i % P
-                fx = cell_f[j * P + ix]
-                fy = cell_f[(P + j) * P + iy]
+                fx = cell[2]
+                fy = cell[3]
                 w00 = (1.0 - fx) * (1.0 - fy)
                 w01 = (1.0 - fx) * fy
                 w10 = fx * (1.0 - fy)
                 w11 = fx * fy
-                quad00 = (cell_low[j * P + ix] * P + cell_low[(P + j) * P + iy]) * (P / 4)  # P % 4 == 0
+                quad00 = (int(cell[0]) * P + int(cell[1])) * (P / 4)  # P % 4 == 0
                 # The layer sums of the quad of layers at_q: read with four 16-byte loads, one a corner.
                 at_q = int(-1)
                 s0 = wp.vec2()
