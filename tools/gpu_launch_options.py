@@ -13,10 +13,10 @@ A variant is `default` (the engine as it is), `bd<threads per block>[:<kernel na
 (block_dim for every launch, or only for kernels whose name starts with the prefix, e.g.
 `bd128:gbe_block_pass`), `regs<registers>` or `lb<blocks an SM>` (the last two at 256 threads a
 block), joined by `+` (`default+bd128:gbe_block`). A variant without `default` drops the runs
-step's own bounds (kernels/step.py RUNS_BOUNDS), so `bd256` is the engine without them. The tool wraps `wp.launch` to pass `block_dim` and sets the
-option in the kernels' shared options before rebuilding the step kernels and the block passes
-(whose minimising pass keeps its own bounds, kernels/passes.py); the engine's code is left as it
-is. Imports only numpy, warp and gbe_warp."""
+step's own bounds (kernels/step.py RUNS_BOUNDS), so `bd256` is the engine without them. The tool
+wraps `wp.launch` to pass `block_dim` and sets the option in the kernels' shared options before
+rebuilding the step kernels and the block passes (whose minimising pass keeps its own bounds,
+kernels/passes.py); the engine's code is left as it is. Imports only numpy, warp and gbe_warp."""
 
 import argparse
 import json
