@@ -54,7 +54,7 @@ class _Shared:
         try:
             while True:
                 i = next(counter)
-                if i >= len(launches):
+                if i >= len(launches) or self.stop:  # stop: the pool closes mid-run (a signal)
                     return
                 launches[i]()
         except BaseException as exc:  # reported by the calling thread
@@ -113,8 +113,8 @@ class LaunchPool:
             shared.work()
             for done in shared.done:
                 done.acquire()
-        except BaseException:  # a signal while the workers run: their locks no longer pair up
-            self.close()
+        except BaseException:  # a signal while the workers run: their locks no longer pair up, and
+            self.close()       # the caller may free what they read once this returns, so it waits for them
             raise
         if shared.errors:
             raise shared.errors[0]
@@ -153,15 +153,21 @@ class LaunchPool:
         return launches
 
     def close(self) -> None:
-        """Stop the workers (they finish the piece they run); `run` is refused afterwards."""
+        """Stop the workers and wait for them: each finishes the piece it runs and claims no other
+        (a piece left running would read arrays its caller frees, or the interpreter tears down,
+        once this returns: a segfault at exit after a signal). `run` is refused afterwards."""
         shared, self._shared = getattr(self, "_shared", None), None
         if shared is not None:
             shared.stop, shared.launches = True, []
             for go in shared.go:
                 try:
                     go.release()
-                except RuntimeError:  # not taken yet: the worker takes it and stops
+                except RuntimeError:  # released by `run` and not taken yet: the worker takes it and stops
                     pass
+            current = threading.current_thread()
+            for worker in getattr(self, "_workers", ()):
+                if worker is not current and worker.ident is not None:  # `__del__` may run on a worker
+                    worker.join()
             self._recorded.clear()
             self._direct.clear()
 

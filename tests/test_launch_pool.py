@@ -1,8 +1,11 @@
 """The CPU step's pool of threads (gbe_warp/launch_pool.py): every piece runs once with the
 arguments of this call — a new array, a new number, a struct's changed field — a worker's error
-reaches the caller, and a closed pool stops its threads and refuses work."""
+reaches the caller, a closed pool stops its threads and refuses work, and a signal mid-run returns
+only once no worker runs a piece."""
 
+import signal
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -109,4 +112,51 @@ def test_the_pieces_are_called_at_the_kernels_entry_point_with_this_calls_argume
         assert np.array_equal(out.numpy(), np.full(30, 1002.5, np.float32))
         assert len(pool._direct) == 1
     finally:
+        pool.close()
+
+
+class _Piece:
+    """A piece that, on a worker, runs for a while and records its start and its end; on the
+    calling thread, it waits until a worker has begun (so that the caller then waits for them)."""
+
+    def __init__(self, begun: threading.Event, started: list, finished: list):
+        self.begun, self.started, self.finished = begun, started, finished
+
+    def launch(self):
+        if threading.current_thread() is threading.main_thread():
+            self.begun.wait(10)
+            return
+        self.started.append(True)
+        self.begun.set()
+        time.sleep(0.5)
+        self.finished.append(True)
+
+
+class _Signalled(BaseException):
+    pass
+
+
+def _raise_signalled(signum, frame):
+    raise _Signalled()
+
+
+def test_a_signal_mid_run_returns_once_no_worker_runs_a_piece():
+    """The CLI's SIGTERM/SIGHUP raise in the calling thread while the workers run pieces: the
+    caller then frees the arrays they read and the interpreter exits, so `run` must not raise
+    before every worker is out of its piece (a segfault at exit, 1 run in 12, before)."""
+    assert threading.current_thread() is threading.main_thread()
+    pool = LaunchPool(3)
+    workers = pool._workers
+    begun, started, finished = threading.Event(), [], []
+    pool._launches = lambda kernel, inputs, pieces, **_: [_Piece(begun, started, finished) for _ in pieces]
+    saved = signal.signal(signal.SIGALRM, _raise_signalled)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0.15)  # while the workers sleep in their pieces
+        with pytest.raises(_Signalled):
+            pool.run(add_kernel, [], [(0, 1), (1, 2), (2, 3), (3, 4)])
+        assert started and len(finished) == len(started)
+        assert not any(worker.is_alive() for worker in workers)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, saved)
         pool.close()
