@@ -19,7 +19,6 @@ from .interpolation import (
     combine_layers,
     layer_cache_func,
     locate_func,
-    reads_a_value,
 )
 from .moves import axis_mask, move_funcs
 from .obstacle_tests import axis_shares, obstacle_test_funcs
@@ -75,10 +74,15 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
                    tables: AxisTables, low: ivec, high: ivec, frac: vec) -> wp.vec2:
         """The inputs of a node fall into runs sharing the moving axis's cell with non-decreasing
         weights (`gbe_input_runs`); V along a run is monotone in the weight, so φ over a run is
-        smallest at its first or its last input."""
+        smallest at its first or its last input. Which input of the best run first takes its
+        value is found once a node, after the runs (not once for every run that betters the
+        best: 0.88× the CPU step's time, docs/kernels.md)."""
         grid = scene.grid
         best = float(wp.inf)
         best_input = int(-1)
+        walk_first = int(-1)  # the best run's first input that reads a value (the walk's end)
+        walk_low = wp.vec2()
+        walk_high = wp.vec2()
         cache = empty_cache()
         count = inputs.shape[0]
         j = node[AXIS]
@@ -102,44 +106,41 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
                                           cache.value_b, cache.index_a, cache.value_a)
                 cache.index_b = run[3]
                 cache.value_b = high_layer
-            # The inputs of the run that read a value form one stretch of it (the weights are
-            # monotone); V is monotone in the weight over it, so the best is at one of its ends.
-            # Every input reads one where the low layer holds a value and the high one does too
-            # or is never weighted (the usual case: no scan).
+            # The inputs of the run that read a value form one stretch of it, ending at its last
+            # input (a run's weights are below 1 and non-decreasing); V is monotone in the weight
+            # over it, so the best is at one of its ends. Every input reads one where the low
+            # layer holds a value (the usual case); else those weighting the high layer, if it does.
             k = k0
-            last = k1
-            f_last = f1
-            if low_layer[1] <= 0.0 or (high_layer[1] <= 0.0 and f1 > 0.0):
-                while k <= k1 and reads_a_value(low_layer, high_layer,
-                                                tables.cells[cells_at + k * tables.points][3]) == 0:
-                    k = k + 1
-                if k > k1:
+            if low_layer[1] <= 0.0:
+                if high_layer[1] <= 0.0:
                     continue
-                while reads_a_value(low_layer, high_layer, tables.cells[cells_at + last * tables.points][3]) == 0:
-                    last = last - 1
-                f_last = tables.cells[cells_at + last * tables.points][3]
+                while tables.cells[cells_at + k * tables.points][3] <= 0.0:
+                    k = k + 1
             c = stage(x, inputs[k], dvec(), t,
                       combine_layers(low_layer, high_layer, tables.cells[cells_at + k * tables.points][3]),
                       in_target, levels, scene.objective_params)
-            if last > k:
-                c_last = stage(x, inputs[last], dvec(), t, combine_layers(low_layer, high_layer, f_last),
+            k_best = k
+            if k1 > k:
+                c_last = stage(x, inputs[k1], dvec(), t, combine_layers(low_layer, high_layer, f1),
                                in_target, levels, scene.objective_params)
-                # The last input's value is the run's least; which input of the run first takes it
-                # matters only if it beats the best so far (ties keep the earlier run's input).
-                if c_last < c and c_last < best:
-                    first = k
-                    k = last
+                if c_last < c:  # the run's least is its last input's: the inputs before it may take it too
                     c = c_last
-                    while k > first:
-                        f_prev = tables.cells[cells_at + (k - 1) * tables.points][3]
-                        c_prev = stage(x, inputs[k - 1], dvec(), t, combine_layers(low_layer, high_layer, f_prev),
-                                       in_target, levels, scene.objective_params)
-                        if c_prev != c:
-                            break
-                        k = k - 1
+                    k_best = k1
             if c < best:
                 best = c
-                best_input = k
+                best_input = k_best
+                walk_first = k
+                walk_low = low_layer
+                walk_high = high_layer
+        # Ties keep the lowest input: the best run's inputs before its last that take the same
+        # value (a stretch ending at the last: V is monotone along the run), walked once a node.
+        while best_input > walk_first:
+            f_prev = tables.cells[cells_at + (best_input - 1) * tables.points][3]
+            c_prev = stage(x, inputs[best_input - 1], dvec(), t, combine_layers(walk_low, walk_high, f_prev),
+                           in_target, levels, scene.objective_params)
+            if c_prev != best:
+                break
+            best_input = best_input - 1
         return wp.vec2(best, float(best_input))
 
     @wp.func

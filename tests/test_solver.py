@@ -503,11 +503,15 @@ def _runs_problems():
     bounded = gbe.Problem(grid=gbe.Grid([-1, -1], [1, 1], [13, 11]), inputs=gbe.input_grid([-1], [1], [23]),
                           dynamics=dyn.linear(A, B), objective=obj.additive(step_cost=0.2, state_weight=[0.5, 1.0]),
                           horizon=5, obstacles=gbe.Region(spheres=(gbe.Sphere([0.3], 0.1),)))
+    # Reach, φ = min(l(x), z): an input whose next state holds no value (a dead end's +inf,
+    # which differs from heading to heading) still gets a value, so the runs must skip it.
+    reach = dubins.replace(objective=obj.reach())
     return {"dubins": (dubins, None), "shuffled": (shuffled, None), "invariant": (invariant, None),
-            "bounded": (bounded, linear_model(np.float32(A), np.float32(B))), "split": (dubins, 3)}
+            "bounded": (bounded, linear_model(np.float32(A), np.float32(B))), "split": (dubins, 3),
+            "reach": (reach, None)}
 
 
-@pytest.mark.parametrize("case", ["dubins", "shuffled", "invariant", "bounded", "split"])
+@pytest.mark.parametrize("case", ["dubins", "shuffled", "invariant", "bounded", "split", "reach"])
 def test_input_runs_give_the_input_by_input_answer(case, device):
     """Two evaluations a run (first and last input, then stepping back over ties) must give the
     values and the input indices of the loop over every input, bit for bit, at every t: min_time
