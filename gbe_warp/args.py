@@ -117,6 +117,7 @@ def axis_tables_args(problem: Problem, plan: StepPlan | None, device: str, mask_
     tables.words = int(mask_words)
     tables.blocked = wp.zeros(max(1, nodes), dtype=wp.uint8, device=device)
     tables.runs = wp.zeros(max(1, run_inputs * points), dtype=wp.vec4i, device=device)
+    tables.run_weights = wp.zeros(max(1, run_inputs * points), dtype=wp.vec2, device=device)
     tables.run_counts = wp.zeros(max(1, points if run_inputs else 0), dtype=wp.int32, device=device)
     tables.listed = wp.zeros((1, 1), dtype=wp.int32, device=device)  # layer_lists.LayerLists replaces it
     tables.layers = 0

@@ -150,5 +150,5 @@ def tables_bytes(problem: Problem, plan: StepPlan) -> int:
     if not plan.table_axes:
         return 0
     points = max(problem.grid.points)
-    runs = (16 * problem.input_count * points + 4 * points) if plan.interpolation is Interpolation.RUNS else 0
+    runs = (24 * problem.input_count * points + 4 * points) if plan.interpolation is Interpolation.RUNS else 0
     return 20 * problem.state_dim * problem.input_count * points + runs

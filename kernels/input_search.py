@@ -95,7 +95,13 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
             k1 = wp.min(run[1], k_end - 1)
             if k0 > k1:
                 continue
-            f1 = tables.cells[cells_at + k1 * tables.points][3]
+            ends = tables.run_weights[r * tables.points + j]
+            f0 = ends[0]
+            f1 = ends[1]
+            if k1 != run[1]:  # a block of inputs cuts the run
+                f1 = tables.cells[cells_at + k1 * tables.points][3]
+            if k0 != run[0]:
+                f0 = tables.cells[cells_at + k0 * tables.points][3]
             low_layer = cached_layer(value_next, base, grid, low, high, frac, run[2], cache.index_a, cache.value_a,
                                      cache.index_b, cache.value_b)
             cache.index_a = run[2]
@@ -114,10 +120,11 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
             if low_layer[1] <= 0.0:
                 if high_layer[1] <= 0.0:
                     continue
-                while tables.cells[cells_at + k * tables.points][3] <= 0.0:
+                while f0 <= 0.0:
                     k = k + 1
+                    f0 = tables.cells[cells_at + k * tables.points][3]
             c = stage(x, inputs[k], dvec(), t,
-                      combine_layers(low_layer, high_layer, tables.cells[cells_at + k * tables.points][3]),
+                      combine_layers(low_layer, high_layer, f0),
                       in_target, levels, scene.objective_params)
             k_best = k
             if k1 > k:

@@ -138,6 +138,7 @@ def build_input_runs_kernel():
         first = int(0)
         low = int(0)
         high = int(0)
+        first_f = float(0.0)
         last_f = float(0.0)
         for k in range(count):
             cell = tables.cells[(axis * count + k) * tables.points + j]
@@ -146,22 +147,26 @@ def build_input_runs_kernel():
             f = cell[3]
             if open_run != 0 and (cell[0] == 0.0 or f >= 1.0 or lo != low or hi != high or f < last_f):
                 tables.runs[r * tables.points + j] = wp.vec4i(first, k - 1, low, high)
+                tables.run_weights[r * tables.points + j] = wp.vec2(first_f, last_f)
                 r = r + 1
                 open_run = 0
             if cell[0] == 0.0:
                 continue
             if f >= 1.0:
                 tables.runs[r * tables.points + j] = wp.vec4i(k, k, hi, hi)
+                tables.run_weights[r * tables.points + j] = wp.vec2(f, f)
                 r = r + 1
                 continue
             if open_run == 0:
                 open_run = 1
                 first = k
+                first_f = f
                 low = lo
                 high = hi
             last_f = f
         if open_run != 0:
             tables.runs[r * tables.points + j] = wp.vec4i(first, count - 1, low, high)
+            tables.run_weights[r * tables.points + j] = wp.vec2(first_f, last_f)
             r = r + 1
         tables.run_counts[j] = r
 

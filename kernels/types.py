@@ -75,7 +75,8 @@ class AxisTables:
     `blocked[node]` is 1 when the node itself is inside one (with the hoisted test's node flags
     instead: bit 0 that, bit 1 the node's next state inside one). Once per solve, for the input runs
     (`gbe_input_runs`): run r of node index j on the moving axis is `runs[r · points + j]` =
-    (first input, last input, low node, high node), `run_counts[j]` of them. Per step, the
+    (first input, last input, low node, high node), `run_weights` at the same place the weights of
+    its first and last input (read once a run, not from `cells`), `run_counts[j]` of them. Per step, the
     layer lists of a cull (`listed`), every step's at once where they fit; with them the stencil's
     per-axis ranges of the next states (`ranges`)."""
 
@@ -86,6 +87,7 @@ class AxisTables:
     words: int
     blocked: wp.array(dtype=wp.uint8)
     runs: wp.array(dtype=wp.vec4i)
+    run_weights: wp.array(dtype=wp.vec2)  # each run's first and last input's weight, beside `runs`
     run_counts: wp.array(dtype=wp.int32)
     #: For a cull of spheres (gbe_warp/layer_lists.py): at step t, row t · list_stride + L + j
     #: holds (count, rows...) of the obstacle rows that may meet a next state of axis-0 layer j at

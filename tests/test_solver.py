@@ -507,7 +507,8 @@ def _runs_problems():
     # which differs from heading to heading) still gets a value, so the runs must skip it.
     reach = dubins.replace(objective=obj.reach())
     return {"dubins": (dubins, None), "shuffled": (shuffled, None), "invariant": (invariant, None),
-            "bounded": (bounded, linear_model(np.float32(A), np.float32(B))), "split": (dubins, 3),
+            "bounded": (bounded, linear_model(np.float32(A), np.float32(B))),
+            "split": (dubins, 6),  # blocks that cut runs at either end (at 3, no cut at a first input mattered)
             "reach": (reach, None)}
 
 
