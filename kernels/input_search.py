@@ -56,6 +56,7 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
     # The stencil's nodes whose window is too wide take the layer cache.
     LAYERS = plan.interpolation in (Interpolation.LAYERS, Interpolation.RUNS, Interpolation.STENCIL) and len(MOVING) >= 1
     RUNS = plan.interpolation is Interpolation.RUNS
+    SPLIT = plan.split
     STENCIL = plan.interpolation is Interpolation.STENCIL
     AXIS = MOVING[-1] if LAYERS else 0
     OTHERS = axis_mask(MOVING[:-1]) if LAYERS else 0
@@ -89,19 +90,22 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
         cells_at = (AXIS * count) * tables.points + j
         for r in range(tables.run_counts[j]):
             run = tables.runs[r * tables.points + j]
-            if run[0] >= k_end:  # the runs are in input order: none after this is the block's
-                break
-            k0 = wp.max(run[0], k_begin)
-            k1 = wp.min(run[1], k_end - 1)
-            if k0 > k1:
-                continue
             ends = tables.run_weights[r * tables.points + j]
+            k0 = run[0]
+            k1 = run[1]
             f0 = ends[0]
             f1 = ends[1]
-            if k1 != run[1]:  # a block of inputs cuts the run
-                f1 = tables.cells[cells_at + k1 * tables.points][3]
-            if k0 != run[0]:
-                f0 = tables.cells[cells_at + k0 * tables.points][3]
+            if wp.static(SPLIT):  # a block of the inputs: the runs that overlap it, cut to it
+                if run[0] >= k_end:  # the runs are in input order: none after this is the block's
+                    break
+                k0 = wp.max(run[0], k_begin)
+                k1 = wp.min(run[1], k_end - 1)
+                if k0 > k1:
+                    continue
+                if k1 != run[1]:
+                    f1 = tables.cells[cells_at + k1 * tables.points][3]
+                if k0 != run[0]:
+                    f0 = tables.cells[cells_at + k0 * tables.points][3]
             low_layer = cached_layer(value_next, base, grid, low, high, frac, run[2], cache.index_a, cache.value_a,
                                      cache.index_b, cache.value_b)
             cache.index_a = run[2]
