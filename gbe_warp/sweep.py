@@ -208,6 +208,8 @@ class Sweep:
         passes' tree of launches (block_passes.py).
         `nodes` (first, count): only those of the owned nodes (a slab's boundary layers before
         its interior, so that the halo exchange overlaps the interior; never split)."""
+        if not (value_next.is_contiguous and value_out.is_contiguous):  # the kernels read V at its addresses
+            raise ValueError("Sweep.step takes contiguous V arrays (kernels/loads.py)")
         if self.table_kernel is not None and not self.tables_once and self._tables_t != t:
             self._launch_tables(t)
             self._tables_t = t

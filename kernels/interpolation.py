@@ -16,6 +16,7 @@ import functools
 import warp as wp
 
 from .floats import infinite
+from .loads import load_contiguous
 from .geometry import window_layer_func
 from .types import SNAP, grid_struct, index_type, state_type
 
@@ -182,7 +183,7 @@ def _corner_sum_func(n: int, axis: int, slab: bool = False):
                                 j = window_layer(grid, j)
                         idx = idx + j * grid.strides[k]
                 if w > 0.0:
-                    v = value[idx]
+                    v = load_contiguous(value, idx)
                     if infinite(v):
                         left_out = 1
                     else:

@@ -32,6 +32,7 @@ import functools
 import warp as wp
 
 from .floats import infinite
+from .loads import load_contiguous
 from .geometry import window_layer_func
 from .regions import candidate_type
 from .scene import scene_struct
@@ -199,8 +200,8 @@ def stencil_search_func(n: int, points: tuple, slab: bool, consider, axis_shares
                     for v in range(MLAST):
                         f = frac[LAST * CAP + v]
                         if f >= 0.0:
-                            z_low = value_next[row + low[LAST * CAP + v] * stride_last]
-                            z_high = value_next[row + high[LAST * CAP + v] * stride_last]
+                            z_low = load_contiguous(value_next, row + low[LAST * CAP + v] * stride_last)
+                            z_high = load_contiguous(value_next, row + high[LAST * CAP + v] * stride_last)
                             if holes == 0:
                                 lerp = pass_value(z_low, z_high, f)
                                 part[slot + v] = lerp

@@ -5,6 +5,7 @@ from collections import deque
 
 import numpy as np
 import pytest
+import warp as wp
 
 import gbe_warp as gbe
 from gbe_warp import dynamics as dyn
@@ -534,6 +535,25 @@ def test_input_runs_give_the_input_by_input_answer(case, device):
         ref, _ = solve_reference(problem, model)
         for t in range(problem.horizon + 1):
             assert_values_close(runs.value(t), ref[t])
+
+
+def test_a_step_refuses_a_strided_value_array():
+    """The kernels read V at its addresses (kernels/loads.py): a strided view of V would read
+    other nodes' values, so the step refuses it rather than answer wrongly."""
+    from gbe_warp.memory import plan_memory
+    from gbe_warp.sweep import Sweep
+
+    problem, _ = _runs_problems()["dubins"]
+    sweep = Sweep(problem, "cpu", gbe.plan_step(problem, "cpu"), plan_memory(problem, 1 << 30, "final", None, "cpu", 0),
+                  threads=1)
+    sweep.prepare()
+    n = problem.grid.size
+    wide = wp.zeros(2 * n, dtype=wp.float32, device="cpu")
+    out = wp.zeros(n, dtype=wp.float32, device="cpu")
+    policy = wp.zeros(n, dtype=wp.uint8, device="cpu")
+    with pytest.raises(ValueError, match="contiguous"):
+        sweep.step(0, wide[::2], out, policy)
+    sweep.step(0, wide[:n], out, policy)  # a contiguous slice is V as the solver passes it
 
 
 def test_dynamics_that_ignore_the_input_solve(device):
