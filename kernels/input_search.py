@@ -14,6 +14,7 @@ import warp as wp
 
 from .floats import infinite
 from .geometry import wrap_func
+from .loads import load_vec2, load_vec4, load_vec4i
 from .interpolation import (
     blend_func,
     combine_layers,
@@ -89,8 +90,8 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
         j = node[AXIS]
         cells_at = (AXIS * count) * tables.points + j
         for r in range(tables.run_counts[j]):
-            run = tables.runs[r * tables.points + j]
-            ends = tables.run_weights[r * tables.points + j]
+            run = load_vec4i(tables.runs, r * tables.points + j)
+            ends = load_vec2(tables.run_weights, r * tables.points + j)
             k0 = run[0]
             k1 = run[1]
             f0 = ends[0]
@@ -103,9 +104,9 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
                 if k0 > k1:
                     continue
                 if k1 != run[1]:
-                    f1 = tables.cells[cells_at + k1 * tables.points][3]
+                    f1 = load_vec4(tables.cells, cells_at + k1 * tables.points)[3]
                 if k0 != run[0]:
-                    f0 = tables.cells[cells_at + k0 * tables.points][3]
+                    f0 = load_vec4(tables.cells, cells_at + k0 * tables.points)[3]
             low_layer = cached_layer(value_next, base, grid, low, high, frac, run[2], cache.index_a, cache.value_a,
                                      cache.index_b, cache.value_b)
             cache.index_a = run[2]
@@ -126,7 +127,7 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
                     continue
                 while f0 <= 0.0:
                     k = k + 1
-                    f0 = tables.cells[cells_at + k * tables.points][3]
+                    f0 = load_vec4(tables.cells, cells_at + k * tables.points)[3]
             c = stage(x, inputs[k], dvec(), t,
                       combine_layers(low_layer, high_layer, f0),
                       in_target, levels, scene.objective_params)
@@ -146,7 +147,7 @@ def minimise_func(n: int, m: int, dynamics, stage, plan: StepPlan):
         # Ties keep the lowest input: the best run's inputs before its last that take the same
         # value (a stretch ending at the last: V is monotone along the run), walked once a node.
         while best_input > walk_first:
-            f_prev = tables.cells[cells_at + (best_input - 1) * tables.points][3]
+            f_prev = load_vec4(tables.cells, cells_at + (best_input - 1) * tables.points)[3]
             c_prev = stage(x, inputs[best_input - 1], dvec(), t, combine_layers(walk_low, walk_high, f_prev),
                            in_target, levels, scene.objective_params)
             if c_prev != best:
