@@ -14,13 +14,13 @@ import warp as wp
 
 from .floats import infinite
 from .geometry import wrap_func
-from .loads import load_vec2, load_vec4, load_vec4i
 from .interpolation import (
     blend_func,
     combine_layers,
     layer_cache_func,
     locate_func,
 )
+from .loads import load_vec2, load_vec4, load_vec4i
 from .moves import axis_mask, move_funcs
 from .obstacle_tests import axis_shares, obstacle_test_funcs
 from .plan import Game, Interpolation, ObstacleTest, StepPlan

@@ -64,15 +64,6 @@ def combine_layers(low: wp.vec2, high: wp.vec2, f: float) -> float:
     return between_layers(renormalised(low[0], low[1]), renormalised(high[0], high[1]), share)
 
 
-@wp.func
-def reads_a_value(low: wp.vec2, high: wp.vec2, f: float) -> int:
-    """Whether V at weight f between the two layers is a value: a layer read with weight has a
-    corner that holds one."""
-    if (f < 1.0 and low[1] > 0.0) or (f > 0.0 and high[1] > 0.0):
-        return 1
-    return 0
-
-
 @functools.cache
 def locate_func(n: int):
     """(in_bounds, low, high, frac) of coordinate yk on axis k, as a vec4 (indices exact below 2^24)."""
