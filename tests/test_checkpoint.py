@@ -26,15 +26,17 @@ def test_a_killed_solve_resumes_bit_identical(tmp_path):
     scene = _scene(tmp_path)
     folder = tmp_path / "ck"
     folder.mkdir()
-    args = [sys.executable, "-m", "gbe_warp", "solve", str(scene), "--horizon", "150", "--quiet",
+    # Long enough that the kill lands mid-sweep however fast the step gets (40³ × 100: ~5 ms a
+    # step on 2 cores; 0.2 s after the first checkpoint is ~40 of the 300 steps).
+    args = [sys.executable, "-m", "gbe_warp", "solve", str(scene), "--horizon", "300", "--quiet",
             "--checkpoint", str(folder), "--every", "5"]
     proc = subprocess.Popen(args + ["-o", str(tmp_path / "killed.npz")], stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and not (folder / checkpoint.FILE).exists():
             assert proc.poll() is None, proc.communicate()
-            time.sleep(0.2)
-        time.sleep(0.5)
+            time.sleep(0.05)
+        time.sleep(0.2)
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
     finally:
