@@ -102,13 +102,14 @@ class Sweep:
         self.terminal_kernel = build_terminal_kernel(n, terminal, plan.distances, fold, plan.disturbance_dim,
                                                      plan.meshes)
         self.table_kernel = build_axis_table_kernel(n, m, dynamics) if plan.table_axes else None
-        self.mask_kernel = (build_feasible_mask_kernel(n, m, dynamics, plan.meshes)
+        # The stencil's mask comes from the axis tables' per-axis shares (kernels/tables.py).
+        self.mask_kernel = (build_feasible_mask_kernel(n, m, dynamics, plan.meshes, plan.input_points)
                             if plan.obstacles is ObstacleTest.MASK else None)
         self.flags_kernel = build_node_flags_kernel(n, m, dynamics, plan.meshes) if plan.node_flags else None
         self.runs_kernel = build_input_runs_kernel() if plan.interpolation is Interpolation.RUNS else None
-        # The stencil's cull reads each node's box of next states from per-axis ranges of the tables.
-        self.ranges_kernel = (build_axis_ranges_kernel(plan.input_points)
-                              if plan.input_points and plan.obstacles is ObstacleTest.CULL else None)
+        # The stencil's cull and mask read each node's box of next states from per-axis ranges of the tables.
+        self.ranges_kernel = (build_axis_ranges_kernel(plan.input_points) if plan.input_points
+                              and plan.obstacles in (ObstacleTest.CULL, ObstacleTest.MASK) else None)
         listed = layer_lists_apply(problem, plan, device, window)
         rows = listed and self.ranges_kernel is not None and row_lists_apply(problem, plan)
         self.rows_kernel = build_row_lists_kernel(n) if rows else None
@@ -179,6 +180,8 @@ class Sweep:
         """What the plan computes once before the first step: the obstacle mask or the node flags
         (they replace every step's obstacle tests), the tables of a time-invariant f, the input runs."""
         problem, device = self.problem, self.device
+        if self.table_kernel is not None and self.tables_once:  # before the stencil's mask, which reads them
+            self._launch_tables(0)
         if self.mask_kernel is not None:
             per = self.mask_words_a_thread
             self._launch_pieces(self.mask_kernel, -(-self.words // per) * self.nodes,
@@ -186,8 +189,6 @@ class Sweep:
         if self.flags_kernel is not None:
             self._launch_pieces(self.flags_kernel, self.nodes, [self.args.inputs, self.args.scene, self.tables],
                                self.all_pieces)
-        if self.table_kernel is not None and self.tables_once:
-            self._launch_tables(0)
         if self.passes is not None and self.tables_once:
             self.passes.fill_tables(0, self.args.inputs, self.args.scene)
         if self.lists is not None:

@@ -7,7 +7,7 @@ import functools
 
 import warp as wp
 
-from .geometry import node_state_func, wrap_func
+from .geometry import index_state_func, node_index_func, node_state_func, wrap_func
 from .interpolation import locate_func
 from .options import KERNEL_OPTIONS as _OPTIONS, module_options as _module_options
 from .regions import region_funcs
@@ -174,7 +174,7 @@ def build_input_runs_kernel():
 
 
 @functools.cache
-def build_feasible_mask_kernel(n: int, m: int, dynamics, meshes: bool = False):
+def build_feasible_mask_kernel(n: int, m: int, dynamics, meshes: bool = False, input_points: tuple = ()):
     """Kernel `gbe_feasible_mask`, one thread per (node, `per` words of 32 inputs): bit k of the
     node's mask is 1 when f(x, u_k) lies outside every obstacle, and the node's `blocked` flag is 1
     when it lies inside one. Valid for every step when the obstacles are static and f ignores t
@@ -184,28 +184,95 @@ def build_feasible_mask_kernel(n: int, m: int, dynamics, meshes: bool = False):
     thread one word (four times the threads). Where `tables.box_inputs` lists inputs (a block-separable
     f on a Cartesian input grid: gbe_warp/args.py `box_inputs`), the box is theirs: their next
     states span every input's on every block, in a few evaluations of f instead of one an input.
+    `input_points` (the stencil's Cartesian inputs, input axis a driving state axis a, the axis
+    tables and their ranges built first): the box is the ranges' product and the bits come from
+    the candidates' per-axis shares (obstacle_tests.AxisShares, the stencil's cull: the shape's own
+    sum, bit for bit) — n · V shares a candidate instead of V^n evaluations of f and tests, and
+    nothing at a node no candidate meets; a candidate without shares is tested input by input.
     Threads first.. (a slab: the CPU splits the build over threads)."""
     uvec = input_type(m)
     Scene = scene_struct(n)
-    node_state = node_state_func(n)
+    node_index = node_index_func(n)
+    index_state = index_state_func(n)
     wrap = wrap_func(n)
     regions = region_funcs(n, meshes)
     contains, candidates, in_candidates = regions.contains, regions.candidates, regions.in_candidates
     vec = state_type(n)
+    SHARED = len(input_points) == n
+    THREE = n == 3
+    if SHARED:
+        from .obstacle_tests import axis_shares
+
+        split = axis_shares(n, m, tuple(input_points), meshes)
+        shares = split.shares
+        S_STRIDE, S_BOUNDS, S_FLAG = split.stride, split.bounds, split.flag
+        S_FIRST, S_MID, S_LAST = split.offsets[0], split.offsets[1], split.offsets[n - 1]
+        M0, INNER = int(input_points[0]), int(input_points[n - 1])
+        MID = int(input_points[1]) if THREE else 1
+        COUNT = M0 * MID * INNER
+    else:
+        shares, S_STRIDE, S_BOUNDS, S_FLAG, S_FIRST, S_MID, S_LAST = None, 0, 0, 0, 0, 0, 0
+        M0, INNER, MID, COUNT = 1, 1, 1, 1
+    WORDS = -(-COUNT // 32)
+    Words = wp.types.vector(length=WORDS, dtype=wp.int32)
+
+    @wp.func
+    def all_outside(count: int) -> int:
+        """The bits of `count` (1..32) inputs none of which is blocked."""
+        if count >= 32:
+            return ~0
+        return (1 << count) - 1
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
     def gbe_feasible_mask(inputs: wp.array(dtype=uvec), scene: Scene, tables: AxisTables, per: int, first: int):
         tid = first + wp.tid()
         group = tid / scene.grid.nodes
         i = tid - group * scene.grid.nodes
-        x = node_state(scene.grid, i)
+        node = node_index(scene.grid, i)
+        x = index_state(scene.grid, node)
         k_begin = group * per * 32
         k_end = wp.min(k_begin + per * 32, inputs.shape[0])
+        if group == 0:
+            tables.blocked[i] = wp.uint8(contains(scene.obstacles, x, 0.0))
         lo = vec()
         hi = vec()
         for a in range(n):
             lo[a] = wp.inf
             hi[a] = -wp.inf
+        if wp.static(SHARED):
+            for a in range(n):
+                box = tables.ranges[a * tables.points + node[a]]
+                lo[a] = box[0]
+                hi[a] = box[1]
+            cand = candidates(scene.obstacles, lo, hi, 1.0)
+            sh = shares(cand, node, 0, inputs, scene, tables)
+            if sh[S_FLAG] != 0.0:  # input k = (v_0 · MID + v_1) · INNER + v_last; the node's words at once
+                words = Words()
+                for w in range(WORDS):
+                    words[w] = all_outside(COUNT - 32 * w)
+                for c in range(cand[1]):
+                    bound = sh[S_BOUNDS + c]
+                    v0 = int(0)
+                    while v0 < M0:
+                        v1 = int(0)
+                        while v1 < MID:
+                            share = sh[c * S_STRIDE + S_FIRST + v0]
+                            if wp.static(THREE):
+                                share = share + sh[c * S_STRIDE + S_MID + v1]
+                            k = (v0 * MID + v1) * INNER
+                            for vj in range(INNER):  # unrolled by Warp
+                                if share + sh[c * S_STRIDE + S_LAST + vj] < bound:
+                                    words[(k + vj) / 32] = words[(k + vj) / 32] & ~(1 << ((k + vj) & 31))
+                            v1 = v1 + 1
+                        v0 = v0 + 1
+                word = group * per
+                while word * 32 < k_end:
+                    tables.feasible[word * scene.grid.nodes + i] = words[word]
+                    word = word + 1
+                return
+            for a in range(n):
+                lo[a] = wp.inf
+                hi[a] = -wp.inf
         samples = tables.box_inputs.shape[0]
         count = k_end - k_begin
         if samples > 0:
@@ -228,8 +295,6 @@ def build_feasible_mask_kernel(n: int, m: int, dynamics, meshes: bool = False):
                     bits = bits | (1 << (k - word * 32))
             tables.feasible[word * scene.grid.nodes + i] = bits
             word = word + 1
-        if group == 0:
-            tables.blocked[i] = wp.uint8(contains(scene.obstacles, x, 0.0))
 
     return gbe_feasible_mask
 

@@ -214,3 +214,52 @@ def test_the_stencils_mask_rows_that_go_on_in_the_next_word_read_both_words(devi
     each = _values(problem, "stencil", device, "each")
     for t in range(problem.horizon + 1):
         assert np.array_equal(masked[t], each[t], equal_nan=True), t
+
+
+@pytest.mark.parametrize("case", ["spheres-and-boxes", "polygon", "too-many-candidates"])
+def test_the_stencils_mask_is_built_from_per_axis_shares_bit_for_bit(case):
+    """The stencil's mask (kernels/tables.py with `input_points`) takes each node's candidates
+    from the axis ranges and every input's bit from their per-axis shares; it is the full test's
+    mask (f and the shape test at every input) bit for bit — next states on a sphere's surface and
+    a box's faces, a polygon among the candidates (no shares: that node's inputs tested one by
+    one), more candidates than the list holds — in a CPU thread's words and a GPU thread's word."""
+    from gbe_warp import sweep as sweep_module
+    from gbe_warp.kernels.tables import build_feasible_mask_kernel
+    from gbe_warp.memory import plan_memory
+
+    if case == "polygon":
+        problem = _plane().replace(obstacles=gbe.Region(
+            spheres=(gbe.Sphere([0.1, 0.3], 0.3),),
+            polygons=(gbe.Polygon(points=((-0.9, -0.9), (-0.1, -0.8), (-0.5, 0.1))),)))
+    else:
+        problem = _point_mass()[0].replace(grid=gbe.Grid(lower=[-1] * 3, upper=[1] * 3, points=[7, 6, 7],
+                                                         periodic=[False, True, False], clamped=[True, False, False]),
+                                           inputs=gbe.input_grid([-0.3] * 3, [0.3] * 3, [3, 4, 5]))
+        if case == "spheres-and-boxes":
+            problem = problem.replace(obstacles=gbe.Region(
+                spheres=(gbe.Sphere([0.0, 0.2, 1 / 3], 0.3), gbe.Sphere([-2 / 3, -0.6, 0.0], 0.45)),
+                boxes=(gbe.Box([-0.7, 0.2, -1 / 3], [0.3, 0.6, 0.3]), gbe.Box([1 / 3 + 0.3, -1.0], [1.0, -0.2]))))
+        else:
+            problem = problem.replace(obstacles=gbe.Region(spheres=tuple(
+                gbe.Sphere([0.12 * i - 0.6, 0.05 * i - 0.3, 0.0], 0.25) for i in range(11))))
+    plan = plan_step(problem, "cpu", interpolation="stencil", obstacles="mask")
+    assert plan.input_points and plan.obstacles is ObstacleTest.MASK
+    memory = plan_memory(problem, 1 << 30, "final", None, "cpu", 0)
+
+    def mask(input_points, a_word_a_thread):
+        sweep = sweep_module.Sweep(problem, "cpu", plan, memory, threads=1)
+        assert sweep.mask_kernel is build_feasible_mask_kernel(problem.state_dim, problem.input_dim,
+                                                               problem.dynamics.func, False, plan.input_points)
+        sweep.mask_kernel = build_feasible_mask_kernel(problem.state_dim, problem.input_dim, problem.dynamics.func,
+                                                       False, input_points)
+        if a_word_a_thread:  # a GPU's launch: a thread a (node, word), on this CPU
+            sweep.mask_words_a_thread = 1
+        sweep.prepare()
+        return sweep.tables.feasible.numpy(), sweep.tables.blocked.numpy()
+
+    every = mask((), False)
+    bits = np.unpackbits(every[0].view(np.uint8)).reshape(-1)
+    assert 0.05 < bits.mean() < 0.95 and every[1].any()  # some (node, input) pairs blocked, some nodes inside
+    for a_word_a_thread in (False, True):
+        shared = mask(plan.input_points, a_word_a_thread)
+        assert np.array_equal(shared[0], every[0]) and np.array_equal(shared[1], every[1])
