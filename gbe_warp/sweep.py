@@ -217,8 +217,7 @@ class Sweep:
         if self.lists is not None:
             self.lists.fill(t)
         if self.rows_kernel is not None:
-            wp.launch(self.rows_kernel, dim=2 * self.tables.row_lists, inputs=[t, self.args.scene, self.tables],
-                      device=self.device)
+            self._launch_pieces(self.rows_kernel, 2 * self.tables.row_lists, [t, self.args.scene, self.tables])
         nodes_all, plan, args = self.problem.grid.size, self.plan, self.args
         if self.passes is not None:
             if nodes is not None:

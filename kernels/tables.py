@@ -85,14 +85,15 @@ def build_row_lists_kernel(n: int):
     every point the kernels then test against the list (a node of the row at t; the box of a
     node's next states at t + 1), and the cull test of a larger box accepts whatever a smaller
     one does (its clamped point is nearer the centre, and float32 rounding is monotone), so the
-    kernels' answers are the layer list's (docs/kernels.md)."""
+    kernels' answers are the layer list's (docs/kernels.md). Threads first.. (the CPU splits it
+    over the step's threads: a serial launch each step is what many cores wait on)."""
     vec = state_type(n)
     Scene = scene_struct(n)
     meets_row = region_funcs(n).meets_row
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
-    def gbe_row_lists(t: int, scene: Scene, tables: AxisTables):
-        tid = wp.tid()
+    def gbe_row_lists(t: int, scene: Scene, tables: AxisTables, first: int):
+        tid = first + wp.tid()
         grid = scene.grid
         rows = tables.row_lists
         h = tid / rows
