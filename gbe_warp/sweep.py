@@ -170,8 +170,8 @@ class Sweep:
                             self.ranges_kernel, self.rows_kernel) if k is not None]
 
     def _launch_tables(self, t: int) -> None:
-        wp.launch(self.table_kernel, dim=self.tables.cells.shape[0],
-                  inputs=[self.table_axes, self.args.inputs, t, self.args.scene, self.tables], device=self.device)
+        self._launch_pieces(self.table_kernel, self.tables.cells.shape[0],
+                            [self.table_axes, self.args.inputs, t, self.args.scene, self.tables])
         if self.ranges_kernel is not None:
             wp.launch(self.ranges_kernel, dim=self.tables.ranges.shape[0],
                       inputs=[self.problem.input_count, self.tables], device=self.device)

@@ -20,15 +20,17 @@ def build_axis_table_kernel(n: int, m: int, dynamics):
     """Kernel `gbe_axis_table`: for each tabulated axis a, node index j on it and input k, the next
     coordinate y_a = f(x, u_k, t)_a at x_a = node j (other coordinates at `lower`: a separable
     axis does not read them) and its grid cell, laid out [(a · K + k) · points + j] so that
-    neighbouring threads (neighbouring nodes) read neighbouring entries."""
+    neighbouring threads (neighbouring nodes) read neighbouring entries. Threads first.. (the CPU
+    splits it over the step's threads)."""
     uvec = input_type(m)
     Scene = scene_struct(n)
     wrap = wrap_func(n)
     locate = locate_func(n)
 
     @wp.kernel(module_options=_module_options(n), **_OPTIONS)
-    def gbe_axis_table(table_axes: int, inputs: wp.array(dtype=uvec), t: int, scene: Scene, tables: AxisTables):
-        tid = wp.tid()
+    def gbe_axis_table(table_axes: int, inputs: wp.array(dtype=uvec), t: int, scene: Scene, tables: AxisTables,
+                       first: int):
+        tid = first + wp.tid()
         grid = scene.grid
         count = inputs.shape[0]
         a = tid / (tables.points * count)
