@@ -16,7 +16,7 @@ import functools
 import warp as wp
 
 from .floats import infinite
-from .loads import load_contiguous
+from .loads import load_contiguous, on_cpu
 from .geometry import window_layer_func
 from .types import SNAP, grid_struct, index_type, state_type
 
@@ -152,27 +152,46 @@ def _corner_sum_func(n: int, axis: int, slab: bool = False):
     window_layer = window_layer_func(n)
 
     @wp.func
+    def corner(c: int, base: int, grid: Grid, low: ivec, high: ivec, frac: vec):
+        """Corner c's weight and its index in V."""
+        w = float(1.0)
+        idx = base
+        for k in range(n):
+            if k != AXIS:
+                j = low[k]
+                if (c >> k) & 1 != 0:
+                    w = w * frac[k]
+                    j = high[k]
+                else:
+                    w = w * (1.0 - frac[k])
+                if wp.static(SLAB):
+                    if k == 0:
+                        j = window_layer(grid, j)
+                idx = idx + j * grid.strides[k]
+        return w, idx
+
+    @wp.func
     def corner_sum(value: wp.array(dtype=wp.float32), base: int, grid: Grid, low: ivec, high: ivec,
                    frac: vec) -> wp.vec2:
+        # On the CPU, first as if every corner held a value: where one does not (+inf), w·v makes
+        # the sum +inf or NaN and the corners are read again, leaving it out. Where none is left
+        # out both are the same additions in the same order, bit for bit (Dubins' step 0.87× on
+        # the CPU; on sm_90 its frame grew 224 → 272 bytes: not on the card until timed there).
         total = float(0.0)
+        if on_cpu() != 0:
+            for c in range(corners):
+                if c & SKIP == 0:
+                    w, idx = corner(c, base, grid, low, high, frac)
+                    if w > 0.0:
+                        total = total + w * load_contiguous(value, idx)
+            if total - total == 0.0:
+                return wp.vec2(total, 1.0)
+            total = 0.0
         weight = float(0.0)
         left_out = int(0)
         for c in range(corners):
             if c & SKIP == 0:
-                w = float(1.0)
-                idx = base
-                for k in range(n):
-                    if k != AXIS:
-                        j = low[k]
-                        if (c >> k) & 1 != 0:
-                            w = w * frac[k]
-                            j = high[k]
-                        else:
-                            w = w * (1.0 - frac[k])
-                        if wp.static(SLAB):
-                            if k == 0:
-                                j = window_layer(grid, j)
-                        idx = idx + j * grid.strides[k]
+                w, idx = corner(c, base, grid, low, high, frac)
                 if w > 0.0:
                     v = load_contiguous(value, idx)
                     if infinite(v):

@@ -31,3 +31,16 @@ def load_vec2(table: wp.array(dtype=wp.vec2), i: int) -> wp.vec2:
 def load_vec4(table: wp.array(dtype=wp.vec4), i: int) -> wp.vec4:
     """`load_contiguous` of a table of vec4."""
     ...
+
+
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+return 0;
+#else
+return 1;
+#endif
+""")
+def on_cpu() -> int:
+    """1 in a kernel compiled for the CPU, 0 on the card: a constant the compiler folds, for a
+    path measured on one and not yet on the other (the card's code then stays as it was)."""
+    ...
