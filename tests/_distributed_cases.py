@@ -31,6 +31,12 @@ def point_mass_moving() -> gbe.Problem:
     return _smaller(gbe.load_scene(SCENES / "point_mass_moving.toml"), (15, 9, 8), 5)
 
 
+def point_mass() -> gbe.Problem:
+    """The bundled point mass among 35 static spheres, 15 × 9 × 8 nodes: the stencil's mask, built
+    from the axis tables at each window's nodes."""
+    return _smaller(gbe.load_scene(SCENES / "point_mass.toml"), (15, 9, 8), 5)
+
+
 def double_integrator_4d() -> gbe.Problem:
     """Two double integrators (x, y, vx, vy), min time to a box around the origin, 4-D."""
     return gbe.Problem(grid=gbe.Grid([-1, -1, -1, -1], [1, 1, 1, 1], [9, 7, 7, 5]),
@@ -106,7 +112,7 @@ def drift_varying() -> gbe.Problem:
                        obstacles=gbe.Region(spheres=(gbe.Sphere([0.3], 0.1),)), starts=((-0.7,), (0.9,)))
 
 
-CASES = {"dubins": dubins, "point_mass_moving": point_mass_moving, "double_integrator_4d": double_integrator_4d,
+CASES = {"dubins": dubins, "point_mass": point_mass, "point_mass_moving": point_mass_moving, "double_integrator_4d": double_integrator_4d,
          "double_integrator_wrap": double_integrator_wrap,
          "double_integrator_6d": double_integrator_6d, "drift_line": drift_line, "drift_short": drift_short,
          "ring": ring, "air3d": air3d, "pendulum_converge": pendulum_converge,

@@ -108,6 +108,7 @@ def _plan(name: str, **choices):
 
 @pytest.mark.parametrize("name,choices", [
     ("dubins", {"obstacles": "mask"}),                             # the mask's node index in a window
+    ("point_mass", {}),                                            # the stencil's mask from the axis tables
     ("dubins", {"obstacles": "each", "interpolation": "blend", "tables": False}),
     ("point_mass_moving", {"obstacles": "each", "interpolation": "layers"}),
     ("drift_line", {"interpolation": "layers"}),                  # the layer cache on the slabs' axis
