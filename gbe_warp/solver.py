@@ -127,10 +127,13 @@ def _check_arguments(memory_budget, progress, resume, until_converged) -> None:
 
 def _rollout_kernels(problem: Problem, plan: StepPlan, memory) -> tuple:
     """The rollout kernel of the problem's listed starts (the CLI rolls them out, and so does
-    `Solution.rollout()` by default), compiled with the step's; none without starts."""
+    `Solution.rollout()` by default), compiled with the step's; none without starts, and none for
+    a game that keeps only its policy (its rollouts need V: rollout.checked_rollouts refuses them)."""
     from .rollout import rollout_kernel
 
     if not problem.starts or not (memory.keep_values or memory.keep_policy):
+        return ()
+    if problem.disturbance is not None and not memory.keep_values:
         return ()
     return (rollout_kernel(problem, plan, "values" if memory.keep_values else "policy"),)
 

@@ -264,6 +264,22 @@ def test_worst_rollout_arrives_in_exactly_v_steps(device):
             assert int(traj.disturbance_indices[t]) == expect, f"from {start.tolist()}, t={t}"
 
 
+def test_a_game_that_keeps_only_its_policy_refuses_rollouts_in_one_line(device):
+    """keep='policy': a game's rollouts need V(·, t) at every t, so the solve of a game with listed
+    starts compiles no policy rollout for them (that kernel has no disturbance: Warp could not build
+    it, a traceback from `solve`), gives V(·, 0) as a solve that keeps V does, and `rollout()` says
+    what to do instead."""
+    problem = min_time_game().replace(starts=((0.0, 8.0), (4.0, 0.0)))
+    solution = gbe.solve(problem, device=device, keep="policy")
+    assert solution.keeps_policy and not solution.keeps_values
+    full = gbe.solve(problem, device=device, keep="values")
+    assert np.array_equal(solution.value(0), full.value(0))
+    assert all((solution.policy(t) < len(INPUTS)).any() for t in range(T))
+    with pytest.raises(gbe.ProblemError, match="keep='values'"):
+        solution.rollout()
+    assert len(full.rollout()) == 2
+
+
 @pytest.mark.parametrize("shape", ["per-step", "per-start"])
 def test_given_disturbance_sequence_is_followed(shape, device):
     """A given disturbance index per step, (T,) for every start or (starts, T), is what the
