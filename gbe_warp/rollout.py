@@ -123,8 +123,8 @@ def checked_rollouts(problem: Problem, starts, values, policy, stationary: bool,
     if not starts.shape[0]:
         return starts, "worst", np.zeros((1, 1), dtype=np.int32), 0, None
     if values is None and policy is None:
-        raise ProblemError("rollouts", "rollouts need V(·, t) or the policy for every t; neither fitted the memory "
-                                       "budget")
+        raise ProblemError("rollouts", "rollouts need V(·, t) or the policy for every t, and this solve kept "
+                                       "neither (keep='final', or keep='auto' where neither fitted the memory budget)")
     how, given = _disturbance_policy(problem, disturbance, seed, starts.shape[0], T)
     stride = 0 if stationary else (problem.grid.size if nodes is None else nodes)
     if values is not None and (T + 1) * stride <= MAX_INDEX:

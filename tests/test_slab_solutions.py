@@ -263,8 +263,9 @@ def test_a_rollout_that_cannot_run_is_the_same_error_on_every_rank():
 
     run_ranks(2, body)
     assert sorted(errors) == [0, 1] and all(type(e) is gbe.ProblemError for e in errors.values())
-    assert {str(e) for e in errors.values()} == {"rollouts: rollouts need V(·, t) or the policy for every t; neither "
-                                                 "fitted the memory budget"}
+    assert {str(e) for e in errors.values()} == {"rollouts: rollouts need V(·, t) or the policy for every t, and "
+                                                 "this solve kept neither (keep='final', or keep='auto' where neither "
+                                                 "fitted the memory budget)"}
 
 
 def test_a_full_disk_on_one_rank_fails_the_save_everywhere_and_keeps_the_old_result(saved, tmp_path, monkeypatch):
