@@ -4,7 +4,8 @@ changing, with the same step plan and kernels as a finite horizon (sweep.py), la
 Only a time-invariant problem has one: static regions, dynamics that do not read t, and a
 built-in objective. min_time iterates steps-to-target, φ = 0 in S else min(C, 1 + z), down from the
 cap C = max_steps, to the exact fixed point (the step is monotone, so V only falls and stops in
-finitely many float steps); then once more with the cap doubled (nodes at the cap start there):
+finitely many steps; float32 rounding may leave it alternating between two vectors an ulp apart,
+which also ends the iteration); then once more with the cap doubled (nodes at the cap start there):
 a node whose value moves with the cap is not a step count but a blend with "never arrives",
 and is reported unreachable (+inf).
 Other objectives stop when ‖ΔV‖∞ ≤ tol; additive costs need a discount below 1 to converge.
@@ -94,6 +95,17 @@ def _companions(problem: Problem, plan: StepPlan) -> tuple:
     return own + ((rollout_kernel(problem, plan, "values"),) if problem.starts else ())
 
 
+def _keep_two_back(two_back: list, nodes: int, device: str) -> bool:
+    """Room for V two steps back (the 2-cycle check): allocated once; False where it does not fit
+    (the iteration then runs on to max_steps)."""
+    if not two_back:
+        try:
+            two_back.append(wp.empty(nodes, dtype=wp.float32, device=device))
+        except RuntimeError:
+            return False
+    return True
+
+
 def converging_funcs(problem: Problem, plan: StepPlan):
     """The objective maps a converging solve steps with (min_time counts steps to go), or None."""
     from .kernels.objectives import objective_funcs
@@ -136,27 +148,45 @@ def iterate_to_fixed_point(problem: Problem, device: str, convergence: Convergen
     sweep.prepare()
     sweep.terminal(values[0], int(cap))  # min_time: the cap everywhere; else φ_T
 
+    owned = slice(first, first + count_owned)  # a slab's halo is another rank's to count
+    two_back = []  # V two steps before, once a 2-cycle is suspected (allocated then)
+
+    def differ(before, after) -> tuple[int, float]:
+        """Nodes (over every rank) where `before` and `after` differ, and the largest difference."""
+        changed.zero_()
+        largest.zero_()
+        wp.launch(change_kernel, dim=count_owned, inputs=[before[owned], after[owned], changed, largest], device=device)
+        count, big = int(changed.numpy()[0]), float(largest.numpy()[0])
+        return reduce(count, big) if reduce is not None else (count, big)
+
     def iterate(current: int, steps: int, exact: bool) -> tuple[int, int, float, int]:
         """Steps from values[current] until no node changes (`exact`) or ‖ΔV‖∞ <= tol; returns
-        (the slice holding V, steps taken in all, the last largest change, nodes changed)."""
+        (the slice holding V, steps taken in all, the last largest change, nodes changed). An
+        exact iteration also stops where float32 rounding makes V alternate between two vectors
+        (the lerps a + f·(b − a) are not monotone in a bit for bit, so V need not settle: the point
+        mass scene's 3,931 nodes flip by one ulp): the same changes three steps running, then V
+        equal to itself two steps before, bit for bit."""
         count, big = nodes, float("inf")
+        last, same, check_at = None, 0, -1
         while steps < convergence.max_steps:
-            changed.zero_()
-            largest.zero_()
             sweep.step(0, values[current], values[1 - current], policy)
-            owned = slice(first, first + count_owned)  # a slab's halo is another rank's to count
-            wp.launch(change_kernel, dim=count_owned, inputs=[values[current][owned], values[1 - current][owned],
-                                                              changed, largest], device=device)
+            count, big = differ(values[current], values[1 - current])
             current, steps = 1 - current, steps + 1
             if exchange is not None:
                 exchange(values[current])
             if progress is not None:
                 progress(1)
-            count, big = int(changed.numpy()[0]), float(largest.numpy()[0])
-            if reduce is not None:
-                count, big = reduce(count, big)
             if count == 0 or (not exact and big <= convergence.tol):
                 return current, steps, big, count
+            same = same + 1 if (count, big) == last else 0
+            last = (count, big)
+            if exact and steps == check_at:
+                if differ(two_back[0], values[current])[0] == 0:
+                    return current, steps, big, count
+                check_at = -1
+            elif exact and same >= 2 and check_at < 0 and _keep_two_back(two_back, nodes, device):
+                wp.copy(two_back[0], values[current])
+                check_at = steps + 2
         raise ProblemError("convergence.max_steps",
                            f"V did not converge within {convergence.max_steps:,} steps ({count:,} nodes still "
                            f"changed, by up to {big:.3g}"
@@ -171,7 +201,8 @@ def iterate_to_fixed_point(problem: Problem, device: str, convergence: Convergen
         wp.launch(build_raise_cap_kernel(), dim=nodes, inputs=[values[current], cap, 2.0 * cap], device=device)
         current, total, _, _ = iterate(current, steps, exact=True) if steps < convergence.max_steps else \
             (current, steps, 0.0, 0)
-        wp.launch(build_unreachable_kernel(), dim=nodes, inputs=[first_cap, values[current]], device=device)
+        wp.launch(build_unreachable_kernel(), dim=nodes, inputs=[first_cap, values[current], values[1 - current]],
+                  device=device)
     wp.synchronize_device(device)
     finished = time.perf_counter()
     timings = {"compile_s": compiled - started, "prepare_s": prepared - compiled, "sweep_s": finished - prepared,

@@ -34,13 +34,17 @@ def build_change_kernel():
 @functools.cache
 def build_unreachable_kernel():
     """Kernel `gbe_unreachable`: a node whose value moved when the cap moved holds a value that is
-    not a step count (min_time's fixed point): it becomes +inf, unreachable."""
+    not a step count (min_time's fixed point): it becomes +inf, unreachable. `value` and `previous`
+    are the second pass's last two iterates (the same vector unless float32 rounding left V
+    alternating between two: a node that equals the first pass's V at either kept its value)."""
 
     @wp.kernel(**KERNEL_OPTIONS)
-    def gbe_unreachable(first_cap: wp.array(dtype=wp.float32), value: wp.array(dtype=wp.float32)):
+    def gbe_unreachable(first_cap: wp.array(dtype=wp.float32), value: wp.array(dtype=wp.float32),
+                        previous: wp.array(dtype=wp.float32)):
         i = wp.tid()
-        if first_cap[i] != value[i]:
+        if first_cap[i] != value[i] and first_cap[i] != previous[i]:
             value[i] = wp.inf
+
     return gbe_unreachable
 
 

@@ -80,6 +80,28 @@ def test_the_fixed_point_of_moves_shorter_than_a_cell(device):
     assert solution.converged["steps"] > 20  # a geometric approach, not one sweep
 
 
+def test_a_float32_two_cycle_ends_the_iteration_with_the_finite_horizon_values(device):
+    """The point mass scene on 24 × 20 × 16 nodes: float32 rounding leaves 3 nodes alternating by
+    an ulp between two vectors (the lerps are not monotone bit for bit), so no step leaves V
+    unchanged. The iteration stops once V equals itself two steps back — not at max_steps — with
+    the finite horizon's reachable set and its values (T = 150, past every finite one) to rounding."""
+    import dataclasses
+
+    from _distributed_cases import SCENES
+
+    base = gbe.load_scene(SCENES / "point_mass.toml")
+    problem = dataclasses.replace(base, grid=dataclasses.replace(base.grid, points=(24, 20, 16)))
+    solution = gbe.solve(problem, device=device, keep="final", until_converged=True, max_steps=3000)
+    assert 0 < solution.converged["changed"] <= 10 and solution.converged["largest_change"] < 1e-5  # the cycle
+    assert solution.converged["steps"] < 200
+    v = solution.value(0)
+    long = gbe.solve(problem.with_horizon(150), device=device, keep="final").value(0)
+    reached = long < 150
+    assert reached.sum() > 1000 and (~reached).sum() > 100
+    np.testing.assert_array_equal(np.isfinite(v), reached)
+    np.testing.assert_allclose(v[reached], long[reached], rtol=1e-5)
+
+
 def test_converged_max_objective_is_the_maximal_invariant_set(device):
     """x + u on an aligned bounded grid (a move off the grid is not admissible), g < 0 inside a
     disc: V(x) = max(g(x), min_u V(x + u)) by value iteration on the graph in float64, and
