@@ -64,6 +64,16 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
 
 
+def _horizon(text: str) -> int | str:
+    """--horizon: a whole number of steps, or "converge" (V's fixed point)."""
+    if text.strip().lower() == "converge":
+        return "converge"
+    try:
+        return _positive_int(text)
+    except argparse.ArgumentTypeError as exc:
+        raise argparse.ArgumentTypeError(f"{exc} or 'converge'") from None
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -108,8 +118,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                        help="where to write the result (default: <scene name>.npz in the current folder)")
     solve.add_argument("--device", default="auto", metavar="DEVICE",
                        help="auto (default: the first GPU if there is one, else the CPU), cpu, cuda or cuda:N")
-    solve.add_argument("--horizon", type=_positive_int, metavar="T",
-                       help="number of time steps, overriding the scene's horizon")
+    solve.add_argument("--horizon", type=_horizon, metavar="T",
+                       help="number of time steps, or 'converge' (iterate to V's fixed point), overriding the "
+                            "scene's horizon")
     solve.add_argument("--threads", type=_positive_int, metavar="N",
                        help="threads a CPU step is split over (default: $GBE_THREADS, else every core; at most 64, or 4 a core)")
     solve.add_argument("--checkpoint", metavar="DIR",

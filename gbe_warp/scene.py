@@ -41,8 +41,9 @@ _PI_NUMBER = re.compile(
 )
 
 
-def load_scene(path, horizon: int | None = None) -> Problem:
-    """Read and validate the scene file at `path`; `horizon` overrides the file's horizon."""
+def load_scene(path, horizon: int | str | None = None) -> Problem:
+    """Read and validate the scene file at `path`; `horizon` overrides the file's horizon (a whole
+    number of steps, or "converge": the fixed point)."""
     if not isinstance(path, (str, os.PathLike)):
         raise ProblemError("path", f"expected a scene file's path (a str or a Path), got {type(path).__name__}")
     path = Path(path)
@@ -71,7 +72,7 @@ def load_scene(path, horizon: int | None = None) -> Problem:
     return scene_from_dict(data, path, horizon=horizon)
 
 
-def scene_from_dict(data: dict, path="<scene>", horizon: int | None = None) -> Problem:
+def scene_from_dict(data: dict, path="<scene>", horizon: int | str | None = None) -> Problem:
     """Build a `Problem` from already-parsed scene data (what `tomllib` returns)."""
     return _SceneReader(Path(path) if not isinstance(path, Path) else path).problem(data, horizon)
 
@@ -244,7 +245,10 @@ class _SceneReader:
         name = self.string(data.get("name", self.path.stem), "name")
         description = self.string(data.get("description", ""), "description")
         convergence = None
-        if horizon_override is not None:
+        if horizon_override == "converge":  # the fixed point, with the file's [convergence] if it has one
+            convergence = self.convergence(data.get("convergence", {}))
+            horizon = convergence.max_steps
+        elif horizon_override is not None:
             horizon = horizon_override
         elif "horizon" not in data:
             self.fail("horizon", 'missing; expected a whole number of time steps, e.g. horizon = 50, or "converge"')
@@ -269,7 +273,7 @@ class _SceneReader:
         starts = self.rollouts(data.get("rollouts", []))
         disturbance = self.disturbance(data["disturbance"]) if "disturbance" in data else None
         rename = {"inputs": inputs_key}
-        if horizon_override is not None:
+        if horizon_override is not None and convergence is None:
             rename["horizon"] = "horizon (override)"
         with self.checked(rename=rename):
             return Problem(grid=grid, inputs=inputs, dynamics=dynamics, objective=objective, horizon=horizon,

@@ -187,6 +187,27 @@ def check_result(path: Path, problem, scene: Path):
     return value, rollouts
 
 
+def test_solve_to_the_fixed_point_from_the_command_line(tmp_path, capfd):
+    """`--horizon converge` iterates a scene with a whole-number horizon to V's fixed point: the
+    steps it took in the result's meta, V the finite-horizon solve's wherever that one arrives
+    (T = 60, past every arrival), +inf where it does not; a typo is one line."""
+    scene = tmp_path / "tiny.toml"
+    scene.write_text(BASE)
+    out = tmp_path / "converged.npz"
+    code, stdout, err = run_cli(["solve", scene, "--horizon", "converge", "-o", out], capfd)
+    assert code == 0, err
+    problem = gbe_warp.load_scene(scene, horizon="converge")
+    assert problem.convergence is not None and gbe_warp.load_scene(scene).convergence is None
+    value, _ = check_result(out, problem, scene)
+    long = gbe_warp.solve(gbe_warp.load_scene(scene, horizon=60), device="cpu", keep="final").value(0)
+    arrives = long < 60
+    assert arrives.any() and np.isinf(value).any()
+    np.testing.assert_array_equal(np.isfinite(value), arrives)
+    np.testing.assert_array_equal(value[arrives], long[arrives])
+    assert_one_line_error(*run_cli(["solve", scene, "--horizon", "converged", "-o", out], capfd)[::2], "--horizon",
+                          "converge")
+
+
 def test_solve_writes_result_and_summary(tmp_path, capfd):
     scene = tmp_path / "tiny.toml"
     scene.write_text(BASE)
