@@ -80,11 +80,13 @@ def test_the_fixed_point_of_moves_shorter_than_a_cell(device):
     assert solution.converged["steps"] > 20  # a geometric approach, not one sweep
 
 
-def test_a_float32_two_cycle_ends_the_iteration_with_the_finite_horizon_values(device):
+def test_a_float32_two_cycle_ends_the_iteration_with_the_finite_horizon_values():
     """The point mass scene on 24 × 20 × 16 nodes: float32 rounding leaves 3 nodes alternating by
     an ulp between two vectors (the lerps are not monotone bit for bit), so no step leaves V
     unchanged. The iteration stops once V equals itself two steps back — not at max_steps — with
-    the finite horizon's reachable set and its values (T = 150, past every finite one) to rounding."""
+    the finite horizon's reachable set and its values (T = 150, past every finite one) to rounding.
+    The CPU's plan (the stencil's lerps: another plan rounds otherwise and may settle exactly)."""
+    device = "cpu"
     import dataclasses
 
     from _distributed_cases import SCENES
