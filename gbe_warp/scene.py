@@ -248,6 +248,8 @@ class _SceneReader:
         if horizon_override == "converge":  # the fixed point, with the file's [convergence] if it has one
             convergence = self.convergence(data.get("convergence", {}))
             horizon = convergence.max_steps
+        elif isinstance(horizon_override, str):
+            self.fail("horizon (override)", f'expected a whole number of steps or "converge", got {horizon_override!r}')
         elif horizon_override is not None:
             horizon = horizon_override
         elif "horizon" not in data:

@@ -206,6 +206,8 @@ def test_solve_to_the_fixed_point_from_the_command_line(tmp_path, capfd):
     np.testing.assert_array_equal(value[arrives], long[arrives])
     assert_one_line_error(*run_cli(["solve", scene, "--horizon", "converged", "-o", out], capfd)[::2], "--horizon",
                           "converge")
+    with pytest.raises(gbe_warp.SceneError, match='horizon \\(override\\): expected a whole number of steps or "converge"'):
+        gbe_warp.load_scene(scene, horizon="converged")
 
 
 def test_solve_writes_result_and_summary(tmp_path, capfd):
