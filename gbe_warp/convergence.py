@@ -96,9 +96,12 @@ def _companions(problem: Problem, plan: StepPlan) -> tuple:
 
 
 def _keep_two_back(two_back: list, nodes: int, device: str) -> bool:
-    """Room for V two steps back (the 2-cycle check): allocated once; False where it does not fit
-    (the iteration then runs on to max_steps)."""
+    """Room for V two steps back (the 2-cycle check): allocated once, outside the memory plan, so
+    only into less than half of what the device has free; False where it does not fit (the
+    iteration then runs on to max_steps)."""
     if not two_back:
+        if 4 * nodes > available_bytes(device) // 2:
+            return False
         try:
             two_back.append(wp.empty(nodes, dtype=wp.float32, device=device))
         except RuntimeError:
