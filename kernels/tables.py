@@ -9,6 +9,7 @@ import warp as wp
 
 from .geometry import index_state_func, node_index_func, node_state_func, wrap_func
 from .interpolation import locate_func
+from .obstacle_tests import axis_shares
 from .options import KERNEL_OPTIONS as _OPTIONS, module_options as _module_options
 from .regions import region_funcs
 from .scene import scene_struct
@@ -204,8 +205,6 @@ def build_feasible_mask_kernel(n: int, m: int, dynamics, meshes: bool = False, i
     SHARED = len(input_points) == n
     THREE = n == 3
     if SHARED:
-        from .obstacle_tests import axis_shares
-
         split = axis_shares(n, m, tuple(input_points), meshes)
         shares = split.shares
         S_STRIDE, S_BOUNDS, S_FLAG = split.stride, split.bounds, split.flag
