@@ -6,7 +6,6 @@ checked against the exact references. What each strategy does: docs/kernels.md."
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import numbers
 
@@ -198,26 +197,32 @@ def _game_plan(problem: Problem, device: str, obstacles, interpolation, tables, 
 
 
 def all_plans(problem: Problem, input_blocks=(1, 2)) -> list[StepPlan]:
-    """Every plan `plan_step` can return for `problem` (one per kernel structure), with the
-    split plans at `input_blocks` > 1."""
-    plans = set()
+    """Every plan `plan_step` can return for `problem` on the CPU, one per kernel structure (its
+    `kernel_key`), with the split plans at `input_blocks` > 1 — each one `solve(plan=...)` takes."""
+    plans: dict = {}
+
+    def add(plan: StepPlan) -> None:
+        plans.setdefault(plan.kernel_key, plan)
+
     if problem.disturbance is not None:
-        return sorted({plan_step(problem, "cpu", obstacles=test, input_blocks=blocks).kernel_key
-                       for test in obstacle_tests(problem) for blocks in input_blocks}, key=lambda p: str(p.as_dict()))
+        for test in obstacle_tests(problem):
+            for blocks in input_blocks:
+                add(plan_step(problem, "cpu", obstacles=test, input_blocks=blocks))
+        return sorted(plans.values(), key=lambda p: str(p.kernel_key.as_dict()))
     for tables, test, blocks in itertools.product((False, True), obstacle_tests(problem), input_blocks):
         table_axes = tabulable_axes(problem) if tables else ()
         for way in interpolations(problem, test, table_axes):
             if way is Interpolation.STENCIL and blocks > 1:
                 continue
             plan = plan_step(problem, "cpu", obstacles=test, interpolation=way, tables=tables, input_blocks=blocks)
-            plans.add(plan.kernel_key)
+            add(plan)
             if plan.pass_packed:  # the memory plan's fallback: the passes without their packed level
-                plans.add(plan_step(problem, "cpu", obstacles=test, interpolation=way, tables=tables,
-                                    input_blocks=blocks, pass_packed=False).kernel_key)
+                add(plan_step(problem, "cpu", obstacles=test, interpolation=way, tables=tables, input_blocks=blocks,
+                              pass_packed=False))
     default = plan_step(problem, "cpu")
     if default.node_flags:  # the hoisted test made each step: once, in the default's plan
-        plans.add(dataclasses.replace(default, node_flags=False).kernel_key)
-    return sorted(plans, key=lambda p: str(p.as_dict()))
+        add(plan_step(problem, "cpu", node_flags=False))
+    return sorted(plans.values(), key=lambda p: str(p.kernel_key.as_dict()))
 
 
 def check_plan(problem: Problem, plan: StepPlan) -> StepPlan:

@@ -151,7 +151,7 @@ def test_every_reachable_game_plan_equals_backward_induction(blocks, device):
     _, _, rep = min_time_reference()
     plan = next(p for p in plans if (p.input_blocks > 1) == (blocks > 1))
     solution = gbe.solve(problem, device=device, keep="values", plan=gbe.plan_step(problem, "cpu", input_blocks=blocks))
-    assert solution.plan.kernel_key == plan
+    assert solution.plan.kernel_key == plan.kernel_key
     for t in range(T + 1):
         assert np.array_equal(solution.value(t), rep[t]), f"t={t}"
 

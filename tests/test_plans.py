@@ -137,7 +137,11 @@ def test_the_problems_reach_every_plan_kind():
     assert {(p.node_flags, p.interpolation is Interpolation.PASSES) for p in plans if p.obstacles is ObstacleTest.HOIST} \
         == {(False, False), (False, True), (True, False), (True, True)}
     assert not any(p.node_flags for p in plans if p.obstacles is not ObstacleTest.HOIST)
-    assert len(plans) == len(set(plans)) > 60
+    assert len(plans) == len({p.kernel_key for p in plans}) > 60
+    for name in PROBLEMS:  # each is a plan `solve(plan=...)` takes as it is (a split one with its block size)
+        problem = PROBLEMS[name]()[0]
+        for plan in gbe.all_plans(problem):
+            assert gbe.plan.check_plan(problem, plan) == plan
 
 
 @pytest.mark.parametrize("name, plan", _cases())
@@ -147,7 +151,7 @@ def test_plan_matches_the_float64_reference(name, plan, device):
         problem, device, obstacles=plan.obstacles, interpolation=plan.interpolation, tables=bool(plan.table_axes),
         input_blocks=2 if plan.split else 1, node_flags=plan.node_flags,
         **({"pass_packed": plan.pass_packed} if plan.pass_blocks else {})))
-    assert solution.plan.kernel_key == plan
+    assert solution.plan.kernel_key == plan.kernel_key
     for t in range(problem.horizon + 1):
         assert_values_close(solution.value(t), ref[t])
     policy = gbe.solve(problem, device=device, keep="policy", plan=solution.plan)
